@@ -1,0 +1,137 @@
+"""Channel model and secrecy rates (Section II, eqs. (1)-(12)), vectorised over positions.
+
+Conventions
+-----------
+* ``positions`` is an array of shape ``(..., 3)`` holding UAV positions ``(x, y, z)`` in m.
+* Node arrays have shape ``(M, 2)`` (horizontal positions in m).
+* Gains ``g`` are channel power-to-noise ratios per watt of transmit power
+  (``g = beta_0 / (sigma^2 d^alpha)``, eqs. (1)-(2) divided by sigma^2), so an SNR is ``g * p_w``.
+* Rates are in bps/Hz.
+
+Example
+-------
+>>> import numpy as np
+>>> from uav_secrecy import load_scenario
+>>> from uav_secrecy.channel import secrecy_rate
+>>> sc = load_scenario("paper")
+>>> round(float(secrecy_rate(sc, np.array([0.0, 434.9, 150.0]), 1.0)), 3)
+2.484
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .scenario import EAVESDROPPER_MODES, Scenario
+
+__all__ = [
+    "channel_gain",
+    "eavesdropper_gain",
+    "eavesdropper_snr",
+    "legitimate_gain",
+    "receiver_snr",
+    "secrecy_rate",
+    "secrecy_rate_from_gains",
+    "average_secrecy_rate",
+    "squared_distances",
+]
+
+_LN2 = np.log(2.0)
+
+
+def squared_distances(positions: np.ndarray, nodes: np.ndarray) -> np.ndarray:
+    """``||q - w||^2 + z^2`` for every position and node.
+
+    Input: positions ``(..., 3)`` m, nodes ``(M, 2)`` m. Output: ``(..., M)`` m^2.
+    """
+    positions = np.asarray(positions, dtype=float)
+    nodes = np.asarray(nodes, dtype=float).reshape(-1, 2)
+    dx = positions[..., None, 0] - nodes[:, 0]
+    dy = positions[..., None, 1] - nodes[:, 1]
+    return dx * dx + dy * dy + positions[..., None, 2] ** 2
+
+
+def channel_gain(positions: np.ndarray, nodes: np.ndarray, alpha: float, snr_per_watt_at_1m: float) -> np.ndarray:
+    """Channel power-to-noise ratio per watt, eqs. (1)-(2): ``rho / (||q-w||^2 + z^2)^(alpha/2)``.
+
+    Output shape ``(..., M)``, unit 1/W.
+    """
+    return snr_per_watt_at_1m * squared_distances(positions, nodes) ** (-0.5 * alpha)
+
+
+def _resolve_mode(scenario: Scenario, mode: str | None) -> str:
+    mode = scenario.nodes.eavesdropper_mode if mode is None else mode
+    if mode not in EAVESDROPPER_MODES:
+        raise ValueError(f"eavesdropper mode {mode!r} unknown; use 'non-colluding' or 'colluding'")
+    return mode
+
+
+def legitimate_gain(scenario: Scenario, positions: np.ndarray) -> np.ndarray:
+    """CoMP/MRC gain at the GRs, ``a = sum_k g_bk`` (eq. (8) per watt). Output ``(...)``."""
+    ch = scenario.channel
+    return channel_gain(positions, scenario.nodes.receivers, ch.path_loss_exponent, ch.snr_per_watt_at_1m).sum(axis=-1)
+
+
+def eavesdropper_gain(scenario: Scenario, positions: np.ndarray, mode: str | None = None) -> np.ndarray:
+    """Effective eavesdropping gain ``b``: ``max_j g_ej`` (Type I, eq. (9)) or ``sum_j g_ej`` (Type II, eq. (11)).
+
+    Zero when there are no eavesdroppers (J = 0). Output ``(...)``.
+    """
+    mode = _resolve_mode(scenario, mode)
+    positions = np.asarray(positions, dtype=float)
+    if scenario.nodes.num_eavesdroppers == 0:
+        return np.zeros(positions.shape[:-1])
+    ch = scenario.channel
+    g = channel_gain(positions, scenario.nodes.eavesdroppers, ch.path_loss_exponent, ch.snr_per_watt_at_1m)
+    return g.max(axis=-1) if mode == "non-colluding" else g.sum(axis=-1)
+
+
+def receiver_snr(scenario: Scenario, positions: np.ndarray, power_w: np.ndarray | float) -> np.ndarray:
+    """Received SNR at the cooperating GRs with MRC, eq. (8): ``gamma_b = sum_k g_bk p``."""
+    return legitimate_gain(scenario, positions) * np.asarray(power_w, dtype=float)
+
+
+def eavesdropper_snr(scenario: Scenario, positions: np.ndarray, power_w: np.ndarray | float,
+                     mode: str | None = None) -> np.ndarray:
+    """Eavesdropping SNR, eq. (9) (non-colluding, max) or eq. (11) (colluding, MRC sum)."""
+    return eavesdropper_gain(scenario, positions, mode) * np.asarray(power_w, dtype=float)
+
+
+def secrecy_rate_from_gains(a: np.ndarray, b: np.ndarray, power_w: np.ndarray | float, clip: bool = True) -> np.ndarray:
+    """``log2(1 + a p) - log2(1 + b p)``, with ``[.]^+`` when ``clip`` (eqs. (10), (12)).
+
+    ``clip=False`` gives the smooth R-bar of eqs. (16)/(20).
+    """
+    p = np.asarray(power_w, dtype=float)
+    rate = (np.log1p(a * p) - np.log1p(b * p)) / _LN2
+    return np.maximum(rate, 0.0) if clip else rate
+
+
+def secrecy_rate(scenario: Scenario, positions: np.ndarray, power_w: np.ndarray | float,
+                 mode: str | None = None, clip: bool = True) -> np.ndarray:
+    """Secrecy rate in bps/Hz at each position, eq. (10) (Type I) or eq. (12) (Type II).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    positions : array ``(..., 3)``, m
+    power_w : float or array broadcastable to ``(...)``, W
+    mode : ``"non-colluding"`` | ``"colluding"`` | None (scenario's mode)
+    clip : apply ``[.]^+`` (True) or return R-bar (False)
+
+    Output
+    ------
+    array ``(...)``, bps/Hz
+    """
+    a = legitimate_gain(scenario, positions)
+    b = eavesdropper_gain(scenario, positions, mode)
+    return secrecy_rate_from_gains(a, b, power_w, clip=clip)
+
+
+def average_secrecy_rate(scenario: Scenario, trajectory: np.ndarray, power_w: np.ndarray,
+                         mode: str | None = None) -> float:
+    """Objective of (P2-i): ``(1/N) sum_n R(q[n], z[n], p[n])`` with ``[.]^+``.
+
+    Input: trajectory ``(N, 3)`` m (slots 1..N), power ``(N,)`` W.
+    """
+    return float(np.mean(secrecy_rate(scenario, trajectory, power_w, mode=mode, clip=True)))

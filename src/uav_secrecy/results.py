@@ -1,0 +1,55 @@
+"""Result objects: plain dataclasses that serialise to JSON (SciPy ``OptimizeResult`` in spirit)."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from typing import Any
+
+import numpy as np
+
+__all__ = ["ResultBase", "to_jsonable"]
+
+
+def to_jsonable(value: Any) -> Any:
+    """Convert numpy arrays/scalars, dataclasses and nested containers to JSON-safe Python objects.
+
+    Non-finite floats become ``None`` so the output is strict JSON.
+    """
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        if hasattr(value, "to_dict"):
+            return value.to_dict()
+        return {f.name: to_jsonable(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    if isinstance(value, np.ndarray):
+        return to_jsonable(value.tolist())
+    if isinstance(value, (np.floating, float)):
+        v = float(value)
+        return v if math.isfinite(v) else None
+    if isinstance(value, (np.integer,)):
+        return int(value)
+    if isinstance(value, (np.bool_,)):
+        return bool(value)
+    if isinstance(value, dict):
+        return {str(k): to_jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [to_jsonable(v) for v in value]
+    return value
+
+
+class ResultBase:
+    """Mixin for result dataclasses: ``to_dict()``, ``to_json()``.
+
+    Fields whose dataclass metadata has ``{"json": False}`` are left out of the dict.
+    """
+
+    def to_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for f in dataclasses.fields(self):  # type: ignore[arg-type]
+            if f.metadata.get("json", True) is False:
+                continue
+            out[f.name] = to_jsonable(getattr(self, f.name))
+        return out
+
+    def to_json(self, indent: int | None = 2) -> str:
+        return json.dumps(self.to_dict(), indent=indent, allow_nan=False)

@@ -1,0 +1,544 @@
+"""Scenario files: a validated, immutable description of one secure-UAV setting.
+
+A scenario is read from TOML (units in the key names) or from a built-in preset
+(``"paper"``: the Section V values of Yao & Xu). Every key is checked; bad input
+raises :class:`ScenarioError` whose message is one line naming the key and the fix.
+
+Link budget
+-----------
+The received SNR at the reference distance of 1 m is
+``P_dBm + reference_gain_db - noise_power_dbm`` (80 dB for the preset at 30 dBm:
+the paper's "beta_0 = -30 dBm" is a gain, -30 dB). Internally the channel
+power-to-noise ratio per watt at 1 m is ``snr_per_watt_at_1m = 1e3 * 10**((reference_gain_db - noise_power_dbm)/10)``
+so that ``g(q, z) = snr_per_watt_at_1m / d**alpha`` (eqs. (1)-(2) divided by sigma^2).
+"""
+
+from __future__ import annotations
+
+import copy
+import difflib
+import math
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any, Literal, Mapping
+
+import numpy as np
+
+EavesdropperMode = Literal["non-colluding", "colluding"]
+EAVESDROPPER_MODES: tuple[str, ...] = ("non-colluding", "colluding")
+PRESETS: tuple[str, ...] = ("paper",)
+
+__all__ = [
+    "EAVESDROPPER_MODES",
+    "PRESETS",
+    "ChannelConfig",
+    "MissionConfig",
+    "NodesConfig",
+    "Scenario",
+    "ScenarioError",
+    "UAVConfig",
+    "dbm_to_watt",
+    "load_scenario",
+    "watt_to_dbm",
+]
+
+
+class ScenarioError(ValueError):
+    """Invalid scenario input. ``str(err)`` is a single line naming the key and the fix."""
+
+    def __init__(self, key: str | None, message: str):
+        self.key = key
+        text = f"{key}: {message}" if key else message
+        super().__init__(" ".join(text.split()))
+
+
+def dbm_to_watt(dbm: float | np.ndarray) -> float | np.ndarray:
+    """Power in dBm to watts: ``10**((dBm - 30)/10)``."""
+    if np.ndim(dbm):
+        return 10.0 ** ((np.asarray(dbm, dtype=float) - 30.0) / 10.0)
+    return 10.0 ** ((float(dbm) - 30.0) / 10.0)
+
+
+def watt_to_dbm(watt: float | np.ndarray) -> float | np.ndarray:
+    """Power in watts to dBm."""
+    return 10.0 * np.log10(watt) + 30.0
+
+
+# --------------------------------------------------------------------------- #
+# Config sections
+# --------------------------------------------------------------------------- #
+@dataclass(frozen=True)
+class ChannelConfig:
+    """LoS air-to-ground channel, eqs. (1)-(2).
+
+    Parameters
+    ----------
+    path_loss_exponent : float
+        alpha in [2, 4].
+    reference_gain_db : float
+        beta_0, channel power gain at 1 m, in dB (negative).
+    noise_power_dbm : float
+        sigma^2, receiver noise power in dBm.
+    """
+
+    path_loss_exponent: float
+    reference_gain_db: float
+    noise_power_dbm: float
+
+    @property
+    def snr_per_watt_at_1m(self) -> float:
+        """beta_0 / sigma^2 with the power in watts: SNR at 1 m for 1 W transmit power."""
+        return 1e3 * 10.0 ** ((self.reference_gain_db - self.noise_power_dbm) / 10.0)
+
+
+@dataclass(frozen=True, eq=False)
+class NodesConfig:
+    """Ground nodes: K >= 1 receivers (GRs) and J >= 0 eavesdroppers, horizontal positions in m.
+
+    ``receivers`` has shape (K, 2), ``eavesdroppers`` shape (J, 2); both are read-only arrays.
+    """
+
+    receivers: np.ndarray
+    eavesdroppers: np.ndarray
+    eavesdropper_mode: EavesdropperMode
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, NodesConfig):
+            return NotImplemented
+        return (
+            self.eavesdropper_mode == other.eavesdropper_mode
+            and np.array_equal(self.receivers, other.receivers)
+            and np.array_equal(self.eavesdroppers, other.eavesdroppers)
+        )
+
+    __hash__ = None  # type: ignore[assignment]
+
+    @property
+    def num_receivers(self) -> int:
+        return int(self.receivers.shape[0])
+
+    @property
+    def num_eavesdroppers(self) -> int:
+        return int(self.eavesdroppers.shape[0])
+
+
+@dataclass(frozen=True)
+class UAVConfig:
+    """UAV limits: altitude window [z_min, z_max] (m) and the quasi-stationary power cap P (dBm)."""
+
+    altitude_min_m: float
+    altitude_max_m: float
+    max_power_dbm: float
+
+    @property
+    def max_power_w(self) -> float:
+        return float(dbm_to_watt(self.max_power_dbm))
+
+
+@dataclass(frozen=True)
+class MissionConfig:
+    """Mobile mission, Section II.B: fixed start/end (x, y, z) in m, duration T, slot t_s,
+    speed limits (m/s), average and peak power (dBm)."""
+
+    start_m: tuple[float, float, float]
+    end_m: tuple[float, float, float]
+    duration_s: float
+    slot_s: float
+    max_speed_mps: float
+    max_climb_mps: float
+    max_descent_mps: float
+    average_power_dbm: float
+    peak_power_dbm: float
+
+    @property
+    def num_slots(self) -> int:
+        """N = T / t_s (validated to be an integer)."""
+        return int(round(self.duration_s / self.slot_s))
+
+    @property
+    def max_step_m(self) -> float:
+        """V = V~ t_s, largest horizontal move per slot (eq. 13)."""
+        return self.max_speed_mps * self.slot_s
+
+    @property
+    def max_climb_step_m(self) -> float:
+        return self.max_climb_mps * self.slot_s
+
+    @property
+    def max_descent_step_m(self) -> float:
+        return self.max_descent_mps * self.slot_s
+
+    @property
+    def average_power_w(self) -> float:
+        return float(dbm_to_watt(self.average_power_dbm))
+
+    @property
+    def peak_power_w(self) -> float:
+        return float(dbm_to_watt(self.peak_power_dbm))
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated, immutable scenario. Build it with :func:`load_scenario` or :meth:`from_dict`.
+
+    Example
+    -------
+    >>> sc = load_scenario("paper")
+    >>> sc.nodes.num_receivers, sc.mission.num_slots
+    (3, 100)
+    >>> sc.with_overrides({"nodes.eavesdropper_mode": "colluding"}).nodes.eavesdropper_mode
+    'colluding'
+    """
+
+    channel: ChannelConfig
+    nodes: NodesConfig
+    uav: UAVConfig
+    mission: MissionConfig | None = None
+    name: str = "custom"
+    source: str | None = field(default=None, compare=False)
+
+    # -- convenience -------------------------------------------------------- #
+    @property
+    def eavesdropper_mode(self) -> str:
+        return self.nodes.eavesdropper_mode
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-Python mapping in the TOML schema (round-trips through :meth:`from_dict`)."""
+        d: dict[str, Any] = {
+            "channel": {
+                "path_loss_exponent": self.channel.path_loss_exponent,
+                "reference_gain_db": self.channel.reference_gain_db,
+                "noise_power_dbm": self.channel.noise_power_dbm,
+            },
+            "nodes": {
+                "receivers": self.nodes.receivers.tolist(),
+                "eavesdroppers": self.nodes.eavesdroppers.tolist(),
+                "eavesdropper_mode": self.nodes.eavesdropper_mode,
+            },
+            "uav": {
+                "altitude_min_m": self.uav.altitude_min_m,
+                "altitude_max_m": self.uav.altitude_max_m,
+                "max_power_dbm": self.uav.max_power_dbm,
+            },
+        }
+        if self.mission is not None:
+            m = self.mission
+            d["mission"] = {
+                "start_m": list(m.start_m),
+                "end_m": list(m.end_m),
+                "duration_s": m.duration_s,
+                "slot_s": m.slot_s,
+                "max_speed_mps": m.max_speed_mps,
+                "max_climb_mps": m.max_climb_mps,
+                "max_descent_mps": m.max_descent_mps,
+                "average_power_dbm": m.average_power_dbm,
+                "peak_power_dbm": m.peak_power_dbm,
+            }
+        return d
+
+    def to_toml(self) -> str:
+        """The scenario as TOML text in the public schema."""
+        lines: list[str] = [f"# scenario {self.name}"]
+        for section, values in self.to_dict().items():
+            lines.append(f"\n[{section}]")
+            for key, value in values.items():
+                lines.append(f"{key} = {_toml_value(value)}")
+        return "\n".join(lines) + "\n"
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], *, name: str = "custom", source: str | None = None) -> "Scenario":
+        """Validate a mapping in the TOML schema; raises :class:`ScenarioError`."""
+        return _build(data, name=name, source=source)
+
+    def with_overrides(self, overrides: Mapping[str, Any]) -> "Scenario":
+        """A new validated scenario with dotted keys replaced, e.g. ``{"mission.duration_s": 41}``."""
+        data = copy.deepcopy(self.to_dict())
+        for dotted, value in overrides.items():
+            parts = dotted.split(".")
+            if len(parts) != 2 or parts[0] not in _SCHEMA:
+                raise ScenarioError(dotted, f"unknown scenario key; use one of {', '.join(_all_dotted_keys())}")
+            section, key = parts
+            if key not in _SCHEMA[section]:
+                raise ScenarioError(dotted, _unknown_key_hint(key, _SCHEMA[section]))
+            data.setdefault(section, {})[key] = value
+        return _build(data, name=self.name, source=self.source)
+
+    def with_mode(self, mode: str | None) -> "Scenario":
+        """Same scenario with another eavesdropper mode (``None`` keeps the current one)."""
+        if mode is None or mode == self.nodes.eavesdropper_mode:
+            return self
+        return self.with_overrides({"nodes.eavesdropper_mode": mode})
+
+
+# --------------------------------------------------------------------------- #
+# Loading
+# --------------------------------------------------------------------------- #
+def load_scenario(path_or_preset: str | Path | Scenario) -> Scenario:
+    """Load a scenario from a TOML file or a preset name (``"paper"``).
+
+    Parameters
+    ----------
+    path_or_preset : str | Path | Scenario
+        A preset name from :data:`PRESETS`, a path to a ``.toml`` file, or a scenario (returned as is).
+
+    Output
+    ------
+    Scenario
+        Validated and immutable.
+
+    Raises
+    ------
+    ScenarioError
+        Unknown preset, unreadable file or TOML, or any invalid key (one-line message).
+    """
+    if isinstance(path_or_preset, Scenario):
+        return path_or_preset
+    text_name = str(path_or_preset)
+    if isinstance(path_or_preset, str) and text_name in PRESETS:
+        text = resources.files("uav_secrecy.presets").joinpath(f"{text_name}.toml").read_text(encoding="utf-8")
+        return _build(_parse_toml(text, text_name), name=text_name, source=f"preset:{text_name}")
+    path = Path(path_or_preset)
+    if not path.exists():
+        if path.suffix == "" and "/" not in text_name:
+            raise ScenarioError(None, f"unknown preset or missing file '{text_name}'; presets: {', '.join(PRESETS)}, or give a path to a .toml scenario file")
+        raise ScenarioError(None, f"scenario file '{text_name}' does not exist; check the path or use a preset ({', '.join(PRESETS)})")
+    if path.is_dir():
+        raise ScenarioError(None, f"'{text_name}' is a directory; give a .toml scenario file")
+    try:
+        raw = path.read_bytes()
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ScenarioError(None, f"scenario file '{text_name}' is not UTF-8 text; save it as UTF-8 TOML") from None
+    except OSError as exc:
+        raise ScenarioError(None, f"cannot read scenario file '{text_name}' ({exc.strerror}); check permissions") from None
+    return _build(_parse_toml(text, text_name), name=path.stem, source=str(path))
+
+
+def _parse_toml(text: str, label: str) -> dict[str, Any]:
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(None, f"'{label}' is not valid TOML ({exc}); fix the syntax") from None
+
+
+# --------------------------------------------------------------------------- #
+# Validation
+# --------------------------------------------------------------------------- #
+_SCHEMA: dict[str, dict[str, str]] = {
+    "channel": {
+        "path_loss_exponent": "number in [2, 4]",
+        "reference_gain_db": "number (dB)",
+        "noise_power_dbm": "number (dBm)",
+    },
+    "nodes": {
+        "receivers": "list of [x, y] pairs in m",
+        "eavesdroppers": "list of [x, y] pairs in m (may be empty)",
+        "eavesdropper_mode": "'non-colluding' or 'colluding'",
+    },
+    "uav": {
+        "altitude_min_m": "positive number (m)",
+        "altitude_max_m": "positive number (m)",
+        "max_power_dbm": "number (dBm)",
+    },
+    "mission": {
+        "start_m": "[x, y, z] in m",
+        "end_m": "[x, y, z] in m",
+        "duration_s": "positive number (s)",
+        "slot_s": "positive number (s)",
+        "max_speed_mps": "positive number (m/s)",
+        "max_climb_mps": "non-negative number (m/s)",
+        "max_descent_mps": "non-negative number (m/s)",
+        "average_power_dbm": "number (dBm)",
+        "peak_power_dbm": "number (dBm)",
+    },
+}
+_OPTIONAL_SECTIONS = {"mission"}
+_IGNORED_SECTIONS = {"meta"}  # free-form: name, description, notes
+_MAX_NODES = 10_000
+_COORD_LIMIT = 1e7  # m; beyond this the float model loses meaning
+_POWER_DBM_RANGE = (-100.0, 100.0)
+_GAIN_DB_RANGE = (-300.0, 300.0)
+
+
+def _all_dotted_keys() -> list[str]:
+    return [f"{s}.{k}" for s, keys in _SCHEMA.items() for k in keys]
+
+
+def _unknown_key_hint(key: str, allowed: Mapping[str, str]) -> str:
+    close = difflib.get_close_matches(key, list(allowed), n=1)
+    hint = f"did you mean '{close[0]}'?" if close else f"allowed keys: {', '.join(allowed)}"
+    return f"unknown key; {hint}"
+
+
+def _number(value: Any, key: str, expect: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ScenarioError(key, f"expected {expect}, got {type(value).__name__} {value!r:.40}; write a plain number")
+    v = float(value)
+    if not math.isfinite(v):
+        raise ScenarioError(key, f"must be finite, got {value}; give a real number")
+    return v
+
+
+def _in_range(v: float, key: str, lo: float, hi: float, fix: str) -> float:
+    if not (lo <= v <= hi):
+        raise ScenarioError(key, f"{v:g} is outside [{lo:g}, {hi:g}]; {fix}")
+    return v
+
+
+def _positive(v: float, key: str, fix: str = "use a positive value") -> float:
+    if not v > 0:
+        raise ScenarioError(key, f"must be > 0, got {v:g}; {fix}")
+    return v
+
+
+def _points(value: Any, key: str, dim: int, *, allow_empty: bool) -> np.ndarray:
+    if not isinstance(value, list):
+        raise ScenarioError(key, f"expected a list of [x, y] pairs, got {type(value).__name__}; write e.g. [[0.0, 300.0]]")
+    if not value and not allow_empty:
+        raise ScenarioError(key, "is empty; give at least one [x, y] position")
+    if len(value) > _MAX_NODES:
+        raise ScenarioError(key, f"has {len(value)} entries; at most {_MAX_NODES} are supported")
+    out = np.empty((len(value), dim))
+    for i, item in enumerate(value):
+        if not isinstance(item, list) or len(item) != dim:
+            raise ScenarioError(f"{key}[{i}]", f"expected [x, y] (two numbers in m), got {item!r:.40}")
+        for c, coord in enumerate(item):
+            out[i, c] = _number(coord, f"{key}[{i}]", "a coordinate in m")
+            if abs(out[i, c]) > _COORD_LIMIT:
+                raise ScenarioError(f"{key}[{i}]", f"coordinate {coord:g} m is beyond ±{_COORD_LIMIT:g} m; use metres relative to a local origin")
+    # coincident nodes within one list are almost surely a typo (and make CoMP counting ambiguous)
+    if len(out) > 1:
+        diff = np.linalg.norm(out[:, None, :] - out[None, :, :], axis=-1) if len(out) <= 2000 else None
+        if diff is not None:
+            iu = np.triu_indices(len(out), 1)
+            close = np.nonzero(diff[iu] < 1e-6)[0]
+            if close.size:
+                i, j = iu[0][close[0]], iu[1][close[0]]
+                raise ScenarioError(key, f"entries {i} and {j} are at the same position {out[i].tolist()}; remove the duplicate or move one")
+        else:
+            uniq = np.unique(np.round(out, 6), axis=0)
+            if len(uniq) < len(out):
+                raise ScenarioError(key, "contains coincident positions; remove the duplicates")
+    out.setflags(write=False)
+    return out
+
+
+def _vector3(value: Any, key: str) -> tuple[float, float, float]:
+    if not isinstance(value, list) or len(value) != 3:
+        raise ScenarioError(key, f"expected [x, y, z] (three numbers in m), got {value!r:.40}")
+    vals = tuple(_number(v, key, "a coordinate in m") for v in value)
+    for v in vals:
+        if abs(v) > _COORD_LIMIT:
+            raise ScenarioError(key, f"coordinate {v:g} m is beyond ±{_COORD_LIMIT:g} m; use metres relative to a local origin")
+    return vals  # type: ignore[return-value]
+
+
+def _section(data: Mapping[str, Any], name: str) -> Mapping[str, Any]:
+    sec = data[name]
+    if not isinstance(sec, Mapping):
+        raise ScenarioError(name, f"must be a table [{name}], got {type(sec).__name__}")
+    for key in sec:
+        if key not in _SCHEMA[name]:
+            raise ScenarioError(f"{name}.{key}", _unknown_key_hint(key, _SCHEMA[name]))
+    for key, expect in _SCHEMA[name].items():
+        if key not in sec:
+            raise ScenarioError(f"{name}.{key}", f"missing; add {key} = <{expect}> to [{name}]")
+    return sec
+
+
+def _build(data: Mapping[str, Any], *, name: str, source: str | None) -> Scenario:
+    if not isinstance(data, Mapping):
+        raise ScenarioError(None, "scenario must be a TOML document with [channel], [nodes], [uav] tables")
+    for sec in data:
+        if sec not in _SCHEMA and sec not in _IGNORED_SECTIONS:
+            close = difflib.get_close_matches(str(sec), list(_SCHEMA), n=1)
+            hint = f"did you mean [{close[0]}]?" if close else f"allowed tables: {', '.join(f'[{s}]' for s in _SCHEMA)}"
+            raise ScenarioError(str(sec), f"unknown table; {hint}")
+    for sec in _SCHEMA:
+        if sec not in data and sec not in _OPTIONAL_SECTIONS:
+            raise ScenarioError(sec, f"missing table; add a [{sec}] table with {', '.join(_SCHEMA[sec])}")
+
+    # [channel]
+    ch = _section(data, "channel")
+    alpha = _number(ch["path_loss_exponent"], "channel.path_loss_exponent", "a number")
+    _in_range(alpha, "channel.path_loss_exponent", 2.0, 4.0, "the LoS model needs alpha in [2, 4]")
+    gain_db = _number(ch["reference_gain_db"], "channel.reference_gain_db", "a number in dB")
+    _in_range(gain_db, "channel.reference_gain_db", *_GAIN_DB_RANGE, "give beta_0 in dB, e.g. -30")
+    noise_dbm = _number(ch["noise_power_dbm"], "channel.noise_power_dbm", "a number in dBm")
+    _in_range(noise_dbm, "channel.noise_power_dbm", -300.0, 100.0, "give sigma^2 in dBm, e.g. -80")
+    channel = ChannelConfig(alpha, gain_db, noise_dbm)
+
+    # [nodes]
+    nd = _section(data, "nodes")
+    receivers = _points(nd["receivers"], "nodes.receivers", 2, allow_empty=False)
+    eavesdroppers = _points(nd["eavesdroppers"], "nodes.eavesdroppers", 2, allow_empty=True)
+    mode = nd["eavesdropper_mode"]
+    if mode not in EAVESDROPPER_MODES:
+        raise ScenarioError("nodes.eavesdropper_mode", f"unknown mode {mode!r:.40}; use 'non-colluding' or 'colluding'")
+    nodes = NodesConfig(receivers, eavesdroppers, mode)
+
+    # [uav]
+    uv = _section(data, "uav")
+    zmin = _positive(_number(uv["altitude_min_m"], "uav.altitude_min_m", "a number in m"), "uav.altitude_min_m",
+                     "the UAV flies above the ground (z > 0)")
+    zmax = _positive(_number(uv["altitude_max_m"], "uav.altitude_max_m", "a number in m"), "uav.altitude_max_m",
+                     "the UAV flies above the ground (z > 0)")
+    if zmin > zmax:
+        raise ScenarioError("uav.altitude_min_m", f"{zmin:g} m is above uav.altitude_max_m = {zmax:g} m; swap them or lower altitude_min_m")
+    if zmax > _COORD_LIMIT:
+        raise ScenarioError("uav.altitude_max_m", f"{zmax:g} m is beyond {_COORD_LIMIT:g} m; use a realistic altitude")
+    pmax = _number(uv["max_power_dbm"], "uav.max_power_dbm", "a number in dBm")
+    _in_range(pmax, "uav.max_power_dbm", *_POWER_DBM_RANGE, "give the power in dBm (30 dBm = 1 W)")
+    uav = UAVConfig(zmin, zmax, pmax)
+
+    mission = _build_mission(data, uav) if "mission" in data else None
+    return Scenario(channel=channel, nodes=nodes, uav=uav, mission=mission, name=name, source=source)
+
+
+def _build_mission(data: Mapping[str, Any], uav: UAVConfig) -> MissionConfig:
+    ms = _section(data, "mission")
+    start = _vector3(ms["start_m"], "mission.start_m")
+    end = _vector3(ms["end_m"], "mission.end_m")
+    for key, point in (("mission.start_m", start), ("mission.end_m", end)):
+        if not (uav.altitude_min_m - 1e-9 <= point[2] <= uav.altitude_max_m + 1e-9):
+            raise ScenarioError(key, f"altitude {point[2]:g} m is outside [uav.altitude_min_m, uav.altitude_max_m] = "
+                                     f"[{uav.altitude_min_m:g}, {uav.altitude_max_m:g}] m; move it into the altitude window")
+    duration = _positive(_number(ms["duration_s"], "mission.duration_s", "a number in s"), "mission.duration_s")
+    slot = _positive(_number(ms["slot_s"], "mission.slot_s", "a number in s"), "mission.slot_s")
+    ratio = duration / slot
+    if abs(ratio - round(ratio)) > 1e-6 * max(1.0, ratio):
+        lo = math.floor(ratio) * slot
+        raise ScenarioError("mission.duration_s", f"{duration:g} s is not a multiple of mission.slot_s = {slot:g} s; "
+                                                  f"use e.g. {max(lo, slot):g} or {lo + slot:g}")
+    if round(ratio) < 1:
+        raise ScenarioError("mission.duration_s", f"{duration:g} s is shorter than one slot ({slot:g} s); lengthen it")
+    if round(ratio) > 200_000:
+        raise ScenarioError("mission.slot_s", f"{int(round(ratio))} slots is too many (max 200000); use longer slots")
+    speed = _positive(_number(ms["max_speed_mps"], "mission.max_speed_mps", "a number in m/s"), "mission.max_speed_mps")
+    climb = _number(ms["max_climb_mps"], "mission.max_climb_mps", "a number in m/s")
+    descent = _number(ms["max_descent_mps"], "mission.max_descent_mps", "a number in m/s")
+    for key, v in (("mission.max_climb_mps", climb), ("mission.max_descent_mps", descent)):
+        if v < 0:
+            raise ScenarioError(key, f"must be >= 0, got {v:g}; give a speed magnitude in m/s")
+    p_ave = _number(ms["average_power_dbm"], "mission.average_power_dbm", "a number in dBm")
+    p_peak = _number(ms["peak_power_dbm"], "mission.peak_power_dbm", "a number in dBm")
+    _in_range(p_ave, "mission.average_power_dbm", *_POWER_DBM_RANGE, "give the power in dBm (30 dBm = 1 W)")
+    _in_range(p_peak, "mission.peak_power_dbm", *_POWER_DBM_RANGE, "give the power in dBm (30 dBm = 1 W)")
+    if p_ave > p_peak + 1e-12:
+        raise ScenarioError("mission.average_power_dbm", f"{p_ave:g} dBm is above mission.peak_power_dbm = {p_peak:g} dBm; "
+                                                         "the average power cannot exceed the peak power")
+    return MissionConfig(start, end, duration, slot, speed, climb, descent, p_ave, p_peak)
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)

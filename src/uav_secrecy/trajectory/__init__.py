@@ -1,0 +1,150 @@
+"""Trajectory optimisation under a given power plan (P2-I.4 / P2-II.4) by successive convex approximation.
+
+This package holds the problem data shared by every SCA back end:
+
+* :class:`TrajectoryProblem` -- the mobile problem in scaled units (lengths in hundreds of metres),
+  with the objective and a constraint checker.
+* ``reference`` -- the paper's surrogate (P2-I.7.m / P2-II.6.m) solved with CVXPY + Clarabel.
+
+Every back end exposes ``sca_step(problem, trajectory, power_w) -> SCAStep``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..channel import channel_gain, secrecy_rate_from_gains
+from ..scenario import Scenario, ScenarioError
+
+__all__ = ["LENGTH_UNIT_M", "SCAStep", "TrajectoryProblem"]
+
+#: Internal length unit (m). Distances are divided by it so solvers stay well conditioned.
+LENGTH_UNIT_M = 100.0
+
+
+@dataclass(frozen=True, eq=False)
+class TrajectoryProblem:
+    """Data of (P2-i) in scaled units (lengths in ``LENGTH_UNIT_M``).
+
+    Attributes
+    ----------
+    receivers, eavesdroppers : ``(K, 2)``, ``(J, 2)`` scaled horizontal positions.
+    alpha : path-loss exponent.
+    rho : SNR per watt at one length unit, ``snr_per_watt_at_1m / LENGTH_UNIT_M**alpha``.
+    mode : ``"non-colluding"`` or ``"colluding"``.
+    start, end : ``(3,)`` fixed q[0], z[0] and q[N+1], z[N+1] (scaled).
+    num_slots : N.
+    max_step, max_climb, max_descent : V, V_up, V_down per slot (scaled), eqs. (13)-(14).
+    z_min, z_max : altitude window (scaled).
+    fixed_altitude : scaled altitude for the 2D scheme (z[n] fixed), or None.
+    average_power_w, peak_power_w : P_ave and P_peak (W), eq. (15).
+    """
+
+    receivers: np.ndarray
+    eavesdroppers: np.ndarray
+    alpha: float
+    rho: float
+    mode: str
+    start: np.ndarray
+    end: np.ndarray
+    num_slots: int
+    max_step: float
+    max_climb: float
+    max_descent: float
+    z_min: float
+    z_max: float
+    average_power_w: float
+    peak_power_w: float
+    fixed_altitude: float | None = None
+
+    @classmethod
+    def from_scenario(cls, scenario: Scenario, mode: str | None = None,
+                      fixed_altitude_m: float | None = None) -> "TrajectoryProblem":
+        if scenario.mission is None:
+            raise ScenarioError("mission", "the scenario has no [mission] table; add one to plan a mobile flight")
+        m = scenario.mission
+        L = LENGTH_UNIT_M
+        ch = scenario.channel
+        return cls(
+            receivers=scenario.nodes.receivers / L,
+            eavesdroppers=scenario.nodes.eavesdroppers / L,
+            alpha=ch.path_loss_exponent,
+            rho=ch.snr_per_watt_at_1m / L ** ch.path_loss_exponent,
+            mode=scenario.nodes.eavesdropper_mode if mode is None else mode,
+            start=np.asarray(m.start_m, dtype=float) / L,
+            end=np.asarray(m.end_m, dtype=float) / L,
+            num_slots=m.num_slots,
+            max_step=m.max_step_m / L,
+            max_climb=m.max_climb_step_m / L,
+            max_descent=m.max_descent_step_m / L,
+            z_min=scenario.uav.altitude_min_m / L,
+            z_max=scenario.uav.altitude_max_m / L,
+            average_power_w=m.average_power_w,
+            peak_power_w=m.peak_power_w,
+            fixed_altitude=None if fixed_altitude_m is None else fixed_altitude_m / L,
+        )
+
+    # -- model in scaled units --------------------------------------------- #
+    def gains(self, trajectory: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(a, b)`` per slot: legitimate gain sum_k g_bk and eavesdropping gain (max or sum), 1/W."""
+        a = channel_gain(trajectory, self.receivers, self.alpha, self.rho).sum(axis=-1)
+        if self.eavesdroppers.shape[0] == 0:
+            return a, np.zeros_like(a)
+        g = channel_gain(trajectory, self.eavesdroppers, self.alpha, self.rho)
+        b = g.max(axis=-1) if self.mode == "non-colluding" else g.sum(axis=-1)
+        return a, b
+
+    def slot_rates(self, trajectory: np.ndarray, power_w: np.ndarray) -> np.ndarray:
+        """Per-slot secrecy rate with ``[.]^+`` (bps/Hz)."""
+        a, b = self.gains(trajectory)
+        return secrecy_rate_from_gains(a, b, power_w, clip=True)
+
+    def objective(self, trajectory: np.ndarray, power_w: np.ndarray) -> float:
+        """Average secrecy rate (P2-i objective), bps/Hz."""
+        return float(np.mean(self.slot_rates(trajectory, power_w)))
+
+    # -- constraints -------------------------------------------------------- #
+    def with_endpoints(self, trajectory: np.ndarray) -> np.ndarray:
+        """``(N+2, 3)``: q[0], slots 1..N, q[N+1]."""
+        return np.vstack([self.start, trajectory, self.end])
+
+    def violations(self, trajectory: np.ndarray, power_w: np.ndarray | None = None) -> dict[str, float]:
+        """Largest violation of each constraint (eqs. (13)-(15)), in metres / watts; <= 0 means satisfied."""
+        L = LENGTH_UNIT_M
+        full = self.with_endpoints(np.asarray(trajectory, dtype=float))
+        step = np.diff(full, axis=0)
+        out = {
+            "speed_m": float(np.max(np.linalg.norm(step[:, :2], axis=1) - self.max_step) * L),
+            "climb_m": float(np.max(step[:, 2] - self.max_climb) * L),
+            "descent_m": float(np.max(-step[:, 2] - self.max_descent) * L),
+            "altitude_min_m": float(np.max(self.z_min - full[1:-1, 2]) * L),
+            "altitude_max_m": float(np.max(full[1:-1, 2] - self.z_max) * L),
+        }
+        if self.fixed_altitude is not None:
+            out["fixed_altitude_m"] = float(np.max(np.abs(full[1:-1, 2] - self.fixed_altitude)) * L)
+        if power_w is not None:
+            p = np.asarray(power_w, dtype=float)
+            out["power_negative_w"] = float(np.max(-p))
+            out["power_peak_w"] = float(np.max(p - self.peak_power_w))
+            out["power_average_w"] = float(np.mean(p) - self.average_power_w)
+        return out
+
+    def is_feasible(self, trajectory: np.ndarray, power_w: np.ndarray | None = None, tol_m: float = 1e-6,
+                    tol_w: float = 1e-9) -> bool:
+        """All constraints hold to ``tol_m`` metres (trajectory) and ``tol_w`` watts (power)."""
+        v = self.violations(trajectory, power_w)
+        return all(val <= (tol_w if key.endswith("_w") else tol_m) for key, val in v.items())
+
+
+@dataclass
+class SCAStep:
+    """Outcome of one SCA step: the new trajectory (scaled, ``(N, 3)``), the surrogate's optimal
+    value (average of the lower bound, bps/Hz), a success flag and the solver's message."""
+
+    trajectory: np.ndarray
+    surrogate_value: float
+    success: bool
+    message: str
+    solve_time_s: float = 0.0
