@@ -403,7 +403,7 @@ def _points(value: Any, key: str, dim: int, *, allow_empty: bool) -> np.ndarray:
     out = np.empty((len(value), dim))
     for i, item in enumerate(value):
         if not isinstance(item, list) or len(item) != dim:
-            raise ScenarioError(f"{key}[{i}]", f"expected [x, y] (two numbers in m), got {item!r:.40}")
+            raise ScenarioError(f"{key}[{i}]", f"expected [x, y] (two numbers in m), got {item!r:.40}; write e.g. [0.0, 300.0]")
         for c, coord in enumerate(item):
             out[i, c] = _number(coord, f"{key}[{i}]", "a coordinate in m")
             if abs(out[i, c]) > _COORD_LIMIT:
@@ -427,7 +427,7 @@ def _points(value: Any, key: str, dim: int, *, allow_empty: bool) -> np.ndarray:
 
 def _vector3(value: Any, key: str) -> tuple[float, float, float]:
     if not isinstance(value, list) or len(value) != 3:
-        raise ScenarioError(key, f"expected [x, y, z] (three numbers in m), got {value!r:.40}")
+        raise ScenarioError(key, f"expected [x, y, z] (three numbers in m), got {value!r:.40}; write e.g. [0.0, 0.0, 200.0]")
     vals = tuple(_number(v, key, "a coordinate in m") for v in value)
     for v in vals:
         if abs(v) > _COORD_LIMIT:
