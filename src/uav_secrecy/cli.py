@@ -25,9 +25,8 @@ SCENARIO_HELP = "Scenario TOML file or preset name (paper)."
 def _atomic_write(path: Path, text: str) -> None:
     """Write ``text`` to ``path`` via a temporary file + rename: never a half-written file."""
     path = Path(path)
+    _check_out_dir(path)
     directory = path.parent if str(path.parent) else Path(".")
-    if not directory.is_dir():
-        raise ScenarioError("--out", f"directory '{directory}' does not exist; create it first or choose another path")
     fd, tmp = tempfile.mkstemp(dir=directory, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
@@ -37,6 +36,12 @@ def _atomic_write(path: Path, text: str) -> None:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def _check_out_dir(path: Path) -> None:
+    parent = Path(path).parent if str(Path(path).parent) else Path(".")
+    if not parent.is_dir():
+        raise ScenarioError("--out", f"directory '{parent}' does not exist; create it first or choose another path")
 
 
 def _echo_json(obj: dict) -> None:
@@ -107,6 +112,8 @@ def mobile(scenario: str, scheme: str, eavesdroppers: str | None, duration: floa
            altitude_m: float, as_json: bool, out: Path | None) -> None:
     """Joint 3D trajectory and power allocation (P2-I / P2-II) for one scheme."""
     sc = load_scenario(scenario)
+    if out is not None:
+        _check_out_dir(out)
     from .mobile import solve_mobile
 
     result = solve_mobile(sc, scheme=scheme, mode=eavesdroppers, duration_s=duration, method=method,
@@ -129,6 +136,73 @@ def mobile(scenario: str, scheme: str, eavesdroppers: str | None, duration: floa
     click.echo(f"  status                 {result.message} ({result.wall_time_s:.2f} s)")
     if out is not None:
         click.echo(f"  written                {out}")
+
+
+@app.command()
+@click.option("--scenario", "scenario", default="paper", show_default=True, help=SCENARIO_HELP)
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("reproduction"),
+              show_default=True, help="Output directory (figures, CSV, report.md/html, cache/).")
+@click.option("--quick", is_flag=True, help="Coarse smoke run (fewer points, coarser grids; < 60 s).")
+@click.option("--jobs", type=click.IntRange(1, 256), default=None, help="Worker processes [default: all cores].")
+@click.option("--method", default=None, help="Trajectory back end (default: fast when available).")
+@click.option("--json", "as_json", is_flag=True, help="Print a JSON summary instead of text.")
+def reproduce(scenario: str, out: Path, quick: bool, jobs: int | None, method: str | None, as_json: bool) -> None:
+    """Reproduce Figs. 2-10 of the paper: PNG/PDF/CSV per figure, report.md and report.html with checks."""
+    sc = load_scenario(scenario)
+    from .experiments import reproduce as run_reproduction
+
+    jobs = jobs or os.cpu_count() or 1
+    with _progress_bar("reproducing", enabled=not as_json) as advance:
+        report = run_reproduction(sc, out, quick=quick, jobs=jobs, method=method, progress=advance)
+    summary = {
+        "out_dir": str(report.out_dir), "quick": quick, "method": report.plan.method, "jobs": jobs,
+        "wall_time_s": report.wall_time_s, "cases": report.cases_total, "cases_cached": report.cases_cached,
+        "checks": [{"claim": c.claim, "passed": c.passed, "detail": c.detail} for c in report.checks],
+        "all_passed": report.all_passed, "files": report.files,
+    }
+    if as_json:
+        _echo_json(summary)
+        return
+    click.echo(f"Reproduced {len(report.figures)} figures into {report.out_dir}/ in {report.wall_time_s:.1f} s "
+               f"({report.cases_total} cases, {report.cases_cached} cached, method {report.plan.method})")
+    for c in report.checks:
+        click.echo(f"  {'PASS' if c.passed else 'FAIL'}  {c.claim}: {c.detail}")
+    click.echo(f"  report: {report.out_dir / 'report.md'}, {report.out_dir / 'report.html'}")
+
+
+class _progress_bar:
+    """A rich progress bar on stderr (``advance(done, total, label)``); silent when disabled or not a TTY."""
+
+    def __init__(self, description: str, enabled: bool = True):
+        self.description = description
+        self.enabled = enabled
+        self._progress = None
+        self._task = None
+
+    def __enter__(self):
+        if self.enabled:
+            from rich.console import Console
+            from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn,
+                                       TimeRemainingColumn)
+
+            console = Console(stderr=True)
+            self._progress = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                                      TimeElapsedColumn(), TimeRemainingColumn(), TextColumn("{task.fields[label]}"),
+                                      console=console, transient=not console.is_terminal)
+            self._progress.__enter__()
+        return self.advance
+
+    def advance(self, done: int, total: int, label: str = "") -> None:
+        if self._progress is None:
+            return
+        if self._task is None:
+            self._task = self._progress.add_task(self.description, total=total, label="")
+        self._progress.update(self._task, completed=done, total=total, label=label[:40])
+
+    def __exit__(self, *exc):
+        if self._progress is not None:
+            self._progress.__exit__(*exc)
+        return False
 
 
 # --------------------------------------------------------------------------- #

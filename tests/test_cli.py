@@ -1,0 +1,103 @@
+"""The CLI through the real console script: JSON contract, summaries, bad input (one line, exit 2)."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from conftest import run_cli
+
+
+def test_static_json_contract():
+    res = run_cli("static", "paper", "--json")
+    assert res.returncode == 0, res.stderr
+    out = json.loads(res.stdout)
+    for key in ("secrecy_rate_bps_hz", "position_m", "power_w", "eavesdropper_mode",
+                "benchmark_secrecy_rate_bps_hz", "benchmark_position_m"):
+        assert key in out
+    assert out["eavesdropper_mode"] == "non-colluding"
+    assert out["secrecy_rate_bps_hz"] == pytest.approx(2.4844, abs=1e-3)
+    assert out["position_m"] == pytest.approx([0.0, 434.9, 150.0], abs=1.0)
+    assert out["benchmark_secrecy_rate_bps_hz"] == pytest.approx(1.9671, abs=1e-3)
+
+
+def test_static_overrides_and_summary():
+    res = run_cli("static", "paper", "--eavesdroppers", "colluding", "--power-dbm", "10", "--json")
+    assert res.returncode == 0, res.stderr
+    out = json.loads(res.stdout)
+    assert out["eavesdropper_mode"] == "colluding"
+    assert out["secrecy_rate_bps_hz"] == pytest.approx(1.5214, abs=1e-3)
+    assert out["power_w"] == pytest.approx(0.01, rel=1e-6)
+    res = run_cli("static", "paper")
+    assert res.returncode == 0 and "optimal secrecy rate" in res.stdout and "2.484" in res.stdout
+
+
+def test_show_round_trips(tmp_path):
+    res = run_cli("show", "paper")
+    assert res.returncode == 0 and "80 dB" in res.stdout
+    path = tmp_path / "mine.toml"
+    path.write_text(res.stdout, encoding="utf-8")
+    again = run_cli("show", str(path))
+    assert again.returncode == 0 and again.stdout.splitlines()[1:] == res.stdout.splitlines()[1:]
+
+
+def test_mobile_json_contract(tmp_path):
+    out_file = tmp_path / "plan.json"
+    res = run_cli("mobile", "paper", "--scheme", "fhf-adaptive", "--duration", "41", "--json", "--out", str(out_file))
+    assert res.returncode == 0, res.stderr
+    out = json.loads(res.stdout)
+    for key in ("scheme", "eavesdropper_mode", "duration_s", "slots", "average_secrecy_rate_bps_hz",
+                "trajectory_m", "power_w", "secrecy_rate_bps_hz", "iterations", "converged", "wall_time_s"):
+        assert key in out
+    assert out["slots"] == 82 and len(out["trajectory_m"]) == 82 and len(out["power_w"]) == 82
+    assert out["average_secrecy_rate_bps_hz"] == pytest.approx(1.4434, abs=3e-3)
+    assert json.loads(out_file.read_text()) == out
+
+
+BAD = [
+    (["static", "nosuchpreset"], "unknown preset"),
+    (["static", "paper", "--eavesdroppers", "both"], "--eavesdroppers"),
+    (["static", "paper", "--power-dbm", "abc"], "--power-dbm"),
+    (["static", "paper", "--power-dbm", "nan"], "power"),
+    (["static", "paper", "--frobnicate"], "--frobnicate"),
+    (["mobile", "paper", "--duration", "40"], "40.5"),
+    (["mobile", "paper", "--duration", "41.3"], "mission.duration_s"),
+    (["mobile", "paper", "--scheme", "4d"], "--scheme"),
+    (["mobile", "paper", "--method", "magic"], "method"),
+    (["nosuchcommand"], "nosuchcommand"),
+]
+
+
+@pytest.mark.parametrize("args,needle", BAD)
+def test_bad_input_one_line_exit_2(args, needle):
+    res = run_cli(*args)
+    assert res.returncode == 2, (res.returncode, res.stdout, res.stderr)
+    lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1, res.stderr
+    assert lines[0].startswith("error: ") and needle in lines[0], lines[0]
+    assert "Traceback" not in res.stderr and res.stdout == ""
+
+
+def test_bad_scenario_files(tmp_path):
+    cases = {
+        "syntax.toml": ("[channel\n", "not valid TOML"),
+        "alpha.toml": (None, "channel.path_loss_exponent"),
+        "zorder.toml": (None, "uav.altitude_min_m"),
+    }
+    base = run_cli("show", "paper").stdout
+    for name, (text, needle) in cases.items():
+        if text is None:
+            text = base.replace("path_loss_exponent = 2.0", "path_loss_exponent = 4.5") if name == "alpha.toml" else \
+                base.replace("altitude_min_m = 150.0", "altitude_min_m = 260.0")
+        path = tmp_path / name
+        path.write_text(text, encoding="utf-8")
+        res = run_cli("static", str(path))
+        assert res.returncode == 2 and needle in res.stderr and len(res.stderr.strip().splitlines()) == 1, res.stderr
+
+
+def test_out_file_not_half_written(tmp_path):
+    target = tmp_path / "missing-dir" / "plan.json"
+    res = run_cli("mobile", "paper", "--scheme", "fhf-constant", "--duration", "41", "--out", str(target))
+    assert res.returncode == 2 and "--out" in res.stderr
+    assert not target.exists()
