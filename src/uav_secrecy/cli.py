@@ -147,7 +147,7 @@ def mobile(scenario: str, scheme: str, eavesdroppers: str | None, duration: floa
 @click.option("--method", default=None, help="Trajectory back end (default: fast when available).")
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON summary instead of text.")
 def reproduce(scenario: str, out: Path, quick: bool, jobs: int | None, method: str | None, as_json: bool) -> None:
-    """Reproduce Figs. 2-10 of the paper: PNG/PDF/CSV per figure, report.md and report.html with checks."""
+    """Reproduce every figure of the paper (Figs 2-10): PNG/PDF/CSV each, report.md/html with checks."""
     sc = load_scenario(scenario)
     from .experiments import reproduce as run_reproduction
 
@@ -203,6 +203,16 @@ class _progress_bar:
         if self._progress is not None:
             self._progress.__exit__(*exc)
         return False
+
+
+def _register_study_commands() -> None:
+    from .studies.cli import export, plot_study, sweep
+
+    for command in (sweep, export, plot_study):
+        app.add_command(command)
+
+
+_register_study_commands()
 
 
 # --------------------------------------------------------------------------- #

@@ -1,0 +1,334 @@
+"""Studies at scale (issue #7): spec validation, deterministic expansion, SQLite store with resume
+(including a sweep killed with SIGKILL), failure recording, export, Dask, plots.
+
+Most tests use ``fake_solve`` below (fast, deterministic, fails on purpose at ``uav.max_power_dbm = 13``)
+through the spec's ``study.solver``; one test runs the real solver on two tiny cases.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from uav_secrecy import ScenarioError
+from uav_secrecy.studies import Store, draw_topology, expand_cases, export_store, load_spec, plot_study, run_study
+from uav_secrecy.studies.cli import main as studies_main
+
+TESTS = Path(__file__).resolve().parent
+ROOT = TESTS.parent
+MODULE = Path(__file__).stem  # importable as a top-level module (tests/ is on sys.path)
+
+
+# --------------------------------------------------------------------------- #
+# A fake solver with the solve_mobile signature
+# --------------------------------------------------------------------------- #
+_BONUS = {"proposed": 0.30, "2d": 0.10, "fhf-adaptive": 0.05, "fhf-constant": 0.0}
+
+
+def fake_solve(scenario, scheme="proposed", mode=None, duration_s=None, *, method="reference",
+               fixed_altitude_m=200.0, **_):
+    delay = float(os.environ.get("UAV_FAKE_DELAY", "0"))
+    if delay:
+        time.sleep(delay)
+    if scenario.uav.max_power_dbm == 13.0 and scheme == "2d":
+        raise RuntimeError("fake failure at 13 dBm")
+    n = scenario.mission.num_slots
+    spread = float(np.linalg.norm(scenario.nodes.receivers.mean(0) - scenario.nodes.eavesdroppers.mean(0)))
+    rate = 0.5 + 0.02 * scenario.uav.max_power_dbm + _BONUS[scheme] + 1e-3 * spread
+    rate -= 0.2 * (scenario.eavesdropper_mode == "colluding")
+    traj = np.column_stack([np.linspace(0, 1, n), np.zeros(n), np.full(n, fixed_altitude_m)])
+    return {"scheme": scheme, "eavesdropper_mode": scenario.eavesdropper_mode, "method": method,
+            "duration_s": scenario.mission.duration_s, "slots": n, "average_secrecy_rate_bps_hz": rate,
+            "trajectory_m": traj, "power_w": np.ones(n), "secrecy_rate_bps_hz": np.full(n, rate), "iterations": 3,
+            "converged": True, "status": 0, "message": "fake", "wall_time_s": delay}
+
+
+FAKE_SPEC = f"""
+[study]
+name = "fake"
+base = "paper"
+schemes = ["proposed", "2d"]
+modes = ["non-colluding", "colluding"]
+solver = "{MODULE}:fake_solve"
+
+[grid]
+"uav.max_power_dbm" = [{{powers}}]
+"mission.duration_s" = [50.0]
+
+[topologies]
+count = {{count}}
+seed = 3
+region_m = [[-400.0, 400.0], [0.0, 600.0]]
+receivers = 3
+eavesdroppers = 2
+min_separation_m = 50.0
+"""
+
+
+def write_spec(tmp_path: Path, text: str = "", *, powers="20.0, 30.0", count=3, name="spec.toml") -> Path:
+    path = tmp_path / name
+    path.write_text(text or FAKE_SPEC.format(powers=powers, count=count), encoding="utf-8")
+    return path
+
+
+def sub_env(**extra) -> dict[str, str]:
+    env = dict(os.environ, MPLBACKEND="Agg", **extra)
+    env["PYTHONPATH"] = os.pathsep.join([str(TESTS), env.get("PYTHONPATH", "")]).strip(os.pathsep)
+    env.pop("UAV_SECRECY_DEBUG", None)
+    return env
+
+
+# --------------------------------------------------------------------------- #
+# Spec validation
+# --------------------------------------------------------------------------- #
+BASE = '[study]\nbase = "paper"\nschemes = ["proposed"]\n'
+
+
+@pytest.mark.parametrize("text, key, words", [
+    ("[studdy]\nbase='paper'\n", "studdy", "did you mean 'study'"),
+    (BASE + "shemes = ['2d']\n", "study.shemes", "did you mean 'schemes'"),
+    (BASE + "[grid]\n'mission.duraton_s' = [40.0]\n", "mission.duraton_s", "did you mean 'duration_s'"),
+    (BASE + "[grid]\n'foo.bar' = [1]\n", "foo.bar", "unknown scenario key"),
+    (BASE + "[grid]\n'mission.duration_s' = []\n", "mission.duration_s", "empty grid"),
+    (BASE + "[grid]\n'channel.path_loss_exponent' = [2.0, 5.0]\n", "path_loss_exponent", "outside [2, 4]"),
+    (BASE + "[grid]\n'mission.duration_s' = [30.0]\n", "mission.duration_s", "too short"),
+    ('[study]\nbase = "paper"\nschemes = ["3d"]\n', "study.schemes", "unknown value"),
+    ('[study]\nbase = "paper"\nmodes = []\n', "study.modes", "is empty"),
+    ('[study]\nbase = "nope.toml"\n', "study.base", "does not exist"),
+    ('[study]\nbase = "paper"\nmethods = ["warp"]\n', "study.methods", "not available"),
+    ('[study]\nbase = "paper"\nsolver = "no_such_mod:f"\n', "study.solver", "cannot import"),
+    (BASE + "[topologies]\ncount = 2\nregion_m = [[0.0, 100.0], [0.0, 100.0]]\nreceivers = 10\n"
+            "min_separation_m = 80.0\n", "topologies.min_receiver_separation_m", "cannot fit"),
+    (BASE + "[topologies]\ncount = 2\nregion_m = [[0.0, 100.0], [0.0, 100.0]]\nreceivers = 2\n"
+            "eavesdroppers = 1\nmin_receiver_eavesdropper_m = 500.0\n", "min_receiver_eavesdropper_m", "diagonal"),
+    (BASE + "[topologies]\ncount = 2\nregion_m = [[0.0, 100.0], [0.0, 100.0]]\nreceivers = 6\nmax_attempts = 3\n"
+            "min_separation_m = 45.0\n", "topologies.min_separation_m", "could not place"),
+    (BASE + "[topologies]\ncount = 2\nregion_m = [[100.0, 0.0], [0.0, 100.0]]\nreceivers = 2\n",
+     "topologies.region_m", "min < max"),
+    (BASE + "[topologies]\ncount = 2\nregion_m = [[0.0, 900.0], [0.0, 900.0]]\nreceivers = 2\n"
+            "[grid]\n'nodes.receivers' = [[[0.0, 1.0]]]\n", "nodes.receivers", "conflicts with [topologies]"),
+])
+def test_bad_specs_fail_before_any_work(tmp_path, text, key, words):
+    path = write_spec(tmp_path, text)
+    with pytest.raises(ScenarioError) as err:
+        load_spec(path)
+    msg = str(err.value)
+    assert "\n" not in msg and key in msg and words in msg, msg
+
+
+def test_bad_spec_cli_one_line_exit_2_and_no_store(tmp_path, capsys):
+    path = write_spec(tmp_path, BASE + "[grid]\n'mission.duration_s' = []\n")
+    store = tmp_path / "s.sqlite"
+    assert studies_main(["sweep", str(path), "--store", str(store)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: ") and len(err.splitlines()) == 1 and "empty grid" in err
+    assert not store.exists()
+
+
+# --------------------------------------------------------------------------- #
+# Deterministic expansion
+# --------------------------------------------------------------------------- #
+def test_expansion_is_deterministic_and_topologies_honour_separations(tmp_path):
+    a = expand_cases(load_spec(write_spec(tmp_path, count=5)))
+    b = expand_cases(load_spec(write_spec(tmp_path, count=5, name="again.toml")))
+    assert [c.key for c in a] == [c.key for c in b]
+    assert len(a) == 5 * 2 * 2 * 2 and len({c.key for c in a}) == len(a)
+    # topology i does not depend on count; all modes/schemes/grid points share it
+    small = expand_cases(load_spec(write_spec(tmp_path, count=2, name="small.toml")))
+    assert [c.key for c in small] == [c.key for c in a if c.topology < 2]
+    t0 = {json.dumps(json.loads(c.scenario_json)["nodes"]["receivers"]) for c in a if c.topology == 0}
+    assert len(t0) == 1
+    spec = load_spec(write_spec(tmp_path, count=5)).topologies
+    for i in range(20):
+        rec, eve = draw_topology(spec, 3, 2, i)
+        pts = np.vstack([rec, eve])
+        d = np.hypot(*(pts[:, None] - pts[None]).transpose(2, 0, 1))[np.triu_indices(5, 1)]
+        assert d.min() >= 50.0 - 1e-6
+        assert (pts[:, 0] >= -400).all() and (pts[:, 0] <= 400).all() and (pts[:, 1] >= 0).all()
+    other = draw_topology(type(spec)(**{**spec.__dict__, "seed": 4}), 3, 2, 0)
+    assert not np.allclose(other[0], draw_topology(spec, 3, 2, 0)[0])
+
+
+# --------------------------------------------------------------------------- #
+# Store, resume, failures, export
+# --------------------------------------------------------------------------- #
+def test_store_resume_failures_and_export(tmp_path):
+    spec = load_spec(write_spec(tmp_path, powers="13.0, 30.0", count=2))
+    cases = expand_cases(spec)
+    db = tmp_path / "s.sqlite"
+    with Store(db) as store:
+        from uav_secrecy.studies import run_cases
+
+        store.register_study(spec.name, spec.to_dict(), cases)
+        run_cases(cases[:5], store, jobs=1)  # a partial sweep
+        report = run_study(spec, store, jobs=2)
+        assert report.total == len(cases) == 16 and report.skipped == 5 and report.ran == 11
+        # failures (2d at 13 dBm) are recorded with their message and the sweep went on
+        assert report.summary["failed"] == 4 and report.summary["ok"] == 12
+        again = run_study(spec, store, jobs=2)
+        assert again.ran == 0 and again.skipped == 16
+        rows = list(store.rows(spec.name, arrays=True))
+    con = sqlite3.connect(db)
+    assert con.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
+    assert con.execute("SELECT COUNT(*), COUNT(DISTINCT case_key) FROM cases").fetchone() == (16, 16)
+    failed = con.execute("SELECT error_type, error, scheme FROM cases WHERE status='failed'").fetchall()
+    assert {f[2] for f in failed} == {"2d"} and all(f[0] == "RuntimeError" and "13 dBm" in f[1] for f in failed)
+    assert con.execute("SELECT value FROM meta WHERE key='schema_version'").fetchone()[0] == "1"
+    con.close()
+    ok = [r for r in rows if r["status"] == "ok"]
+    assert ok[0]["trajectory_m"].shape == (100, 3) and ok[0]["power_w"].shape == (100,)
+    assert ok[0]["package_version"] and ok[0]["case_time_s"] is not None
+    assert json.loads(ok[0]["scenario_json"])["uav"]["max_power_dbm"] == ok[0]["params"]["uav.max_power_dbm"]
+
+    with Store(db, create=False) as store:
+        out, n = export_store(store, tmp_path / "s.csv")
+        assert n == 16
+        with open(out, newline="") as fh:
+            table = list(csv.DictReader(fh))
+        assert len(table) == 16 and "uav.max_power_dbm" in table[0] and "gap" in table[0]
+        assert len(json.loads(table[0]["trajectory_m"])) == 100
+        try:
+            import pyarrow.parquet as pq
+        except ImportError:
+            with pytest.raises(ScenarioError, match="pip install"):
+                export_store(store, tmp_path / "s.parquet")
+        else:
+            out, n = export_store(store, tmp_path / "s.parquet")
+            t = pq.read_table(out)
+            assert t.num_rows == 16 and len(t.column("trajectory_m")[0].as_py()) == 100
+        # retrying failures replaces them; nothing is duplicated
+        retry = run_study(spec, store, jobs=1, retry_failed=True)
+        assert retry.ran == 4 and retry.failed == 4
+        assert store.count(spec.name) == {"ok": 12, "failed": 4}
+
+
+def test_sweep_killed_with_sigkill_then_resumed(tmp_path):
+    spec = write_spec(tmp_path, powers="20.0, 25.0, 30.0", count=4)  # 48 cases
+    db = tmp_path / "kill.sqlite"
+    cmd = [sys.executable, "-m", "uav_secrecy.studies.cli", "sweep", str(spec), "--store", str(db), "--jobs", "2",
+           "--no-progress"]
+    proc = subprocess.Popen(cmd, env=sub_env(UAV_FAKE_DELAY="0.15"), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            start_new_session=True)
+    deadline = time.time() + 30
+    n_before = 0
+    while time.time() < deadline:
+        time.sleep(0.1)
+        if db.exists():
+            try:
+                with sqlite3.connect(db, timeout=5) as con:
+                    n_before = con.execute("SELECT COUNT(*) FROM cases").fetchone()[0]
+            except sqlite3.OperationalError:
+                continue
+            if n_before >= 6:
+                break
+    os.killpg(proc.pid, signal.SIGKILL)  # the sweep and its pool workers, mid-sweep
+    proc.wait(timeout=10)
+    assert proc.returncode == -signal.SIGKILL
+    with sqlite3.connect(db) as con:
+        before = {r[0] for r in con.execute("SELECT case_key FROM cases")}
+    assert 6 <= len(before) < 48
+    done = subprocess.run(cmd, env=sub_env(), capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert f"{len(before)} already in" in done.stdout + done.stderr
+    with sqlite3.connect(db) as con:
+        keys = [r[0] for r in con.execute("SELECT case_key FROM cases")]
+        assert con.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
+    assert len(keys) == len(set(keys)) == 48 and before <= set(keys)
+    assert {c.key for c in expand_cases(load_spec(spec))} == set(keys)
+
+
+def test_dask_local_cluster(tmp_path):
+    pytest.importorskip("distributed")
+    from distributed import Client, LocalCluster
+
+    spec = load_spec(write_spec(tmp_path, powers="13.0, 30.0", count=2))
+    old = os.environ.get("PYTHONPATH")
+    os.environ["PYTHONPATH"] = os.pathsep.join(p for p in (str(TESTS), old) if p)  # workers import fake_solve
+    try:
+        with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+                Client(cluster) as client, Store(tmp_path / "d.sqlite") as store:
+            report = run_study(spec, store, dask=client)
+            assert report.backend == "dask" and report.ran == 16 and report.failed == 4
+            assert len({w for w in (r["worker"] for r in store.rows(spec.name))}) >= 1
+            assert run_study(spec, store, dask=client).ran == 0
+    finally:
+        if old is None:
+            os.environ.pop("PYTHONPATH", None)
+        else:
+            os.environ["PYTHONPATH"] = old
+
+
+def test_plots_and_cli_commands(tmp_path, capsys):
+    spec = write_spec(tmp_path, powers="20.0, 30.0", count=3)
+    db = tmp_path / "p.sqlite"
+    assert studies_main(["sweep", str(spec), "--store", str(db), "--jobs", "1", "--no-progress"]) == 0
+    out = capsys.readouterr().out
+    assert "24 run now (24 ok, 0 failed)" in out and "3D over 2D, non-colluding: median gain 0.2000" in out
+    assert studies_main(["sweep", str(spec), "--store", str(db), "--dry-run"]) == 0
+    assert "24 already in" in capsys.readouterr().out
+    assert studies_main(["plot-study", str(db), "--out", str(tmp_path / "fig")]) == 0
+    names = sorted(p.name for p in (tmp_path / "fig").iterdir())
+    assert names == ["gain_cdf.png", "rate_cdf.png", "rate_vs_uav.max_power_dbm.png".replace(".max", "_max")]
+    assert all((tmp_path / "fig" / n).stat().st_size > 5000 for n in names)
+    assert studies_main(["plot-study", str(db), "--out", str(tmp_path / "fig2"), "--x", "topology.receivers",
+                         "--format", "pdf"]) == 0
+    assert (tmp_path / "fig2" / "rate_vs_topology_receivers.pdf").exists()
+    assert studies_main(["plot-study", str(db), "--x", "uav.max_power"]) == 2
+    assert "did you mean 'uav.max_power_dbm'" in capsys.readouterr().err
+    assert studies_main(["export", str(tmp_path / "missing.sqlite"), "--out", str(tmp_path / "x.csv")]) == 2
+    assert studies_main(["export", str(db), "--out", str(tmp_path / "x.txt")]) == 2
+
+
+def test_real_solver_two_cases(tmp_path):
+    text = ('[study]\nname = "real"\nbase = "paper"\nschemes = ["proposed", "2d"]\nmodes = ["non-colluding"]\n'
+            '[solver]\nmax_iterations = 3\n[grid]\n"mission.duration_s" = [42.0]\n"mission.slot_s" = [1.0]\n')
+    spec = load_spec(write_spec(tmp_path, text))
+    with Store(tmp_path / "r.sqlite") as store:
+        report = run_study(spec, store, jobs=1)
+        assert report.ok == 2, report.failures
+        rows = list(store.rows("real", arrays=True))
+    assert all(r["trajectory_m"].shape == (42, 3) and math.isfinite(r["average_secrecy_rate_bps_hz"]) for r in rows)
+
+
+def test_main_cli_registration_if_present():
+    from uav_secrecy.cli import app
+
+    if "sweep" not in app.commands:
+        pytest.skip("sweep/export/plot-study not registered in uav_secrecy.cli yet")
+    assert {"sweep", "export", "plot-study"} <= set(app.commands)
+
+
+def test_keyboard_interrupt_keeps_finished_cases_and_exits_130(tmp_path):
+    spec = write_spec(tmp_path, powers="20.0, 30.0", count=6)  # 48 cases
+    db = tmp_path / "i.sqlite"
+    cmd = [sys.executable, "-m", "uav_secrecy.studies.cli", "sweep", str(spec), "--store", str(db), "--jobs", "2"]
+    proc = subprocess.Popen(cmd, env=sub_env(UAV_FAKE_DELAY="0.2"), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    deadline = time.time() + 30
+    while time.time() < deadline:
+        time.sleep(0.1)
+        try:
+            with sqlite3.connect(db, timeout=5) as con:
+                if con.execute("SELECT COUNT(*) FROM cases").fetchone()[0] >= 4:
+                    break
+        except sqlite3.OperationalError:
+            continue
+    proc.send_signal(signal.SIGINT)  # the parent only: it must stop its workers itself
+    out, err = proc.communicate(timeout=20)
+    assert proc.returncode == 130, err
+    assert "INTERRUPTED" in out and "rerun the same command to resume" in err
+    with sqlite3.connect(db) as con:
+        n = con.execute("SELECT COUNT(*) FROM cases").fetchone()[0]
+    assert 4 <= n < 48
