@@ -51,7 +51,7 @@ def test_mobile_json_contract(tmp_path):
                 "trajectory_m", "power_w", "secrecy_rate_bps_hz", "iterations", "converged", "wall_time_s"):
         assert key in out
     assert out["slots"] == 82 and len(out["trajectory_m"]) == 82 and len(out["power_w"]) == 82
-    assert out["average_secrecy_rate_bps_hz"] == pytest.approx(1.4434, abs=3e-3)
+    assert out["average_secrecy_rate_bps_hz"] >= 1.4434 * 0.998  # issue 3 reference value minus 0.2 %
     assert json.loads(out_file.read_text()) == out
 
 

@@ -19,7 +19,7 @@ Example
 >>> import numpy as np
 >>> alloc = optimal_power(np.array([4.0, 2.0, 0.5]), np.array([1.0, 0.5, 1.0]), 1.0, 4.0)
 >>> alloc.power_w.round(3), round(float(alloc.power_w.mean()), 12)
-(array([1.77 , 1.23 , 0.   ]), 1.0)
+(array([1.374, 1.626, 0.   ]), 1.0)
 """
 
 from __future__ import annotations

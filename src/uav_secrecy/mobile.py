@@ -1,0 +1,407 @@
+"""Mobile UAV: joint 3D trajectory and power allocation (P2-I / P2-II) and the paper's benchmarks.
+
+Schemes (Section V)
+-------------------
+``"proposed"``      alternating optimisation (AO) from the fly-hover-fly start: exact power step
+                    (eq. (28)), then one SCA trajectory step (P2-I.7.m / P2-II.6.m), repeated until
+                    the average secrecy rate improves by less than ``tol``.
+``"2d"``            the same with the altitude fixed (``fixed_altitude_m``, default 200 m).
+``"fhf-adaptive"``  fly-hover-fly trajectory (Remark 1) with the optimal power allocation.
+``"fhf-constant"``  fly-hover-fly trajectory with constant power ``P_ave``.
+
+Every reported rate is recomputed from the returned trajectory and power with the channel model
+(:func:`uav_secrecy.channel.secrecy_rate`, in metres); the solver's surrogate values are never reported
+as rates.
+
+Example
+-------
+>>> from uav_secrecy import load_scenario
+>>> res = solve_mobile(load_scenario("paper"), "fhf-adaptive", duration_s=41)
+>>> res.slots, round(res.average_secrecy_rate_bps_hz, 3)
+(82, 1.447)
+"""
+
+from __future__ import annotations
+
+import importlib
+import inspect
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterable, Sequence
+
+import numpy as np
+
+from .channel import secrecy_rate
+from .initial import check_feasibility, fly_hover_fly, hover_point
+from .power import constant_power, optimal_power
+from .results import ResultBase
+from .scenario import EAVESDROPPER_MODES, Scenario, ScenarioError, load_scenario
+from .trajectory import LENGTH_UNIT_M, SCAStep, TrajectoryProblem
+from .trajectory import reference as _reference
+
+__all__ = [
+    "SCHEMES",
+    "available_methods",
+    "MobileResult",
+    "register_method",
+    "solve_mobile",
+    "solve_schemes",
+]
+
+SCHEMES: tuple[str, ...] = ("proposed", "2d", "fhf-adaptive", "fhf-constant")
+
+#: SCA back ends: ``name -> sca_step(problem, trajectory, power_w[, *, solver]) -> SCAStep``.
+_METHODS: dict[str, Callable[..., SCAStep]] = {"reference": _reference.sca_step}
+#: back ends imported on first use (module must define ``sca_step``).
+_LAZY_METHODS: dict[str, str] = {"fast": "uav_secrecy.trajectory.fast"}
+
+# status codes of MobileResult
+STATUS_OK = 0
+STATUS_MAX_ITER = 1
+STATUS_DECREASE = 2
+STATUS_SOLVER_FAILED = 3
+STATUS_INFEASIBLE_STEP = 4
+
+_FEAS_TOL_M = 1e-6
+
+
+def register_method(name: str, sca_step: Callable[..., SCAStep]) -> None:
+    """Register an SCA back end under ``name`` (e.g. ``"fast"``) for ``solve_mobile(method=name)``.
+
+    ``sca_step(problem, trajectory, power_w, *, solver=...)`` must return an :class:`SCAStep` whose
+    surrogate is a lower bound of the objective tight at ``trajectory``; the AO loop checks the true
+    objective and the constraints of every step anyway.
+    """
+    if not isinstance(name, str) or not name:
+        raise ValueError("method name must be a non-empty string")
+    _METHODS[name] = sca_step
+
+
+def available_methods() -> tuple[str, ...]:
+    """Names of the SCA back ends: registered ones plus lazily imported ones (``"fast"``)."""
+    return tuple(_METHODS) + tuple(m for m in _LAZY_METHODS if m not in _METHODS)
+
+
+def _resolve_method(name: Any) -> Callable[..., SCAStep]:
+    if isinstance(name, str) and name in _METHODS:
+        return _METHODS[name]
+    if isinstance(name, str) and name in _LAZY_METHODS:
+        try:
+            module = importlib.import_module(_LAZY_METHODS[name])
+            fn = module.sca_step
+        except Exception as exc:  # noqa: BLE001 - report any import problem as one line
+            raise ScenarioError("method", f"back end {name!r} is unavailable ({type(exc).__name__}: {exc}); "
+                                          "use method='reference'") from None
+        register_method(name, fn)
+        return fn
+    raise _choice_error("method", name, available_methods())
+
+
+def _accepts_solver(fn: Callable[..., Any]) -> bool:
+    try:
+        params = inspect.signature(fn).parameters.values()
+    except (TypeError, ValueError):
+        return True
+    return any(p.name == "solver" or p.kind is inspect.Parameter.VAR_KEYWORD for p in params)
+
+
+@dataclass
+class MobileResult(ResultBase):
+    """Outcome of :func:`solve_mobile` (SI units; slots 1..N).
+
+    Attributes
+    ----------
+    scheme, eavesdropper_mode, method : what was solved and how.
+    duration_s, slot_s, slots : T, t_s and N.
+    average_secrecy_rate_bps_hz : (1/N) sum_n R(q[n], z[n], p[n]), recomputed from the plan below.
+    trajectory_m : ``(N, 3)`` UAV positions (m); ``start_m``/``end_m`` are q[0] and q[N+1].
+    power_w : ``(N,)`` transmit power (W); ``secrecy_rate_bps_hz`` : ``(N,)`` per-slot rate.
+    iterations : completed AO iterations (0 for the fly-hover-fly schemes).
+    converged : the AO stopped because the improvement fell below ``tol``.
+    status : 0 ok, 1 iteration limit, 2 SCA step decreased the objective (solver inaccuracy),
+        3 solver failure, 4 SCA step violated a constraint; the plan is the last feasible iterate.
+    message : one line explaining ``status``.
+    wall_time_s : total solve time; conic_solves : number of convex programs solved.
+    history : ``[{"iteration", "step": "power" | "trajectory", "objective"}]``, true objective (bps/Hz)
+        after each step; non-decreasing.
+    fixed_altitude_m : altitude of the 2D scheme (None otherwise); tol : AO tolerance (bps/Hz).
+    hover_point_m : the fly-hover-fly hover point (x, y) (m).
+    average_power_w : mean transmit power (W).
+    scenario : the (overridden) scenario, not serialised.
+    """
+
+    scheme: str
+    eavesdropper_mode: str
+    method: str
+    duration_s: float
+    slot_s: float
+    slots: int
+    average_secrecy_rate_bps_hz: float
+    trajectory_m: np.ndarray
+    power_w: np.ndarray
+    secrecy_rate_bps_hz: np.ndarray
+    start_m: np.ndarray
+    end_m: np.ndarray
+    iterations: int
+    converged: bool
+    status: int
+    message: str
+    wall_time_s: float
+    conic_solves: int
+    history: list[dict[str, Any]] = field(default_factory=list)
+    fixed_altitude_m: float | None = None
+    tol: float = 1e-4
+    hover_point_m: np.ndarray | None = None
+    average_power_w: float = float("nan")
+    scenario: Scenario | None = field(default=None, repr=False, compare=False, metadata={"json": False})
+
+    @property
+    def success(self) -> bool:
+        return self.status == STATUS_OK
+
+    @property
+    def time_s(self) -> np.ndarray:
+        """Time of each slot, ``n t_s`` for n = 1..N (s)."""
+        return np.arange(1, self.slots + 1) * self.slot_s
+
+    def full_trajectory_m(self) -> np.ndarray:
+        """``(N+2, 3)`` with the fixed start and end."""
+        return np.vstack([self.start_m, self.trajectory_m, self.end_m])
+
+    def plot(self, axes=None, *, save: str | Path | None = None):
+        """2x2 figure: horizontal trajectory (GRs, eavesdroppers, start, end marked), altitude, power and
+        secrecy rate versus time. Returns the figure. ``axes``: optional 2x2 array of matplotlib axes."""
+        import matplotlib.pyplot as plt  # lazy
+
+        if axes is None:
+            fig, axes = plt.subplots(2, 2, figsize=(11, 8), constrained_layout=True)
+        else:
+            axes = np.asarray(axes)
+            fig = axes.flat[0].figure
+        ax_xy, ax_z, ax_p, ax_r = np.asarray(axes).ravel()[:4]
+        full = self.full_trajectory_m()
+        t_full = np.arange(self.slots + 2) * self.slot_s
+        label = f"{self.scheme} ({self.eavesdropper_mode})"
+        ax_xy.plot(full[:, 0], full[:, 1], "-", color="C0", lw=1.2, label="trajectory")
+        ax_xy.plot(self.trajectory_m[:, 0], self.trajectory_m[:, 1], ".", color="C0", ms=3)
+        if self.scenario is not None:
+            rec = self.scenario.nodes.receivers
+            eve = self.scenario.nodes.eavesdroppers
+            ax_xy.plot(rec[:, 0], rec[:, 1], "^", color="C2", ms=9, label="GR")
+            if len(eve):
+                ax_xy.plot(eve[:, 0], eve[:, 1], "x", color="C3", ms=9, mew=2, label="eavesdropper")
+        ax_xy.plot(*self.start_m[:2], "o", color="k", ms=8, label="start")
+        ax_xy.plot(*self.end_m[:2], "s", color="k", mfc="none", ms=9, mew=1.5, label="end")
+        ax_xy.set_xlabel("x (m)")
+        ax_xy.set_ylabel("y (m)")
+        ax_xy.set_aspect("equal", adjustable="datalim")
+        ax_xy.set_title(f"{label}: {self.average_secrecy_rate_bps_hz:.4f} bps/Hz")
+        ax_xy.legend(loc="best", fontsize=8)
+
+        ax_z.plot(t_full, full[:, 2], "-", color="C1")
+        ax_z.set_xlabel("time (s)")
+        ax_z.set_ylabel("altitude z (m)")
+        if self.scenario is not None:
+            ax_z.axhline(self.scenario.uav.altitude_min_m, color="0.6", ls=":", lw=1)
+            ax_z.axhline(self.scenario.uav.altitude_max_m, color="0.6", ls=":", lw=1)
+
+        ax_p.step(self.time_s, self.power_w, where="mid", color="C4")
+        ax_p.set_xlabel("time (s)")
+        ax_p.set_ylabel("transmit power (W)")
+
+        ax_r.step(self.time_s, self.secrecy_rate_bps_hz, where="mid", color="C5")
+        ax_r.axhline(self.average_secrecy_rate_bps_hz, color="0.4", ls="--", lw=1, label="average")
+        ax_r.set_xlabel("time (s)")
+        ax_r.set_ylabel("secrecy rate (bps/Hz)")
+        ax_r.legend(loc="best", fontsize=8)
+        if save is not None:
+            fig.savefig(save)
+        return fig
+
+
+# --------------------------------------------------------------------------- #
+# Solver
+# --------------------------------------------------------------------------- #
+def _choice_error(option: str, value: Any, choices: Iterable[str]) -> ScenarioError:
+    return ScenarioError(option, f"unknown value {value!r:.40}; choose one of {', '.join(repr(c) for c in choices)}")
+
+
+def _prepare(scenario, scheme, mode, duration_s, method, fixed_altitude_m):
+    if scheme not in SCHEMES:
+        raise _choice_error("scheme", scheme, SCHEMES)
+    _resolve_method(method)
+    if mode is not None and mode not in EAVESDROPPER_MODES:
+        raise _choice_error("mode", mode, EAVESDROPPER_MODES)
+    scenario = load_scenario(scenario)
+    if scenario.mission is None:
+        raise ScenarioError("mission", "the scenario has no [mission] table; add one to plan a mobile flight")
+    if duration_s is not None:
+        scenario = scenario.with_overrides({"mission.duration_s": duration_s})
+    scenario = scenario.with_mode(mode)
+    fixed = None
+    if scheme == "2d":
+        if isinstance(fixed_altitude_m, bool) or not isinstance(fixed_altitude_m, (int, float, np.floating)):
+            raise ScenarioError("fixed_altitude_m", f"expected an altitude in m, got {fixed_altitude_m!r:.40}")
+        fixed = float(fixed_altitude_m)
+    check_feasibility(scenario, fixed_altitude_m=fixed)
+    return scenario, fixed
+
+
+def solve_mobile(scenario: Scenario | str | Path, scheme: str = "proposed", mode: str | None = None,
+                 duration_s: float | None = None, *, method: str = "reference", fixed_altitude_m: float = 200.0,
+                 tol: float = 1e-4, max_iterations: int = 200, solver: str = "CLARABEL",
+                 init: np.ndarray | None = None) -> MobileResult:
+    """Plan the mobile mission (P2-I / P2-II) with one of :data:`SCHEMES`.
+
+    Parameters
+    ----------
+    scenario : Scenario, preset name or TOML path (needs a ``[mission]`` table).
+    scheme : ``"proposed"`` | ``"2d"`` | ``"fhf-adaptive"`` | ``"fhf-constant"``.
+    mode : ``"non-colluding"`` | ``"colluding"`` | None (the scenario's mode).
+    duration_s : overrides ``mission.duration_s`` (validated; must be a multiple of the slot).
+    method : SCA back end (``"reference"``: CVXPY + Clarabel; see :func:`register_method`).
+    fixed_altitude_m : altitude of the ``"2d"`` scheme (m).
+    tol : AO stops when an iteration improves the average secrecy rate by less than this (bps/Hz).
+    max_iterations : AO iteration limit.
+    solver : CVXPY solver name for the SCA steps.
+    init : optional feasible initial trajectory ``(N, 3)`` in m (default: fly-hover-fly).
+
+    Output
+    ------
+    MobileResult (rates recomputed from the returned plan; the plan always satisfies eqs. (13)-(15)).
+
+    Raises
+    ------
+    ScenarioError
+        Unknown scheme/method/mode, bad duration, bad ``init``.
+    MissionInfeasibleError
+        The start and end cannot be connected within the duration (names the shortest feasible one),
+        or the 2D altitude is unusable.
+    """
+    t0 = time.perf_counter()
+    if not (isinstance(tol, (int, float)) and math.isfinite(tol) and tol >= 0):
+        raise ScenarioError("tol", f"expected a non-negative number, got {tol!r:.40}")
+    if isinstance(max_iterations, bool) or not isinstance(max_iterations, int) or max_iterations < 0:
+        raise ScenarioError("max_iterations", f"expected a non-negative integer, got {max_iterations!r:.40}")
+    scenario, fixed = _prepare(scenario, scheme, mode, duration_s, method, fixed_altitude_m)
+    mode = scenario.nodes.eavesdropper_mode
+    problem = TrajectoryProblem.from_scenario(scenario, mode=mode, fixed_altitude_m=fixed)
+    L = LENGTH_UNIT_M
+
+    if init is None:
+        traj = fly_hover_fly(problem)
+    else:
+        traj = np.array(init, dtype=float) / L
+        if traj.shape != (problem.num_slots, 3) or not np.all(np.isfinite(traj)):
+            raise ScenarioError("init", f"expected a finite ({problem.num_slots}, 3) trajectory in m, "
+                                        f"got shape {np.shape(init)}")
+        if fixed is not None:
+            traj[:, 2] = problem.fixed_altitude
+        if not problem.is_feasible(traj, tol_m=_FEAS_TOL_M):
+            bad = {k: v for k, v in problem.violations(traj).items() if v > _FEAS_TOL_M}
+            raise ScenarioError("init", f"initial trajectory violates {', '.join(f'{k} by {v:.3g}' for k, v in bad.items())}; "
+                                        "give a feasible trajectory or leave init=None")
+
+    def power_step(x: np.ndarray) -> np.ndarray:
+        a, b = problem.gains(x)
+        return optimal_power(a, b, problem.average_power_w, problem.peak_power_w).power_w
+
+    history: list[dict[str, Any]] = []
+    conic = 0
+    iterations = 0
+    status, converged = STATUS_OK, False
+    if scheme == "fhf-constant":
+        power = constant_power(problem.num_slots, problem.average_power_w)
+        message = "fly-hover-fly trajectory with constant power P_ave"
+        history.append({"iteration": 0, "step": "power", "objective": problem.objective(traj, power)})
+    else:
+        power = power_step(traj)
+        obj = problem.objective(traj, power)
+        history.append({"iteration": 0, "step": "power", "objective": obj})
+        message = "fly-hover-fly trajectory with optimal power allocation"
+        if scheme in ("proposed", "2d"):
+            sca_fn = _resolve_method(method)
+            sca_kwargs = {"solver": solver} if _accepts_solver(sca_fn) else {}
+            status, message = STATUS_MAX_ITER, f"iteration limit {max_iterations} reached before the improvement fell below tol={tol:g}"
+            for it in range(1, max_iterations + 1):
+                step = sca_fn(problem, traj, power, **sca_kwargs)
+                conic += 1
+                if not step.success:
+                    status, message = STATUS_SOLVER_FAILED, f"SCA step {it} failed ({step.message}); kept iterate {it - 1}"
+                    break
+                new = np.asarray(step.trajectory, dtype=float)
+                if new.shape != traj.shape or not np.all(np.isfinite(new)) or not problem.is_feasible(new, tol_m=_FEAS_TOL_M):
+                    status, message = STATUS_INFEASIBLE_STEP, f"SCA step {it} returned an infeasible trajectory; kept iterate {it - 1}"
+                    break
+                new_obj = problem.objective(new, power)
+                if new_obj < obj:
+                    drop = obj - new_obj
+                    if drop <= tol:
+                        status, converged = STATUS_OK, True
+                        message = f"converged after {it - 1} iteration(s): SCA step {it} could not improve (change {-drop:.2e})"
+                    else:
+                        status = STATUS_DECREASE
+                        message = f"SCA step {it} decreased the objective by {drop:.3g} (solver inaccuracy); kept iterate {it - 1}"
+                    break
+                traj = new
+                history.append({"iteration": it, "step": "trajectory", "objective": new_obj})
+                new_power = power_step(traj)
+                pw_obj = problem.objective(traj, new_power)
+                if pw_obj >= new_obj:
+                    power = new_power
+                else:  # cannot happen for an exact power step; guard against rounding
+                    pw_obj = new_obj
+                history.append({"iteration": it, "step": "power", "objective": pw_obj})
+                iterations = it
+                improvement = pw_obj - obj
+                obj = pw_obj
+                if improvement < tol:
+                    status, converged = STATUS_OK, True
+                    message = f"converged after {it} iteration(s): improvement {improvement:.2e} < tol={tol:g}"
+                    break
+
+    traj_m = traj * L
+    if fixed is not None:
+        traj_m[:, 2] = fixed
+    rates = secrecy_rate(scenario, traj_m, power, mode=mode, clip=True)
+    m = scenario.mission
+    return MobileResult(
+        scheme=scheme,
+        eavesdropper_mode=mode,
+        method=method if scheme in ("proposed", "2d") else "none",
+        duration_s=float(m.duration_s),
+        slot_s=float(m.slot_s),
+        slots=int(problem.num_slots),
+        average_secrecy_rate_bps_hz=float(np.mean(rates)),
+        trajectory_m=traj_m,
+        power_w=np.asarray(power, dtype=float),
+        secrecy_rate_bps_hz=np.asarray(rates, dtype=float),
+        start_m=np.asarray(m.start_m, dtype=float),
+        end_m=np.asarray(m.end_m, dtype=float),
+        iterations=iterations,
+        converged=bool(converged),
+        status=int(status),
+        message=message,
+        wall_time_s=time.perf_counter() - t0,
+        conic_solves=conic,
+        history=history,
+        fixed_altitude_m=fixed,
+        tol=float(tol),
+        hover_point_m=hover_point(scenario.nodes.receivers),
+        average_power_w=float(np.mean(power)),
+        scenario=scenario,
+    )
+
+
+def solve_schemes(scenario: Scenario | str | Path, modes: Sequence[str] | None = None,
+                  schemes: Sequence[str] = SCHEMES, duration_s: float | None = None,
+                  **kwargs: Any) -> list[MobileResult]:
+    """Solve every (mode, scheme) pair; ``modes=None`` uses the scenario's mode. Extra keyword
+    arguments go to :func:`solve_mobile`. Returns results in (mode, scheme) order."""
+    scenario = load_scenario(scenario)
+    modes = [scenario.nodes.eavesdropper_mode] if modes is None else list(modes)
+    if isinstance(schemes, str):
+        schemes = [schemes]
+    return [solve_mobile(scenario, s, mode, duration_s, **kwargs) for mode in modes for s in schemes]

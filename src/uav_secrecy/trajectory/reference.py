@@ -1,0 +1,237 @@
+"""Reference SCA step: the paper's convex surrogate (P2-I.7.m) / (P2-II.6.m) solved with CVXPY.
+
+At the current point ``(q^m, z^m)`` and for a fixed power plan ``p`` the surrogate of slot ``n`` is
+
+* legitimate part, eq. (33): the first-order expansion of ``log2(1 + sum_k c_n / zeta_k)`` in
+  ``zeta_k`` (a convex function of ``zeta``, so the expansion is a global under-estimator), with
+  ``zeta_k >= (||q - w_k||^2 + z^2)^(alpha/2)`` (convex; the bound decreases in ``zeta_k`` so the
+  constraint is tight at the optimum); ``c_n = rho p_n``;
+* eavesdropping part, eq. (34): ``eta_j <= E_lb_j``, the tangent plane of the convex
+  ``(||q - w_j||^2 + z^2)^(alpha/2)`` at the current point, so
+  ``-log2(1 + c_n / eta_j) >= ... `` is written as ``-logistic(log c_n - log E_lb_j) / ln 2``
+  (Type-I, epigraph ``r[n]`` over all ``j``) or ``-log_sum_exp([0, log c_n - log E_lb_j]) / ln 2``
+  (Type-II).
+
+Each slot's surrogate is a global lower bound of its ``R-bar`` that is tight at the current point.
+Slots with ``p_n = 0`` or a non-positive current ``R-bar`` contribute the constant 0, which is a tight
+lower bound of ``[R-bar]^+`` there; hence the surrogate value at the current point equals the true
+objective, and the true objective never decreases from one step to the next (up to solver accuracy).
+
+Example
+-------
+>>> from uav_secrecy import load_scenario
+>>> from uav_secrecy.trajectory import TrajectoryProblem
+>>> from uav_secrecy.initial import fly_hover_fly
+>>> from uav_secrecy.power import optimal_power
+>>> prob = TrajectoryProblem.from_scenario(load_scenario("paper").with_overrides({"mission.duration_s": 41}))
+>>> q0 = fly_hover_fly(prob)
+>>> p = optimal_power(*prob.gains(q0), prob.average_power_w, prob.peak_power_w).power_w
+>>> step = sca_step(prob, q0, p)
+>>> step.success and prob.objective(step.trajectory, p) >= prob.objective(q0, p)
+True
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+from dataclasses import dataclass
+
+import cvxpy as cp
+import numpy as np
+
+from ..initial import restore_feasibility
+from . import SCAStep, TrajectoryProblem
+
+__all__ = ["Linearisation", "linearise", "sca_step", "surrogate_slot_values", "surrogate_value"]
+
+_LN2 = math.log(2.0)
+_CLARABEL_RETRIES = [{"max_step_fraction": 0.9}, {"max_step_fraction": 0.7, "equilibrate_enable": False}]
+
+
+@dataclass
+class Linearisation:
+    """Constants of the surrogate at the current point, for the active slots ``idx``.
+
+    ``legit_const - sum_k legit_coef[:, k] * zeta_k`` is eq. (33) (bps/Hz);
+    ``E_lb_j = eve_grad[:, j] . (q, z) + eve_const[:, j]`` is eq. (34) (scaled length^alpha).
+    """
+
+    idx: np.ndarray          # (A,) active slot indices
+    log_c: np.ndarray        # (A,) log(rho p_n)
+    legit_const: np.ndarray  # (A,)
+    legit_coef: np.ndarray   # (A, K), >= 0
+    eve_grad: np.ndarray     # (A, J, 3)
+    eve_const: np.ndarray    # (A, J)
+
+
+def linearise(problem: TrajectoryProblem, point: np.ndarray, power_w: np.ndarray) -> Linearisation:
+    """Build eqs. (33)-(34) at ``point`` (scaled ``(N, 3)``) for the power plan ``power_w``."""
+    point = np.asarray(point, dtype=float)
+    p = np.asarray(power_w, dtype=float)
+    a, b = problem.gains(point)
+    rbar = (np.log1p(a * p) - np.log1p(b * p)) / _LN2
+    idx = np.nonzero((p > 0) & (rbar > 0))[0]
+    alpha = problem.alpha
+    pt = point[idx]
+    c = problem.rho * p[idx]
+    # legitimate: zeta_k^m = D_k^(alpha/2)
+    rec3 = np.column_stack([problem.receivers, np.zeros(len(problem.receivers))])
+    dk = ((pt[:, None, :] - rec3[None, :, :]) ** 2).sum(axis=-1)          # (A, K)
+    zeta_m = dk ** (alpha / 2)
+    s_m = (c[:, None] / zeta_m).sum(axis=1)
+    coef = c[:, None] / zeta_m ** 2 / (_LN2 * (1.0 + s_m[:, None]))
+    legit_const = np.log1p(s_m) / _LN2 + (coef * zeta_m).sum(axis=1)
+    # eavesdroppers: tangent plane of D_j^(alpha/2)
+    eve3 = np.column_stack([problem.eavesdroppers, np.zeros(len(problem.eavesdroppers))])
+    diff = pt[:, None, :] - eve3[None, :, :]                                # (A, J, 3)
+    dj = (diff ** 2).sum(axis=-1)                                           # (A, J)
+    scale = alpha * dj ** ((alpha - 2) / 2)
+    grad = scale[..., None] * diff                                          # (A, J, 3)
+    const = dj ** (alpha / 2) - (grad * pt[:, None, :]).sum(axis=-1)
+    return Linearisation(idx, np.log(c), legit_const, coef, grad, const)
+
+
+def surrogate_slot_values(problem: TrajectoryProblem, point: np.ndarray, power_w: np.ndarray,
+                          trajectory: np.ndarray, lin: Linearisation | None = None) -> np.ndarray:
+    """Per-slot surrogate (bps/Hz, ``(N,)``) at ``trajectory`` with the expansion taken at ``point``.
+
+    A global lower bound of the per-slot secrecy rate ``[R-bar]^+``, equal to it at ``point``;
+    ``-inf`` where a tangent plane ``E_lb`` is not positive.
+    """
+    lin = linearise(problem, point, power_w) if lin is None else lin
+    x = np.asarray(trajectory, dtype=float)[lin.idx]
+    out = np.zeros(problem.num_slots)
+    if lin.idx.size == 0:
+        return out
+    alpha = problem.alpha
+    rec3 = np.column_stack([problem.receivers, np.zeros(len(problem.receivers))])
+    zeta = (((x[:, None, :] - rec3[None, :, :]) ** 2).sum(axis=-1)) ** (alpha / 2)
+    legit = lin.legit_const - (lin.legit_coef * zeta).sum(axis=1)
+    if problem.eavesdroppers.shape[0] == 0:
+        out[lin.idx] = legit
+        return out
+    e_lb = (lin.eve_grad * x[:, None, :]).sum(axis=-1) + lin.eve_const      # (A, J)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = lin.log_c[:, None] - np.log(np.where(e_lb > 0, e_lb, np.nan))
+        if problem.mode == "non-colluding":
+            eve = np.logaddexp(0.0, t).max(axis=1) / _LN2
+        else:
+            eve = np.logaddexp.reduce(np.column_stack([np.zeros(len(t)), t]), axis=1) / _LN2
+    val = legit - eve
+    val[~np.all(e_lb > 0, axis=1)] = -np.inf
+    out[lin.idx] = val
+    return out
+
+
+def surrogate_value(problem: TrajectoryProblem, point: np.ndarray, power_w: np.ndarray,
+                    trajectory: np.ndarray) -> float:
+    """Average surrogate (bps/Hz) at ``trajectory``, expanded at ``point``; ``<= problem.objective``."""
+    return float(np.mean(surrogate_slot_values(problem, point, power_w, trajectory)))
+
+
+def _build(problem: TrajectoryProblem, lin: Linearisation):
+    n = problem.num_slots
+    alpha = problem.alpha
+    X = cp.Variable((n, 3), name="trajectory")
+    full = cp.vstack([problem.start[None, :], X, problem.end[None, :]])
+    steps = full[1:, :] - full[:-1, :]
+    cons = [
+        cp.norm(steps[:, :2], 2, axis=1) <= problem.max_step,
+        steps[:, 2] <= problem.max_climb,
+        -steps[:, 2] <= problem.max_descent,
+    ]
+    if problem.fixed_altitude is not None:
+        cons.append(X[:, 2] == problem.fixed_altitude)
+    else:
+        cons += [X[:, 2] >= problem.z_min, X[:, 2] <= problem.z_max]
+
+    A = lin.idx.size
+    if A == 0:
+        return cp.Problem(cp.Maximize(0), cons), X
+    Xa = X[lin.idx, :]
+    legit = lin.legit_const
+    for k, w in enumerate(problem.receivers):
+        W = np.tile(np.array([w[0], w[1], 0.0]), (A, 1))
+        zeta = cp.Variable(A, name=f"zeta_{k}")  # eq. (P23_1): zeta_k >= (||q - w_k||^2 + z^2)^(alpha/2)
+        if alpha == 2.0:
+            cons.append(zeta >= cp.sum(cp.square(Xa - W), axis=1))
+        else:  # exact power cone (approx=False): a rational approximation would break the bound
+            cons.append(zeta >= cp.power(cp.norm(Xa - W, 2, axis=1), alpha, approx=False))
+        legit = legit - cp.multiply(lin.legit_coef[:, k], zeta)
+    J = problem.eavesdroppers.shape[0]
+    if J == 0:
+        objective = cp.sum(legit) / n
+    else:
+        eve_terms = []
+        for j in range(J):
+            e_lb = cp.sum(cp.multiply(lin.eve_grad[:, j, :], Xa), axis=1) + lin.eve_const[:, j]
+            eve_terms.append(lin.log_c - cp.log(e_lb))
+        if problem.mode == "non-colluding":
+            r = cp.Variable(A, name="rate")
+            for t in eve_terms:
+                cons.append(r <= legit - cp.logistic(t) / _LN2)
+            objective = cp.sum(r) / n
+        else:
+            stacked = cp.vstack([np.zeros(A)] + eve_terms)   # (J+1, A)
+            objective = cp.sum(legit - cp.log_sum_exp(stacked, axis=0) / _LN2) / n
+    return cp.Problem(cp.Maximize(objective), cons), X
+
+
+def sca_step(problem: TrajectoryProblem, trajectory: np.ndarray, power_w: np.ndarray, *,
+             solver: str = "CLARABEL", **solver_options) -> SCAStep:
+    """One SCA step of the trajectory subproblem (P2-I.4)/(P2-II.4).
+
+    Parameters
+    ----------
+    problem : TrajectoryProblem (scaled units).
+    trajectory : ``(N, 3)`` scaled current point (slots 1..N), feasible.
+    power_w : ``(N,)`` transmit power (W), fixed in this step.
+    solver : CVXPY solver name (default Clarabel); extra keyword arguments go to ``Problem.solve``.
+
+    Output
+    ------
+    SCAStep
+        The surrogate's maximiser, cleaned of solver-level constraint violations by
+        :func:`uav_secrecy.initial.restore_feasibility` (altitude set exactly in the 2D scheme), and
+        the surrogate value there (bps/Hz, a lower bound of the true objective). On solver failure or a
+        non-finite result: ``success=False`` and the input trajectory.
+    """
+    t0 = time.perf_counter()
+    point = np.asarray(trajectory, dtype=float)
+    lin = linearise(problem, point, power_w)
+    if lin.idx.size == 0:
+        return SCAStep(point.copy(), 0.0, True, "no slot with positive power and rate: nothing to optimise",
+                       time.perf_counter() - t0)
+    prob, X = _build(problem, lin)
+    # Clarabel occasionally stalls ("InsufficientProgress") on badly scaled power-cone instances; a
+    # shorter interior-point step fixes that, so retry with a few conservative settings.
+    attempts = [dict(solver_options)]
+    if solver.upper() == "CLARABEL" and not solver_options:
+        attempts += _CLARABEL_RETRIES
+    failure = ""
+    for opts in attempts:
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                prob.solve(solver=solver, **opts)
+        except (cp.error.SolverError, ValueError, ArithmeticError) as exc:
+            failure = f"{solver} failed: {exc}"
+            continue
+        if prob.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) and X.value is not None:
+            break
+        failure = f"{solver} returned status '{prob.status}'"
+    else:
+        return SCAStep(point.copy(), float("nan"), False, failure, time.perf_counter() - t0)
+    status = prob.status
+    elapsed = time.perf_counter() - t0
+    new = np.array(X.value, dtype=float)
+    if not np.all(np.isfinite(new)):
+        return SCAStep(point.copy(), float("nan"), False, f"{solver} returned a non-finite trajectory", elapsed)
+    # the interior-point solution may violate a constraint by ~1e-8 (scaled); clean that up exactly
+    new = restore_feasibility(problem, new)
+    value = surrogate_value(problem, point, power_w, new)
+    if not math.isfinite(value):
+        return SCAStep(point.copy(), float("nan"), False, "surrogate is not finite at the solver's point", elapsed)
+    return SCAStep(new, value, True, f"{solver}: {status}", elapsed)
