@@ -12,9 +12,9 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e ".[test]"
 	touch $(STAMP)
 
-## Main job: reproduce the paper (figures, data, report) into ./reproduction
+## Main job: reproduce every figure of the paper (figures, CSV data, checked report) into ./reproduction
 demo: $(STAMP)
-	$(BIN)/uav-secrecy static paper
+	MPLBACKEND=Agg $(BIN)/uav-secrecy reproduce --out reproduction
 
 ## Whole test suite
 test: $(STAMP)

@@ -1,0 +1,275 @@
+"""The paper's Section V figures (Figs. 2-10): plotting and pgfplots-ready CSV data.
+
+Each ``figN_*`` function takes plain result dicts (``to_dict()`` of the solver results), writes
+``<name>.png``, ``<name>.pdf`` and ``<name>.csv`` into ``out`` and returns a :class:`Figure` record.
+Figures are sized for one paper column (3.5 in wide) with axis labels in units.
+"""
+
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterable, Sequence
+
+import numpy as np
+
+from ..scenario import Scenario
+
+__all__ = ["Figure", "COLUMN_WIDTH_IN", "SCHEME_LABELS", "MODE_LABELS"]
+
+COLUMN_WIDTH_IN = 3.5
+SCHEME_LABELS = {
+    "proposed": "3D trajectory, adaptive power (proposed)",
+    "2d": "2D trajectory, adaptive power",
+    "fhf-adaptive": "Fly-hover-fly, adaptive power",
+    "fhf-constant": "Fly-hover-fly, constant power",
+}
+SCHEME_STYLE = {
+    "proposed": dict(color="C3", marker="o"),
+    "2d": dict(color="C0", marker="s"),
+    "fhf-adaptive": dict(color="C2", marker="^"),
+    "fhf-constant": dict(color="C7", marker="v"),
+}
+MODE_LABELS = {"non-colluding": "non-colluding", "colluding": "colluding"}
+DURATION_STYLE = ["C0", "C1", "C3", "C4", "C5"]
+
+
+@dataclass
+class Figure:
+    """A written figure: its name (file stem), one-line caption and the files it produced."""
+
+    name: str
+    title: str
+    caption: str
+    files: list[str]
+
+
+# --------------------------------------------------------------------------- #
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    plt.rcParams.update({
+        "font.size": 7.5, "axes.labelsize": 7.5, "legend.fontsize": 6.2, "xtick.labelsize": 7,
+        "ytick.labelsize": 7, "axes.titlesize": 7.5, "lines.linewidth": 1.1, "lines.markersize": 3.5,
+        "figure.dpi": 100, "savefig.dpi": 220, "legend.framealpha": 0.85, "axes.grid": True,
+        "grid.alpha": 0.3, "pdf.fonttype": 42,
+    })
+    return plt
+
+
+def _save(fig, out: Path, name: str) -> list[str]:
+    files = []
+    for ext in ("png", "pdf"):
+        path = out / f"{name}.{ext}"
+        fig.savefig(path, bbox_inches="tight")
+        files.append(path.name)
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+    return files
+
+
+def _write_csv(out: Path, name: str, header: Sequence[str], rows: Iterable[Sequence[Any]]) -> str:
+    path = out / f"{name}.csv"
+    with path.open("w", newline="", encoding="utf-8") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(header)
+        for row in rows:
+            writer.writerow([f"{v:.6g}" if isinstance(v, float) else v for v in row])
+    return path.name
+
+
+def draw_nodes(ax, scenario: Scenario, start_end: bool = False) -> None:
+    """GRs (blue triangles), eavesdroppers (red crosses), and optionally mission start/end."""
+    r = scenario.nodes.receivers
+    ax.scatter(r[:, 0], r[:, 1], marker="^", s=28, color="tab:blue", edgecolor="k", linewidths=0.5, zorder=5,
+               label="GR")
+    e = scenario.nodes.eavesdroppers
+    if len(e):
+        ax.scatter(e[:, 0], e[:, 1], marker="X", s=30, color="tab:red", edgecolor="k", linewidths=0.5, zorder=5,
+                   label="eavesdropper")
+    if start_end and scenario.mission is not None:
+        s, t = scenario.mission.start_m, scenario.mission.end_m
+        ax.scatter([s[0]], [s[1]], marker="o", s=30, facecolor="white", edgecolor="k", linewidths=1.0, zorder=6,
+                   label="start")
+        ax.scatter([t[0]], [t[1]], marker="s", s=30, facecolor="k", edgecolor="k", zorder=6, label="end")
+
+
+# --------------------------------------------------------------------------- #
+REGION_NAMES = {0: "zero secrecy rate", 1: r"$z^* = z_{\min}$", 2: r"$z_{\min} < z^* < z_{\max}$",
+                3: r"$z^* = z_{\max}$"}
+REGION_COLOURS = {0: "#d9d9d9", 1: "#9ecae1", 2: "#ffffff", 3: "#fdae6b"}
+
+
+def fig2_region_map(out: Path, scenario: Scenario, region: dict[str, Any], mode: str, name: str) -> Figure:
+    """Fig. 2a/2b: optimal altitude region for every horizontal location (P1-I.2 / P1-II.2)."""
+    plt = _plt()
+    from matplotlib.colors import ListedColormap
+    from matplotlib.patches import Patch
+
+    x = np.asarray(region["x_m"])
+    y = np.asarray(region["y_m"])
+    codes = np.asarray(region["region"], dtype=int)
+    zopt = np.asarray(region["optimal_altitude_m"], dtype=float)
+    rate = np.asarray(region["secrecy_rate_bps_hz"], dtype=float)
+    fig, ax = plt.subplots(figsize=(COLUMN_WIDTH_IN, COLUMN_WIDTH_IN * 0.92))
+    cmap = ListedColormap([REGION_COLOURS[i] for i in range(4)])
+    dx = (x[1] - x[0]) / 2 if len(x) > 1 else 1
+    dy = (y[1] - y[0]) / 2 if len(y) > 1 else 1
+    ax.imshow(codes, origin="lower", cmap=cmap, vmin=-0.5, vmax=3.5, interpolation="nearest",
+              extent=(x[0] - dx, x[-1] + dx, y[0] - dy, y[-1] + dy), aspect="equal")
+    # region boundaries for legibility
+    ax.contour(x, y, codes, levels=[0.5, 1.5, 2.5], colors="k", linewidths=0.4)
+    draw_nodes(ax, scenario)
+    handles = [Patch(facecolor=REGION_COLOURS[i], edgecolor="k", linewidth=0.4, label=REGION_NAMES[i])
+               for i in (1, 2, 3, 0)]
+    node_handles, _ = ax.get_legend_handles_labels()
+    ax.legend(handles=handles + node_handles, loc="lower left", ncol=2)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title(f"Optimal altitude region, {MODE_LABELS[mode]} eavesdroppers")
+    files = _save(fig, out, name)
+    X, Y = np.meshgrid(x, y)
+    files.append(_write_csv(out, name, ["x_m", "y_m", "region", "optimal_altitude_m", "secrecy_rate_bps_hz"],
+                            zip(X.ravel().tolist(), Y.ravel().tolist(), codes.ravel().tolist(),
+                                zopt.ravel().tolist(), rate.ravel().tolist())))
+    counts = {REGION_NAMES[i]: int((codes == i).sum()) for i in range(4)}
+    caption = (f"Optimal altitude per horizontal location ({MODE_LABELS[mode]}): "
+               f"{counts[REGION_NAMES[1]]} cells at z_min, {counts[REGION_NAMES[2]]} interior, "
+               f"{counts[REGION_NAMES[3]]} at z_max, {counts[REGION_NAMES[0]]} with zero secrecy rate.")
+    return Figure(name, f"Fig. 2{'a' if mode == 'non-colluding' else 'b'}", caption, files)
+
+
+def fig3_locations(out: Path, scenario: Scenario, static: dict[str, list[dict[str, Any]]],
+                   powers: Sequence[float], name: str = "fig3") -> Figure:
+    """Fig. 3: optimal horizontal UAV location vs the maximum power P, both modes."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(COLUMN_WIDTH_IN, COLUMN_WIDTH_IN * 0.8))
+    draw_nodes(ax, scenario)
+    rows = []
+    for mode, marker, colour in (("non-colluding", "o", "C2"), ("colluding", "s", "C4")):
+        pos = np.array([r["position_m"] for r in static[mode]])
+        ax.plot(pos[:, 0], pos[:, 1], "-", color=colour, marker=marker, label=f"optimum, {mode}")
+        for p, (xx, yy, _) in zip(powers, pos):
+            if p in (min(powers), max(powers)):
+                ax.annotate(f"{p:g} dBm", (xx, yy), textcoords="offset points", xytext=(4, 3), fontsize=6)
+        rows += [[mode, float(p), float(r["position_m"][0]), float(r["position_m"][1]), float(r["position_m"][2]),
+                  float(r["secrecy_rate_bps_hz"])] for p, r in zip(powers, static[mode])]
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title("Optimal horizontal location vs P")
+    ax.legend(loc="best")
+    ax.set_aspect("equal", adjustable="datalim")
+    files = _save(fig, out, name)
+    files.append(_write_csv(out, name, ["mode", "power_dbm", "x_m", "y_m", "z_m", "secrecy_rate_bps_hz"], rows))
+    return Figure(name, "Fig. 3", f"Optimal quasi-stationary horizontal location for P = {min(powers):g}..{max(powers):g} "
+                                 "dBm; the altitude is z_min throughout.", files)
+
+
+def fig4_rate_vs_power(out: Path, static: dict[str, list[dict[str, Any]]], powers: Sequence[float],
+                       name: str = "fig4") -> Figure:
+    """Fig. 4: secrecy rate vs P, proposed placement vs the SNR-maximising benchmark."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(COLUMN_WIDTH_IN, COLUMN_WIDTH_IN * 0.72))
+    cols = {}
+    for mode, colour in (("non-colluding", "C2"), ("colluding", "C4")):
+        opt = [r["secrecy_rate_bps_hz"] for r in static[mode]]
+        bench = [r["benchmark_secrecy_rate_bps_hz"] for r in static[mode]]
+        ax.plot(powers, opt, "-o", color=colour, label=f"proposed, {mode}")
+        ax.plot(powers, bench, "--s", color=colour, mfc="white", label=f"SNR benchmark, {mode}")
+        cols[f"proposed_{mode}"] = opt
+        cols[f"benchmark_{mode}"] = bench
+    ax.set_xlabel("maximum transmit power P (dBm)")
+    ax.set_ylabel("secrecy rate (bps/Hz)")
+    ax.legend(loc="best")
+    files = _save(fig, out, name)
+    header = ["power_dbm"] + [k.replace("-", "_") for k in cols]
+    files.append(_write_csv(out, name, header, zip(list(map(float, powers)), *cols.values())))
+    return Figure(name, "Fig. 4", "Secrecy rate vs P: optimal placement against the SNR-maximising location, "
+                                 "both eavesdropper modes.", files)
+
+
+def _stride(slot_s: float, every_s: float = 2.5) -> int:
+    return max(1, int(round(every_s / slot_s)))
+
+
+def fig56_trajectories(out: Path, scenario: Scenario, mobile: dict[float, dict[str, Any]], mode: str,
+                       name: str) -> Figure:
+    """Figs. 5-6: horizontal trajectories of the proposed design for several T (markers every 2.5 s)."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(COLUMN_WIDTH_IN, COLUMN_WIDTH_IN * 0.95))
+    draw_nodes(ax, scenario, start_end=True)
+    rows = []
+    for i, (T, res) in enumerate(sorted(mobile.items())):
+        traj = np.asarray(res["trajectory_m"])
+        full = np.vstack([res["start_m"], traj, res["end_m"]])
+        k = _stride(res["slot_s"])
+        colour = DURATION_STYLE[i % len(DURATION_STYLE)]
+        ax.plot(full[:, 0], full[:, 1], "-", color=colour, lw=0.9)
+        ax.plot(full[::k, 0], full[::k, 1], "o", color=colour, ms=2.6, label=f"T = {T:g} s")
+        t = np.arange(len(full)) * res["slot_s"]
+        p = np.concatenate([[np.nan], res["power_w"], [np.nan]])
+        rows += [[float(T), int(n), float(t[n]), *map(float, full[n]), float(p[n])] for n in range(len(full))]
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title(f"Horizontal trajectories, {mode} eavesdroppers")
+    ax.legend(loc="best")
+    ax.set_aspect("equal", adjustable="datalim")
+    files = _save(fig, out, name)
+    files.append(_write_csv(out, name, ["duration_s", "slot", "time_s", "x_m", "y_m", "z_m", "power_w"], rows))
+    Ts = ", ".join(f"{T:g}" for T in sorted(mobile))
+    return Figure(name, "Fig. 5" if mode == "non-colluding" else "Fig. 6",
+                  f"Proposed horizontal trajectories ({mode}) for T = {Ts} s, markers every 2.5 s.", files)
+
+
+def fig78_altitude_power(out: Path, mobile: dict[float, dict[str, Any]], mode: str, name: str) -> Figure:
+    """Figs. 7-8: altitude and transmit power over time for several T."""
+    plt = _plt()
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(COLUMN_WIDTH_IN, COLUMN_WIDTH_IN * 1.05), sharex=True)
+    rows = []
+    for i, (T, res) in enumerate(sorted(mobile.items())):
+        traj = np.asarray(res["trajectory_m"])
+        t = np.arange(1, len(traj) + 1) * res["slot_s"]
+        colour = DURATION_STYLE[i % len(DURATION_STYLE)]
+        ax1.plot(t, traj[:, 2], "-", color=colour, label=f"T = {T:g} s")
+        ax2.step(t, res["power_w"], where="mid", color=colour, label=f"T = {T:g} s")
+        rows += [[float(T), float(tt), float(z), float(p)] for tt, z, p in zip(t, traj[:, 2], res["power_w"])]
+    ax1.set_ylabel("altitude z (m)")
+    ax2.set_ylabel("transmit power p (W)")
+    ax2.set_xlabel("time t (s)")
+    ax1.legend(loc="best")
+    ax1.set_title(f"Altitude and power, {mode} eavesdroppers")
+    files = _save(fig, out, name)
+    files.append(_write_csv(out, name, ["duration_s", "time_s", "altitude_m", "power_w"], rows))
+    return Figure(name, "Fig. 7" if mode == "non-colluding" else "Fig. 8",
+                  f"Altitude and transmit power of the proposed design over time ({mode}).", files)
+
+
+def fig910_rate_vs_duration(out: Path, rates: dict[str, dict[float, float]], mode: str, name: str,
+                            bound: dict[float, float] | None = None) -> Figure:
+    """Figs. 9-10: average secrecy rate vs the mission duration T, four schemes."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(COLUMN_WIDTH_IN, COLUMN_WIDTH_IN * 0.75))
+    durations = sorted(next(iter(rates.values())))
+    for scheme, series in rates.items():
+        ax.plot(durations, [series[T] for T in durations], "-", ms=3, label=SCHEME_LABELS[scheme],
+                **SCHEME_STYLE[scheme])
+    header = ["duration_s"] + [s.replace("-", "_") for s in rates]
+    columns = [[rates[s][T] for T in durations] for s in rates]
+    if bound:
+        ax.plot(durations, [bound[T] for T in durations], ":", color="k", label="upper bound")
+        header.append("upper_bound")
+        columns.append([bound[T] for T in durations])
+    ax.set_xlabel("mission duration T (s)")
+    ax.set_ylabel("average secrecy rate (bps/Hz)")
+    ax.set_title(f"{mode.capitalize()} eavesdroppers")
+    ax.legend(loc="best")
+    files = _save(fig, out, name)
+    files.append(_write_csv(out, name, header, zip(list(map(float, durations)), *columns)))
+    return Figure(name, "Fig. 9" if mode == "non-colluding" else "Fig. 10",
+                  f"Average secrecy rate vs T for the four schemes ({mode}), T = {durations[0]:g}..{durations[-1]:g} s.",
+                  files)
