@@ -44,7 +44,8 @@ def test_show_round_trips(tmp_path):
 
 def test_mobile_json_contract(tmp_path):
     out_file = tmp_path / "plan.json"
-    res = run_cli("mobile", "paper", "--scheme", "fhf-adaptive", "--duration", "41", "--json", "--out", str(out_file))
+    res = run_cli("mobile", "paper", "--scheme", "fhf-adaptive", "--duration", "41", "--json", "--out", str(out_file),
+                  "--bound-time", "5")
     assert res.returncode == 0, res.stderr
     out = json.loads(res.stdout)
     for key in ("scheme", "eavesdropper_mode", "duration_s", "slots", "average_secrecy_rate_bps_hz",
@@ -53,6 +54,19 @@ def test_mobile_json_contract(tmp_path):
     assert out["slots"] == 82 and len(out["trajectory_m"]) == 82 and len(out["power_w"]) == 82
     assert out["average_secrecy_rate_bps_hz"] >= 1.4434 * 0.998  # issue 3 reference value minus 0.2 %
     assert json.loads(out_file.read_text()) == out
+    assert out["upper_bound_bps_hz"] >= out["average_secrecy_rate_bps_hz"]
+    assert out["gap"] == pytest.approx(out["upper_bound_bps_hz"] / out["average_secrecy_rate_bps_hz"] - 1, rel=1e-9)
+
+
+def test_bound_command_and_no_bound():
+    res = run_cli("bound", "paper", "--duration", "41", "--eavesdroppers", "colluding", "--time-limit", "4", "--json")
+    assert res.returncode == 0, res.stderr
+    out = json.loads(res.stdout)
+    assert out["upper_bound_bps_hz"] >= 0.6570 * 0.998  # the reference plan's rate (issue 3 table)
+    assert out["upper_bound_bps_hz"] >= out["plan_rate_bps_hz"]
+    res = run_cli("mobile", "paper", "--scheme", "fhf-constant", "--duration", "41", "--no-bound", "--json")
+    out = json.loads(res.stdout)
+    assert out["upper_bound_bps_hz"] is None and out["gap"] is None and out["init"] == "fhf"
 
 
 BAD = [

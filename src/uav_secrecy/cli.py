@@ -19,6 +19,7 @@ from .scenario import ScenarioError, load_scenario
 EXIT_BAD_INPUT = 2
 MODES = ("non-colluding", "colluding")
 SCHEMES = ("proposed", "2d", "fhf-adaptive", "fhf-constant")
+INITS = ("fhf", "global", "best")
 SCENARIO_HELP = "Scenario TOML file or preset name (paper)."
 
 
@@ -105,11 +106,17 @@ def static(scenario: str, eavesdroppers: str | None, power_dbm: float | None, as
 @click.option("--duration", type=float, default=None, help="Override mission.duration_s (T, s).")
 @click.option("--method", default="reference", show_default=True, help="Trajectory back end (reference = CVXPY).")
 @click.option("--altitude-m", type=float, default=200.0, show_default=True, help="Fixed altitude of the 2d scheme (m).")
+@click.option("--init", type=click.Choice(INITS), default="fhf", show_default=True,
+              help="Initial trajectory: fly-hover-fly, global DP search, or the better of both.")
+@click.option("--bound/--no-bound", default=True, show_default=True,
+              help="Certify the plan with an upper bound and report the gap.")
+@click.option("--bound-time", type=click.FloatRange(0.1, 3600), default=30.0, show_default=True,
+              help="Time limit of the bound computation (s).")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of a summary.")
 @click.option("--out", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Also write the JSON result to this file (atomically).")
 def mobile(scenario: str, scheme: str, eavesdroppers: str | None, duration: float | None, method: str,
-           altitude_m: float, as_json: bool, out: Path | None) -> None:
+           altitude_m: float, init: str, bound: bool, bound_time: float, as_json: bool, out: Path | None) -> None:
     """Joint 3D trajectory and power allocation (P2-I / P2-II) for one scheme."""
     sc = load_scenario(scenario)
     if out is not None:
@@ -117,7 +124,7 @@ def mobile(scenario: str, scheme: str, eavesdroppers: str | None, duration: floa
     from .mobile import solve_mobile
 
     result = solve_mobile(sc, scheme=scheme, mode=eavesdroppers, duration_s=duration, method=method,
-                          fixed_altitude_m=altitude_m)
+                          fixed_altitude_m=altitude_m, init=init, bound=bound, bound_time_limit_s=bound_time)
     payload = result.to_dict()
     if out is not None:
         _atomic_write(out, json.dumps(payload, indent=2, allow_nan=False) + "\n")
@@ -127,6 +134,8 @@ def mobile(scenario: str, scheme: str, eavesdroppers: str | None, duration: floa
     click.echo(f"Mobile UAV, scenario '{sc.name}', scheme {result.scheme}, {result.eavesdropper_mode} eavesdroppers, "
                f"T = {result.duration_s:g} s ({result.slots} slots), method {result.method}")
     click.echo(f"  average secrecy rate   {result.average_secrecy_rate_bps_hz:.4f} bps/Hz")
+    if result.upper_bound_bps_hz is not None:
+        click.echo(f"  certified upper bound  {result.upper_bound_bps_hz:.4f} bps/Hz (gap {100 * result.gap:.2f} %)")
     p = result.power_w
     click.echo(f"  power                  mean {p.mean():.4g} W, peak {p.max():.4g} W, "
                f"{int((p <= 1e-12).sum())} silent slots")
@@ -136,6 +145,32 @@ def mobile(scenario: str, scheme: str, eavesdroppers: str | None, duration: floa
     click.echo(f"  status                 {result.message} ({result.wall_time_s:.2f} s)")
     if out is not None:
         click.echo(f"  written                {out}")
+
+
+@app.command()
+@click.argument("scenario")
+@click.option("--scheme", type=click.Choice(SCHEMES), default="proposed", show_default=True,
+              help="Bound the problem of this scheme (2d: fixed altitude; fhf schemes use the 3D bound).")
+@click.option("--eavesdroppers", type=click.Choice(MODES), default=None, help="Override nodes.eavesdropper_mode.")
+@click.option("--duration", type=float, default=None, help="Override mission.duration_s (T, s).")
+@click.option("--altitude-m", type=float, default=200.0, show_default=True, help="Fixed altitude of the 2d scheme (m).")
+@click.option("--tolerance", type=click.FloatRange(1e-4, 1.0), default=0.01, show_default=True,
+              help="Stop refining once the relative gap to the best plan found is below this.")
+@click.option("--time-limit", type=click.FloatRange(0.1, 3600), default=30.0, show_default=True,
+              help="Time limit (s).")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of a summary.")
+def bound(scenario: str, scheme: str, eavesdroppers: str | None, duration: float | None, altitude_m: float,
+          tolerance: float, time_limit: float, as_json: bool) -> None:
+    """Certified upper bound on the average secrecy rate of the mobile problem (and the best plan found)."""
+    sc = load_scenario(scenario)
+    from .bounds import upper_bound
+
+    result = upper_bound(sc, mode=eavesdroppers, duration_s=duration, scheme=scheme, fixed_altitude_m=altitude_m,
+                         tolerance=tolerance, time_limit_s=time_limit)
+    if as_json:
+        _echo_json(result.to_dict())
+        return
+    click.echo(result.summary())
 
 
 @app.command()

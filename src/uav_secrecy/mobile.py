@@ -129,6 +129,11 @@ class MobileResult(ResultBase):
     fixed_altitude_m : altitude of the 2D scheme (None otherwise); tol : AO tolerance (bps/Hz).
     hover_point_m : the fly-hover-fly hover point (x, y) (m).
     average_power_w : mean transmit power (W).
+    init : the initial trajectory used: ``"fhf"`` (Remark 1), ``"global"`` (DP start of
+        :mod:`uav_secrecy.global_init`) or ``"custom"``; with ``init="best"`` the better of the first two.
+    upper_bound_bps_hz : certified upper bound on the optimal average secrecy rate
+        (:func:`uav_secrecy.bounds.upper_bound`), when requested with ``bound=True``; else None.
+    gap : relative gap ``(upper_bound - average) / average`` (None without a bound).
     scenario : the (overridden) scenario, not serialised.
     """
 
@@ -155,6 +160,9 @@ class MobileResult(ResultBase):
     tol: float = 1e-4
     hover_point_m: np.ndarray | None = None
     average_power_w: float = float("nan")
+    init: str = "fhf"
+    upper_bound_bps_hz: float | None = None
+    gap: float | None = None
     scenario: Scenario | None = field(default=None, repr=False, compare=False, metadata={"json": False})
 
     @property
@@ -252,7 +260,8 @@ def _prepare(scenario, scheme, mode, duration_s, method, fixed_altitude_m):
 def solve_mobile(scenario: Scenario | str | Path, scheme: str = "proposed", mode: str | None = None,
                  duration_s: float | None = None, *, method: str = "reference", fixed_altitude_m: float = 200.0,
                  tol: float = 1e-4, max_iterations: int = 200, solver: str = "CLARABEL",
-                 init: np.ndarray | None = None) -> MobileResult:
+                 init: str | np.ndarray | None = "fhf", bound: bool = False,
+                 bound_time_limit_s: float = 30.0) -> MobileResult:
     """Plan the mobile mission (P2-I / P2-II) with one of :data:`SCHEMES`.
 
     Parameters
@@ -266,7 +275,11 @@ def solve_mobile(scenario: Scenario | str | Path, scheme: str = "proposed", mode
     tol : AO stops when an iteration improves the average secrecy rate by less than this (bps/Hz).
     max_iterations : AO iteration limit.
     solver : CVXPY solver name for the SCA steps.
-    init : optional feasible initial trajectory ``(N, 3)`` in m (default: fly-hover-fly).
+    init : ``"fhf"`` (fly-hover-fly, Remark 1; also ``None``), ``"global"`` (dynamic-programming start,
+        :func:`uav_secrecy.global_init.global_initial_trajectory`), ``"best"`` (solve from both, keep
+        the better; never worse than ``"fhf"``) or a feasible ``(N, 3)`` trajectory in m.
+        Only the ``proposed`` and ``2d`` schemes use it.
+    bound : also compute the certified upper bound and the gap (costs up to ``bound_time_limit_s``).
 
     Output
     ------
@@ -290,9 +303,37 @@ def solve_mobile(scenario: Scenario | str | Path, scheme: str = "proposed", mode
     problem = TrajectoryProblem.from_scenario(scenario, mode=mode, fixed_altitude_m=fixed)
     L = LENGTH_UNIT_M
 
-    if init is None:
+    if isinstance(init, str) and init == "best":
+        kwargs = dict(method=method, fixed_altitude_m=fixed_altitude_m, tol=tol, max_iterations=max_iterations,
+                      solver=solver)
+        best = solve_mobile(scenario, scheme, mode, None, init="fhf", **kwargs)
+        if scheme in ("proposed", "2d"):
+            other = solve_mobile(scenario, scheme, mode, None, init="global", **kwargs)
+            solves = best.conic_solves + other.conic_solves
+            if other.average_secrecy_rate_bps_hz > best.average_secrecy_rate_bps_hz:
+                best = other
+            best.conic_solves = solves
+        first = best
+        first.message += f" (init=best kept the {first.init} start)"
+        if bound:
+            _attach_bound(first, bound_time_limit_s)
+        first.wall_time_s = time.perf_counter() - t0
+        return first
+    init_name = "fhf"
+    if init is None or (isinstance(init, str) and init == "fhf"):
         traj = fly_hover_fly(problem)
+    elif isinstance(init, str) and init == "global":
+        init_name = "global"
+        if scheme in ("proposed", "2d"):
+            from .global_init import global_initial_trajectory
+
+            traj = global_initial_trajectory(problem)
+        else:
+            traj = fly_hover_fly(problem)
+    elif isinstance(init, str):
+        raise _choice_error("init", init, ("fhf", "global", "best"))
     else:
+        init_name = "custom"
         traj = np.array(init, dtype=float) / L
         if traj.shape != (problem.num_slots, 3) or not np.all(np.isfinite(traj)):
             raise ScenarioError("init", f"expected a finite ({problem.num_slots}, 3) trajectory in m, "
@@ -367,7 +408,7 @@ def solve_mobile(scenario: Scenario | str | Path, scheme: str = "proposed", mode
         traj_m[:, 2] = fixed
     rates = secrecy_rate(scenario, traj_m, power, mode=mode, clip=True)
     m = scenario.mission
-    return MobileResult(
+    result = MobileResult(
         scheme=scheme,
         eavesdropper_mode=mode,
         method=method if scheme in ("proposed", "2d") else "none",
@@ -391,8 +432,24 @@ def solve_mobile(scenario: Scenario | str | Path, scheme: str = "proposed", mode
         tol=float(tol),
         hover_point_m=hover_point(scenario.nodes.receivers),
         average_power_w=float(np.mean(power)),
+        init=init_name,
         scenario=scenario,
     )
+    if bound:
+        _attach_bound(result, bound_time_limit_s)
+        result.wall_time_s = time.perf_counter() - t0
+    return result
+
+
+def _attach_bound(result: MobileResult, time_limit_s: float) -> None:
+    """Fill ``upper_bound_bps_hz`` and ``gap`` from :func:`uav_secrecy.bounds.upper_bound`."""
+    from .bounds import relative_gap, upper_bound
+
+    ub = upper_bound(result.scenario, mode=result.eavesdropper_mode, scheme=result.scheme,
+                     fixed_altitude_m=result.fixed_altitude_m if result.fixed_altitude_m is not None else 200.0,
+                     plans=[result.trajectory_m], polish=False, time_limit_s=time_limit_s)
+    result.upper_bound_bps_hz = float(ub.upper_bound_bps_hz)
+    result.gap = float(relative_gap(ub.upper_bound_bps_hz, result.average_secrecy_rate_bps_hz))
 
 
 def solve_schemes(scenario: Scenario | str | Path, modes: Sequence[str] | None = None,

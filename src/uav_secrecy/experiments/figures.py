@@ -185,7 +185,7 @@ def fig4_rate_vs_power(out: Path, static: dict[str, list[dict[str, Any]]], power
         cols[f"benchmark_{mode}"] = bench
     ax.set_xlabel("maximum transmit power P (dBm)")
     ax.set_ylabel("secrecy rate (bps/Hz)")
-    ax.legend(loc="best")
+    ax.legend(loc="center right")
     files = _save(fig, out, name)
     header = ["power_dbm"] + [k.replace("-", "_") for k in cols]
     files.append(_write_csv(out, name, header, zip(list(map(float, powers)), *cols.values())))

@@ -39,6 +39,7 @@ class ReproductionPlan:
     rate_durations_s: tuple[float, ...]
     method: str
     quick: bool
+    bound_time_limit_s: float = 15.0
 
 
 def make_plan(scenario: Scenario, quick: bool = False, method: str | None = None) -> ReproductionPlan:
@@ -59,12 +60,12 @@ def make_plan(scenario: Scenario, quick: bool = False, method: str | None = None
         return ReproductionPlan(
             powers_dbm=(0.0, 10.0, 20.0, 30.0, 40.0), region_spacing_m=25.0,
             trajectory_durations_s=on_grid((41.0, 42.0, 50.0)),
-            rate_durations_s=on_grid((t_min, 50.0, 70.0, 100.0)), method=method, quick=True)
+            rate_durations_s=on_grid((t_min, 50.0, 70.0, 100.0)), method=method, quick=True, bound_time_limit_s=2.0)
     return ReproductionPlan(
         powers_dbm=tuple(float(p) for p in np.arange(0.0, 40.01, 2.5)), region_spacing_m=5.0,
         trajectory_durations_s=on_grid((41.0, 42.0, 50.0)),
         rate_durations_s=on_grid((t_min, 41.0, 42.0, 45.0, 50.0, 60.0, 70.0, 80.0, 90.0, 100.0)),
-        method=method, quick=False)
+        method=method, quick=False, bound_time_limit_s=15.0)
 
 
 @dataclass
@@ -87,6 +88,7 @@ class ReproductionReport:
     cases_total: int
     cases_cached: int
     files: list[str] = field(default_factory=list)
+    gaps: list[dict[str, Any]] = field(default_factory=list)
 
     @property
     def all_passed(self) -> bool:
@@ -98,7 +100,8 @@ def _cases(scenario: Scenario, plan: ReproductionPlan) -> dict[str, dict]:
     static = {m: [Case.make("static", scenario, mode=m, power_dbm=p) for p in plan.powers_dbm] for m in MODES}
     region = {m: Case.make("region", scenario, mode=m, spacing_m=plan.region_spacing_m) for m in MODES}
     durations = sorted(set(plan.trajectory_durations_s) | set(plan.rate_durations_s))
-    mobile = {(m, s, T): Case.make("mobile", scenario, mode=m, scheme=s, duration_s=T, method=plan.method)
+    mobile = {(m, s, T): Case.make("mobile", scenario, mode=m, scheme=s, duration_s=T, method=plan.method,
+                                   bound_time_s=plan.bound_time_limit_s if s == "proposed" else 0.0)
               for m in MODES for s in SCHEMES for T in durations
               if s == "proposed" or T in plan.rate_durations_s}
     return {"static": static, "region": region, "mobile": mobile}
@@ -230,6 +233,8 @@ def reproduce(scenario: Scenario | str = "paper", out_dir: Path | str = "reprodu
                      for T in plan.rate_durations_s} for s in SCHEMES} for m in MODES}
     trajectories = {m: {T: results[cases["mobile"][(m, "proposed", T)]] for T in plan.trajectory_durations_s}
                     for m in MODES}
+    bounds = {m: {T: results[cases["mobile"][(m, "proposed", T)]]["upper_bound_bps_hz"] for T in plan.rate_durations_s}
+              for m in MODES}
 
     figures = [
         fig2_region_map(out, scenario, region["non-colluding"], "non-colluding", "fig2a"),
@@ -240,13 +245,15 @@ def reproduce(scenario: Scenario | str = "paper", out_dir: Path | str = "reprodu
         fig56_trajectories(out, scenario, trajectories["colluding"], "colluding", "fig6"),
         fig78_altitude_power(out, trajectories["non-colluding"], "non-colluding", "fig7"),
         fig78_altitude_power(out, trajectories["colluding"], "colluding", "fig8"),
-        fig910_rate_vs_duration(out, rates["non-colluding"], "non-colluding", "fig9"),
-        fig910_rate_vs_duration(out, rates["colluding"], "colluding", "fig10"),
+        fig910_rate_vs_duration(out, rates["non-colluding"], "non-colluding", "fig9", bound=bounds["non-colluding"]),
+        fig910_rate_vs_duration(out, rates["colluding"], "colluding", "fig10", bound=bounds["colluding"]),
     ]
     checks = _checks(scenario, plan, static, region, rates, trajectories)
     headline = _headline(scenario, plan, static, rates)
+    gaps = [{"mode": m, "duration_s": T, "proposed": rates[m]["proposed"][T], "upper_bound": bounds[m][T],
+             "gap": bounds[m][T] / rates[m]["proposed"][T] - 1.0} for m in MODES for T in plan.rate_durations_s]
     report = ReproductionReport(out, plan, figures, checks, headline, time.perf_counter() - t0, len(flat),
-                                state["cached"])
+                                state["cached"], gaps=gaps)
     report.files = [f for fig in figures for f in fig.files] + _write_reports(report, scenario)
     return report
 
@@ -288,6 +295,11 @@ def _write_reports(report: ReproductionReport, scenario: Scenario) -> list[str]:
     lines += [f"| {'PASS' if c.passed else 'FAIL'} | {c.claim} | {c.detail} |" for c in report.checks]
     lines += ["", "## Headline numbers", "", "| quantity | value | benchmark / columns |", "|---|---|---|"]
     lines += [f"| {r['quantity']} | {r['value']} | {r['benchmark']} |" for r in report.headline]
+    lines += ["", f"## Optimality gap of the proposed design (certified upper bound, {plan.bound_time_limit_s:g} s "
+                  "time limit per bound)", "",
+              "| mode | T (s) | proposed (bps/Hz) | upper bound (bps/Hz) | gap |", "|---|---|---|---|---|"]
+    lines += [f"| {g['mode']} | {g['duration_s']:g} | {g['proposed']:.4f} | {g['upper_bound']:.4f} | "
+              f"{100 * g['gap']:.2f} % |" for g in report.gaps]
     lines += ["", "## Figures", ""]
     for fig in report.figures:
         lines += [f"### {fig.title} (`{fig.name}`)", "", fig.caption, "", f"![{fig.title}]({fig.name}.png)", "",
@@ -303,6 +315,8 @@ def _write_reports(report: ReproductionReport, scenario: Scenario) -> list[str]:
     figs = "".join(f"<figure><h3>{esc(f.title)}</h3><img src='{esc(f.name)}.png' alt='{esc(f.title)}'>"
                    f"<figcaption>{esc(f.caption)} " + " ".join(f"<a href='{esc(x)}'>{esc(x)}</a>" for x in f.files) +
                    "</figcaption></figure>" for f in report.figures)
+    gap_rows = "".join(f"<tr><td>{esc(g['mode'])}</td><td>{g['duration_s']:g}</td><td>{g['proposed']:.4f}</td>"
+                       f"<td>{g['upper_bound']:.4f}</td><td>{100 * g['gap']:.2f} %</td></tr>" for g in report.gaps)
     page = f"""<!doctype html><html lang="en"><head><meta charset="utf-8">
 <title>Reproduction of Yao &amp; Xu, Section V</title>
 <style>body{{font-family:sans-serif;max-width:60em;margin:auto;padding:1em}}table{{border-collapse:collapse}}
@@ -314,6 +328,8 @@ img{{width:100%}}</style></head><body>
 {report.cases_total} cases ({report.cases_cached} from cache) in {report.wall_time_s:.1f} s.</p>
 <h2>Checks: {n_pass}/{len(report.checks)} PASS</h2><table><tr><th>result</th><th>claim</th><th>detail</th></tr>{rows}</table>
 <h2>Headline numbers</h2><table><tr><th>quantity</th><th>value</th><th>benchmark / columns</th></tr>{head}</table>
+<h2>Optimality gap of the proposed design</h2><table><tr><th>mode</th><th>T (s)</th><th>proposed</th>
+<th>upper bound</th><th>gap</th></tr>{gap_rows}</table>
 <h2>Figures</h2>{figs}</body></html>
 """
     (report.out_dir / "report.html").write_text(page, encoding="utf-8")

@@ -1,0 +1,171 @@
+#!/usr/bin/env python
+"""Global-search start vs fly-hover-fly start (issue #6): writes docs/global_search.md.
+
+For the preset at the Figs. 9-10 durations (both modes) and 50 random topologies with clustered GRs,
+runs the proposed AO from the fly-hover-fly start and from the global DP start
+(:func:`uav_secrecy.global_init.global_initial_trajectory`), computes the certified upper bound
+(:func:`uav_secrecy.bounds.upper_bound`, both plans as incumbents) and tabulates the rates and gaps.
+``best`` = the better of the two plans (never worse than fhf by construction).
+
+Usage:  python scripts/init_study.py [--random 50] [--jobs 2] [--out docs/global_search.md]
+Results are cached in .init_study_cache.json (delete it to recompute).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+DURATIONS = (40.5, 41.0, 42.0, 45.0, 50.0, 60.0, 70.0, 80.0, 90.0, 100.0)
+MODES = ("non-colluding", "colluding")
+
+
+def random_case(seed: int):
+    """Random topology: 2-6 GRs in 1-3 clusters, 1-3 eavesdroppers, a 500-800 m mission."""
+    from uav_secrecy import load_scenario
+    from uav_secrecy.initial import shortest_feasible_duration
+
+    rng = np.random.default_rng(seed)
+    base = load_scenario("paper")
+    n_cl = int(rng.integers(1, 4))
+    centres = rng.uniform(-300, 300, (n_cl, 2))
+    k = int(rng.integers(max(2, n_cl), 7))
+    rec = centres[rng.integers(0, n_cl, k)] + rng.normal(0, 60, (k, 2))
+    j = int(rng.integers(1, 4))
+    eve = rng.uniform(-350, 350, (j, 2))
+    ang = rng.uniform(0, 2 * np.pi)
+    dist = rng.uniform(500, 800)
+    mid = rng.uniform(-100, 100, 2)
+    s = mid - 0.5 * dist * np.array([np.cos(ang), np.sin(ang)])
+    e = mid + 0.5 * dist * np.array([np.cos(ang), np.sin(ang)])
+    mode = MODES[seed % 2]
+    sc = base.with_overrides({
+        "nodes.receivers": rec.round(2).tolist(), "nodes.eavesdroppers": eve.round(2).tolist(),
+        "nodes.eavesdropper_mode": mode,
+        "mission.start_m": [*s.round(2).tolist(), 200.0], "mission.end_m": [*e.round(2).tolist(), 200.0],
+    })
+    t_min = shortest_feasible_duration(sc)
+    T = float(t_min + 0.5 * rng.integers(2, 40))
+    return sc.with_overrides({"mission.duration_s": T}), mode, T
+
+
+def run_case(key: str):
+    os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+    from uav_secrecy import load_scenario
+    from uav_secrecy.bounds import plan_rate, relative_gap, upper_bound
+    from uav_secrecy.global_init import global_initial_trajectory
+    from uav_secrecy.mobile import solve_mobile
+    from uav_secrecy.trajectory import LENGTH_UNIT_M, TrajectoryProblem
+
+    kind, a, b = key.split("|")
+    if kind == "preset":
+        mode, T = a, float(b)
+        sc = load_scenario("paper").with_overrides({"mission.duration_s": T, "nodes.eavesdropper_mode": mode})
+        label = f"preset T={T:g}"
+    else:
+        sc, mode, T = random_case(int(a))
+        label = f"random #{a} (K={sc.nodes.num_receivers}, J={sc.nodes.num_eavesdroppers})"
+    t0 = time.perf_counter()
+    fhf = solve_mobile(sc, "proposed")
+    t1 = time.perf_counter()
+    pr = TrajectoryProblem.from_scenario(sc)
+    x0 = global_initial_trajectory(pr, time_limit_s=6.0)
+    init_rate = plan_rate(pr, x0)[0]
+    glob = solve_mobile(sc, "proposed", init=x0 * LENGTH_UNIT_M)
+    t2 = time.perf_counter()
+    ub = upper_bound(sc, tolerance=0.01, time_limit_s=30.0, polish=False,
+                     plans=[fhf.trajectory_m, glob.trajectory_m])
+    t3 = time.perf_counter()
+    r_f, r_g = fhf.average_secrecy_rate_bps_hz, glob.average_secrecy_rate_bps_hz
+    U = ub.upper_bound_bps_hz
+    return {"key": key, "label": label, "mode": mode, "T": T, "slots": pr.num_slots,
+            "fhf": r_f, "global": r_g, "global_init_rate": init_rate, "best": max(r_f, r_g), "bound": U,
+            "gap_fhf": relative_gap(U, r_f), "gap_global": relative_gap(U, r_g),
+            "gap_best": relative_gap(U, max(r_f, r_g)), "bound_cell_m": ub.cell_m,
+            "bound_cell_height_m": ub.cell_height_m, "t_fhf_s": t1 - t0, "t_global_s": t2 - t1, "t_bound_s": t3 - t2}
+
+
+def verdict(r):
+    gf, gg = r["gap_fhf"], r["gap_best"]
+    if gf <= 0.02:
+        return "fhf gap <= 2%"
+    if gf - gg >= 0.5 * gf:
+        return "global closes >= half"
+    if r["global"] <= r["fhf"] + 1e-3 * r["fhf"]:
+        return "same plan: bound is the loose side"
+    return "global closes < half"
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--random", type=int, default=50)
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--out", type=Path, default=ROOT / "docs" / "global_search.md")
+    ap.add_argument("--cache", type=Path, default=ROOT / ".init_study_cache.json")
+    args = ap.parse_args()
+    keys = [f"preset|{m}|{T}" for m in MODES for T in DURATIONS] + [f"random|{s}|" for s in range(args.random)]
+    cache = json.loads(args.cache.read_text()) if args.cache.exists() else {}
+    todo = [k for k in keys if k not in cache]
+    t0 = time.perf_counter()
+    with ProcessPoolExecutor(max_workers=args.jobs) as ex:
+        for res in ex.map(run_case, todo):
+            cache[res["key"]] = res
+            args.cache.write_text(json.dumps(cache, indent=1))
+            print(f"{res['label']:40s} {res['mode']:14s} fhf {res['fhf']:.4f} global {res['global']:.4f} "
+                  f"bound {res['bound']:.4f} gaps {100*res['gap_fhf']:.2f}/{100*res['gap_global']:.2f}%", flush=True)
+    rows = [cache[k] for k in keys]
+    write_report(rows, args.out, time.perf_counter() - t0)
+    return 0
+
+
+def write_report(rows, out: Path, wall: float):
+    lines = ["# Global search vs fly-hover-fly start", "",
+             "Generated by `python scripts/init_study.py` (cached results in `.init_study_cache.json`).", "",
+             "Proposed scheme (AO, reference SCA back end). *fhf*: AO from the fly-hover-fly start; *global*: AO "
+             "from the global DP start (`global_initial_trajectory`, 6 s budget); *best* keeps the better plan; "
+             "*bound*: certified upper bound (`upper_bound`, 30 s budget, both plans as incumbents). "
+             "Gaps are `(bound - rate) / rate`.", "",
+             "| case | mode | T (s) | N | fhf | global | DP start alone | bound | gap fhf | gap global | verdict |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['label']} | {r['mode']} | {r['T']:g} | {r['slots']} | {r['fhf']:.4f} | {r['global']:.4f} | "
+                     f"{r['global_init_rate']:.4f} | {r['bound']:.4f} | {100*r['gap_fhf']:.2f}% | "
+                     f"{100*r['gap_global']:.2f}% | {verdict(r)} |")
+    rnd = [r for r in rows if r["key"].startswith("random")]
+    pre = [r for r in rows if r["key"].startswith("preset")]
+
+    def stats(rs):
+        if not rs:
+            return "none"
+        d = np.array([r["global"] - r["fhf"] for r in rs])
+        rel = np.array([(r["global"] - r["fhf"]) / max(r["fhf"], 1e-12) for r in rs])
+        better = int(np.sum(rel > 1e-3))
+        worse = int(np.sum(rel < -1e-3))
+        return (f"{len(rs)} cases: global start better by > 0.1% in {better}, worse by > 0.1% in {worse}; "
+                f"mean change {100*rel.mean():+.2f}% (max {100*rel.max():+.2f}%, min {100*rel.min():+.2f}%); "
+                f"mean |change| {np.abs(d).mean():.4f} bps/Hz; median gap fhf {100*np.median([r['gap_fhf'] for r in rs]):.2f}%, "
+                f"best {100*np.median([r['gap_best'] for r in rs]):.2f}%")
+
+    big = [r for r in rows if r["gap_fhf"] > 0.02]
+    lines += ["", "## Summary", "", f"* preset: {stats(pre)}", f"* random: {stats(rnd)}",
+              f"* `best` is never worse than `fhf`: {all(r['best'] >= r['fhf'] for r in rows)} (by construction).",
+              f"* cases with fhf gap > 2%: {len(big)}; of these the global start closes at least half in "
+              f"{sum(verdict(r) == 'global closes >= half' for r in big)}, the plans coincide (the bound is the loose "
+              f"side) in {sum(verdict(r).startswith('same') for r in big)}, and it closes less than half in "
+              f"{sum(verdict(r) == 'global closes < half' for r in big)}.",
+              f"* wall time of this run: {wall:.0f} s (cached cases not recomputed).", ""]
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text("\n".join(lines) + "\n")
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
