@@ -78,7 +78,7 @@ BAD = [
     (["mobile", "paper", "--duration", "40"], "40.5"),
     (["mobile", "paper", "--duration", "41.3"], "mission.duration_s"),
     (["mobile", "paper", "--scheme", "4d"], "--scheme"),
-    (["mobile", "paper", "--method", "magic"], "method"),
+    (["mobile", "paper", "--method", "magic"], "--method"),
     (["nosuchcommand"], "nosuchcommand"),
 ]
 

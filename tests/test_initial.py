@@ -199,8 +199,9 @@ def test_fhf_always_feasible(paper, params):
     q = fly_hover_fly(prob)
     assert q.shape == (prob.num_slots, 3)
     assert prob.is_feasible(q), prob.violations(q)
-    # one slot shorter is infeasible and says which duration works
-    if sc.mission.num_slots > 1:
+    # one slot shorter than the shortest feasible duration is infeasible and says which duration works
+    # (only meaningful when the shortest duration is more than one slot)
+    if sc.mission.num_slots - params["extra"] > 1:
         shorter = sc.with_overrides({"mission.duration_s": sc.mission.duration_s - (params["extra"] + 1) * 0.5})
         with pytest.raises(MissionInfeasibleError, match=f"is {sc.mission.duration_s - params['extra'] * 0.5:g} s$"):
             check_feasibility(shorter)

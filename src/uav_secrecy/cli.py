@@ -104,7 +104,8 @@ def static(scenario: str, eavesdroppers: str | None, power_dbm: float | None, as
               help="Trajectory/power scheme.")
 @click.option("--eavesdroppers", type=click.Choice(MODES), default=None, help="Override nodes.eavesdropper_mode.")
 @click.option("--duration", type=float, default=None, help="Override mission.duration_s (T, s).")
-@click.option("--method", default="reference", show_default=True, help="Trajectory back end (reference = CVXPY).")
+@click.option("--method", type=click.Choice(("fast", "reference")), default="fast", show_default=True,
+              help="Trajectory back end: fast (banded interior point) or reference (paper's CVXPY model).")
 @click.option("--altitude-m", type=float, default=200.0, show_default=True, help="Fixed altitude of the 2d scheme (m).")
 @click.option("--init", type=click.Choice(INITS), default="fhf", show_default=True,
               help="Initial trajectory: fly-hover-fly, global DP search, or the better of both.")

@@ -157,7 +157,7 @@ class MobileResult(ResultBase):
     conic_solves: int
     history: list[dict[str, Any]] = field(default_factory=list)
     fixed_altitude_m: float | None = None
-    tol: float = 1e-4
+    tol: float = 1e-5
     hover_point_m: np.ndarray | None = None
     average_power_w: float = float("nan")
     init: str = "fhf"
@@ -258,8 +258,8 @@ def _prepare(scenario, scheme, mode, duration_s, method, fixed_altitude_m):
 
 
 def solve_mobile(scenario: Scenario | str | Path, scheme: str = "proposed", mode: str | None = None,
-                 duration_s: float | None = None, *, method: str = "reference", fixed_altitude_m: float = 200.0,
-                 tol: float = 1e-4, max_iterations: int = 200, solver: str = "CLARABEL",
+                 duration_s: float | None = None, *, method: str = "fast", fixed_altitude_m: float = 200.0,
+                 tol: float = 1e-5, max_iterations: int = 200, solver: str = "CLARABEL",
                  init: str | np.ndarray | None = "fhf", bound: bool = False,
                  bound_time_limit_s: float = 30.0) -> MobileResult:
     """Plan the mobile mission (P2-I / P2-II) with one of :data:`SCHEMES`.
@@ -270,7 +270,8 @@ def solve_mobile(scenario: Scenario | str | Path, scheme: str = "proposed", mode
     scheme : ``"proposed"`` | ``"2d"`` | ``"fhf-adaptive"`` | ``"fhf-constant"``.
     mode : ``"non-colluding"`` | ``"colluding"`` | None (the scenario's mode).
     duration_s : overrides ``mission.duration_s`` (validated; must be a multiple of the slot).
-    method : SCA back end (``"reference"``: CVXPY + Clarabel; see :func:`register_method`).
+    method : SCA back end: ``"fast"`` (default; banded interior point, :mod:`uav_secrecy.trajectory.fast`)
+        or ``"reference"`` (the paper's CVXPY + Clarabel formulation); see :func:`register_method`.
     fixed_altitude_m : altitude of the ``"2d"`` scheme (m).
     tol : AO stops when an iteration improves the average secrecy rate by less than this (bps/Hz).
     max_iterations : AO iteration limit.
@@ -367,7 +368,14 @@ def solve_mobile(scenario: Scenario | str | Path, scheme: str = "proposed", mode
             sca_kwargs = {"solver": solver} if _accepts_solver(sca_fn) else {}
             status, message = STATUS_MAX_ITER, f"iteration limit {max_iterations} reached before the improvement fell below tol={tol:g}"
             for it in range(1, max_iterations + 1):
-                step = sca_fn(problem, traj, power, **sca_kwargs)
+                try:
+                    step = sca_fn(problem, traj, power, **sca_kwargs)
+                except Exception as exc:  # noqa: BLE001 - a faulty back end must not lose the feasible iterate
+                    conic += 1
+                    status = STATUS_SOLVER_FAILED
+                    message = (f"SCA step {it} raised {type(exc).__name__}: {' '.join(str(exc).split())[:160]}; "
+                               f"kept iterate {it - 1}")
+                    break
                 conic += 1
                 if not step.success:
                     status, message = STATUS_SOLVER_FAILED, f"SCA step {it} failed ({step.message}); kept iterate {it - 1}"

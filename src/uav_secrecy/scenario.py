@@ -319,8 +319,8 @@ def load_scenario(path_or_preset: str | Path | Scenario) -> Scenario:
 def _parse_toml(text: str, label: str) -> dict[str, Any]:
     try:
         return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(None, f"'{label}' is not valid TOML ({exc}); fix the syntax") from None
+    except (tomllib.TOMLDecodeError, ValueError) as exc:  # tomllib raises plain ValueError for huge integers
+        raise ScenarioError(None, f"'{label}' is not valid TOML ({' '.join(str(exc).split())[:200]}); fix the syntax") from None
 
 
 # --------------------------------------------------------------------------- #
@@ -375,7 +375,10 @@ def _unknown_key_hint(key: str, allowed: Mapping[str, str]) -> str:
 def _number(value: Any, key: str, expect: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ScenarioError(key, f"expected {expect}, got {type(value).__name__} {value!r:.40}; write a plain number")
-    v = float(value)
+    try:
+        v = float(value)
+    except OverflowError:  # TOML integers have arbitrary size
+        raise ScenarioError(key, f"integer with {len(str(abs(value)))} digits is too large; give a realistic number") from None
     if not math.isfinite(v):
         raise ScenarioError(key, f"must be finite, got {value}; give a real number")
     return v
@@ -508,6 +511,9 @@ def _build_mission(data: Mapping[str, Any], uav: UAVConfig) -> MissionConfig:
     duration = _positive(_number(ms["duration_s"], "mission.duration_s", "a number in s"), "mission.duration_s")
     slot = _positive(_number(ms["slot_s"], "mission.slot_s", "a number in s"), "mission.slot_s")
     ratio = duration / slot
+    if not math.isfinite(ratio) or ratio > 200_000:
+        raise ScenarioError("mission.slot_s", f"{duration:g} s / {slot:g} s slots is too many slots (max 200000); "
+                                              "use longer slots or a shorter mission")
     if abs(ratio - round(ratio)) > 1e-6 * max(1.0, ratio):
         lo = math.floor(ratio) * slot
         raise ScenarioError("mission.duration_s", f"{duration:g} s is not a multiple of mission.slot_s = {slot:g} s; "

@@ -227,7 +227,7 @@ def load_spec(path: str | Path) -> StudySpec:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except UnicodeDecodeError:
         raise ScenarioError(None, f"study spec '{path}' is not UTF-8 text; save it as UTF-8 TOML") from None
-    except tomllib.TOMLDecodeError as exc:
+    except (tomllib.TOMLDecodeError, ValueError) as exc:  # ValueError: huge integers
         raise ScenarioError(None, f"study spec '{path}' is not valid TOML ({exc}); fix the syntax") from None
     return parse_spec(data, base_dir=path.parent, default_name=path.stem, source=str(path))
 

@@ -1,0 +1,275 @@
+"""Fast SCA back end: a banded primal-dual interior-point method compiled with numba.
+
+It maximises exactly the surrogate of :mod:`uav_secrecy.trajectory.reference` (P2-I.7.m for Type-I /
+non-colluding, P2-II.6.m for Type-II / colluding eavesdroppers) at the current point, under the speed,
+climb/descent and altitude limits (eqs. (13)-(14)) or at a fixed altitude (2D scheme), and plugs into
+the method registry with the common signature ``sca_step(problem, trajectory, power_w) -> SCAStep``.
+
+Formulation
+-----------
+The auxiliary variables of the paper are eliminated: ``zeta_k = D_k^(alpha/2)`` (the legitimate bound
+decreases in ``zeta_k``) and ``eta_j = E_lb_j`` (the eavesdropping term increases in ``eta_j``), leaving
+per slot the concave function ``A0 - sum_k c_k D_k^(alpha/2) - phi(E_lb)`` with
+``phi = log(1 + a / min_j E_lb_j)`` (Type I, written with one epigraph variable ``e <= E_lb_j``) or
+``phi = log(1 + sum_j a / E_lb_j)`` (Type II, convex in the affine ``E_lb``). Per slot the variables are
+``(x, y, z, e)``; the speed and climb limits couple only neighbouring slots, so with this interleaving the
+reduced Newton (KKT) matrix is block tridiagonal with 4x4 blocks (half-bandwidth 5). Each iteration
+assembles it and factors it by a block-tridiagonal Cholesky in O(N) (numba kernels in
+:mod:`.fast_kernels`); nothing of size N^2 is ever formed.
+
+Algorithm
+---------
+* Strictly feasible start: the current point is typically on the boundary (the fly-hover-fly start and
+  every SCA iterate fly at full speed), so the method starts from ``(1 - theta) x^m + theta x_int`` with
+  ``x_int`` a strictly feasible trajectory (straight line at constant speed; altitude in the middle of the
+  reachable band of a slightly tightened problem) and the first ``theta`` in ``0.1, 0.03, ...`` keeping
+  every tangent plane positive. A direction without interior (``(N+1) V`` equal to the straight distance,
+  zero climb and descent limits, ...) is frozen at the current values.
+* Feasible primal-dual interior-point iterations with Mehrotra's predictor-corrector (one factorisation,
+  two solves per iteration), the exact fraction-to-boundary step (roots of the quadratic speed rows) and a
+  primal-dual residual backtracking safeguard; every iterate is strictly feasible. Stops when the duality
+  gap is below ``TOL_GAP`` nats per active slot and the dual residual below ``TOL_DUAL``.
+* Warm start across SCA/AO iterations: when called with the trajectory it returned last time (the AO
+  loop does this), the previous multipliers seed the new solve.
+* Safeguards: the result is re-checked against eqs. (13)-(14) and its surrogate compared with the current
+  point's; if it is not feasible to 1e-9 (scaled) or not better, the current point is returned, so the
+  surrogate (and hence the true objective) never decreases.
+
+Example
+-------
+>>> from uav_secrecy import load_scenario
+>>> from uav_secrecy.trajectory import TrajectoryProblem
+>>> from uav_secrecy.initial import fly_hover_fly
+>>> from uav_secrecy.power import optimal_power
+>>> prob = TrajectoryProblem.from_scenario(load_scenario("paper"))
+>>> q0 = fly_hover_fly(prob)
+>>> p = optimal_power(*prob.gains(q0), prob.average_power_w, prob.peak_power_w).power_w
+>>> step = sca_step(prob, q0, p)
+>>> step.success and prob.objective(step.trajectory, p) >= prob.objective(q0, p)
+True
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from . import SCAStep, TrajectoryProblem
+from . import fast_kernels as _k
+
+__all__ = ["sca_step", "surrogate_value", "warmup", "TOL_GAP", "TOL_DUAL"]
+
+_LN2 = math.log(2.0)
+
+#: Stopping tolerance on the duality gap, in nats per slot (summed over slots internally).
+TOL_GAP = 1e-8
+#: Stopping tolerance on the largest dual-residual entry (nats per scaled length unit).
+TOL_DUAL = 1e-8
+#: Feasibility margin of the returned trajectory (scaled units).
+FEAS_TOL = 1e-9
+_THETAS = (0.1, 0.03, 0.01, 3e-3, 1e-3, 1e-4, 1e-5, 1e-6, 0.3, 1.0)
+_MAXIT = 200
+_TRACE = np.zeros((4, 0))  # debugging hook: (step, gap, sigma, tries) per IPM iteration
+_NO_LAM = np.zeros(0)
+_WARM: dict = {}
+WARM_START = True
+_WSCALE = 0.1
+_THETA_WARM = 0.03
+
+
+class _Data:
+    """Surrogate data at the current point (numba-friendly arrays)."""
+
+    __slots__ = ("Xc", "act", "apw", "lc", "A0", "Ec", "G", "Wr", "beta", "nc", "emode", "nact")
+
+    def __init__(self, problem: TrajectoryProblem, Xc: np.ndarray, p: np.ndarray):
+        N = Xc.shape[0]
+        K = problem.receivers.shape[0]
+        J = problem.eavesdroppers.shape[0]
+        self.Xc = Xc
+        self.Wr = np.ascontiguousarray(problem.receivers, dtype=float).reshape(K, 2)
+        We = np.ascontiguousarray(problem.eavesdroppers, dtype=float).reshape(J, 2)
+        self.nc = problem.mode == "non-colluding"
+        self.beta = 0.5 * float(problem.alpha)
+        self.act = np.zeros(N, dtype=np.bool_)
+        self.apw = np.zeros(N)
+        self.lc = np.zeros((N, K))
+        self.A0 = np.zeros(N)
+        self.Ec = np.zeros((N, J))
+        self.G = np.zeros((N, J, 3))
+        self.nact = _k.linearise(Xc, p, float(problem.rho), float(problem.alpha), self.Wr, We, self.nc,
+                                 self.act, self.apw, self.lc, self.A0, self.Ec, self.G)
+        self.emode = 0 if J == 0 else (1 if (self.nc and J >= 2) else 2)
+
+    def value(self, X: np.ndarray) -> float:
+        """Average surrogate (bps/Hz) at ``X``."""
+        s = _k.surrogate_sum(X, self.Xc, self.act, self.apw, self.lc, self.A0, self.Ec, self.G, self.Wr,
+                             self.beta, self.nc)
+        return s / (self.Xc.shape[0] * _LN2)
+
+
+def surrogate_value(problem: TrajectoryProblem, point: np.ndarray, power_w: np.ndarray,
+                    trajectory: np.ndarray) -> float:
+    """Average surrogate (bps/Hz) at ``trajectory`` expanded at ``point`` (same as the reference's)."""
+    Xc = np.ascontiguousarray(np.asarray(point, dtype=float)[:, :3])
+    d = _Data(problem, Xc, np.ascontiguousarray(power_w, dtype=float))
+    return d.value(np.ascontiguousarray(np.asarray(trajectory, dtype=float)[:, :3]))
+
+
+_INTERIOR_CACHE: dict[int, tuple] = {}
+
+
+def _interior(problem: TrajectoryProblem, N: int):
+    """Strictly feasible reference trajectory ``(N, 3)`` and flags (optimise xy, optimise z); cached for
+    the most recent problems (the AO loop calls the step many times with the same problem)."""
+    hit = _INTERIOR_CACHE.get(id(problem))
+    if hit is not None and hit[0] is problem and hit[1].shape[0] == N:
+        return hit[1].copy(), hit[2], hit[3]
+    Xi, opt_xy, opt_z = _interior_uncached(problem, N)
+    if len(_INTERIOR_CACHE) > 8:
+        _INTERIOR_CACHE.clear()
+    _INTERIOR_CACHE[id(problem)] = (problem, Xi.copy(), opt_xy, opt_z)
+    return Xi, opt_xy, opt_z
+
+
+def _interior_uncached(problem: TrajectoryProblem, N: int):
+    s = np.asarray(problem.start, dtype=float)
+    e = np.asarray(problem.end, dtype=float)
+    V = float(problem.max_step)
+    frac = np.arange(1, N + 1, dtype=float) / (N + 1)
+    Xi = np.empty((N, 3))
+    Xi[:, 0] = s[0] + frac * (e[0] - s[0])
+    Xi[:, 1] = s[1] + frac * (e[1] - s[1])
+    dist = math.hypot(e[0] - s[0], e[1] - s[1])
+    opt_xy = dist / (N + 1) < V * (1.0 - 1e-7)
+    if problem.fixed_altitude is not None:
+        Xi[:, 2] = float(problem.fixed_altitude)
+        return Xi, opt_xy, False
+    vu, vd = float(problem.max_climb), float(problem.max_descent)
+    zlo, zhi = float(problem.z_min), float(problem.z_max)
+    n = np.arange(1, N + 1, dtype=float)
+    opt_z = False
+    Xi[:, 2] = np.clip(s[2] + frac * (e[2] - s[2]), zlo, zhi)
+    # Midpoint of the reachable altitude band of a *shrunken* problem (rates (1-eps) V, window shrunk by
+    # eps): feasible for the shrunken problem, hence strictly feasible for the original one.
+    for eps in (0.3, 0.1, 0.03, 0.01, 1e-3, 1e-4, 1e-5):
+        su, sd = vu * (1 - eps), vd * (1 - eps)
+        half = 0.5 * eps * (zhi - zlo)
+        lo = np.maximum.reduce([np.full(N, zlo + half), s[2] - n * sd, e[2] - (N + 1 - n) * su])
+        hi = np.minimum.reduce([np.full(N, zhi - half), s[2] + n * su, e[2] + (N + 1 - n) * sd])
+        if not np.all(hi >= lo):
+            continue
+        z = 0.5 * (lo + hi)
+        dz = np.diff(np.concatenate([[s[2]], z, [e[2]]]))
+        if np.all(dz < vu) and np.all(-dz < vd) and np.all(z > zlo) and np.all(z < zhi):
+            Xi[:, 2] = z
+            opt_z = True
+            break
+    return Xi, opt_xy, opt_z
+
+
+def _fail(Xc, value, msg, t0):
+    return SCAStep(Xc.copy(), value, False, msg, time.perf_counter() - t0)
+
+
+def sca_step(problem: TrajectoryProblem, trajectory: np.ndarray, power_w: np.ndarray) -> SCAStep:
+    """One SCA step of (P2-I.4)/(P2-II.4): maximise the convex surrogate at ``trajectory``.
+
+    Parameters
+    ----------
+    problem : TrajectoryProblem (scaled units).
+    trajectory : ``(N, 3)`` scaled current point (slots 1..N), feasible.
+    power_w : ``(N,)`` transmit power (W), fixed in this step.
+
+    Output
+    ------
+    SCAStep
+        The surrogate's maximiser (feasible to 1e-9 scaled; altitude exactly the fixed altitude in the
+        2D scheme) and the surrogate value there (bps/Hz), which is never below the surrogate at the
+        current point. If the interior-point method cannot improve, the current point is returned.
+        ``success`` is False only when no strictly feasible start exists (infeasible input), the result
+        failed the safeguards, or the Newton matrix broke down without any improvement.
+    """
+    t0 = time.perf_counter()
+    Xc = np.ascontiguousarray(np.asarray(trajectory, dtype=float)[:, :3]).copy()
+    N = Xc.shape[0]
+    if problem.fixed_altitude is not None:
+        Xc[:, 2] = float(problem.fixed_altitude)
+    p = np.ascontiguousarray(power_w, dtype=float).reshape(N)
+    d = _Data(problem, Xc, p)
+    if d.nact == 0:
+        return SCAStep(Xc, 0.0, True, "no slot with positive power and rate: nothing to optimise",
+                       time.perf_counter() - t0)
+    cur = d.value(Xc)
+    start = np.asarray(problem.start, dtype=float)
+    end = np.asarray(problem.end, dtype=float)
+    V, Vu, Vd = float(problem.max_step), float(problem.max_climb), float(problem.max_descent)
+    zmin, zmax = float(problem.z_min), float(problem.z_max)
+    Xi, opt_xy, opt_z = _interior(problem, N)
+    if not (opt_xy or opt_z):
+        return SCAStep(Xc, cur, True, "no interior: the trajectory is fixed by the constraints",
+                       time.perf_counter() - t0)
+    if not opt_xy:
+        Xi[:, :2] = Xc[:, :2]
+    if not opt_z:
+        Xi[:, 2] = Xc[:, 2]
+    frozen = np.zeros((N, 4), dtype=np.bool_)
+    frozen[:, 0] = frozen[:, 1] = not opt_xy
+    frozen[:, 2] = not opt_z
+    frozen[:, 3] = True if d.emode != 1 else ~d.act
+    frozen = frozen.reshape(-1)
+    J = d.Ec.shape[1]
+    on = _k.constraint_mask(N, J, d.act, d.emode, opt_xy, opt_z)
+    fbuf = np.full(on.shape[0], -1.0)
+    ddbuf = np.zeros((N + 1, 3))
+    X0 = np.zeros((N, 4))
+    found = False
+    warm = _WARM.get("key")
+    lam0 = _NO_LAM
+    if WARM_START and warm is not None and warm[0] is problem and warm[1].shape == Xc.shape \
+            and np.array_equal(warm[1], Xc) and warm[2].shape == on.shape:
+        lam0 = warm[2]
+    thetas = _THETAS if lam0.size == 0 else (_THETA_WARM,) + _THETAS
+    for theta in thetas:
+        X0[:, :3] = (1.0 - theta) * Xc + theta * Xi
+        if d.emode == 1:
+            _k.init_epigraph(X0, Xc, d.act, d.Ec, d.G)
+        if _k.constraints(X0, Xc, d.act, d.emode, d.Ec, d.G, start, end, V, Vu, Vd, zmin, zmax, on, fbuf, ddbuf):
+            found = True
+            break
+    if not found:
+        return _fail(Xc, cur, "no strictly feasible start near the current point (is it feasible?)", t0)
+    nact = d.nact
+    X, status, iters, gap, lam = _k.ipm(X0, Xc, d.act, d.apw, d.lc, d.Ec, d.G, d.Wr, d.beta, d.emode, start, end,
+                                   V, Vu, Vd, zmin, zmax, opt_xy, opt_z, frozen, TOL_GAP * nact, TOL_DUAL,
+                                   _MAXIT, _TRACE, lam0, _WSCALE)
+    new = np.ascontiguousarray(X[:, :3])
+    if problem.fixed_altitude is not None:
+        new[:, 2] = float(problem.fixed_altitude)
+    val = d.value(new)
+    viol = _k.max_violation(new, start, end, V, Vu, Vd, zmin, zmax, problem.fixed_altitude is None)
+    msgs = {0: "converged", 1: "iteration limit", 2: "line search stalled", 3: "Newton matrix not positive definite",
+            4: "infeasible start"}
+    info = f"fast IPM: {msgs.get(status, status)} after {iters} iterations (gap {gap / (N * _LN2):.1e} bps/Hz)"
+    if not (math.isfinite(val) and viol <= FEAS_TOL and np.all(np.isfinite(new))):
+        return _fail(Xc, cur, info + "; result rejected by the safeguards, current point kept", t0)
+    if val < cur:
+        return SCAStep(Xc, cur, status in (0, 1, 2), info + "; no improvement, current point kept",
+                       time.perf_counter() - t0)
+    _WARM["key"] = (problem, new.copy(), lam)
+    return SCAStep(new, val, True, info, time.perf_counter() - t0)
+
+
+def warmup() -> None:
+    """Compile (or load from the numba cache) every kernel on a tiny problem of each mode."""
+    for nc, J in (("non-colluding", 2), ("colluding", 2), ("non-colluding", 0)):
+        prob = TrajectoryProblem(
+            receivers=np.array([[0.0, 3.0], [1.0, 3.0]]), eavesdroppers=np.array([[0.0, 1.8], [-0.5, 1.8]])[:J],
+            alpha=2.0, rho=1e4, mode=nc, start=np.array([-3.0, 8.0, 2.0]), end=np.array([-0.8, -2.0, 2.0]),
+            num_slots=12, max_step=1.0, max_climb=0.04, max_descent=0.06, z_min=1.5, z_max=2.5,
+            average_power_w=1.0, peak_power_w=4.0)
+        t = np.linspace(0, 1, 14)[1:-1, None]
+        traj = prob.start * (1 - t) + prob.end * t
+        sca_step(prob, traj, np.ones(12))
