@@ -181,8 +181,11 @@ def bound(scenario: str, scheme: str, eavesdroppers: str | None, duration: float
 @click.option("--quick", is_flag=True, help="Coarse smoke run (fewer points, coarser grids; < 60 s).")
 @click.option("--jobs", type=click.IntRange(1, 256), default=None, help="Worker processes [default: all cores].")
 @click.option("--method", default=None, help="Trajectory back end (default: fast when available).")
+@click.option("--figures-dir", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Also copy the PNG figures here (e.g. docs/figures for the README).")
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON summary instead of text.")
-def reproduce(scenario: str, out: Path, quick: bool, jobs: int | None, method: str | None, as_json: bool) -> None:
+def reproduce(scenario: str, out: Path, quick: bool, jobs: int | None, method: str | None,
+              figures_dir: Path | None, as_json: bool) -> None:
     """Reproduce every figure of the paper (Figs 2-10): PNG/PDF/CSV each, report.md/html with checks."""
     sc = load_scenario(scenario)
     from .experiments import reproduce as run_reproduction
@@ -190,6 +193,12 @@ def reproduce(scenario: str, out: Path, quick: bool, jobs: int | None, method: s
     jobs = jobs or os.cpu_count() or 1
     with _progress_bar("reproducing", enabled=not as_json) as advance:
         report = run_reproduction(sc, out, quick=quick, jobs=jobs, method=method, progress=advance)
+    if figures_dir is not None:
+        import shutil
+
+        figures_dir.mkdir(parents=True, exist_ok=True)
+        for fig in report.figures:
+            shutil.copyfile(report.out_dir / f"{fig.name}.png", figures_dir / f"{fig.name}.png")
     summary = {
         "out_dir": str(report.out_dir), "quick": quick, "method": report.plan.method, "jobs": jobs,
         "wall_time_s": report.wall_time_s, "cases": report.cases_total, "cases_cached": report.cases_cached,
