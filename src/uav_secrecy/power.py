@@ -28,6 +28,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from scipy.optimize import brentq
 
 from .results import ResultBase
@@ -78,6 +79,23 @@ def power_for_multiplier(a: np.ndarray, b: np.ndarray, nu: float, peak_power_w: 
     return np.minimum(np.maximum(p, 0.0), peak_power_w)
 
 
+@njit(cache=True)
+def _total_power(a: np.ndarray, b: np.ndarray, nu: float, peak_power_w: float) -> float:
+    """``sum_n p_n(nu)`` of :func:`power_for_multiplier` on useful slots (a > b), compiled: the root
+    search evaluates it ~15 times per power step, where NumPy's per-call overhead dominated."""
+    total = 0.0
+    scale = 1.0 / (nu * _LN2)
+    for i in range(a.shape[0]):
+        diff = a[i] - b[i]
+        c = diff * scale
+        if c <= 1.0:
+            continue
+        disc = diff * diff + 4.0 * a[i] * b[i] * c
+        p = 2.0 * (c - 1.0) / ((a[i] + b[i]) + math.sqrt(max(disc, 0.0)))
+        total += min(max(p, 0.0), peak_power_w)
+    return total
+
+
 def optimal_power(a: np.ndarray, b: np.ndarray, average_power_w: float, peak_power_w: float) -> PowerAllocation:
     """Solve the power step (P2-I.2)/(P2-II.2) exactly.
 
@@ -120,7 +138,7 @@ def optimal_power(a: np.ndarray, b: np.ndarray, average_power_w: float, peak_pow
     diff = au - bu
 
     def excess(log_nu: float) -> float:
-        return float(power_for_multiplier(au, bu, math.exp(log_nu), p_peak).sum() - budget)
+        return _total_power(au, bu, math.exp(log_nu), p_peak) - budget
 
     # nu_hi: every useful slot has c <= 1 -> p = 0 -> excess = -budget < 0.
     # nu_lo: every useful slot has p >= P_peak -> excess = count*P_peak - budget > 0.

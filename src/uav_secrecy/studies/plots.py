@@ -102,8 +102,9 @@ def plot_gain_cdf(rows: Sequence[Mapping[str, Any]], path: str | Path) -> Path |
         return None
     plt, fig, (ax,) = _figure(1)
     for i, (mode, items) in enumerate(sorted(gains.items(), key=lambda kv: _mode_order(gains).index(kv[0]))):
-        g, y = _ecdf([x["gain"] for x in items])
-        ax.step(g, y, where="post", color=f"C{i}", label=f"{mode} (n={len(g)}, median {np.median(g):.3f})")
+        raw = np.asarray([x["gain"] for x in items], dtype=float)
+        g, y = _ecdf(raw)
+        ax.step(g, y, where="post", color=f"C{i}", label=f"{mode} (n={raw.size}, median {np.median(raw):.3f})")
     ax.axvline(0.0, color="0.5", lw=0.8)
     ax.set_xlabel("3D gain over 2D: R(proposed) - R(2d)  [bps/Hz]")
     ax.set_ylabel("empirical CDF")
