@@ -265,11 +265,17 @@ def _int(value: Any, key: str, lo: int, hi: int) -> int:
 
 
 def _float(value: Any, key: str, lo: float = -math.inf, hi: float = math.inf) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(float(value)):
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ScenarioError(key, f"expected a finite number, got {value!r:.40}; write a plain number")
-    if not lo <= float(value) <= hi:
-        raise ScenarioError(key, f"{float(value):g} is outside [{lo:g}, {hi:g}]; choose a value in range")
-    return float(value)
+    try:
+        v = float(value)
+    except OverflowError:  # TOML integers have arbitrary size
+        raise ScenarioError(key, f"integer with {len(str(abs(value)))} digits is too large; give a realistic number") from None
+    if not math.isfinite(v):
+        raise ScenarioError(key, f"expected a finite number, got {value!r:.40}; write a plain number")
+    if not lo <= v <= hi:
+        raise ScenarioError(key, f"{v:g} is outside [{lo:g}, {hi:g}]; choose a value in range")
+    return v
 
 
 def _int_list(value: Any, key: str, lo: int, hi: int) -> tuple[int, ...]:
