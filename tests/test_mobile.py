@@ -179,7 +179,7 @@ def test_every_scheme_returns_a_feasible_plan(paper, params):
 
 def test_history_and_result_fields(paper, short):
     res = solve_mobile(short, "proposed", "colluding", 20.0)
-    assert res.scheme == "proposed" and res.eavesdropper_mode == "colluding" and res.method == "reference"
+    assert res.scheme == "proposed" and res.eavesdropper_mode == "colluding" and res.method == "fast"  # the default back end
     assert res.slots == 40 and res.duration_s == 20.0 and res.slot_s == 0.5
     assert res.conic_solves >= res.iterations >= 1
     steps = [h["step"] for h in res.history]
