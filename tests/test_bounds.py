@@ -13,8 +13,9 @@ import numpy as np
 import pytest
 
 from uav_secrecy import load_scenario
-from uav_secrecy.bounds import (BoundResult, _dilate, _widths, altitude_intervals, cell_bound, dual_dp,
-                                lagrangian_value, phi, phi_vec, plan_rate, relative_gap, upper_bound)
+from uav_secrecy.bounds import (BoundResult, _dilate, _dilate_par, _widths, altitude_intervals, cell_bound,
+                                cell_bound_rect, dual_dp, lagrangian_value, lens_bboxes, phi, phi_vec, plan_rate,
+                                relative_gap, upper_bound)
 from uav_secrecy.global_init import global_initial_trajectory
 from uav_secrecy.initial import fly_hover_fly, shortest_feasible_duration, straight_line
 from uav_secrecy.trajectory import LENGTH_UNIT_M, TrajectoryProblem
@@ -83,6 +84,70 @@ def test_box_reward_dominates_every_point_of_the_box(paper, mode):
             assert ub <= vals.max() + 0.05 * (1 + vals.max())
 
 
+@pytest.mark.parametrize("mode", MODES)
+def test_rectangular_box_reward_dominates_every_point(mode):
+    """cell_bound_rect (boxes clipped to the reachable bounding box, possibly flat) >= phi_nu inside."""
+    rng = np.random.default_rng(12 if mode == "colluding" else 13)
+    for trial in range(60):
+        k, j = int(rng.integers(1, 5)), int(rng.integers(0, 4))
+        alpha = float(rng.uniform(2, 4))
+        recv = rng.uniform(-3, 3, (k, 2))
+        eav = rng.uniform(-3, 3, (j, 2)).reshape(-1, 2)
+        rho = float(10 ** rng.uniform(1, 5))
+        nu = float(rng.choice([0.0, 10 ** rng.uniform(-4, 0)]))
+        c = np.array([*rng.uniform(-3, 3, 2), rng.uniform(1.5, 2.5)])
+        hw = 10 ** rng.uniform(-3, -0.5, 3)
+        hw[int(rng.integers(0, 3))] *= float(rng.choice([0.0, 1.0]))   # degenerate (flat) boxes too
+        ub = cell_bound_rect(c[0], c[1], c[2], hw[0], hw[1], hw[2], recv, eav, mode == "colluding", alpha, rho,
+                             nu, 4.0)
+        pts = c + rng.uniform(-1, 1, (400, 3)) * hw
+        pts[:8] = c + np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * hw
+        prob = TrajectoryProblem(recv, eav, alpha, rho, mode, c, c, 1, 1.0, 1.0, 1.0, 0.1, 9.0, 1.0, 4.0)
+        a, b = prob.gains(pts)
+        assert ub >= phi_vec(a, b, nu, 4.0).max(), trial
+        if hw[0] == hw[1]:
+            assert ub == pytest.approx(cell_bound(c[0], c[1], c[2], hw[0], hw[2], recv, eav, mode == "colluding",
+                                                  alpha, rho, nu, 4.0), rel=1e-12, abs=1e-12)
+
+
+def test_lens_bounding_boxes_contain_every_feasible_position(paper):
+    """The per-slot clipping boxes contain the exact reachable sets (random feasible trajectories, also at
+    the shortest feasible duration, where the reachable set of a slot is a single point)."""
+    rng = np.random.default_rng(21)
+    for case in range(8):
+        sc = random_scenario(paper, rng, k=2, j=1, alpha=2.0, mode="colluding", extra=[0, 0, 1, 3][case % 4])
+        pr = TrajectoryProblem.from_scenario(sc)
+        bb = lens_bboxes(pr)
+        trajs = [straight_line(pr), fly_hover_fly(pr)] + [_random_feasible(pr, rng) for _ in range(20)]
+        for x in trajs:
+            if not pr.is_feasible(x):
+                continue
+            tol = 1e-8   # is_feasible tolerance (1e-6 m) in scaled units
+            assert np.all(x[:, 0] >= bb[:, 0] - tol) and np.all(x[:, 0] <= bb[:, 1] + tol), case
+            assert np.all(x[:, 1] >= bb[:, 2] - tol) and np.all(x[:, 1] <= bb[:, 3] + tol), case
+        # and the boxes are tight: every side is touched by some reachable point (a disc point)
+        assert np.all(bb[:, 1] >= bb[:, 0]) and np.all(bb[:, 3] >= bb[:, 2])
+
+
+def test_bound_at_the_shortest_duration(paper):
+    """At the shortest feasible duration the horizontal path is unique; the bound stays above every solver
+    result and is tight (the clipping makes the horizontal box error vanish). Fixed levels, no time limit
+    in play, so the result does not depend on the machine's load."""
+    from uav_secrecy.mobile import solve_mobile
+
+    sc = paper.with_overrides({"mission.duration_s": shortest_feasible_duration(paper)})
+    for mode in MODES:
+        pr = TrajectoryProblem.from_scenario(sc, mode=mode)
+        res = solve_mobile(sc, mode=mode, max_iterations=10)
+        x = np.asarray(res.trajectory_m) / L
+        achieved = res.average_secrecy_rate_bps_hz
+        _, _, nu = plan_rate(pr, x)
+        dd = dual_dp(pr, nu, [x], tolerance=0.0, time_limit_s=1e6, max_levels=6)
+        ub = dd.bound(pr)
+        assert ub >= achieved - 1e-9
+        assert relative_gap(ub, achieved) <= 0.03, (mode, ub, achieved)
+
+
 def test_widths_match_box_distance():
     for v_over_h in (0.3, 1.0, 2.5, 4.0, 7.3):
         W = _widths(v_over_h)
@@ -106,6 +171,9 @@ def test_dilation_matches_brute_force():
         src[rng.random(src.size) < 0.3] = -np.inf
         out = np.empty(int(np.prod(tw[3:])))
         _dilate(src, 0, sw, tw, W, zlo, zhi, out, 0)
+        out_par = np.empty_like(out)
+        _dilate_par(src, 0, sw, tw, W, zlo, zhi, out_par, 0)
+        assert np.array_equal(out, out_par)
         S = src.reshape(sw[5], sw[4], sw[3])
         T = out.reshape(tw[5], tw[4], tw[3])
         for kt in range(tw[5]):

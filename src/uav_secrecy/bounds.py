@@ -10,7 +10,8 @@ boxes: every slot's boxes are restricted to the exact reachable set of that slot
 the start / to the end intersected, altitude interval from the climb/descent limits and the window), a
 move between boxes is allowed when *some* pair of points in them satisfies the speed and climb limits
 (so every feasible trajectory maps to an allowed box path), and each box's reward is a rigorous upper
-bound of ``phi_nu`` over the box (``cell_bound``). Boxes are refined coarse to fine (halving), keeping at
+bound of ``phi_nu`` over the box (``cell_bound``; near the shortest duration over the box clipped to the
+slot's exact horizontal reachable bounding box, ``lens_bboxes`` / ``cell_bound_rect``). Boxes are refined coarse to fine (halving), keeping at
 each level only the boxes through which some box path can still beat the Lagrangian value of a known
 feasible plan; that pruning is exact, so the bound stays valid at every level. See ``docs/bounds.md``.
 
@@ -40,6 +41,7 @@ __all__ = ["BoundResult", "upper_bound", "dual_dp", "DualDPResult", "lagrangian_
 
 LN2 = math.log(2.0)
 NEG = -np.inf
+PAR_CELLS = 20_000   # windows at least this large are dilated in parallel (numba threads)
 
 
 @njit(cache=True, fastmath=False)
@@ -74,16 +76,22 @@ def phi_vec(a, b, nu, pmax):
 @njit(cache=True)
 def _box_dist2(cx, cy, hx, wx, wy):
     """(nearest, farthest) squared horizontal distance from the square of centre (cx, cy), half-width hx."""
+    return _rect_dist2(cx, cy, hx, hx, wx, wy)
+
+
+@njit(cache=True)
+def _rect_dist2(cx, cy, hx, hy, wx, wy):
+    """(nearest, farthest) squared horizontal distance from the rectangle of centre (cx, cy), half-widths (hx, hy)."""
     dx = abs(cx - wx)
     dy = abs(cy - wy)
     nx = dx - hx
-    ny = dy - hx
+    ny = dy - hy
     if nx < 0.0:
         nx = 0.0
     if ny < 0.0:
         ny = 0.0
     fx = dx + hx
-    fy = dy + hx
+    fy = dy + hy
     return nx * nx + ny * ny, fx * fx + fy * fy
 
 
@@ -102,6 +110,12 @@ def cell_bound(cx, cy, cz, hx, hz, recv, eav, colluding, alpha, rho, nu, pmax):
     l_hi + [phi(a_lo, b_hi) - log2(a_lo/b_hi)] with l_hi from a second-order Taylor bound of
     log2 a - log2 b~ over the box (b~ = g_j* for non-colluding, the sum for colluding).
     """
+    return cell_bound_rect(cx, cy, cz, hx, hx, hz, recv, eav, colluding, alpha, rho, nu, pmax)
+
+
+@njit(cache=True)
+def cell_bound_rect(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu, pmax):
+    """:func:`cell_bound` for a box of half-widths (hx, hy, hz)."""
     half = 0.5 * alpha
     zlo = cz - hz
     zhi = cz + hz
@@ -117,7 +131,7 @@ def cell_bound(cx, cy, cz, hx, hz, recv, eav, colluding, alpha, rho, nu, pmax):
     gaz = 0.0
     dminr2 = np.inf
     for k in range(K):
-        n2, f2 = _box_dist2(cx, cy, hx, recv[k, 0], recv[k, 1])
+        n2, f2 = _rect_dist2(cx, cy, hx, hy, recv[k, 0], recv[k, 1])
         sn = n2 + zlo2
         sf = f2 + zhi2
         a_hi += _gain(rho, sn, half)
@@ -146,7 +160,7 @@ def cell_bound(cx, cy, cz, hx, hz, recv, eav, colluding, alpha, rho, nu, pmax):
     jstar = 0
     if colluding:
         for j in range(J):
-            n2, f2 = _box_dist2(cx, cy, hx, eav[j, 0], eav[j, 1])
+            n2, f2 = _rect_dist2(cx, cy, hx, hy, eav[j, 0], eav[j, 1])
             sn = n2 + zlo2
             sf = f2 + zhi2
             b_hi += _gain(rho, sn, half)
@@ -166,7 +180,7 @@ def cell_bound(cx, cy, cz, hx, hz, recv, eav, colluding, alpha, rho, nu, pmax):
     else:
         best = -1.0
         for j in range(J):
-            n2, f2 = _box_dist2(cx, cy, hx, eav[j, 0], eav[j, 1])
+            n2, f2 = _rect_dist2(cx, cy, hx, hy, eav[j, 0], eav[j, 1])
             sn = n2 + zlo2
             sf = f2 + zhi2
             gh = _gain(rho, sn, half)
@@ -190,7 +204,7 @@ def cell_bound(cx, cy, cz, hx, hz, recv, eav, colluding, alpha, rho, nu, pmax):
         gbx = t * ex
         gby = t * ey
         gbz = t * cz
-        n2, f2 = _box_dist2(cx, cy, hx, eav[jstar, 0], eav[jstar, 1])
+        n2, f2 = _rect_dist2(cx, cy, hx, hy, eav[jstar, 0], eav[jstar, 1])
         dmine2 = n2 + zlo2
         mb = alpha
     b1 = phi(a_hi, b_lo, nu, pmax)
@@ -200,8 +214,8 @@ def cell_bound(cx, cy, cz, hx, hz, recv, eav, colluding, alpha, rho, nu, pmax):
     ly = (gay / a_c - gby / b_c) / LN2
     lz = (gaz / a_c - gbz / b_c) / LN2
     hess = ((alpha + alpha * alpha) / dminr2 + mb / dmine2) / LN2
-    r2 = 2.0 * hx * hx + hz * hz
-    l_hi = (math.log(a_c) - math.log(b_c)) / LN2 + abs(lx) * hx + abs(ly) * hx + abs(lz) * hz + 0.5 * hess * r2
+    r2 = hx * hx + hy * hy + hz * hz
+    l_hi = (math.log(a_c) - math.log(b_c)) / LN2 + abs(lx) * hx + abs(ly) * hy + abs(lz) * hz + 0.5 * hess * r2
     b2 = l_hi + phi(a_lo, b_hi, nu, pmax) - (math.log(a_lo) - math.log(b_hi)) / LN2
     v = b1 if b1 < b2 else b2
     if v < 0.0:
@@ -209,14 +223,15 @@ def cell_bound(cx, cy, cz, hx, hz, recv, eav, colluding, alpha, rho, nu, pmax):
     return v + 1e-12 * (1.0 + v)
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def slot_masks_and_rewards(win, offs, active, gx0, gy0, gz0, h, hz, fixed_z, start, end, vstep, n_slots,
-                           zlo_n, zhi_n, recv, eav, colluding, alpha, rho, nu, pmax, rew):
-    """Clear ``active`` where the cell cannot meet the exact per-slot reachable set; fill rewards."""
+                           zlo_n, zhi_n, recv, eav, colluding, alpha, rho, nu, pmax, lens, rew):
+    """Clear ``active`` where the cell cannot meet the exact per-slot reachable set; fill rewards, each over
+    the box clipped to the slot's horizontal reachable bounding box ``lens[n] = (x0, x1, y0, y1)``."""
     hx = 0.5 * h
     hzz = 0.5 * hz
     eps = 1e-12
-    for n in range(n_slots):
+    for n in prange(n_slots):
         ix0, iy0, iz0, nx, ny, nz = win[n, 0], win[n, 1], win[n, 2], win[n, 3], win[n, 4], win[n, 5]
         r_s = (n + 1) * vstep * (1.0 + eps) + eps
         r_e = (n_slots - n) * vstep * (1.0 + eps) + eps
@@ -247,7 +262,17 @@ def slot_masks_and_rewards(win, offs, active, gx0, gy0, gz0, h, hz, fixed_z, sta
                         active[idx] = False
                         rew[idx] = NEG
                         continue
-                    rew[idx] = cell_bound(cx, cy, cz, hx, hzz, recv, eav, colluding, alpha, rho, nu, pmax)
+                    # clip the box to the slot's horizontal reachable bounding box (exact sets are inside)
+                    x0 = max(cx - hx, lens[n, 0])
+                    x1 = min(cx + hx, lens[n, 1])
+                    y0 = max(cy - hx, lens[n, 2])
+                    y1 = min(cy + hx, lens[n, 3])
+                    if x1 < x0:
+                        x0 = x1 = 0.5 * (x0 + x1)
+                    if y1 < y0:
+                        y0 = y1 = 0.5 * (y0 + y1)
+                    rew[idx] = cell_bound_rect(0.5 * (x0 + x1), 0.5 * (y0 + y1), cz, 0.5 * (x1 - x0), 0.5 * (y1 - y0),
+                                               hzz, recv, eav, colluding, alpha, rho, nu, pmax)
 
 
 @njit(cache=True)
@@ -339,68 +364,87 @@ def _dilate(vals, so, sw, tw, W, zlo, zhi, out, oo):
     tx0, ty0, tz0, tnx, tny, tnz = tw[0], tw[1], tw[2], tw[3], tw[4], tw[5]
     R = W.shape[0] - 1
     wmax = W[0]
-    tsize = tnx * tny * tnz
-    for t in range(tsize):
-        out[oo + t] = NEG
+    for kt in range(tnz):
+        _dilate_layer(vals, so, sx0, sy0, sz0, snx, sny, snz, tx0, ty0, tz0, tnx, tny, W, R, wmax, zlo, zhi,
+                      out, oo, kt)
+
+
+@njit(cache=True, parallel=True)
+def _dilate_par(vals, so, sw, tw, W, zlo, zhi, out, oo):
+    """:func:`_dilate`, parallel over target altitude layers (each writes its own rows)."""
+    sx0, sy0, sz0, snx, sny, snz = sw[0], sw[1], sw[2], sw[3], sw[4], sw[5]
+    tx0, ty0, tz0, tnx, tny, tnz = tw[0], tw[1], tw[2], tw[3], tw[4], tw[5]
+    R = W.shape[0] - 1
+    wmax = W[0]
+    for kt in prange(tnz):
+        _dilate_layer(vals, so, sx0, sy0, sz0, snx, sny, snz, tx0, ty0, tz0, tnx, tny, W, R, wmax, zlo, zhi,
+                      out, oo, kt)
+
+
+@njit(cache=True)
+def _dilate_layer(vals, so, sx0, sy0, sz0, snx, sny, snz, tx0, ty0, tz0, tnx, tny, W, R, wmax, zlo, zhi, out, oo,
+                  kt):
+    lay = oo + kt * tny * tnx
+    for t in range(tny * tnx):
+        out[lay + t] = NEG
+    kg = tz0 + kt
+    ks_lo = kg - zhi - sz0
+    ks_hi = kg - zlo - sz0
+    if ks_lo < 0:
+        ks_lo = 0
+    if ks_hi > snz - 1:
+        ks_hi = snz - 1
+    if ks_lo > ks_hi:
+        return
     rowbuf = np.empty(snx)
     M = np.empty((wmax + 1, tnx))
-    for kt in range(tnz):
-        kg = tz0 + kt
-        ks_lo = kg - zhi - sz0
-        ks_hi = kg - zlo - sz0
-        if ks_lo < 0:
-            ks_lo = 0
-        if ks_hi > snz - 1:
-            ks_hi = snz - 1
-        if ks_lo > ks_hi:
+    for ys in range(sny):
+        yg = sy0 + ys
+        yt_lo = yg - R - ty0
+        yt_hi = yg + R - ty0
+        if yt_lo < 0:
+            yt_lo = 0
+        if yt_hi > tny - 1:
+            yt_hi = tny - 1
+        if yt_lo > yt_hi:
             continue
-        for ys in range(sny):
-            yg = sy0 + ys
-            yt_lo = yg - R - ty0
-            yt_hi = yg + R - ty0
-            if yt_lo < 0:
-                yt_lo = 0
-            if yt_hi > tny - 1:
-                yt_hi = tny - 1
-            if yt_lo > yt_hi:
-                continue
-            anyf = False
-            for xs in range(snx):
-                m = NEG
-                for ks in range(ks_lo, ks_hi + 1):
-                    v = vals[so + (ks * sny + ys) * snx + xs]
-                    if v > m:
-                        m = v
-                rowbuf[xs] = m
-                if m > NEG:
-                    anyf = True
-            if not anyf:
-                continue
+        anyf = False
+        for xs in range(snx):
+            m = NEG
+            for ks in range(ks_lo, ks_hi + 1):
+                v = vals[so + (ks * sny + ys) * snx + xs]
+                if v > m:
+                    m = v
+            rowbuf[xs] = m
+            if m > NEG:
+                anyf = True
+        if not anyf:
+            continue
+        for xt in range(tnx):
+            xs = xt + tx0 - sx0
+            M[0, xt] = rowbuf[xs] if (xs >= 0 and xs < snx) else NEG
+        for w in range(1, wmax + 1):
             for xt in range(tnx):
-                xs = xt + tx0 - sx0
-                M[0, xt] = rowbuf[xs] if (xs >= 0 and xs < snx) else NEG
-            for w in range(1, wmax + 1):
-                for xt in range(tnx):
-                    m = M[w - 1, xt]
-                    xs = xt + tx0 - sx0 - w
-                    if xs >= 0 and xs < snx:
-                        if rowbuf[xs] > m:
-                            m = rowbuf[xs]
-                    xs = xt + tx0 - sx0 + w
-                    if xs >= 0 and xs < snx:
-                        if rowbuf[xs] > m:
-                            m = rowbuf[xs]
-                    M[w, xt] = m
-            for yt in range(yt_lo, yt_hi + 1):
-                d = abs(yt + ty0 - yg)
-                w = W[d]
-                if w < 0:
-                    continue
-                base = oo + (kt * tny + yt) * tnx
-                for xt in range(tnx):
-                    v = M[w, xt]
-                    if v > out[base + xt]:
-                        out[base + xt] = v
+                m = M[w - 1, xt]
+                xs = xt + tx0 - sx0 - w
+                if xs >= 0 and xs < snx:
+                    if rowbuf[xs] > m:
+                        m = rowbuf[xs]
+                xs = xt + tx0 - sx0 + w
+                if xs >= 0 and xs < snx:
+                    if rowbuf[xs] > m:
+                        m = rowbuf[xs]
+                M[w, xt] = m
+        for yt in range(yt_lo, yt_hi + 1):
+            d = abs(yt + ty0 - yg)
+            w = W[d]
+            if w < 0:
+                continue
+            base = lay + yt * tnx
+            for xt in range(tnx):
+                v = M[w, xt]
+                if v > out[base + xt]:
+                    out[base + xt] = v
 
 
 @njit(cache=True)
@@ -419,10 +463,11 @@ def dp_pass(win, offs, active, rew, W, du, dd, forward, vals, tmp):
                 vals[o + t] = rew[o + t] if active[o + t] else NEG
             first = False
         else:
-            if forward:
-                _dilate(vals, offs[prev], win[prev], win[n], W, -dd, du, tmp, 0)
+            zl, zh = (-dd, du) if forward else (-du, dd)
+            if size >= PAR_CELLS and win[n, 5] > 1:
+                _dilate_par(vals, offs[prev], win[prev], win[n], W, zl, zh, tmp, 0)
             else:
-                _dilate(vals, offs[prev], win[prev], win[n], W, -du, dd, tmp, 0)
+                _dilate(vals, offs[prev], win[prev], win[n], W, zl, zh, tmp, 0)
             for t in range(size):
                 if active[o + t]:
                     vals[o + t] = rew[o + t] + tmp[t]
@@ -466,6 +511,47 @@ def altitude_intervals(problem: TrajectoryProblem) -> tuple[np.ndarray, np.ndarr
     lo = np.maximum.reduce([np.full(n_slots, problem.z_min), z0 - n * down, z1 - rest * up])
     hi = np.minimum.reduce([np.full(n_slots, problem.z_max), z0 + n * up, z1 + rest * down])
     return lo, hi
+
+
+def lens_bboxes(problem: TrajectoryProblem) -> np.ndarray:
+    """``(N, 4)`` conservative bounding boxes ``(x0, x1, y0, y1)`` (scaled) of the exact horizontal reachable
+    sets ``disc(q[0], nV) ∩ disc(q[N+1], (N+1-n)V)`` (same radius slack as the masks, plus a 1e-5 m margin).
+
+    The extreme point of the intersection of two discs in an axis direction is that disc's own extreme
+    point when it lies in the other disc, or one of the two circle intersection points."""
+    n_slots = problem.num_slots
+    v = problem.max_step
+    s = np.asarray(problem.start[:2], float)
+    e = np.asarray(problem.end[:2], float)
+    d = float(np.hypot(*(e - s)))
+    out = np.empty((n_slots, 4))
+    eps = 1e-12
+    tol = 1e-9
+    dirs = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
+    for i in range(n_slots):
+        r1 = (i + 1) * v * (1 + eps) + eps
+        r2 = (n_slots - i) * v * (1 + eps) + eps
+        cand = []
+        for c, r, o, ro in ((s, r1, e, r2), (e, r2, s, r1)):
+            for u in dirs:
+                p = c + r * u
+                if np.hypot(*(p - o)) <= ro * (1 + tol) + tol:
+                    cand.append(p)
+        if d > 0:
+            u = (e - s) / d
+            a = (d * d + r1 * r1 - r2 * r2) / (2 * d)
+            h2 = r1 * r1 - a * a
+            if h2 >= -tol and abs(a) <= r1 * (1 + tol) + tol:
+                hh = math.sqrt(max(h2, 0.0))
+                m = s + a * u
+                perp = np.array([-u[1], u[0]])
+                cand += [m + hh * perp, m - hh * perp]
+        if not cand:   # cannot happen for a feasible mission; keep the full discs' box intersection
+            cand = [np.maximum(s - r1, e - r2), np.minimum(s + r1, e + r2)]
+        c = np.array(cand)
+        margin = 1e-7 + 1e-9 * (1.0 + float(np.max(np.abs(c))) + r1 + r2)   # >= is_feasible's 1e-6 m
+        out[i] = [c[:, 0].min() - margin, c[:, 0].max() + margin, c[:, 1].min() - margin, c[:, 1].max() + margin]
+    return out
 
 
 def _widths(v_over_h: float) -> np.ndarray:
@@ -563,16 +649,22 @@ def _project(problem: TrajectoryProblem, target: np.ndarray) -> np.ndarray | Non
 
 def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] = (), *, tolerance: float = 0.01,
             time_limit_s: float = 30.0, base_cells: int = 24, max_levels: int = 12,
-            max_cells: int = 150_000_000, z_weight: float = 1.0, verbose: bool = False) -> DualDPResult:
+            max_cells: int = 150_000_000, z_weight: float | None = None, verbose: bool = False) -> DualDPResult:
     """Coarse-to-fine dual DP at a fixed multiplier ``nu`` (scaled units).
 
     ``plans`` are feasible trajectories (scaled) used for pruning and as incumbents. Refinement stops
-    when ``(bound - best plan rate) / best plan rate <= tolerance``, when the next level is predicted to
-    exceed the time limit or ``max_cells``, or after ``max_levels`` levels.
+    when ``(bound - best plan rate) / best plan rate <= tolerance``, when no refinement (preferred one,
+    else horizontal-only, else altitude-only) is predicted to fit the time limit and ``max_cells``, or
+    after ``max_levels`` levels. ``z_weight`` scales the altitude box ratio when choosing what to refine
+    (None: 0.5 within 15 % of the shortest path, where the horizontal relaxation dominates, else 1).
     """
     t0 = time.perf_counter()
     n_slots = problem.num_slots
     vstep = problem.max_step
+    if z_weight is None:
+        # near the shortest duration the horizontal relaxation dominates: favour horizontal refinement
+        direct = float(np.hypot(*(problem.end[:2] - problem.start[:2])))
+        z_weight = 0.5 if (n_slots + 1) * vstep <= 1.15 * direct else 1.0
     start = np.ascontiguousarray(problem.start, dtype=float)
     end = np.ascontiguousarray(problem.end, dtype=float)
     recv = np.ascontiguousarray(problem.receivers, dtype=float)
@@ -580,6 +672,7 @@ def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] =
     colluding = problem.mode == "colluding"
     pmax = float(problem.peak_power_w)
     zlo, zhi = altitude_intervals(problem)
+    lens = lens_bboxes(problem)
     if np.any(zlo > zhi + 1e-12):
         raise ScenarioError("mission.duration_s", "the altitude limits cannot connect start and end")
     fixed = problem.fixed_altitude is not None or problem.z_max - problem.z_min <= 1e-12
@@ -649,7 +742,9 @@ def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] =
         bx0, by0, bz0 = (int(v) for v in win[:, :3].min(axis=0))
         bx1, by1, bz1 = (int(v) for v in (win[:, :3] + win[:, 3:]).max(axis=0))
         bnx, bny, bnz = bx1 - bx0, by1 - by0, bz1 - bz0
-        if bnx * bny * bnz <= max(4 * total, 1_000_000):
+        # near the shortest duration most reachable sets are thin: clip boxes to them (per slot, slower)
+        thin = bool(np.mean(np.minimum(lens[:, 1] - lens[:, 0], lens[:, 3] - lens[:, 2]) < 4 * level.h) > 0.5)
+        if not thin and bnx * bny * bnz <= max(4 * total, 1_000_000):
             u = union_mask(win, offs, active, bx0, by0, bz0, bnx, bny, bnz)
             vals = box_rewards(u, bx0, by0, bz0, bnx, bny, bnz, gx0, gy0, gz0, level.h, level.hz, fixed, recv, eav,
                                colluding, problem.alpha, problem.rho, float(nu), pmax)
@@ -657,7 +752,7 @@ def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] =
         else:
             slot_masks_and_rewards(win, offs, active, gx0, gy0, gz0, level.h, level.hz, fixed, start, end, vstep,
                                    n_slots, zlo, zhi, recv, eav, colluding, problem.alpha, problem.rho, float(nu),
-                                   pmax, rew)
+                                   pmax, lens, rew)
         W = _widths(vstep / level.h)
         if fixed:
             du = dd = 0
@@ -706,14 +801,17 @@ def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] =
         # prune and refine
         thr = best_lagr - 1e-9 * (1.0 + abs(best_lagr))
         surv = active & (through >= thr)
-        # refine the relatively coarser dimension (relaxation of the step per slot), both if close
+        # refine the relatively coarser dimension (relaxation of the step per slot), both if close;
+        # if that does not fit the budget, try the cheaper single-dimension refinements
         ratio_xy = level.h / vstep
         zstep = min(problem.max_climb, problem.max_descent) or max(problem.max_climb, problem.max_descent, 1e-9)
         ratio_z = z_weight * level.hz / zstep
         fac_z = 1 if (fixed or ratio_z < ratio_xy / 1.5) else 2
         fac_xy = 2 if (fixed or ratio_xy >= ratio_z / 1.5) else 1
-        new_win = np.zeros_like(win)
-        masks = []
+        options = [(fac_xy, fac_z)]
+        if not fixed:
+            options += [o for o in ((2, 1), (1, 2)) if o not in options]
+        subs = []
         for s_ in range(n_slots):
             o0, o1 = int(offs[s_]), int(offs[s_ + 1])
             ix0, iy0, iz0, nx, ny, nz = win[s_]
@@ -724,26 +822,37 @@ def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] =
             k_a, k_b = ks.min(), ks.max() + 1
             j_a, j_b = js.min(), js.max() + 1
             i_a, i_b = is_.min(), is_.max() + 1
-            sub = m[k_a:k_b, j_a:j_b, i_a:i_b]
-            sub = np.repeat(np.repeat(np.repeat(sub, fac_z, axis=0), fac_xy, axis=1), fac_xy, axis=2)
-            new_win[s_] = [fac_xy * (ix0 + i_a), fac_xy * (iy0 + j_a), fac_z * (iz0 + k_a), sub.shape[2],
-                           sub.shape[1], sub.shape[0]]
-            masks.append(sub.ravel())
-        new_offs = _offsets(new_win)
-        new_total = int(new_offs[-1])
+            subs.append((ix0 + i_a, iy0 + j_a, iz0 + k_a, m[k_a:k_b, j_a:j_b, i_a:i_b]))
+        base_cells = sum(int(sb[3].size) for sb in subs)
         # predicted cost ~ cells x (3 R + z range)
         cost_now = total * (3 * len(W) + du + dd + 1)
-        W_next = _widths(vstep / (level.h / fac_xy))
-        du_n = 0 if fixed else fac_z * du
-        cost_next = new_total * (3 * len(W_next) + 2 * du_n + 1)
         rate = dt / max(cost_now, 1)
         elapsed = time.perf_counter() - t0
-        if new_total > max_cells or (lev > 0 and elapsed + 1.3 * rate * cost_next > time_limit_s):
-            stats[-1]["stopped"] = (f"next level: {new_total} cells, predicted {rate * cost_next:.1f} s "
-                                    f"(elapsed {elapsed:.1f} s, limit {time_limit_s:g} s)")
+        chosen = None
+        msgs = []
+        for fxy, fz in options:
+            new_total = base_cells * fxy * fxy * fz
+            W_next = _widths(vstep / (level.h / fxy))
+            du_n = 0 if fixed else fz * du
+            cost_next = new_total * (3 * len(W_next) + 2 * du_n + 1)
+            if new_total > max_cells or (lev > 0 and elapsed + 1.3 * rate * cost_next > time_limit_s):
+                msgs.append(f"next level x{fxy}/z{fz}: {new_total} cells, predicted {rate * cost_next:.1f} s")
+                continue
+            chosen = (fxy, fz)
+            break
+        if chosen is None:
+            stats[-1]["stopped"] = "; ".join(msgs) + f" (elapsed {elapsed:.1f} s, limit {time_limit_s:g} s)"
             if verbose:
                 print(stats[-1]["stopped"])
             break
+        fac_xy, fac_z = chosen
+        new_win = np.zeros_like(win)
+        masks = []
+        for s_, (gx, gy, gz, sub) in enumerate(subs):
+            sub = np.repeat(np.repeat(np.repeat(sub, fac_z, axis=0), fac_xy, axis=1), fac_xy, axis=2)
+            new_win[s_] = [fac_xy * gx, fac_xy * gy, fac_z * gz, sub.shape[2], sub.shape[1], sub.shape[0]]
+            masks.append(sub.ravel())
+        new_offs = _offsets(new_win)
         level = _Level(level.h / fac_xy, level.hz / fac_z if not fixed else 0.0, new_win, new_offs, np.concatenate(masks))
     return DualDPResult(nu=float(nu), dp_value=dp_value, lagrangian_lower=best_lagr, path=path, plan=best_plan,
                         plan_rate=best_rate, plan_power_w=best_power, plan_multiplier=best_mult, levels=stats,
