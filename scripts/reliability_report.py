@@ -8,7 +8,7 @@ Campaigns (the generators and classifiers are those of tests/test_fuzz.py, tests
 tests/test_edge_cases.py, so the report and the tests check the same properties):
 
 * fuzz: scenario dicts, scenario TOML files, study specs, the CLI in-process and the console script;
-  run WITHOUT the known-bug filter of the tests, so known bugs show up in the counts;
+  every generated input is counted, whatever it triggers;
 * faults: injected SCA back-end faults and convex-solver faults at random steps;
 * interruptions: SIGINT during ``reproduce --quick`` and ``sweep`` (then a rerun);
 * edge cases and determinism: the pytest file tests/test_edge_cases.py (pass/fail per test).

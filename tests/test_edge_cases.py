@@ -271,17 +271,6 @@ def compare_csvs(a: dict, b: dict, atol: float = 1e-9) -> list[str]:
     return diffs
 
 
-BOUND_COLUMNS = ("upper_bound", "gap")  # wall-clock-limited certified bound (see BUG-6)
-
-
-def _drop_columns(tables: dict, names=BOUND_COLUMNS) -> dict:
-    out = {}
-    for fname, rows in tables.items():
-        keep = [j for j, h in enumerate(rows[0]) if not any(n in h for n in names)] if rows else []
-        out[fname] = [[r[j] for j in keep if j < len(r)] for r in rows]
-    return out
-
-
 @pytest.fixture(scope="module")
 def quick_runs(tmp_path_factory):
     outs = {}
@@ -295,14 +284,7 @@ def quick_runs(tmp_path_factory):
 
 @nightly
 def test_reproduce_quick_identical_across_jobs(quick_runs):
-    """Every CSV value except the time-limited upper bound is identical to 1e-9 for --jobs 1 and --jobs 2."""
+    """Every CSV value, the certified upper bound included (deterministic work budget), is identical to
+    1e-9 for --jobs 1 and --jobs 2."""
     assert len(quick_runs[1]) >= 10
-    assert compare_csvs(_drop_columns(quick_runs[1]), _drop_columns(quick_runs[2])) == []
-
-
-@nightly
-@pytest.mark.xfail(strict=True, reason="BUG-6: the certified upper bound in fig9/fig10.csv (mobile cases, "
-                                       "bound_time_limit_s wall-clock limit) differs between --jobs 1 and --jobs 2 "
-                                       "(e.g. 1.5155 vs 1.7367 at T=40.5 s): not deterministic")
-def test_reproduce_quick_bounds_identical_across_jobs(quick_runs):
     assert compare_csvs(quick_runs[1], quick_runs[2]) == []

@@ -649,16 +649,20 @@ def _project(problem: TrajectoryProblem, target: np.ndarray) -> np.ndarray | Non
 
 def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] = (), *, tolerance: float = 0.01,
             time_limit_s: float = 30.0, base_cells: int = 24, max_levels: int = 12,
-            max_cells: int = 150_000_000, z_weight: float | None = None, verbose: bool = False) -> DualDPResult:
+            max_cells: int = 150_000_000, z_weight: float | None = None, verbose: bool = False,
+            work_limit: float | None = None) -> DualDPResult:
     """Coarse-to-fine dual DP at a fixed multiplier ``nu`` (scaled units).
 
     ``plans`` are feasible trajectories (scaled) used for pruning and as incumbents. Refinement stops
     when ``(bound - best plan rate) / best plan rate <= tolerance``, when no refinement (preferred one,
     else horizontal-only, else altitude-only) is predicted to fit the time limit and ``max_cells``, or
-    after ``max_levels`` levels. ``z_weight`` scales the altitude box ratio when choosing what to refine
+    after ``max_levels`` levels. With ``work_limit`` (in predicted cell operations, see
+    :data:`WORK_PER_SECOND`) the budget is deterministic -- the same input gives the same bound on any
+    machine and under any load -- and ``time_limit_s`` is ignored. ``z_weight`` scales the altitude box ratio when choosing what to refine
     (None: 0.5 within 15 % of the shortest path, where the horizontal relaxation dominates, else 1).
     """
     t0 = time.perf_counter()
+    work_done = 0.0
     n_slots = problem.num_slots
     vstep = problem.max_step
     if z_weight is None:
@@ -826,6 +830,8 @@ def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] =
         base_cells = sum(int(sb[3].size) for sb in subs)
         # predicted cost ~ cells x (3 R + z range)
         cost_now = total * (3 * len(W) + du + dd + 1)
+        work_done += cost_now
+        stats[-1]["work"] = float(cost_now)
         rate = dt / max(cost_now, 1)
         elapsed = time.perf_counter() - t0
         chosen = None
@@ -835,13 +841,19 @@ def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] =
             W_next = _widths(vstep / (level.h / fxy))
             du_n = 0 if fixed else fz * du
             cost_next = new_total * (3 * len(W_next) + 2 * du_n + 1)
-            if new_total > max_cells or (lev > 0 and elapsed + 1.3 * rate * cost_next > time_limit_s):
+            if work_limit is not None:
+                over = work_done + cost_next > work_limit
+            else:
+                over = lev > 0 and elapsed + 1.3 * rate * cost_next > time_limit_s
+            if new_total > max_cells or over:
                 msgs.append(f"next level x{fxy}/z{fz}: {new_total} cells, predicted {rate * cost_next:.1f} s")
                 continue
             chosen = (fxy, fz)
             break
         if chosen is None:
-            stats[-1]["stopped"] = "; ".join(msgs) + f" (elapsed {elapsed:.1f} s, limit {time_limit_s:g} s)"
+            limit = f"work {work_done:.3g} of {work_limit:.3g}" if work_limit is not None else \
+                f"elapsed {elapsed:.1f} s, limit {time_limit_s:g} s"
+            stats[-1]["stopped"] = "; ".join(msgs) + f" ({limit})"
             if verbose:
                 print(stats[-1]["stopped"])
             break
@@ -862,6 +874,10 @@ def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] =
 # --------------------------------------------------------------------------- #
 # Public API
 # --------------------------------------------------------------------------- #
+#: Rough speed of the box DP on a 2-core machine (predicted cell operations per second at the finest
+#: levels, measured on the preset: 1.5e8-2.7e8); converts a time budget into a deterministic ``work_limit``.
+WORK_PER_SECOND = 2.0e8
+
 TOLERANCE_STATEMENT = (
     "rigorous: weak duality (average-power constraint dualised at the reported multiplier) plus a box "
     "relaxation of the trajectory (exact per-slot reachable sets, moves allowed between boxes containing "
@@ -961,7 +977,7 @@ def _polish(sc: Scenario, problem: TrajectoryProblem, scheme: str, traj: np.ndar
 def upper_bound(scenario: Scenario | str, mode: str | None = None, duration_s: float | None = None, *,
                 scheme: str = "proposed", fixed_altitude_m: float = 200.0, tolerance: float = 0.01,
                 time_limit_s: float = 30.0, plans: Sequence[np.ndarray] = (), polish: bool = True,
-                multiplier: float | None = None) -> BoundResult:
+                multiplier: float | None = None, work_limit: float | None = None) -> BoundResult:
     """Provable upper bound on the average secrecy rate of the mobile problem.
 
     Parameters
@@ -972,6 +988,9 @@ def upper_bound(scenario: Scenario | str, mode: str | None = None, duration_s: f
         bounded by the proposed (free 3D) problem, which contains it.
     tolerance : stop refining once ``(bound - best plan) / best plan <= tolerance``.
     time_limit_s : refinement stops when the next level is predicted to exceed this budget.
+    work_limit : deterministic budget instead of the time limit, in predicted cell operations
+        (about :data:`WORK_PER_SECOND` per second on a 2-core machine); results are then reproducible
+        across runs, machines and ``--jobs``.
     plans : feasible trajectories ``(N, 3)`` in m (e.g. solver results) used as incumbents and to
         choose the multiplier; the bound never depends on them for validity.
     polish : refine the DP maximiser by AO (``solve_mobile``) to get a strong incumbent (more pruning).
@@ -1001,7 +1020,8 @@ def upper_bound(scenario: Scenario | str, mode: str | None = None, duration_s: f
     nu = rates[best][2] if multiplier is None else float(multiplier)
     if polish and not plans:
         # quick coarse pass for a global plan, then AO from it: a strong incumbent and multiplier
-        pre = dual_dp(problem, nu, incumbents, tolerance=max(tolerance, 0.03), time_limit_s=0.15 * time_limit_s)
+        pre = dual_dp(problem, nu, incumbents, tolerance=max(tolerance, 0.03), time_limit_s=0.15 * time_limit_s,
+                      work_limit=None if work_limit is None else 0.15 * work_limit)
         cand = _polish(sc, problem, scheme, pre.plan, fixed_altitude_m)
         if cand is not None:
             incumbents.append(cand)
@@ -1010,7 +1030,8 @@ def upper_bound(scenario: Scenario | str, mode: str | None = None, duration_s: f
                 nu = r[2]
         incumbents.append(pre.plan)
     remaining = max(time_limit_s - (time.perf_counter() - t0), 0.2 * time_limit_s)
-    res = dual_dp(problem, nu, incumbents, tolerance=tolerance, time_limit_s=remaining)
+    res = dual_dp(problem, nu, incumbents, tolerance=tolerance, time_limit_s=remaining,
+                  work_limit=None if work_limit is None else 0.85 * work_limit)
     bound = res.bound(problem)
     L = LENGTH_UNIT_M
     return BoundResult(

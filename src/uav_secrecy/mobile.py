@@ -261,7 +261,7 @@ def solve_mobile(scenario: Scenario | str | Path, scheme: str = "proposed", mode
                  duration_s: float | None = None, *, method: str = "fast", fixed_altitude_m: float = 200.0,
                  tol: float = 1e-5, max_iterations: int = 200, solver: str = "CLARABEL",
                  init: str | np.ndarray | None = "fhf", bound: bool = False,
-                 bound_time_limit_s: float = 30.0) -> MobileResult:
+                 bound_time_limit_s: float = 30.0, bound_work_limit: float | None = None) -> MobileResult:
     """Plan the mobile mission (P2-I / P2-II) with one of :data:`SCHEMES`.
 
     Parameters
@@ -281,6 +281,8 @@ def solve_mobile(scenario: Scenario | str | Path, scheme: str = "proposed", mode
         the better; never worse than ``"fhf"``) or a feasible ``(N, 3)`` trajectory in m.
         Only the ``proposed`` and ``2d`` schemes use it.
     bound : also compute the certified upper bound and the gap (costs up to ``bound_time_limit_s``).
+    bound_work_limit : deterministic budget of the bound instead of the time limit (see
+        :func:`uav_secrecy.bounds.upper_bound`); use it where results must be reproducible.
 
     Output
     ------
@@ -317,7 +319,7 @@ def solve_mobile(scenario: Scenario | str | Path, scheme: str = "proposed", mode
         first = best
         first.message += f" (init=best kept the {first.init} start)"
         if bound:
-            _attach_bound(first, bound_time_limit_s)
+            _attach_bound(first, bound_time_limit_s, bound_work_limit)
         first.wall_time_s = time.perf_counter() - t0
         return first
     init_name = "fhf"
@@ -444,18 +446,18 @@ def solve_mobile(scenario: Scenario | str | Path, scheme: str = "proposed", mode
         scenario=scenario,
     )
     if bound:
-        _attach_bound(result, bound_time_limit_s)
+        _attach_bound(result, bound_time_limit_s, bound_work_limit)
         result.wall_time_s = time.perf_counter() - t0
     return result
 
 
-def _attach_bound(result: MobileResult, time_limit_s: float) -> None:
+def _attach_bound(result: MobileResult, time_limit_s: float, work_limit: float | None = None) -> None:
     """Fill ``upper_bound_bps_hz`` and ``gap`` from :func:`uav_secrecy.bounds.upper_bound`."""
     from .bounds import relative_gap, upper_bound
 
     ub = upper_bound(result.scenario, mode=result.eavesdropper_mode, scheme=result.scheme,
                      fixed_altitude_m=result.fixed_altitude_m if result.fixed_altitude_m is not None else 200.0,
-                     plans=[result.trajectory_m], polish=False, time_limit_s=time_limit_s)
+                     plans=[result.trajectory_m], polish=False, time_limit_s=time_limit_s, work_limit=work_limit)
     result.upper_bound_bps_hz = float(ub.upper_bound_bps_hz)
     result.gap = float(relative_gap(ub.upper_bound_bps_hz, result.average_secrecy_rate_bps_hz))
 

@@ -69,10 +69,10 @@ def run_case(case: Case) -> dict[str, Any]:
     if case.kind == "mobile":
         from ..mobile import solve_mobile
 
-        bound_time = float(p.get("bound_time_s", 0.0))
+        bound_work = float(p.get("bound_work", 0.0))
         return solve_mobile(scenario, scheme=p["scheme"], mode=p["mode"], duration_s=p["duration_s"],
-                            method=p.get("method", "reference"), bound=bound_time > 0,
-                            bound_time_limit_s=max(bound_time, 0.1)).to_dict()
+                            method=p.get("method", "reference"), bound=bound_work > 0,
+                            bound_work_limit=bound_work if bound_work > 0 else None).to_dict()
     raise ValueError(f"unknown case kind {case.kind!r}")
 
 

@@ -17,6 +17,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from ..bounds import WORK_PER_SECOND
 from ..mobile import SCHEMES
 from ..scenario import Scenario, load_scenario
 from .cases import Case, CaseCache, run_cases
@@ -39,7 +40,9 @@ class ReproductionPlan:
     rate_durations_s: tuple[float, ...]
     method: str
     quick: bool
-    bound_time_limit_s: float = 15.0
+    #: deterministic budget of each certified bound, in predicted cell operations of the box DP
+    #: (``bounds.WORK_PER_SECOND`` per second here); a wall-clock limit would make results load-dependent
+    bound_work: float = 15.0 * WORK_PER_SECOND
 
 
 def make_plan(scenario: Scenario, quick: bool = False, method: str | None = None) -> ReproductionPlan:
@@ -60,12 +63,12 @@ def make_plan(scenario: Scenario, quick: bool = False, method: str | None = None
         return ReproductionPlan(
             powers_dbm=(0.0, 10.0, 20.0, 30.0, 40.0), region_spacing_m=25.0,
             trajectory_durations_s=on_grid((41.0, 42.0, 50.0)),
-            rate_durations_s=on_grid((t_min, 50.0, 70.0, 100.0)), method=method, quick=True, bound_time_limit_s=2.0)
+            rate_durations_s=on_grid((t_min, 50.0, 70.0, 100.0)), method=method, quick=True, bound_work=2.0 * WORK_PER_SECOND)
     return ReproductionPlan(
         powers_dbm=tuple(float(p) for p in np.arange(0.0, 40.01, 2.5)), region_spacing_m=5.0,
         trajectory_durations_s=on_grid((41.0, 42.0, 50.0)),
         rate_durations_s=on_grid((t_min, 41.0, 42.0, 45.0, 50.0, 60.0, 70.0, 80.0, 90.0, 100.0)),
-        method=method, quick=False, bound_time_limit_s=15.0)
+        method=method, quick=False, bound_work=15.0 * WORK_PER_SECOND)
 
 
 @dataclass
@@ -101,7 +104,7 @@ def _cases(scenario: Scenario, plan: ReproductionPlan) -> dict[str, dict]:
     region = {m: Case.make("region", scenario, mode=m, spacing_m=plan.region_spacing_m) for m in MODES}
     durations = sorted(set(plan.trajectory_durations_s) | set(plan.rate_durations_s))
     mobile = {(m, s, T): Case.make("mobile", scenario, mode=m, scheme=s, duration_s=T, method=plan.method,
-                                   bound_time_s=plan.bound_time_limit_s if s == "proposed" else 0.0)
+                                   bound_work=plan.bound_work if s == "proposed" else 0.0)
               for m in MODES for s in SCHEMES for T in durations
               if s == "proposed" or T in plan.rate_durations_s}
     return {"static": static, "region": region, "mobile": mobile}
@@ -295,8 +298,8 @@ def _write_reports(report: ReproductionReport, scenario: Scenario) -> list[str]:
     lines += [f"| {'PASS' if c.passed else 'FAIL'} | {c.claim} | {c.detail} |" for c in report.checks]
     lines += ["", "## Headline numbers", "", "| quantity | value | benchmark / columns |", "|---|---|---|"]
     lines += [f"| {r['quantity']} | {r['value']} | {r['benchmark']} |" for r in report.headline]
-    lines += ["", f"## Optimality gap of the proposed design (certified upper bound, {plan.bound_time_limit_s:g} s "
-                  "time limit per bound)", "",
+    lines += ["", f"## Optimality gap of the proposed design (certified upper bound, deterministic budget of "
+                  f"{plan.bound_work:.2g} cell operations, about {plan.bound_work / WORK_PER_SECOND:.0f} s here, per bound)", "",
               "| mode | T (s) | proposed (bps/Hz) | upper bound (bps/Hz) | gap |", "|---|---|---|---|---|"]
     lines += [f"| {g['mode']} | {g['duration_s']:g} | {g['proposed']:.4f} | {g['upper_bound']:.4f} | "
               f"{100 * g['gap']:.2f} % |" for g in report.gaps]
