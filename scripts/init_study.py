@@ -7,7 +7,7 @@ runs the proposed AO from the fly-hover-fly start and from the global DP start
 (:func:`uav_secrecy.bounds.upper_bound`, both plans as incumbents) and tabulates the rates and gaps.
 ``best`` = the better of the two plans (never worse than fhf by construction).
 
-Usage:  python scripts/init_study.py [--random 50] [--jobs 2] [--out docs/global_search.md]
+Usage:  python scripts/init_study.py [--random 50] [--jobs 2] [--bound-time 30] [--out docs/global_search.md]
 Results are cached in .init_study_cache.json (delete it to recompute).
 """
 
@@ -81,7 +81,7 @@ def run_case(key: str):
     init_rate = plan_rate(pr, x0)[0]
     glob = solve_mobile(sc, "proposed", init=x0 * LENGTH_UNIT_M)
     t2 = time.perf_counter()
-    ub = upper_bound(sc, tolerance=0.01, time_limit_s=30.0, polish=False,
+    ub = upper_bound(sc, tolerance=0.01, time_limit_s=float(os.environ.get("INIT_STUDY_BOUND_TIME", "30")), polish=False,
                      plans=[fhf.trajectory_m, glob.trajectory_m])
     t3 = time.perf_counter()
     r_f, r_g = fhf.average_secrecy_rate_bps_hz, glob.average_secrecy_rate_bps_hz
@@ -110,7 +110,9 @@ def main() -> int:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--out", type=Path, default=ROOT / "docs" / "global_search.md")
     ap.add_argument("--cache", type=Path, default=ROOT / ".init_study_cache.json")
+    ap.add_argument("--bound-time", type=float, default=30.0, help="time limit of each upper bound (s)")
     args = ap.parse_args()
+    os.environ["INIT_STUDY_BOUND_TIME"] = str(args.bound_time)  # read by the worker processes
     keys = [f"preset|{m}|{T}" for m in MODES for T in DURATIONS] + [f"random|{s}|" for s in range(args.random)]
     cache = json.loads(args.cache.read_text()) if args.cache.exists() else {}
     todo = [k for k in keys if k not in cache]

@@ -372,7 +372,9 @@ def _unknown_key_hint(key: str, allowed: Mapping[str, str]) -> str:
     return f"unknown key; {hint}"
 
 
-def _number(value: Any, key: str, expect: str) -> float:
+def finite_number(value: Any, key: str, expect: str) -> float:
+    """``value`` as a finite float, or a one-line :class:`ScenarioError` naming ``key`` (bools, strings,
+    NaN/inf and integers too large for a float are rejected)."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ScenarioError(key, f"expected {expect}, got {type(value).__name__} {value!r:.40}; write a plain number")
     try:
@@ -408,7 +410,7 @@ def _points(value: Any, key: str, dim: int, *, allow_empty: bool) -> np.ndarray:
         if not isinstance(item, list) or len(item) != dim:
             raise ScenarioError(f"{key}[{i}]", f"expected [x, y] (two numbers in m), got {item!r:.40}; write e.g. [0.0, 300.0]")
         for c, coord in enumerate(item):
-            out[i, c] = _number(coord, f"{key}[{i}]", "a coordinate in m")
+            out[i, c] = finite_number(coord, f"{key}[{i}]", "a coordinate in m")
             if abs(out[i, c]) > _COORD_LIMIT:
                 raise ScenarioError(f"{key}[{i}]", f"coordinate {coord:g} m is beyond ±{_COORD_LIMIT:g} m; use metres relative to a local origin")
     # coincident nodes within one list are almost surely a typo (and make CoMP counting ambiguous)
@@ -431,7 +433,7 @@ def _points(value: Any, key: str, dim: int, *, allow_empty: bool) -> np.ndarray:
 def _vector3(value: Any, key: str) -> tuple[float, float, float]:
     if not isinstance(value, list) or len(value) != 3:
         raise ScenarioError(key, f"expected [x, y, z] (three numbers in m), got {value!r:.40}; write e.g. [0.0, 0.0, 200.0]")
-    vals = tuple(_number(v, key, "a coordinate in m") for v in value)
+    vals = tuple(finite_number(v, key, "a coordinate in m") for v in value)
     for v in vals:
         if abs(v) > _COORD_LIMIT:
             raise ScenarioError(key, f"coordinate {v:g} m is beyond ±{_COORD_LIMIT:g} m; use metres relative to a local origin")
@@ -465,11 +467,11 @@ def _build(data: Mapping[str, Any], *, name: str, source: str | None) -> Scenari
 
     # [channel]
     ch = _section(data, "channel")
-    alpha = _number(ch["path_loss_exponent"], "channel.path_loss_exponent", "a number")
+    alpha = finite_number(ch["path_loss_exponent"], "channel.path_loss_exponent", "a number")
     _in_range(alpha, "channel.path_loss_exponent", 2.0, 4.0, "the LoS model needs alpha in [2, 4]")
-    gain_db = _number(ch["reference_gain_db"], "channel.reference_gain_db", "a number in dB")
+    gain_db = finite_number(ch["reference_gain_db"], "channel.reference_gain_db", "a number in dB")
     _in_range(gain_db, "channel.reference_gain_db", *_GAIN_DB_RANGE, "give beta_0 in dB, e.g. -30")
-    noise_dbm = _number(ch["noise_power_dbm"], "channel.noise_power_dbm", "a number in dBm")
+    noise_dbm = finite_number(ch["noise_power_dbm"], "channel.noise_power_dbm", "a number in dBm")
     _in_range(noise_dbm, "channel.noise_power_dbm", -300.0, 100.0, "give sigma^2 in dBm, e.g. -80")
     channel = ChannelConfig(alpha, gain_db, noise_dbm)
 
@@ -484,15 +486,15 @@ def _build(data: Mapping[str, Any], *, name: str, source: str | None) -> Scenari
 
     # [uav]
     uv = _section(data, "uav")
-    zmin = _positive(_number(uv["altitude_min_m"], "uav.altitude_min_m", "a number in m"), "uav.altitude_min_m",
+    zmin = _positive(finite_number(uv["altitude_min_m"], "uav.altitude_min_m", "a number in m"), "uav.altitude_min_m",
                      "the UAV flies above the ground (z > 0)")
-    zmax = _positive(_number(uv["altitude_max_m"], "uav.altitude_max_m", "a number in m"), "uav.altitude_max_m",
+    zmax = _positive(finite_number(uv["altitude_max_m"], "uav.altitude_max_m", "a number in m"), "uav.altitude_max_m",
                      "the UAV flies above the ground (z > 0)")
     if zmin > zmax:
         raise ScenarioError("uav.altitude_min_m", f"{zmin:g} m is above uav.altitude_max_m = {zmax:g} m; swap them or lower altitude_min_m")
     if zmax > _COORD_LIMIT:
         raise ScenarioError("uav.altitude_max_m", f"{zmax:g} m is beyond {_COORD_LIMIT:g} m; use a realistic altitude")
-    pmax = _number(uv["max_power_dbm"], "uav.max_power_dbm", "a number in dBm")
+    pmax = finite_number(uv["max_power_dbm"], "uav.max_power_dbm", "a number in dBm")
     _in_range(pmax, "uav.max_power_dbm", *_POWER_DBM_RANGE, "give the power in dBm (30 dBm = 1 W)")
     uav = UAVConfig(zmin, zmax, pmax)
 
@@ -508,8 +510,8 @@ def _build_mission(data: Mapping[str, Any], uav: UAVConfig) -> MissionConfig:
         if not (uav.altitude_min_m - 1e-9 <= point[2] <= uav.altitude_max_m + 1e-9):
             raise ScenarioError(key, f"altitude {point[2]:g} m is outside [uav.altitude_min_m, uav.altitude_max_m] = "
                                      f"[{uav.altitude_min_m:g}, {uav.altitude_max_m:g}] m; move it into the altitude window")
-    duration = _positive(_number(ms["duration_s"], "mission.duration_s", "a number in s"), "mission.duration_s")
-    slot = _positive(_number(ms["slot_s"], "mission.slot_s", "a number in s"), "mission.slot_s")
+    duration = _positive(finite_number(ms["duration_s"], "mission.duration_s", "a number in s"), "mission.duration_s")
+    slot = _positive(finite_number(ms["slot_s"], "mission.slot_s", "a number in s"), "mission.slot_s")
     ratio = duration / slot
     if not math.isfinite(ratio) or ratio > 200_000:
         raise ScenarioError("mission.slot_s", f"{duration:g} s / {slot:g} s slots is too many slots (max 200000); "
@@ -522,14 +524,14 @@ def _build_mission(data: Mapping[str, Any], uav: UAVConfig) -> MissionConfig:
         raise ScenarioError("mission.duration_s", f"{duration:g} s is shorter than one slot ({slot:g} s); lengthen it")
     if round(ratio) > 200_000:
         raise ScenarioError("mission.slot_s", f"{int(round(ratio))} slots is too many (max 200000); use longer slots")
-    speed = _positive(_number(ms["max_speed_mps"], "mission.max_speed_mps", "a number in m/s"), "mission.max_speed_mps")
-    climb = _number(ms["max_climb_mps"], "mission.max_climb_mps", "a number in m/s")
-    descent = _number(ms["max_descent_mps"], "mission.max_descent_mps", "a number in m/s")
+    speed = _positive(finite_number(ms["max_speed_mps"], "mission.max_speed_mps", "a number in m/s"), "mission.max_speed_mps")
+    climb = finite_number(ms["max_climb_mps"], "mission.max_climb_mps", "a number in m/s")
+    descent = finite_number(ms["max_descent_mps"], "mission.max_descent_mps", "a number in m/s")
     for key, v in (("mission.max_climb_mps", climb), ("mission.max_descent_mps", descent)):
         if v < 0:
             raise ScenarioError(key, f"must be >= 0, got {v:g}; give a speed magnitude in m/s")
-    p_ave = _number(ms["average_power_dbm"], "mission.average_power_dbm", "a number in dBm")
-    p_peak = _number(ms["peak_power_dbm"], "mission.peak_power_dbm", "a number in dBm")
+    p_ave = finite_number(ms["average_power_dbm"], "mission.average_power_dbm", "a number in dBm")
+    p_peak = finite_number(ms["peak_power_dbm"], "mission.peak_power_dbm", "a number in dBm")
     _in_range(p_ave, "mission.average_power_dbm", *_POWER_DBM_RANGE, "give the power in dBm (30 dBm = 1 W)")
     _in_range(p_peak, "mission.peak_power_dbm", *_POWER_DBM_RANGE, "give the power in dBm (30 dBm = 1 W)")
     if p_ave > p_peak + 1e-12:

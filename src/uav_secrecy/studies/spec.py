@@ -63,6 +63,7 @@ import numpy as np
 
 from .. import __version__
 from ..scenario import EAVESDROPPER_MODES, PRESETS, Scenario, ScenarioError, load_scenario
+from ..scenario import finite_number as _finite_number
 
 __all__ = [
     "DEFAULT_SOLVER",
@@ -265,14 +266,7 @@ def _int(value: Any, key: str, lo: int, hi: int) -> int:
 
 
 def _float(value: Any, key: str, lo: float = -math.inf, hi: float = math.inf) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ScenarioError(key, f"expected a finite number, got {value!r:.40}; write a plain number")
-    try:
-        v = float(value)
-    except OverflowError:  # TOML integers have arbitrary size
-        raise ScenarioError(key, f"integer with {len(str(abs(value)))} digits is too large; give a realistic number") from None
-    if not math.isfinite(v):
-        raise ScenarioError(key, f"expected a finite number, got {value!r:.40}; write a plain number")
+    v = _finite_number(value, key, "a finite number")  # same type/overflow/finiteness rules as scenarios
     if not lo <= v <= hi:
         raise ScenarioError(key, f"{v:g} is outside [{lo:g}, {hi:g}]; choose a value in range")
     return v
