@@ -253,7 +253,7 @@ def fig910_rate_vs_duration(out: Path, rates: dict[str, dict[float, float]], mod
                             bound: dict[float, float] | None = None) -> Figure:
     """Figs. 9-10: average secrecy rate vs the mission duration T, four schemes."""
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(COLUMN_WIDTH_IN, COLUMN_WIDTH_IN * 0.75))
+    fig, ax = plt.subplots(figsize=(COLUMN_WIDTH_IN, COLUMN_WIDTH_IN * 0.95))
     durations = sorted(next(iter(rates.values())))
     for scheme, series in rates.items():
         ax.plot(durations, [series[T] for T in durations], "-", ms=3, label=SCHEME_LABELS[scheme],
@@ -267,7 +267,7 @@ def fig910_rate_vs_duration(out: Path, rates: dict[str, dict[float, float]], mod
     ax.set_xlabel("mission duration T (s)")
     ax.set_ylabel("average secrecy rate (bps/Hz)")
     ax.set_title(f"{mode.capitalize()} eavesdroppers")
-    ax.legend(loc="best")
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2, frameon=False)
     files = _save(fig, out, name)
     files.append(_write_csv(out, name, header, zip(list(map(float, durations)), *columns)))
     return Figure(name, "Fig. 9" if mode == "non-colluding" else "Fig. 10",
