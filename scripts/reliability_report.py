@@ -156,12 +156,12 @@ def write_report(path: Path, args, fuzz_s, faults, fault_s, interrupts, int_s, e
              "Outcome classes: *valid* = a valid result; *error* = one line `error: ...` / one-line `ScenarioError`, "
              "exit 2; everything else is a defect: *traceback* (an exception escaped the loader or `main()`), "
              "*internal-error* (the CLI caught an unexpected exception: one line but exit 1), *multiline-error*, "
-             "*hang* (> %g s), *partial-file* (a half-written or stray output file), *invalid-result*. "
-             "These campaigns include the known-bug inputs that the CI tests filter out." % fz.HANG_S, ""]
+             "*hang* (> %g s), *partial-file* (a half-written or stray output file), *invalid-result*." % fz.HANG_S,
+             ""]
     rows = []
     total = Counter()
     for campaign, c in fz.OUTCOMES.items():
-        if campaign == "known-bugs":
+        if campaign == "regressions":
             continue
         total.update(c)
         rows.append([campaign, sum(c.values())] + [c.get(k, 0) for k in COLUMNS] +
@@ -170,7 +170,7 @@ def write_report(path: Path, args, fuzz_s, faults, fault_s, interrupts, int_s, e
                 [sum(v for k, v in total.items() if k not in COLUMNS)])
     lines += _md_table(["campaign", "inputs"] + COLUMNS + ["other"], rows)
     lines += ["", f"Fuzzing wall time {fuzz_s:.0f} s.", ""]
-    bad = {k: v for k, v in fz.BAD_EXAMPLES.items() if v and k != "known-bugs"}
+    bad = {k: v for k, v in fz.BAD_EXAMPLES.items() if v and k != "regressions"}
     if bad:
         lines += ["Examples of defective outcomes (first few per campaign):", ""]
         for k, v in bad.items():

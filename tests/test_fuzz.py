@@ -686,14 +686,14 @@ def _paper_with(section: str, key: str, value: Any) -> dict:
                                                ("mission", "start_m", [2**1100, 0.0, 200.0])],
                          ids=["power", "alpha", "receivers", "start"])
 def test_regression_huge_integer(section, key, value):
-    assert classify_scenario_dict(_paper_with(section, key, value), "known-bugs") == "error"
+    assert classify_scenario_dict(_paper_with(section, key, value), "regressions") == "error"
 
 
 @pytest.mark.parametrize("duration,slot", [(1e308, 0.5), (50.0, 5e-324), (1.0, 1e-310)])
 def test_regression_duration_slot_overflow(duration, slot):
     data = _paper_with("mission", "duration_s", duration)
     data["mission"]["slot_s"] = slot
-    assert classify_scenario_dict(data, "known-bugs") == "error"
+    assert classify_scenario_dict(data, "regressions") == "error"
 
 
 @pytest.mark.parametrize("loader", ["scenario", "spec"])
@@ -701,11 +701,11 @@ def test_regression_tomllib_valueerror(tmp_path, loader):
     path = tmp_path / "digits.toml"
     if loader == "scenario":
         path.write_text(PAPER_TOML.replace("max_power_dbm = 30.0", "max_power_dbm = " + "9" * 5000), encoding="utf-8")
-        assert classify_scenario_file(path, "known-bugs") == "error"
+        assert classify_scenario_file(path, "regressions") == "error"
     else:
         path.write_text(QUICK_SPEC_PATH.read_text(encoding="utf-8").replace("seed = 7", "seed = " + "9" * 5000),
                         encoding="utf-8")
-        assert classify_spec_file(path, "known-bugs") == "error"
+        assert classify_spec_file(path, "regressions") == "error"
 
 
 # --------------------------------------------------------------------------- #
@@ -745,4 +745,4 @@ def test_regression_spec_huge_integer(key):
     data = copy.deepcopy(QUICK_SPEC)
     table = "solver" if key == "fixed_altitude_m" else "topologies"
     data[table][key] = 10**400
-    assert classify_spec(data, campaign="known-bugs") == "error"
+    assert classify_spec(data, campaign="regressions") == "error"
