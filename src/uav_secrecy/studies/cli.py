@@ -113,7 +113,7 @@ def _print_summary(report) -> None:
 def sweep(spec: Path, store_path: Path | None, jobs: int | None, dask_address: str | None, retry_failed: bool,
           dry_run: bool, as_json: bool, no_progress: bool) -> None:
     """Run every case of the study SPEC (TOML) into an SQLite store; reruns resume where it stopped."""
-    from .runner import run_study
+    from .runner import connect_dask, run_study
     from .spec import expand_cases, load_spec
     from .store import Store
 
@@ -137,15 +137,20 @@ def sweep(spec: Path, store_path: Path | None, jobs: int | None, dask_address: s
                    f"modes: {len(study.modes)}, methods: {len(study.methods)})"
                    + (f"; {info['already_stored']} already in {store_path}" if "already_stored" in info else ""))
         return
-    with Store(store_path) as store:
-        with _SweepProgress(enabled=not (as_json or no_progress)) as bar:
-            def on_start(total: int, skipped: int) -> None:
-                if not as_json:
-                    click.echo(f"Study '{study.name}': {total} cases, {skipped} already in {store_path}, "
-                               f"{total - skipped} to run", err=True)
+    client, close = connect_dask(dask_address) if dask_address is not None else (None, None)
+    try:  # connected (or failed) before the store file is created: a bad address leaves nothing behind
+        with Store(store_path) as store:
+            with _SweepProgress(enabled=not (as_json or no_progress)) as bar:
+                def on_start(total: int, skipped: int) -> None:
+                    if not as_json:
+                        click.echo(f"Study '{study.name}': {total} cases, {skipped} already in {store_path}, "
+                                   f"{total - skipped} to run", err=True)
 
-            report = run_study(study, store, jobs=jobs, dask=dask_address, progress=bar, retry_failed=retry_failed,
-                               on_start=on_start)
+                report = run_study(study, store, jobs=jobs, dask=client, progress=bar, retry_failed=retry_failed,
+                                   on_start=on_start)
+    finally:
+        if close is not None:
+            close()
     if as_json:
         click.echo(json.dumps(report.to_dict(), indent=2, allow_nan=False, default=str))
     else:

@@ -206,7 +206,7 @@ def _kill_pool(pool: ProcessPoolExecutor) -> None:
             pass
 
 
-def _dask_client(dask: Any) -> tuple[Any, Callable[[], None]]:
+def connect_dask(dask: Any) -> tuple[Any, Callable[[], None]]:
     """A distributed Client for ``dask`` (a Client, an address like tcp://host:8786, or 'local[:N]')."""
     try:
         from distributed import Client, LocalCluster
@@ -237,7 +237,7 @@ def _run_dask(cases: list[StudyCase], dask: Any, finish: Callable[[Mapping[str, 
               report: SweepReport) -> None:
     from distributed import as_completed
 
-    client, close = _dask_client(dask)
+    client, close = connect_dask(dask)
     try:
         nthreads = sum(client.nthreads().values()) or 1
         report.workers = nthreads
@@ -286,7 +286,7 @@ def run_study(spec: StudySpec, store: Store, *, jobs: int | None = None, dask: A
     cases = expand_cases(spec)
     close = None
     if dask is not None:  # connect first: a bad address fails before anything is written
-        dask, close = _dask_client(dask)
+        dask, close = connect_dask(dask)
     try:
         store.register_study(spec.name, spec.to_dict(), cases, source=spec.source)
         finished = store.finished_keys(include_failed=not retry_failed)
