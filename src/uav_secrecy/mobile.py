@@ -195,13 +195,9 @@ class MobileResult(ResultBase):
         ax_xy.plot(full[:, 0], full[:, 1], "-", color="C0", lw=1.2, label="trajectory")
         ax_xy.plot(self.trajectory_m[:, 0], self.trajectory_m[:, 1], ".", color="C0", ms=3)
         if self.scenario is not None:
-            rec = self.scenario.nodes.receivers
-            eve = self.scenario.nodes.eavesdroppers
-            ax_xy.plot(rec[:, 0], rec[:, 1], "^", color="C2", ms=9, label="GR")
-            if len(eve):
-                ax_xy.plot(eve[:, 0], eve[:, 1], "x", color="C3", ms=9, mew=2, label="eavesdropper")
-        ax_xy.plot(*self.start_m[:2], "o", color="k", ms=8, label="start")
-        ax_xy.plot(*self.end_m[:2], "s", color="k", mfc="none", ms=9, mew=1.5, label="end")
+            from .plotting import draw_nodes
+
+            draw_nodes(ax_xy, self.scenario, start_end=True, start_m=self.start_m, end_m=self.end_m, scale=1.6)
         ax_xy.set_xlabel("x (m)")
         ax_xy.set_ylabel("y (m)")
         ax_xy.set_aspect("equal", adjustable="datalim")

@@ -73,6 +73,7 @@ from typing import Any, Callable
 import numpy as np
 
 from .channel import legitimate_gain, secrecy_rate, squared_distances
+from .plotting import draw_nodes
 from .results import ResultBase
 from .scenario import EAVESDROPPER_MODES, Scenario, ScenarioError, dbm_to_watt
 
@@ -577,12 +578,7 @@ class StaticResult(ResultBase):
             mesh = ax.pcolormesh(xs, ys, np.maximum(rb, 0.0), shading="auto", cmap="viridis")
             ax.figure.colorbar(mesh, ax=ax, label="optimal secrecy rate (bps/Hz)")
         if sc is not None:
-            w = sc.nodes.receivers
-            ax.scatter(w[:, 0], w[:, 1], marker="^", s=70, c="tab:blue", edgecolors="white", label="GRs", zorder=3)
-            e = sc.nodes.eavesdroppers
-            if e.size:
-                ax.scatter(e[:, 0], e[:, 1], marker="s", s=60, c="tab:red", edgecolors="white",
-                           label=f"eavesdroppers ({self.eavesdropper_mode})", zorder=3)
+            draw_nodes(ax, sc, scale=1.5, eavesdropper_label=f"eavesdropper ({self.eavesdropper_mode})")
         ax.scatter([self.position_m[0]], [self.position_m[1]], marker="*", s=220, c="gold", edgecolors="black",
                    label=f"optimum, z = {self.position_m[2]:.1f} m, R = {self.secrecy_rate_bps_hz:.3f}", zorder=4)
         ax.scatter([self.benchmark_position_m[0]], [self.benchmark_position_m[1]], marker="D", s=60, c="white",
@@ -849,12 +845,7 @@ class AltitudeRegionMap(ResultBase):
                    label="blank: $z_{min} < z^* < z_{max}$")
         sc = self.scenario
         if sc is not None:
-            w = sc.nodes.receivers
-            ax.scatter(w[:, 0], w[:, 1], marker="^", s=80, c="tab:green", edgecolors="black", label="GRs", zorder=3)
-            e = sc.nodes.eavesdroppers
-            if e.size:
-                ax.scatter(e[:, 0], e[:, 1], marker="s", s=60, c="tab:orange", edgecolors="black",
-                           label="eavesdroppers", zorder=3)
+            draw_nodes(ax, sc, scale=1.5)
         ax.set_xlim(self.x_m[0], self.x_m[-1])
         ax.set_ylim(self.y_m[0], self.y_m[-1])
         ax.set_aspect("equal", adjustable="box")

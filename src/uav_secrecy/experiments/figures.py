@@ -14,6 +14,7 @@ from typing import Any, Iterable, Sequence
 
 import numpy as np
 
+from ..plotting import draw_nodes
 from ..scenario import Scenario
 
 __all__ = ["Figure", "COLUMN_WIDTH_IN", "SCHEME_LABELS", "MODE_LABELS"]
@@ -81,22 +82,6 @@ def _write_csv(out: Path, name: str, header: Sequence[str], rows: Iterable[Seque
         for row in rows:
             writer.writerow([f"{v:.6g}" if isinstance(v, float) else v for v in row])
     return path.name
-
-
-def draw_nodes(ax, scenario: Scenario, start_end: bool = False) -> None:
-    """GRs (blue triangles), eavesdroppers (red crosses), and optionally mission start/end."""
-    r = scenario.nodes.receivers
-    ax.scatter(r[:, 0], r[:, 1], marker="^", s=28, color="tab:blue", edgecolor="k", linewidths=0.5, zorder=5,
-               label="GR")
-    e = scenario.nodes.eavesdroppers
-    if len(e):
-        ax.scatter(e[:, 0], e[:, 1], marker="X", s=30, color="tab:red", edgecolor="k", linewidths=0.5, zorder=5,
-                   label="eavesdropper")
-    if start_end and scenario.mission is not None:
-        s, t = scenario.mission.start_m, scenario.mission.end_m
-        ax.scatter([s[0]], [s[1]], marker="o", s=30, facecolor="white", edgecolor="k", linewidths=1.0, zorder=6,
-                   label="start")
-        ax.scatter([t[0]], [t[1]], marker="s", s=30, facecolor="k", edgecolor="k", zorder=6, label="end")
 
 
 # --------------------------------------------------------------------------- #
