@@ -312,12 +312,11 @@ def solve_mobile(scenario: Scenario | str | Path, scheme: str = "proposed", mode
             if other.average_secrecy_rate_bps_hz > best.average_secrecy_rate_bps_hz:
                 best = other
             best.conic_solves = solves
-        first = best
-        first.message += f" (init=best kept the {first.init} start)"
+        best.message += f" (init=best kept the {best.init} start)"
         if bound:
-            _attach_bound(first, bound_time_limit_s, bound_work_limit)
-        first.wall_time_s = time.perf_counter() - t0
-        return first
+            _attach_bound(best, bound_time_limit_s, bound_work_limit)
+        best.wall_time_s = time.perf_counter() - t0
+        return best
     init_name = "fhf"
     if init is None or (isinstance(init, str) and init == "fhf"):
         traj = fly_hover_fly(problem)
