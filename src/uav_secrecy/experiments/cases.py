@@ -11,6 +11,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import signal
 import tempfile
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
@@ -103,6 +104,11 @@ class CaseCache:
         os.replace(tmp, path)
 
 
+def _ignore_sigint() -> None:
+    """Pool initializer: Ctrl-C is handled by the parent alone, which cancels the pending cases."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def run_cases(cases: Iterable[Case], cache: CaseCache, *, jobs: int = 1,
               progress: Callable[[Case, bool], None] | None = None) -> dict[Case, dict[str, Any]]:
     """Run every case not already in ``cache``; returns results for all cases.
@@ -133,11 +139,12 @@ def run_cases(cases: Iterable[Case], cache: CaseCache, *, jobs: int = 1,
             if progress:
                 progress(case, False)
         return results
-    pool = ProcessPoolExecutor(max_workers=jobs)
+    pool = ProcessPoolExecutor(max_workers=jobs, initializer=_ignore_sigint)
     try:
         pending: dict[Future, Case] = {pool.submit(run_case, c): c for c in todo}
         while pending:
-            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            # wake up regularly so a Ctrl-C is handled at once, whichever thread the signal reached
+            done, _ = wait(pending, timeout=0.25, return_when=FIRST_COMPLETED)
             for fut in done:
                 case = pending.pop(fut)
                 results[case] = fut.result()
@@ -145,6 +152,8 @@ def run_cases(cases: Iterable[Case], cache: CaseCache, *, jobs: int = 1,
                 if progress:
                     progress(case, False)
     except BaseException:
+        # pending cases are dropped; the ones already running finish (at most one case per worker)
+        # before the interpreter exits -- terminating them can deadlock the executor's manager thread
         pool.shutdown(wait=False, cancel_futures=True)
         raise
     pool.shutdown(wait=True)
