@@ -241,6 +241,12 @@ def _valid_cache_files(cache: Path) -> tuple[int, list[str]]:
     return ok, bad
 
 
+def _default_sigint() -> None:
+    """Child set-up: default Ctrl-C handling, as in a terminal. A test run launched as a background job
+    inherits SIGINT = ignored (POSIX shells do that), and Python then keeps ignoring it."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _sigint_group(proc: subprocess.Popen) -> None:
     try:
         os.killpg(proc.pid, signal.SIGINT)  # like Ctrl-C in a terminal: the whole foreground group
@@ -262,7 +268,7 @@ def interrupt_reproduce(out: Path, *, jobs: int = 2, min_done: int = 4, timeout:
     """Start ``reproduce --quick``, SIGINT once ``min_done`` cases are cached, then rerun to completion."""
     args = [*console_script(), "reproduce", "--quick", "--out", str(out), "--jobs", str(jobs), "--json"]
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env(),
-                            start_new_session=True)
+                            start_new_session=True, preexec_fn=_default_sigint)
     t0 = time.monotonic()
     seen = 0
     while proc.poll() is None and time.monotonic() - t0 < timeout:
@@ -340,7 +346,7 @@ def interrupt_sweep(tmp: Path, *, jobs: int = 2, min_done: int = 3, timeout: flo
     store = tmp / "interrupt.sqlite"
     args = [*console_script(), "sweep", str(spec), "--store", str(store), "--jobs", str(jobs), "--no-progress"]
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env(),
-                            start_new_session=True)
+                            start_new_session=True, preexec_fn=_default_sigint)
     t0 = time.monotonic()
     seen = 0
     while proc.poll() is None and time.monotonic() - t0 < timeout:
