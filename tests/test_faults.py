@@ -264,15 +264,15 @@ def _wait(proc: subprocess.Popen, timeout: float) -> tuple[int | None, str, str]
         return None, out, err
 
 
-def interrupt_reproduce(out: Path, *, jobs: int = 2, min_done: int = 4, timeout: float = 240) -> dict[str, Any]:
-    """Start ``reproduce --quick``, SIGINT once ``min_done`` cases are cached, then rerun to completion."""
-    args = [*console_script(), "reproduce", "--quick", "--out", str(out), "--jobs", str(jobs), "--json"]
+def _interrupt_after(args: list[str], count_done, min_done: int, timeout: float) -> dict[str, Any]:
+    """Start ``args`` in its own process group, SIGINT the group once ``count_done() >= min_done``
+    (or it finished / ``timeout`` passed), and wait up to 60 s for it to exit."""
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env(),
                             start_new_session=True, preexec_fn=_default_sigint)
     t0 = time.monotonic()
     seen = 0
     while proc.poll() is None and time.monotonic() - t0 < timeout:
-        seen, _ = _valid_cache_files(out / "cache")
+        seen = count_done()
         if seen >= min_done:
             break
         time.sleep(0.05)
@@ -280,10 +280,15 @@ def interrupt_reproduce(out: Path, *, jobs: int = 2, min_done: int = 4, timeout:
     t_int = time.monotonic()
     _sigint_group(proc)
     rc, stdout, stderr = _wait(proc, 60)
-    obs: dict[str, Any] = {"command": "reproduce --quick --jobs %d" % jobs, "seen_before_sigint": seen,
-                           "finished_before_sigint": finished_before, "rc": rc,
-                           "exit_s": round(time.monotonic() - t_int, 2), "stderr": stderr.strip()[-600:],
-                           "stdout_bytes": len(stdout)}
+    return {"seen_before_sigint": seen, "finished_before_sigint": finished_before, "rc": rc,
+            "exit_s": round(time.monotonic() - t_int, 2), "stderr": stderr.strip()[-600:], "stdout_bytes": len(stdout)}
+
+
+def interrupt_reproduce(out: Path, *, jobs: int = 2, min_done: int = 4, timeout: float = 240) -> dict[str, Any]:
+    """Start ``reproduce --quick``, SIGINT once ``min_done`` cases are cached, then rerun to completion."""
+    args = [*console_script(), "reproduce", "--quick", "--out", str(out), "--jobs", str(jobs), "--json"]
+    obs: dict[str, Any] = {"command": "reproduce --quick --jobs %d" % jobs,
+                           **_interrupt_after(args, lambda: _valid_cache_files(out / "cache")[0], min_done, timeout)}
     kept, damaged = _valid_cache_files(out / "cache")
     obs.update(kept=kept, damaged=damaged,
                tmp_leftovers=sorted(p.name for p in (out / "cache").glob(".tmp-*")) if (out / "cache").is_dir() else [])
@@ -345,22 +350,8 @@ def interrupt_sweep(tmp: Path, *, jobs: int = 2, min_done: int = 3, timeout: flo
     spec.write_text(spec_text, encoding="utf-8")
     store = tmp / "interrupt.sqlite"
     args = [*console_script(), "sweep", str(spec), "--store", str(store), "--jobs", str(jobs), "--no-progress"]
-    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env(),
-                            start_new_session=True, preexec_fn=_default_sigint)
-    t0 = time.monotonic()
-    seen = 0
-    while proc.poll() is None and time.monotonic() - t0 < timeout:
-        seen = _store_rows(store)
-        if seen >= min_done:
-            break
-        time.sleep(0.05)
-    finished_before = proc.poll() is not None
-    t_int = time.monotonic()
-    _sigint_group(proc)
-    rc, stdout, stderr = _wait(proc, 60)
-    obs: dict[str, Any] = {"command": "sweep (%s) --jobs %d" % (spec.name, jobs), "seen_before_sigint": seen,
-                           "finished_before_sigint": finished_before, "rc": rc,
-                           "exit_s": round(time.monotonic() - t_int, 2), "stderr": stderr.strip()[-600:]}
+    obs: dict[str, Any] = {"command": "sweep (%s) --jobs %d" % (spec.name, jobs),
+                           **_interrupt_after(args, lambda: _store_rows(store), min_done, timeout)}
     bad_rows = []
     with Store(store, create=False) as st:
         rows = list(st.rows(arrays=True))
