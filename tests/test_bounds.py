@@ -13,9 +13,10 @@ import numpy as np
 import pytest
 
 from uav_secrecy import load_scenario
-from uav_secrecy.bounds import (BoundResult, _dilate, _dilate_par, _widths, altitude_intervals, cell_bound,
-                                cell_bound_rect, dual_dp, lagrangian_value, lens_bboxes, phi, phi_vec, plan_rate,
-                                relative_gap, upper_bound)
+from uav_secrecy.bounds import (BoundResult, _dilate, _dilate_par, _offsets, _widths, altitude_box_base,
+                                altitude_intervals, altitude_moves, cell_bound, cell_bound_rect, chain_bound, dp_pass,
+                                dual_dp, lagrangian_value, lens_bboxes, phi, phi_vec, plan_rate, relative_gap,
+                                upper_bound)
 from uav_secrecy.global_init import global_initial_trajectory
 from uav_secrecy.initial import fly_hover_fly, shortest_feasible_duration, straight_line
 from uav_secrecy.trajectory import LENGTH_UNIT_M, TrajectoryProblem
@@ -189,6 +190,105 @@ def test_dilation_matches_brute_force():
                                 if zlo <= dk <= zhi and dy < len(W) and W[dy] >= 0 and dx <= W[dy]:
                                     best = max(best, S[ks, js, is_])
                     assert T[kt, jt, it] == best
+
+
+@pytest.mark.parametrize("climb,descent", [(2.0, 3.0), (1.5, 1.5), (2.0, 0.7), (0.0, 3.0), (1.2, 3.6)])
+def test_altitude_moves_hold_for_every_feasible_step(climb, descent):
+    """One box per point (floor mapping): every climb/descent within the limits changes the box index by at
+    most ``altitude_moves``; on the commensurate grid the count is exact (``step / hz``, no extra box)."""
+    rng = np.random.default_rng(11)
+    base = altitude_box_base(climb, descent, 100.0, 40.0)
+    for level in range(6):
+        hz = base / 2 ** level
+        du, dd = altitude_moves(climb, hz), altitude_moves(descent, hz)
+        z = rng.uniform(0, 100, 20000)
+        z = np.concatenate([z, np.floor(z / hz) * hz])            # points on box boundaries too
+        dz = rng.uniform(-descent, climb, z.size)
+        dz[::3] = climb
+        dz[1::3] = -descent                                        # the extreme steps
+        k0 = np.floor(z / hz)
+        k1 = np.floor((z + dz) / hz)
+        assert np.all(k1 - k0 <= du) and np.all(k0 - k1 <= dd), (level, hz)
+        for step, moves in ((climb, du), (descent, dd)):
+            if step > 0 and hz <= step and abs(step / hz - round(step / hz)) < 1e-6:
+                assert moves == round(step / hz)                   # exact: no relaxation of the climb rate
+    # the commensurate grid carries a 1 + 1e-9 factor; an exact float ratio is rounded up (still valid)
+    assert altitude_moves(2.0, 0.5 * (1 + 1e-9)) == 4 and altitude_moves(2.0, 0.5) == 5
+
+
+def _chain_paths_brute_force(win, active, rew, W, du, dd, k):
+    """sum over chains r of the best box path through slots r, r+k, ... (all paths enumerated)."""
+    n = win.shape[0]
+    cells = []
+    offs = _offsets(win)
+    for s_ in range(n):
+        ix0, iy0, iz0, nx, ny, nz = win[s_]
+        lst = []
+        for kk in range(nz):
+            for jj in range(ny):
+                for ii in range(nx):
+                    t = offs[s_] + (kk * ny + jj) * nx + ii
+                    if active[t]:
+                        lst.append(((ix0 + ii, iy0 + jj, iz0 + kk), rew[t]))
+        cells.append(lst)
+
+    def ok(a, b):
+        dx, dy, dz = abs(b[0] - a[0]), abs(b[1] - a[1]), b[2] - a[2]
+        return dy < len(W) and W[dy] >= 0 and dx <= W[dy] and -dd <= dz <= du
+
+    total = 0.0
+    for r in range(min(k, n)):
+        best = {c: v for c, v in cells[r]}
+        for s_ in range(r + k, n, k):
+            best = {c: v + max((bv for bc, bv in best.items() if ok(bc, c)), default=-np.inf) for c, v in cells[s_]}
+        total += max(best.values())
+    return total
+
+
+def test_chain_bound_matches_brute_force_and_its_through_values():
+    """``chain_bound`` equals an enumeration of all chain box paths; k = 1 is the one-step DP; on every
+    slot the best 'through' value equals the total (the pruning values are consistent)."""
+    rng = np.random.default_rng(5)
+    for trial in range(6):
+        n = int(rng.integers(3, 8))
+        win = np.array([[rng.integers(0, 3), rng.integers(0, 3), rng.integers(0, 2), rng.integers(1, 4),
+                         rng.integers(1, 4), rng.integers(1, 3)] for _ in range(n)], dtype=np.int64)
+        offs = _offsets(win)
+        active = rng.random(int(offs[-1])) < 0.8
+        for s_ in range(n):                                       # keep one common cell active per slot
+            active[offs[s_]] = True
+            win[s_, :3] = 0
+        rew = rng.uniform(0, 1, int(offs[-1]))
+        rew[~active] = -np.inf
+        step, h, hz, climb, descent = float(rng.uniform(0.4, 1.5)), 1.0, 1.0, 1.0, 1.0
+        for k in (1, 2, 3):
+            total, thr = chain_bound(win, offs, active, rew, k, step=step, h=h, hz=hz, climb=climb, descent=descent,
+                                     fixed=False, through=True)
+            W = _widths(k * step / h)
+            bf = _chain_paths_brute_force(win, active, rew, W, altitude_moves(k * climb, hz),
+                                          altitude_moves(k * descent, hz), k)
+            assert total == pytest.approx(bf, abs=1e-12), (trial, k)
+            for s_ in range(n):
+                assert np.max(thr[offs[s_]:offs[s_ + 1]]) == pytest.approx(total, abs=1e-12)
+            if k == 1:
+                fwd = np.empty(int(offs[-1]))
+                dp_pass(win, offs, active, rew, W, 1, 1, True, fwd, np.empty(int(offs[-1])))
+                assert total == pytest.approx(float(np.max(fwd[offs[-2]:offs[-1]])), abs=1e-12)
+
+
+def test_chain_relaxation_tightens_the_speed_limited_bound(paper):
+    """At T = 42 s (3 spare slots) the chain relaxation is what certifies the plan: at the same boxes it is
+    well below the one-step DP, and both stay above the plan."""
+    pr = TrajectoryProblem.from_scenario(paper.with_overrides({"mission.duration_s": 42.0}))
+    plan = fly_hover_fly(pr)
+    _, _, nu = plan_rate(pr, plan)
+    res = dual_dp(pr, nu, [plan], tolerance=0.0, work_limit=1e9, max_levels=6)
+    last = res.levels[-1]
+    assert last["chain_steps"] in (4, 8, 16, 32)
+    assert last["chain_bound_bps_hz"] < last["dp_bound_bps_hz"] - 0.005
+    assert min(last["chain_bound_bps_hz"], last["dp_bound_bps_hz"]) >= res.plan_rate - 1e-9
+    no_chain = dual_dp(pr, nu, [plan], tolerance=0.0, work_limit=1e9, max_levels=6, chains=False)
+    assert res.bound(pr) < no_chain.bound(pr) - 0.005
 
 
 # --------------------------------------------------------------------------- #

@@ -42,6 +42,13 @@ __all__ = ["BoundResult", "upper_bound", "dual_dp", "DualDPResult", "lagrangian_
 LN2 = math.log(2.0)
 NEG = -np.inf
 PAR_CELLS = 20_000   # windows at least this large are dilated in parallel (numba threads)
+# altitude-box weight when choosing what to refine: within 15 % of the shortest path, elsewhere
+ZW_NEAR, ZW_FAR = 0.5, 1.0
+#: chain lengths tried by the chain relaxation (``chain_bound``) on cheap levels; the tightest is kept
+CHAIN_CANDIDATES = (4, 8, 16, 32)
+CHAIN_SELECT_CELLS = 3_000_000   # levels with at most this many window cells re-select the chain length
+CHAIN_COST = 2.5                 # predicted cost of the chain passes relative to the one-step DP
+CHAIN_MIN_GAIN = 0.1             # below this share of the one-step gap the chains are dropped (see dual_dp)
 
 
 @njit(cache=True, fastmath=False)
@@ -239,11 +246,18 @@ def slot_masks_and_rewards(win, offs, active, gx0, gy0, gz0, h, hz, fixed_z, sta
         for k in range(nz):
             if fixed_z:
                 cz = gz0
+                hzc = 0.0
                 zok = (zlo_n[n] - 1e-9 <= cz) and (cz <= zhi_n[n] + 1e-9)
             else:
                 zb = gz0 + (iz0 + k) * hz
-                cz = zb + hzz
                 zok = (zb <= zhi_n[n] + 1e-12) and (zb + hz >= zlo_n[n] - 1e-12)
+                # clip the box to the slot's exact altitude interval (the box's points outside it are unreachable)
+                za = max(zb, zlo_n[n])
+                zc = min(zb + hz, zhi_n[n])
+                if zc < za:
+                    za = zc = 0.5 * (za + zc)
+                cz = 0.5 * (za + zc)
+                hzc = 0.5 * (zc - za)
             for j in range(ny):
                 cy = gy0 + (iy0 + j + 0.5) * h
                 for i in range(nx):
@@ -272,7 +286,7 @@ def slot_masks_and_rewards(win, offs, active, gx0, gy0, gz0, h, hz, fixed_z, sta
                     if y1 < y0:
                         y0 = y1 = 0.5 * (y0 + y1)
                     rew[idx] = cell_bound_rect(0.5 * (x0 + x1), 0.5 * (y0 + y1), cz, 0.5 * (x1 - x0), 0.5 * (y1 - y0),
-                                               hzz, recv, eav, colluding, alpha, rho, nu, pmax)
+                                               hzc, recv, eav, colluding, alpha, rho, nu, pmax)
 
 
 @njit(cache=True)
@@ -323,15 +337,24 @@ def union_mask(win, offs, active, bx0, by0, bz0, bnx, bny, bnz):
 
 
 @njit(cache=True, parallel=True)
-def box_rewards(u, bx0, by0, bz0, bnx, bny, bnz, gx0, gy0, gz0, h, hz, fixed_z, recv, eav, colluding, alpha,
-                rho, nu, pmax):
+def box_rewards(u, bx0, by0, bz0, bnx, bny, bnz, gx0, gy0, gz0, h, hz, fixed_z, ztop, recv, eav, colluding,
+                alpha, rho, nu, pmax):
+    """Reward bound of every box of the union window (altitude clipped to ``[gz0, ztop]``)."""
     out = np.full(u.shape[0], NEG)
     hx = 0.5 * h
-    hzz = 0.5 * hz
     for kj in prange(bnz * bny):
         k = kj // bny
         j = kj - k * bny
-        cz = gz0 if fixed_z else gz0 + (bz0 + k + 0.5) * hz
+        if fixed_z:
+            cz = gz0
+            hzz = 0.0
+        else:
+            za = gz0 + (bz0 + k) * hz
+            zc = min(za + hz, ztop)
+            if zc < za:
+                zc = za
+            cz = 0.5 * (za + zc)
+            hzz = 0.5 * (zc - za)
         cy = gy0 + (by0 + j + 0.5) * h
         base = kj * bnx
         for i in range(bnx):
@@ -566,6 +589,45 @@ def _widths(v_over_h: float) -> np.ndarray:
     return out
 
 
+def altitude_moves(step: float, hz: float) -> int:
+    """Largest change of altitude-box index in one slot when the climb (or descent) per slot is ``step``.
+
+    Altitudes are mapped to boxes by ``floor((z - z_min) / hz)`` (one box per point), so
+    ``z' <= z + step`` gives ``k' - k <= ceil(step / hz)``: exactly ``step / hz`` boxes when that is an
+    integer (no relaxation of the climb rate at all), one box more than ``floor`` otherwise. The factor
+    ``1 + 1e-12`` rounds the ratio up, which keeps the count valid under floating point; the grid of
+    :func:`altitude_box_base` makes the ratio ``m / (1 + 1e-9)`` so that it still gives ``m``.
+    """
+    if step <= 0.0:
+        return 0
+    return int(math.ceil(step / hz * (1.0 + 1e-12)))
+
+
+def altitude_box_base(climb: float, descent: float, z_range: float, h: float) -> float:
+    """Coarsest altitude box height: ``q * 2**k`` with ``q`` a common divisor of the climb and descent steps
+    per slot (their ratio matched by small integers ``p_u / p_d``, ``p <= 16``; else the smaller step), so
+    that at every level with ``hz <= q`` both :func:`altitude_moves` counts are exact; ``k`` makes the box
+    about ``max(z_range / 8, min(h, z_range))``. ``q`` carries a ``1 + 1e-9`` factor (see ``altitude_moves``).
+    """
+    steps = [c for c in (climb, descent) if c > 0.0]
+    if not steps or z_range <= 0.0:
+        return max(z_range, 1e-9)
+    q = min(steps)
+    if len(steps) == 2:
+        for pd in range(1, 17):
+            pu = climb / descent * pd
+            if round(pu) >= 1 and abs(pu - round(pu)) <= 1e-9 * max(pu, 1.0):
+                q = climb / round(pu)
+                break
+    q *= 1.0 + 1e-9
+    target = max(z_range / 8.0, min(h, z_range))
+    while q < target:
+        q *= 2.0
+    while q > 2.0 * target:
+        q *= 0.5
+    return q
+
+
 @dataclass
 class _Level:
     h: float
@@ -612,6 +674,52 @@ class DualDPResult:
         return max(self.dp_value, self.lagrangian_lower) / problem.num_slots + self.nu * problem.average_power_w
 
 
+def chain_bound(win: np.ndarray, offs: np.ndarray, active: np.ndarray, rew: np.ndarray, k: int, *, step: float,
+                h: float, hz: float, climb: float, descent: float, fixed: bool,
+                through: bool = False) -> tuple[float, np.ndarray | None]:
+    """Chain relaxation of the box DP: ``sum_r max over box paths of the slots r, r+k, r+2k, ...``.
+
+    A feasible trajectory restricted to the slots ``n = r (mod k)`` moves at most ``kV`` (climbs at most
+    ``k V_up``, descends at most ``k V_down``) between consecutive slots of the chain, and every slot keeps
+    its exact reachable set (the masks), so each chain is a box DP with the ``k``-step move rule and the
+    sum of the ``k`` chain maxima is ``>=`` the Lagrangian of every feasible trajectory. The box relaxation
+    of a move costs one box per ``k`` slots instead of one per slot, which is what makes this bound tighter
+    than :func:`dp_pass` when the mission is speed-limited. With ``through``, also returns per box the best
+    total over the chains of a path through it (``through_r + sum of the other chains' maxima``), for
+    exact pruning.
+    """
+    n_slots = win.shape[0]
+    W = _widths(k * step / h)
+    du = 0 if fixed else altitude_moves(k * climb, hz)
+    dd = 0 if fixed else altitude_moves(k * descent, hz)
+    values = []
+    thr = np.full(rew.shape[0], NEG) if through else None
+    parts = []
+    for r in range(min(k, n_slots)):
+        slots = np.arange(r, n_slots, k)
+        sw = np.ascontiguousarray(win[slots])
+        so = _offsets(sw)
+        idx = np.concatenate([np.arange(offs[s_], offs[s_ + 1]) for s_ in slots])
+        sa = np.ascontiguousarray(active[idx])
+        sr = np.ascontiguousarray(rew[idx])
+        tmp = np.empty(int((sw[:, 3] * sw[:, 4] * sw[:, 5]).max()))
+        fwd = np.empty(idx.shape[0])
+        dp_pass(sw, so, sa, sr, W, du, dd, True, fwd, tmp)
+        lastc = slice(int(so[-2]), int(so[-1]))
+        values.append(float(np.max(fwd[lastc])))
+        if through:
+            bwd = np.empty(idx.shape[0])
+            dp_pass(sw, so, sa, sr, W, du, dd, False, bwd, tmp)
+            fwd += bwd
+            np.subtract(fwd, sr, out=fwd, where=sa)
+            parts.append((idx, fwd))
+    total = float(sum(values))
+    if through:
+        for (idx, t_), v in zip(parts, values):
+            thr[idx] = t_ + (total - v)
+    return total, thr
+
+
 def _project(problem: TrajectoryProblem, target: np.ndarray) -> np.ndarray | None:
     """Feasible trajectory nearest (least squares) to ``target``: a small SOCP, then exact clean-up."""
     import cvxpy as cp
@@ -650,7 +758,7 @@ def _project(problem: TrajectoryProblem, target: np.ndarray) -> np.ndarray | Non
 def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] = (), *, tolerance: float = 0.01,
             time_limit_s: float = 30.0, base_cells: int = 24, max_levels: int = 12,
             max_cells: int = 150_000_000, z_weight: float | None = None, verbose: bool = False,
-            work_limit: float | None = None) -> DualDPResult:
+            work_limit: float | None = None, chains: bool = True) -> DualDPResult:
     """Coarse-to-fine dual DP at a fixed multiplier ``nu`` (scaled units).
 
     ``plans`` are feasible trajectories (scaled) used for pruning and as incumbents. Refinement stops
@@ -668,7 +776,7 @@ def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] =
     if z_weight is None:
         # near the shortest duration the horizontal relaxation dominates: favour horizontal refinement
         direct = float(np.hypot(*(problem.end[:2] - problem.start[:2])))
-        z_weight = 0.5 if (n_slots + 1) * vstep <= 1.15 * direct else 1.0
+        z_weight = ZW_NEAR if (n_slots + 1) * vstep <= 1.15 * direct else ZW_FAR
     start = np.ascontiguousarray(problem.start, dtype=float)
     end = np.ascontiguousarray(problem.end, dtype=float)
     recv = np.ascontiguousarray(problem.receivers, dtype=float)
@@ -698,10 +806,8 @@ def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] =
         hz = 0.0
         nzg = 1
     else:
-        nz0 = max(1, int(math.ceil((problem.z_max - problem.z_min) / max(h, 1e-12))))
-        nz0 = min(nz0, 8)
-        hz = (problem.z_max - problem.z_min) / nz0
-        nzg = nz0
+        hz = altitude_box_base(problem.max_climb, problem.max_descent, problem.z_max - problem.z_min, h)
+        nzg = max(1, int(math.ceil((problem.z_max - problem.z_min) / hz - 1e-9)))
 
     def zwin(hz_, nzg_):
         if fixed:
@@ -733,6 +839,12 @@ def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] =
     for p in plans:
         consider(np.asarray(p, dtype=float))
 
+    # chain relaxation (``chain_bound``): candidates k with at least two slots per chain
+    chain_candidates = [kc for kc in CHAIN_CANDIDATES if 2 * kc <= n_slots] if chains else []
+    use_chains = bool(chain_candidates)
+    chain_k = None
+    chain_value = math.inf
+    cost_factor = 1.0 + (CHAIN_COST if use_chains else 0.0)
     stats: list[dict[str, Any]] = []
     dp_value = math.inf
     path = None
@@ -750,7 +862,8 @@ def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] =
         thin = bool(np.mean(np.minimum(lens[:, 1] - lens[:, 0], lens[:, 3] - lens[:, 2]) < 4 * level.h) > 0.5)
         if not thin and bnx * bny * bnz <= max(4 * total, 1_000_000):
             u = union_mask(win, offs, active, bx0, by0, bz0, bnx, bny, bnz)
-            vals = box_rewards(u, bx0, by0, bz0, bnx, bny, bnz, gx0, gy0, gz0, level.h, level.hz, fixed, recv, eav,
+            vals = box_rewards(u, bx0, by0, bz0, bnx, bny, bnz, gx0, gy0, gz0, level.h, level.hz, fixed,
+                               float(problem.z_max), recv, eav,
                                colluding, problem.alpha, problem.rho, float(nu), pmax)
             gather(win, offs, active, vals, bx0, by0, bz0, bnx, bny, rew)
         else:
@@ -761,8 +874,8 @@ def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] =
         if fixed:
             du = dd = 0
         else:
-            du = int(math.floor(problem.max_climb / level.hz * (1 + 1e-12) + 1e-12)) + 1
-            dd = int(math.floor(problem.max_descent / level.hz * (1 + 1e-12) + 1e-12)) + 1
+            du = altitude_moves(problem.max_climb, level.hz)
+            dd = altitude_moves(problem.max_descent, level.hz)
         t_rew = time.perf_counter() - tl
         tmp = np.empty(int((win[:, 3] * win[:, 4] * win[:, 5]).max()))
         bwd = np.empty(total)
@@ -771,6 +884,25 @@ def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] =
         dp_pass(win, offs, active, rew, W, du, dd, True, fwd, tmp)
         last = slice(int(offs[n_slots - 1]), int(offs[n_slots]))
         value = float(np.max(fwd[last])) if total else -math.inf
+        dp1_value = value
+        chain_thr = None
+        chained = use_chains
+        if use_chains:
+            if chain_k is None or total <= CHAIN_SELECT_CELLS:
+                # pick the chain length on cheap levels (the tightest of the candidates), keep it afterwards
+                trials = [(chain_bound(win, offs, active, rew, kc, step=vstep, h=level.h, hz=level.hz,
+                                       climb=problem.max_climb, descent=problem.max_descent, fixed=fixed)[0], kc)
+                          for kc in chain_candidates]
+                chain_k = min(trials)[1]
+            chain_value, chain_thr = chain_bound(win, offs, active, rew, chain_k, step=vstep, h=level.h, hz=level.hz,
+                                                 climb=problem.max_climb, descent=problem.max_descent, fixed=fixed,
+                                                 through=True)
+            value = min(value, chain_value)
+            # on boxes no larger than a step, a chain relaxation that gains under CHAIN_MIN_GAIN of the
+            # one-step gap is not worth its cost (missions that mostly hover): drop it for the finer levels
+            if level.h <= vstep and chain_value > dp1_value - CHAIN_MIN_GAIN * max(dp1_value - best_lagr, 0.0):
+                use_chains = False
+                cost_factor = 1.0
         if not math.isfinite(value):
             raise ScenarioError("mission.duration_s", "no box path connects start and end; the mission is infeasible")
         dp_value = min(dp_value, value)   # every level is a valid bound; keep the best
@@ -795,8 +927,12 @@ def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] =
         gap = (bound - best_rate) / best_rate if best_rate > 0 else math.inf
         n_active = int(active.sum())
         dt = time.perf_counter() - tl
+        to_rate = nu * problem.average_power_w
         stats.append({"level": lev, "cell_m": level.h * LENGTH_UNIT_M, "cell_height_m": level.hz * LENGTH_UNIT_M,
                       "boxes": n_active, "window_cells": total, "bound_bps_hz": bound,
+                      "dp_bound_bps_hz": max(dp1_value, best_lagr) / n_slots + to_rate,
+                      "chain_steps": chain_k if chained else None,
+                      "chain_bound_bps_hz": (max(chain_value, best_lagr) / n_slots + to_rate) if chained else None,
                       "plan_bps_hz": best_rate, "gap": gap, "time_s": dt, "t_rew": t_rew, "t_dp": t_dp})
         if verbose:
             print(stats[-1])
@@ -805,6 +941,9 @@ def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] =
         # prune and refine
         thr = best_lagr - 1e-9 * (1.0 + abs(best_lagr))
         surv = active & (through >= thr)
+        if chain_thr is not None:
+            surv &= chain_thr >= thr
+            del chain_thr
         # refine the relatively coarser dimension (relaxation of the step per slot), both if close;
         # if that does not fit the budget, try the cheaper single-dimension refinements
         ratio_xy = level.h / vstep
@@ -829,7 +968,7 @@ def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] =
             subs.append((ix0 + i_a, iy0 + j_a, iz0 + k_a, m[k_a:k_b, j_a:j_b, i_a:i_b]))
         base_cells = sum(int(sb[3].size) for sb in subs)
         # predicted cost ~ cells x (3 R + z range)
-        cost_now = total * (3 * len(W) + du + dd + 1)
+        cost_now = total * (3 * len(W) + du + dd + 1) * (1.0 + (CHAIN_COST if chained else 0.0))
         work_done += cost_now
         stats[-1]["work"] = float(cost_now)
         rate = dt / max(cost_now, 1)
@@ -840,7 +979,7 @@ def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] =
             new_total = base_cells * fxy * fxy * fz
             W_next = _widths(vstep / (level.h / fxy))
             du_n = 0 if fixed else fz * du
-            cost_next = new_total * (3 * len(W_next) + 2 * du_n + 1)
+            cost_next = new_total * (3 * len(W_next) + 2 * du_n + 1) * cost_factor
             if work_limit is not None:
                 over = work_done + cost_next > work_limit
             else:

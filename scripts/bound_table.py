@@ -1,0 +1,59 @@
+"""Certified gap on the preset for every duration of Figs. 9-10, both modes (issue #6 target table).
+
+Usage: .venv/bin/python scripts/bound_table.py [--time-limit 30] [--out docs/bound_table.md]
+
+Each row is one ``upper_bound(load_scenario("paper"), mode, T, time_limit_s=...)`` call (default tolerance
+0.01, polish on), run one after the other so that each bound has the machine to itself.
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import time
+from pathlib import Path
+
+from uav_secrecy import load_scenario
+from uav_secrecy.bounds import upper_bound
+
+DURATIONS = (40.5, 41, 42, 45, 50, 60, 70, 80, 90, 100)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--time-limit", type=float, default=30.0)
+    ap.add_argument("--out", type=Path, default=None)
+    args = ap.parse_args()
+    rows = []
+    work = seconds = 0.0
+    t_all = time.perf_counter()
+    for mode in ("non-colluding", "colluding"):
+        for T in DURATIONS:
+            r = upper_bound(load_scenario("paper"), mode=mode, duration_s=T, time_limit_s=args.time_limit)
+            last = r.levels[-1]
+            work += sum(lv.get("work", 0.0) for lv in r.levels)
+            seconds += sum(lv["time_s"] for lv in r.levels if "work" in lv)
+            k = next((lv.get("chain_steps") for lv in reversed(r.levels) if lv.get("chain_steps")), None)
+            rows.append(f"| {mode} | {T:g} | {r.upper_bound_bps_hz:.4f} | {r.plan_rate_bps_hz:.4f} | "
+                        f"{100 * r.gap:.2f}% | {r.cell_m:.3g} x {r.cell_height_m:.3g} | {k or '-'} | "
+                        f"{last.get('dp_bound_bps_hz', float('nan')):.4f} | {r.wall_time_s:.1f} |")
+            print(rows[-1], flush=True)
+    gaps = [float(row.split("|")[5].strip().rstrip("%")) for row in rows]
+    times = [float(row.split("|")[9]) for row in rows]
+    text = "\n".join([
+        f"Measured {time.strftime('%Y-%m-%d')} on {platform.machine()} ({__import__('os').cpu_count()} cores) with "
+        f"`.venv/bin/python scripts/bound_table.py --time-limit {args.time_limit:g}` "
+        f"(total {time.perf_counter() - t_all:.0f} s).", "",
+        "| mode | T (s) | bound (bps/Hz) | best plan | certified gap | finest box (m) | chain k | one-step DP bound at the finest level | time (s) |",
+        "|---|---|---|---|---|---|---|---|---|",
+        *rows, "",
+        f"{sum(g <= 1.5 for g in gaps)} of {len(gaps)} durations at or below 1.5 %; largest gap {max(gaps):.2f} %; "
+        f"longest bound {max(times):.1f} s. Predicted work per second of DP levels: {work / max(seconds, 1e-9):.3g} "
+        f"(`WORK_PER_SECOND` converts the reproduction's time budget into a deterministic work budget).", ""])
+    print(text)
+    if args.out:
+        args.out.write_text(text)
+
+
+if __name__ == "__main__":
+    main()
