@@ -13,7 +13,11 @@ move between boxes is allowed when *some* pair of points in them satisfies the s
 bound of ``phi_nu`` over the box (``cell_bound``; near the shortest duration over the box clipped to the
 slot's exact horizontal reachable bounding box, ``lens_bboxes`` / ``cell_bound_rect``). Boxes are refined coarse to fine (halving), keeping at
 each level only the boxes through which some box path can still beat the Lagrangian value of a known
-feasible plan; that pruning is exact, so the bound stays valid at every level. See ``docs/bounds.md``.
+feasible plan; that pruning is exact, so the bound stays valid at every level. Altitude moves are exact
+(one box per point, ``altitude_moves`` on the commensurate grid of ``altitude_box_base``). A second
+relaxation, the chain bound (``chain_bound``), splits the slots into ``k`` residue classes with ``k``-step
+moves; it removes most of the box relaxation's excess speed on speed-limited missions, and the smaller of
+the two values is the level's bound. See ``docs/bounds.md``.
 
 Example
 -------
@@ -47,7 +51,8 @@ ZW_NEAR, ZW_FAR = 0.5, 1.0
 #: chain lengths tried by the chain relaxation (``chain_bound``) on cheap levels; the tightest is kept
 CHAIN_CANDIDATES = (4, 8, 16, 32)
 CHAIN_SELECT_CELLS = 3_000_000   # levels with at most this many window cells re-select the chain length
-CHAIN_COST = 2.5                 # predicted cost of the chain passes relative to the one-step DP
+CHAIN_COST = 1.0                 # predicted cost of the chain pass relative to the one-step DP (two passes)
+CHAIN_PRUNE = False              # prune with the chains' through values too (a second pass; prunes little)
 CHAIN_MIN_GAIN = 0.1             # below this share of the one-step gap the chains are dropped (see dual_dp)
 
 
@@ -887,17 +892,24 @@ def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] =
         dp1_value = value
         chain_thr = None
         chained = use_chains
+        t_chain = 0.0
         if use_chains:
+            tc0 = time.perf_counter()
+            tried: dict[int, float] = {}
             if chain_k is None or total <= CHAIN_SELECT_CELLS:
                 # pick the chain length on cheap levels (the tightest of the candidates), keep it afterwards
-                trials = [(chain_bound(win, offs, active, rew, kc, step=vstep, h=level.h, hz=level.hz,
-                                       climb=problem.max_climb, descent=problem.max_descent, fixed=fixed)[0], kc)
-                          for kc in chain_candidates]
-                chain_k = min(trials)[1]
-            chain_value, chain_thr = chain_bound(win, offs, active, rew, chain_k, step=vstep, h=level.h, hz=level.hz,
-                                                 climb=problem.max_climb, descent=problem.max_descent, fixed=fixed,
-                                                 through=True)
+                tried = {kc: chain_bound(win, offs, active, rew, kc, step=vstep, h=level.h, hz=level.hz,
+                                         climb=problem.max_climb, descent=problem.max_descent, fixed=fixed)[0]
+                         for kc in chain_candidates}
+                chain_k = min(tried, key=tried.__getitem__)
+            if chain_k in tried and not CHAIN_PRUNE:
+                chain_value = tried[chain_k]
+            else:
+                chain_value, chain_thr = chain_bound(win, offs, active, rew, chain_k, step=vstep, h=level.h,
+                                                     hz=level.hz, climb=problem.max_climb,
+                                                     descent=problem.max_descent, fixed=fixed, through=CHAIN_PRUNE)
             value = min(value, chain_value)
+            t_chain = time.perf_counter() - tc0
             # on boxes no larger than a step, a chain relaxation that gains under CHAIN_MIN_GAIN of the
             # one-step gap is not worth its cost (missions that mostly hover): drop it for the finer levels
             if level.h <= vstep and chain_value > dp1_value - CHAIN_MIN_GAIN * max(dp1_value - best_lagr, 0.0):
@@ -933,7 +945,8 @@ def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] =
                       "dp_bound_bps_hz": max(dp1_value, best_lagr) / n_slots + to_rate,
                       "chain_steps": chain_k if chained else None,
                       "chain_bound_bps_hz": (max(chain_value, best_lagr) / n_slots + to_rate) if chained else None,
-                      "plan_bps_hz": best_rate, "gap": gap, "time_s": dt, "t_rew": t_rew, "t_dp": t_dp})
+                      "plan_bps_hz": best_rate, "gap": gap, "time_s": dt, "t_rew": t_rew, "t_dp": t_dp - t_chain,
+                      "t_chain": t_chain})
         if verbose:
             print(stats[-1])
         if gap <= tolerance or lev == max_levels - 1:
@@ -971,7 +984,11 @@ def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] =
         cost_now = total * (3 * len(W) + du + dd + 1) * (1.0 + (CHAIN_COST if chained else 0.0))
         work_done += cost_now
         stats[-1]["work"] = float(cost_now)
-        rate = dt / max(cost_now, 1)
+        # time per predicted operation, calibrated separately for the one-step DP (with the rewards) and the
+        # chains, so that dropping the chains does not distort the prediction for the next level
+        base_now = cost_now / (1.0 + (CHAIN_COST if chained else 0.0))
+        rate = (dt - t_chain) / max(base_now, 1)
+        chain_rate = t_chain / max(base_now * CHAIN_COST, 1) if chained else rate
         elapsed = time.perf_counter() - t0
         chosen = None
         msgs = []
@@ -979,13 +996,15 @@ def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] =
             new_total = base_cells * fxy * fxy * fz
             W_next = _widths(vstep / (level.h / fxy))
             du_n = 0 if fixed else fz * du
-            cost_next = new_total * (3 * len(W_next) + 2 * du_n + 1) * cost_factor
+            base_next = new_total * (3 * len(W_next) + 2 * du_n + 1)
+            cost_next = base_next * cost_factor
+            t_next = base_next * (rate + (CHAIN_COST * chain_rate if use_chains else 0.0))
             if work_limit is not None:
                 over = work_done + cost_next > work_limit
             else:
-                over = lev > 0 and elapsed + 1.3 * rate * cost_next > time_limit_s
+                over = lev > 0 and elapsed + 1.3 * t_next > time_limit_s
             if new_total > max_cells or over:
-                msgs.append(f"next level x{fxy}/z{fz}: {new_total} cells, predicted {rate * cost_next:.1f} s")
+                msgs.append(f"next level x{fxy}/z{fz}: {new_total} cells, predicted {t_next:.1f} s")
                 continue
             chosen = (fxy, fz)
             break
@@ -1019,9 +1038,11 @@ WORK_PER_SECOND = 2.0e8
 
 TOLERANCE_STATEMENT = (
     "rigorous: weak duality (average-power constraint dualised at the reported multiplier) plus a box "
-    "relaxation of the trajectory (exact per-slot reachable sets, moves allowed between boxes containing "
-    "points within the speed/climb limits, per-box rewards that upper-bound phi_nu over the box by interval "
-    "and second-order Taylor bounds, pruning only below the Lagrangian value of a feasible plan); the only "
+    "relaxation of the trajectory (exact per-slot reachable sets, horizontal moves allowed between boxes "
+    "containing points within the speed limit, exact altitude moves, per-box rewards that upper-bound phi_nu "
+    "over the box by interval and second-order Taylor bounds, the smaller of the one-step box DP and the "
+    "k-step chain DP over residue classes of slots, pruning only below the Lagrangian value of a feasible "
+    "plan); the only "
     "approximation is floating point, covered by a 1e-12 relative slack per box. The bound is not an estimate: "
     "its distance to the best plan found (gap) is the certified optimality gap of that plan.")
 
