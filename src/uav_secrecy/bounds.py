@@ -1032,9 +1032,10 @@ def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] =
 # --------------------------------------------------------------------------- #
 # Public API
 # --------------------------------------------------------------------------- #
-#: Rough speed of the box DP on a 2-core machine (predicted cell operations per second at the finest
-#: levels, measured on the preset: 1.5e8-2.7e8); converts a time budget into a deterministic ``work_limit``.
-WORK_PER_SECOND = 2.0e8
+#: Rough speed of the box DP on a 2-core machine (predicted cell operations per second over the levels of
+#: the 20 preset bounds: 3.4e8 with ``scripts/bound_table.py``, a little less counted with the polish);
+#: converts a time budget into a deterministic ``work_limit``.
+WORK_PER_SECOND = 3.0e8
 
 TOLERANCE_STATEMENT = (
     "rigorous: weak duality (average-power constraint dualised at the reported multiplier) plus a box "
