@@ -11,6 +11,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from uav_secrecy import load_scenario
 from uav_secrecy.bounds import (BoundResult, _dilate, _dilate_par, _offsets, _widths, altitude_box_base,
@@ -317,6 +319,29 @@ def test_dp_value_dominates_random_feasible_lagrangians(paper, seed):
         x = _random_feasible(pr, rng)
         assert res.dp_value >= lagrangian_value(pr, x, nu) - 1e-9
     assert pr.is_feasible(res.plan)
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(seed=st.integers(0, 10_000), k=st.integers(1, 4), j=st.integers(0, 3), alpha=st.floats(2.0, 4.0),
+       colluding=st.booleans(), extra=st.integers(0, 12))
+def test_chain_and_one_step_bounds_dominate_random_feasible_trajectories(paper, seed, k, j, alpha, colluding, extra):
+    """Property: on random missions, every level's one-step and chain values (hence the bound) are at or
+    above the Lagrangian of random feasible trajectories, at a random multiplier."""
+    rng = np.random.default_rng(seed)
+    sc = random_scenario(paper, rng, k=k, j=j, alpha=alpha, mode=MODES[int(colluding)], extra=extra)
+    pr = TrajectoryProblem.from_scenario(sc)
+    _, _, nu = plan_rate(pr, fly_hover_fly(pr))
+    nu = nu * float(rng.uniform(0.3, 3.0)) + 1e-7
+    res = dual_dp(pr, nu, [fly_hover_fly(pr)], tolerance=0.0, work_limit=3e7, max_levels=5)
+    lag = max(lagrangian_value(pr, _random_feasible(pr, rng), nu) for _ in range(20))
+    lag = max(lag, lagrangian_value(pr, res.plan, nu))
+    for lv in res.levels:   # the raw relaxed maxima (not clamped at the plan's Lagrangian)
+        assert lv["dp_path_value"] >= lag - 1e-9
+        if lv["chain_path_value"] is not None:
+            assert lv["chain_path_value"] >= lag - 1e-9
+    assert res.dp_value >= lag - 1e-9
+    if pr.num_slots >= 8:
+        assert res.levels[0]["chain_steps"] is not None
 
 
 def test_random_scenarios_bound_every_achieved_value(paper):

@@ -943,6 +943,7 @@ def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] =
         stats.append({"level": lev, "cell_m": level.h * LENGTH_UNIT_M, "cell_height_m": level.hz * LENGTH_UNIT_M,
                       "boxes": n_active, "window_cells": total, "bound_bps_hz": bound,
                       "dp_bound_bps_hz": max(dp1_value, best_lagr) / n_slots + to_rate,
+                      "dp_path_value": dp1_value, "chain_path_value": chain_value if chained else None,
                       "chain_steps": chain_k if chained else None,
                       "chain_bound_bps_hz": (max(chain_value, best_lagr) / n_slots + to_rate) if chained else None,
                       "plan_bps_hz": best_rate, "gap": gap, "time_s": dt, "t_rew": t_rew, "t_dp": t_dp - t_chain,
@@ -1182,7 +1183,7 @@ def upper_bound(scenario: Scenario | str, mode: str | None = None, duration_s: f
     if polish and not plans:
         # quick coarse pass for a global plan, then AO from it: a strong incumbent and multiplier
         pre = dual_dp(problem, nu, incumbents, tolerance=max(tolerance, 0.03), time_limit_s=0.15 * time_limit_s,
-                      work_limit=None if work_limit is None else 0.15 * work_limit)
+                      work_limit=None if work_limit is None else 0.15 * work_limit, chains=False)
         cand = _polish(sc, problem, scheme, pre.plan, fixed_altitude_m)
         if cand is not None:
             incumbents.append(cand)

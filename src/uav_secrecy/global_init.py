@@ -66,7 +66,8 @@ def global_initial_trajectory(target: TrajectoryProblem | Scenario | str, mode: 
     best, best_rate = None, -np.inf
     for r in range(max(1, int(rounds))):
         budget = time_limit_s if r == 0 else max(time_limit_s - (time.perf_counter() - t0), 0.25 * time_limit_s)
-        res = dual_dp(problem, nu, (), tolerance=tolerance, time_limit_s=budget)
+        # the plan is what matters here, not the bound: spend the budget on finer one-step levels, no chains
+        res = dual_dp(problem, nu, (), tolerance=tolerance, time_limit_s=budget, chains=False)
         if res.plan is not None and res.plan_rate > best_rate:
             best, best_rate = res.plan, res.plan_rate
         if res.plan is None or abs(res.plan_multiplier - nu) <= 1e-3 * max(nu, 1e-300):
