@@ -33,7 +33,7 @@ def main() -> None:
             last = r.levels[-1]
             work += sum(lv.get("work", 0.0) for lv in r.levels)
             seconds += sum(lv["time_s"] for lv in r.levels if "work" in lv)
-            k = next((lv.get("chain_steps") for lv in reversed(r.levels) if lv.get("chain_steps")), None)
+            k = r.chain_steps
             rows.append(f"| {mode} | {T:g} | {r.upper_bound_bps_hz:.4f} | {r.plan_rate_bps_hz:.4f} | "
                         f"{100 * r.gap:.2f}% | {r.cell_m:.3g} x {r.cell_height_m:.3g} | {k or '-'} | "
                         f"{last.get('dp_bound_bps_hz', float('nan')):.4f} | {r.wall_time_s:.1f} |")

@@ -46,8 +46,9 @@ __all__ = ["BoundResult", "upper_bound", "dual_dp", "DualDPResult", "lagrangian_
 LN2 = math.log(2.0)
 NEG = -np.inf
 PAR_CELLS = 20_000   # windows at least this large are dilated in parallel (numba threads)
-# altitude-box weight when choosing what to refine: within 15 % of the shortest path, elsewhere
-ZW_NEAR, ZW_FAR = 0.5, 1.0
+#: weight of the altitude box when choosing what to refine (``dual_dp``): altitude moves are exact, so the
+#: altitude box only blurs the rewards while the horizontal box also relaxes every move; favour horizontal
+Z_WEIGHT = 0.25
 #: chain lengths tried by the chain relaxation (``chain_bound``) on cheap levels; the tightest is kept
 CHAIN_CANDIDATES = (4, 8, 16, 32)
 CHAIN_SELECT_CELLS = 3_000_000   # levels with at most this many window cells re-select the chain length
@@ -772,16 +773,14 @@ def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] =
     after ``max_levels`` levels. With ``work_limit`` (in predicted cell operations, see
     :data:`WORK_PER_SECOND`) the budget is deterministic -- the same input gives the same bound on any
     machine and under any load -- and ``time_limit_s`` is ignored. ``z_weight`` scales the altitude box ratio when choosing what to refine
-    (None: 0.5 within 15 % of the shortest path, where the horizontal relaxation dominates, else 1).
+    (None: :data:`Z_WEIGHT`). ``chains`` adds the chain relaxation (:func:`chain_bound`) to every level.
     """
     t0 = time.perf_counter()
     work_done = 0.0
     n_slots = problem.num_slots
     vstep = problem.max_step
     if z_weight is None:
-        # near the shortest duration the horizontal relaxation dominates: favour horizontal refinement
-        direct = float(np.hypot(*(problem.end[:2] - problem.start[:2])))
-        z_weight = ZW_NEAR if (n_slots + 1) * vstep <= 1.15 * direct else ZW_FAR
+        z_weight = Z_WEIGHT
     start = np.ascontiguousarray(problem.start, dtype=float)
     end = np.ascontiguousarray(problem.end, dtype=float)
     recv = np.ascontiguousarray(problem.receivers, dtype=float)
@@ -1063,7 +1062,9 @@ class BoundResult(ResultBase):
         optionally polished by AO); ``gap = (upper_bound - plan_rate) / plan_rate``.
     tolerance : requested relative gap at which refinement stops; ``tolerance_statement`` says why the
         bound is rigorous.
-    cell_m, cell_height_m : finest box size (m) reached; ``levels`` : per refinement level statistics.
+    cell_m, cell_height_m : finest box size (m) reached; ``levels`` : per refinement level statistics
+        (``dp_bound_bps_hz`` one-step box DP, ``chain_bound_bps_hz`` chain relaxation, the smaller is the bound).
+    chain_steps : chain length ``k`` of the chain relaxation at the finest level that used it (None: not used).
     trajectory_m : ``(N, 3)`` box centres of the DP maximiser (m, not necessarily feasible).
     plan_trajectory_m, plan_power_w : the best feasible plan (m, W).
     wall_time_s : total time (s).
@@ -1087,11 +1088,13 @@ class BoundResult(ResultBase):
     plan_trajectory_m: np.ndarray | None = None
     plan_power_w: np.ndarray | None = None
     fixed_altitude_m: float | None = None
+    chain_steps: int | None = None
 
     def summary(self) -> str:
+        chain = f", {self.chain_steps}-step chains" if self.chain_steps else ""
         return (f"upper bound {self.upper_bound_bps_hz:.4f} bps/Hz (nu = {self.multiplier:.4g} 1/W), best plan "
                 f"{self.plan_rate_bps_hz:.4f} bps/Hz, certified gap {100 * self.gap:.2f}% "
-                f"(boxes {self.cell_m:.3g} m x {self.cell_height_m:.3g} m, {self.wall_time_s:.1f} s)")
+                f"(boxes {self.cell_m:.3g} m x {self.cell_height_m:.3g} m{chain}, {self.wall_time_s:.1f} s)")
 
 
 def relative_gap(bound: float, achieved: float) -> float:
@@ -1203,4 +1206,5 @@ def upper_bound(scenario: Scenario | str, mode: str | None = None, duration_s: f
         tolerance_statement=TOLERANCE_STATEMENT, cell_m=float(res.cell_m), cell_height_m=float(res.cell_height_m),
         wall_time_s=time.perf_counter() - t0, levels=res.levels, trajectory_m=res.path * L,
         plan_trajectory_m=res.plan * L, plan_power_w=res.plan_power_w,
-        fixed_altitude_m=float(fixed_altitude_m) if scheme == "2d" else None)
+        fixed_altitude_m=float(fixed_altitude_m) if scheme == "2d" else None,
+        chain_steps=next((int(lv["chain_steps"]) for lv in reversed(res.levels) if lv.get("chain_steps")), None))
