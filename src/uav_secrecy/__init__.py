@@ -24,7 +24,7 @@ from typing import Any
 
 from .scenario import PRESETS, Scenario, ScenarioError, load_scenario
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 _LAZY = {
     "solve_static": "static", "StaticResult": "static", "altitude_region_map": "static",
