@@ -88,6 +88,7 @@ def run_case(key: str):
     U = first = ub.upper_bound_bps_hz
     refine = float(os.environ.get("INIT_STUDY_REFINE_TIME", "0"))
     refined = None
+    levels = [[lv["cell_m"], lv["cell_height_m"], lv["bound_bps_hz"]] for lv in ub.levels]
     g_f, g_b = relative_gap(U, r_f), relative_gap(U, max(r_f, r_g))
     if refine > 0 and g_f > 0.02 and g_f - g_b < 0.5 * g_f:
         # the global start did not close half of a > 2 % gap: refine the bound, which tells whether the
@@ -96,6 +97,7 @@ def run_case(key: str):
                           plans=[fhf.trajectory_m, glob.trajectory_m])
         refined = ub2.upper_bound_bps_hz
         U = min(U, refined)
+        levels = [[lv["cell_m"], lv["cell_height_m"], lv["bound_bps_hz"]] for lv in ub2.levels]
     t4 = time.perf_counter()
     return {"key": key, "label": label, "mode": mode, "T": T, "slots": pr.num_slots,
             "fhf": r_f, "global": r_g, "global_init_rate": init_rate, "best": max(r_f, r_g), "bound": U,
@@ -103,7 +105,29 @@ def run_case(key: str):
             "gap_fhf": relative_gap(U, r_f), "gap_global": relative_gap(U, r_g),
             "gap_best": relative_gap(U, max(r_f, r_g)), "bound_cell_m": ub.cell_m,
             "bound_cell_height_m": ub.cell_height_m, "t_fhf_s": t1 - t0, "t_global_s": t2 - t1, "t_bound_s": t3 - t2,
-            "t_refine_s": t4 - t3}
+            "t_refine_s": t4 - t3, "levels": levels}
+
+
+def relative_gap_(bound, rate):
+    return (bound - rate) / rate if rate > 0 else float("inf")
+
+
+def extrapolated_bound(r):
+    """Limit of the bound as the horizontal boxes shrink, extrapolated geometrically from the best bound at
+    each of the last three horizontal box sizes (None when they do not decrease geometrically). An
+    estimate, not a certificate: it only indicates whether the bound or the plan is the loose side."""
+    best = {}
+    for cell, _height, b in r.get("levels") or []:
+        best[cell] = min(b, best.get(cell, float("inf")))
+    cells = sorted(best, reverse=True)
+    if len(cells) < 3:
+        return None
+    b1, b2, b3 = (best[c] for c in cells[-3:])
+    d1, d2 = b1 - b2, b2 - b3
+    if not (d1 > 0 and 0 < d2 < d1):
+        return None
+    rho = d2 / d1
+    return b3 - d2 * rho / (1 - rho)
 
 
 def verdict(r):
@@ -117,6 +141,10 @@ def verdict(r):
         return "global closes >= half"
     if r.get("bound_refined") is not None and first - gf >= 0.5 * first:
         return f"refining the bound closes >= half ({100 * first:.2f}% -> {100 * gf:.2f}%): the bound is the loose side"
+    ext = extrapolated_bound(r)
+    if ext is not None and relative_gap_(ext, r["best"]) <= 0.02:
+        return (f"the bound is still falling as the boxes shrink; extrapolated to {ext:.4f} (gap "
+                f"{100 * relative_gap_(ext, r['best']):.2f}%, an estimate): the bound is the loose side")
     if abs(r["global"] - r["fhf"]) <= 1e-3 * r["fhf"]:
         return "same plan from both starts, bound refined by less than half: unresolved"
     if r["global"] < r["fhf"]:
@@ -148,8 +176,10 @@ def main() -> int:
             print(f"{res['label']:40s} {res['mode']:14s} fhf {res['fhf']:.4f} global {res['global']:.4f} "
                   f"bound {res['bound']:.4f} gaps {100*res['gap_fhf']:.2f}/{100*res['gap_global']:.2f}%", flush=True)
     if todo:  # remember how the cached results were made
-        cache["_meta"] = {"wall_s": time.perf_counter() - t0, "bound_time_s": args.bound_time, "jobs": args.jobs,
-                          "refine_time_s": args.refine_time}
+        meta = {"bound_time_s": args.bound_time, "jobs": args.jobs, "refine_time_s": args.refine_time}
+        prev = cache.get("_meta", {})
+        same = all(prev.get(k) == v for k, v in meta.items())   # cases added to a cache made the same way
+        cache["_meta"] = {**meta, "wall_s": (prev.get("wall_s", 0.0) if same else 0.0) + time.perf_counter() - t0}
         args.cache.write_text(json.dumps(cache, indent=1))
     rows = [cache[k] for k in keys]
     write_report(rows, args.out, cache.get("_meta", {}))
@@ -198,10 +228,12 @@ def write_report(rows, out: Path, meta: dict):
               f"closes at least half in {sum(verdict(r) == 'global closes >= half' for r in big_first)}, refining "
               f"the bound brings the gap to <= 2% in {sum(verdict(r).startswith('fhf gap <= 2% once') for r in big_first)} "
               f"and closes at least half of it (without reaching 2%) in "
-              f"{sum(verdict(r).startswith('refining the bound') for r in big_first)}; unresolved: "
+              f"{sum(verdict(r).startswith('refining the bound') for r in big_first)}, the extrapolated bound "
+              f"(an estimate) puts it at <= 2% in {sum(verdict(r).startswith('the bound is still falling') for r in big_first)}; "
+              f"unresolved: "
               f"{sum('unresolved' in verdict(r) or verdict(r) == 'global closes < half' for r in big_first)}.",
               f"* cases with fhf gap > 2% against the final bound: {len(big)}.",
-              f"* wall time of the run that computed the cases: {meta.get('wall_s', float('nan')):.0f} s "
+              f"* wall time of the runs that computed the cases: {meta.get('wall_s', float('nan')):.0f} s "
               f"(`--jobs {meta.get('jobs', '?')}`).", ""]
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text("\n".join(lines) + "\n")
