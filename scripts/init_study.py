@@ -233,6 +233,9 @@ def write_report(rows, out: Path, meta: dict):
               f"unresolved: "
               f"{sum('unresolved' in verdict(r) or verdict(r) == 'global closes < half' for r in big_first)}.",
               f"* cases with fhf gap > 2% against the final bound: {len(big)}.",
+              "* unresolved: " + ("; ".join(f"{r['label']} ({r['mode']}, T = {r['T']:g} s): best plan {r['best']:.4f}, "
+                                          f"bound {r['bound']:.4f} ({100 * r['gap_best']:.2f}%)"
+                                          for r in big_first if 'unresolved' in verdict(r)) or "none") + ".",
               f"* wall time of the runs that computed the cases: {meta.get('wall_s', float('nan')):.0f} s "
               f"(`--jobs {meta.get('jobs', '?')}`).", ""]
     out.parent.mkdir(parents=True, exist_ok=True)
