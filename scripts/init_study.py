@@ -108,10 +108,6 @@ def run_case(key: str):
             "t_refine_s": t4 - t3, "levels": levels}
 
 
-def relative_gap_(bound, rate):
-    return (bound - rate) / rate if rate > 0 else float("inf")
-
-
 def extrapolated_bound(r):
     """Limit of the bound as the horizontal boxes shrink, extrapolated geometrically from the best bound at
     each of the last three horizontal box sizes (None when they do not decrease geometrically). An
@@ -141,10 +137,12 @@ def verdict(r):
         return "global closes >= half"
     if r.get("bound_refined") is not None and first - gf >= 0.5 * first:
         return f"refining the bound closes >= half ({100 * first:.2f}% -> {100 * gf:.2f}%): the bound is the loose side"
+    from uav_secrecy.bounds import relative_gap
+
     ext = extrapolated_bound(r)
-    if ext is not None and relative_gap_(ext, r["best"]) <= 0.02:
+    if ext is not None and relative_gap(ext, r["best"]) <= 0.02:
         return (f"the bound is still falling as the boxes shrink; extrapolated to {ext:.4f} (gap "
-                f"{100 * relative_gap_(ext, r['best']):.2f}%, an estimate): the bound is the loose side")
+                f"{100 * relative_gap(ext, r['best']):.2f}%, an estimate): the bound is the loose side")
     if abs(r["global"] - r["fhf"]) <= 1e-3 * r["fhf"]:
         return "same plan from both starts, bound refined by less than half: unresolved"
     if r["global"] < r["fhf"]:
