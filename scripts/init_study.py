@@ -57,22 +57,56 @@ def random_case(seed: int):
     return sc.with_overrides({"mission.duration_s": T}), mode, T
 
 
-def run_case(key: str):
-    os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+def case_scenario(key: str):
+    """(scenario, mode, T, label) of a case key."""
     from uav_secrecy import load_scenario
-    from uav_secrecy.bounds import plan_rate, relative_gap, upper_bound
-    from uav_secrecy.global_init import global_initial_trajectory
-    from uav_secrecy.mobile import solve_mobile
-    from uav_secrecy.trajectory import LENGTH_UNIT_M, TrajectoryProblem
 
     kind, a, b = key.split("|")
     if kind == "preset":
         mode, T = a, float(b)
         sc = load_scenario("paper").with_overrides({"mission.duration_s": T, "nodes.eavesdropper_mode": mode})
-        label = f"preset T={T:g}"
-    else:
-        sc, mode, T = random_case(int(a))
-        label = f"random #{a} (K={sc.nodes.num_receivers}, J={sc.nodes.num_eavesdroppers})"
+        return sc, mode, T, f"preset T={T:g}"
+    sc, mode, T = random_case(int(a))
+    return sc, mode, T, f"random #{a} (K={sc.nodes.num_receivers}, J={sc.nodes.num_eavesdroppers})"
+
+
+def multistart(key: str, starts: int = 40) -> dict:
+    """AO from ``starts`` fly-hover-fly trajectories with random hover points (uniform over the GRs'
+    bounding box) and, for half of them, a random lowering of the altitude profile: an independent check
+    of whether a better plan than the fhf / global ones exists."""
+    os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+    import uav_secrecy.initial as initial
+    from uav_secrecy.mobile import solve_mobile
+    from uav_secrecy.trajectory import LENGTH_UNIT_M, TrajectoryProblem
+
+    sc, _, _, _ = case_scenario(key)
+    pr = TrajectoryProblem.from_scenario(sc)
+    rng = np.random.default_rng(sum(map(ord, key)))   # deterministic per case
+    lo, hi = pr.receivers.min(axis=0), pr.receivers.max(axis=0)
+    n = pr.num_slots
+    ramp = np.minimum(np.arange(1, n + 1), n - np.arange(n)) * pr.max_descent * 0.5
+    best, done = -np.inf, 0
+    for _ in range(starts):
+        h = rng.uniform(lo, hi)
+        x = initial.fly_hover_fly(pr, hover=h)
+        if rng.random() < 0.5:
+            x[:, 2] = np.clip(x[:, 2] - rng.uniform(0, 1) * ramp, pr.z_min, pr.z_max)
+            x = initial.restore_feasibility(pr, x)
+        if not pr.is_feasible(x):
+            continue
+        best = max(best, solve_mobile(sc, "proposed", init=x * LENGTH_UNIT_M).average_secrecy_rate_bps_hz)
+        done += 1
+    return {"multistart_best": float(best), "multistart_n": done}
+
+
+def run_case(key: str):
+    os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+    from uav_secrecy.bounds import plan_rate, relative_gap, upper_bound
+    from uav_secrecy.global_init import global_initial_trajectory
+    from uav_secrecy.mobile import solve_mobile
+    from uav_secrecy.trajectory import LENGTH_UNIT_M, TrajectoryProblem
+
+    sc, mode, T, label = case_scenario(key)
     t0 = time.perf_counter()
     fhf = solve_mobile(sc, "proposed")
     t1 = time.perf_counter()
@@ -143,6 +177,12 @@ def verdict(r):
     if ext is not None and relative_gap(ext, r["best"]) <= 0.02:
         return (f"the bound is still falling as the boxes shrink; extrapolated to {ext:.4f} (gap "
                 f"{100 * relative_gap(ext, r['best']):.2f}%, an estimate): the bound is the loose side")
+    ms = r.get("multistart_best")
+    if ms is not None and ms <= r["best"] * (1 + 1e-3) and r.get("bound_refined") is not None \
+            and r["bound_refined"] < r["bound_first"]:
+        return (f"no better plan from {r['multistart_n']} random starts (best {ms:.4f}) while the bound keeps "
+                f"falling as the boxes shrink ({100 * first:.2f}% -> {100 * gf:.2f}%): the bound is most likely the "
+                f"loose side (not certified)")
     if abs(r["global"] - r["fhf"]) <= 1e-3 * r["fhf"]:
         return "same plan from both starts, bound refined by less than half: unresolved"
     if r["global"] < r["fhf"]:
@@ -179,6 +219,13 @@ def main() -> int:
         same = all(prev.get(k) == v for k, v in meta.items())   # cases added to a cache made the same way
         cache["_meta"] = {**meta, "wall_s": (prev.get("wall_s", 0.0) if same else 0.0) + time.perf_counter() - t0}
         args.cache.write_text(json.dumps(cache, indent=1))
+    # where neither the global start nor the (refined, extrapolated) bound settles a > 2 % gap: multi-start
+    pending = [k for k in keys if "unresolved" in verdict(cache[k]) and "multistart_best" not in cache[k]]
+    with ProcessPoolExecutor(max_workers=args.jobs) as ex:
+        for k, res in zip(pending, ex.map(multistart, pending)):
+            cache[k].update(res)
+            args.cache.write_text(json.dumps(cache, indent=1))
+            print(f"{cache[k]['label']:40s} multi-start best {res['multistart_best']:.4f} ({res['multistart_n']} starts)")
     rows = [cache[k] for k in keys]
     write_report(rows, args.out, cache.get("_meta", {}))
     return 0
@@ -227,7 +274,11 @@ def write_report(rows, out: Path, meta: dict):
               f"the bound brings the gap to <= 2% in {sum(verdict(r).startswith('fhf gap <= 2% once') for r in big_first)} "
               f"and closes at least half of it (without reaching 2%) in "
               f"{sum(verdict(r).startswith('refining the bound') for r in big_first)}, the extrapolated bound "
-              f"(an estimate) puts it at <= 2% in {sum(verdict(r).startswith('the bound is still falling') for r in big_first)}; "
+              f"(an estimate) puts it at <= 2% in {sum(verdict(r).startswith('the bound is still falling') for r in big_first)}, "
+              f"and in {sum(verdict(r).startswith('no better plan') for r in big_first)} random multi-starts find no "
+              f"better plan while the bound keeps falling (evidence, not a certificate: "
+              + ("; ".join(f"{r['label']}, {100 * r['gap_best']:.2f}%" for r in big_first
+                           if verdict(r).startswith('no better plan')) or "none") + "); "
               f"unresolved: "
               f"{sum('unresolved' in verdict(r) or verdict(r) == 'global closes < half' for r in big_first)}.",
               f"* cases with fhf gap > 2% against the final bound: {len(big)}.",

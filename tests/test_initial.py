@@ -87,6 +87,19 @@ def test_hover_point_is_central_receiver(paper):
     np.testing.assert_array_equal(hover_point(np.array([[0.0, 0.0], [10.0, 0.0], [4.0, 1.0]])), [4.0, 1.0])
 
 
+def test_fhf_with_a_given_hover_point_hovers_there(paper):
+    prob = TrajectoryProblem.from_scenario(mission(paper, duration_s=80.0))
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        h = rng.uniform([-3.0, -2.0], [3.0, 8.0])          # scaled units (100 m)
+        q = fly_hover_fly(prob, hover=h)
+        assert q.shape == (prob.num_slots, 3) and prob.is_feasible(q)
+        d = np.linalg.norm(q[:, :2] - h, axis=1)
+        # every such point is reachable at T = 80 s (at most 1539 m of the 2012 m the UAV can fly)
+        assert d.min() < 1e-9
+    np.testing.assert_array_equal(fly_hover_fly(prob, hover=hover_point(prob.receivers)), fly_hover_fly(prob))
+
+
 def test_fhf_long_mission_hovers_above_central_gr(paper):
     sc = mission(paper, duration_s=80.0)
     prob = TrajectoryProblem.from_scenario(sc)

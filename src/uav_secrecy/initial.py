@@ -234,11 +234,12 @@ def _turn_point(s: np.ndarray, e: np.ndarray, h: np.ndarray, moves: int, v: floa
     return best
 
 
-def fly_hover_fly(problem: TrajectoryProblem) -> np.ndarray:
+def fly_hover_fly(problem: TrajectoryProblem, hover: np.ndarray | None = None) -> np.ndarray:
     """Fly-hover-fly trajectory of Remark 1, ``(N, 3)`` scaled positions for slots 1..N.
 
     Horizontal: fly straight at maximum speed from q[0] toward the hover point (above the GR nearest
-    the GRs' centroid), hover, then fly straight at maximum speed to q[N+1]. If the hover point cannot
+    the GRs' centroid, or ``hover``, a horizontal point in scaled units, e.g. for multi-start), hover,
+    then fly straight at maximum speed to q[N+1]. If the hover point cannot
     be reached, the UAV turns at the reachable point nearest to it. Vertical: climb/descend at maximum
     speed to the end altitude and stay there; the 2D scheme (``problem.fixed_altitude``) flies at the
     fixed altitude in every slot.
@@ -248,7 +249,7 @@ def fly_hover_fly(problem: TrajectoryProblem) -> np.ndarray:
     v = problem.max_step
     s = np.asarray(problem.start[:2], dtype=float)
     e = np.asarray(problem.end[:2], dtype=float)
-    h = hover_point(problem.receivers)
+    h = hover_point(problem.receivers) if hover is None else np.asarray(hover, dtype=float).reshape(2)
     t = _turn_point(s, e, h, moves, v)
     # q[i] for i = 0..N+1: first leg from s to t, last leg (backwards from e) to t, hover in between.
     idx = np.arange(moves + 1, dtype=float)
