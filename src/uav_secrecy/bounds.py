@@ -46,6 +46,8 @@ __all__ = ["BoundResult", "upper_bound", "dual_dp", "DualDPResult", "lagrangian_
 LN2 = math.log(2.0)
 NEG = -np.inf
 PAR_CELLS = 20_000   # windows at least this large are dilated in parallel (numba threads)
+#: largest level (window cells) ``dual_dp`` refines to by default: about 30 bytes per cell, so 4.5 GB
+MAX_CELLS = 150_000_000
 #: weight of the altitude box when choosing what to refine (``dual_dp``): altitude moves are exact, so the
 #: altitude box only blurs the rewards while the horizontal box also relaxes every move; favour horizontal
 Z_WEIGHT = 0.25
@@ -763,7 +765,7 @@ def _project(problem: TrajectoryProblem, target: np.ndarray) -> np.ndarray | Non
 
 def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] = (), *, tolerance: float = 0.01,
             time_limit_s: float = 30.0, base_cells: int = 24, max_levels: int = 12,
-            max_cells: int = 150_000_000, z_weight: float | None = None, verbose: bool = False,
+            max_cells: int | None = None, z_weight: float | None = None, verbose: bool = False,
             work_limit: float | None = None, chains: bool = True) -> DualDPResult:
     """Coarse-to-fine dual DP at a fixed multiplier ``nu`` (scaled units).
 
@@ -776,6 +778,8 @@ def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] =
     (None: :data:`Z_WEIGHT`). ``chains`` adds the chain relaxation (:func:`chain_bound`) to every level.
     """
     t0 = time.perf_counter()
+    if max_cells is None:
+        max_cells = MAX_CELLS
     work_done = 0.0
     n_slots = problem.num_slots
     vstep = problem.max_step
