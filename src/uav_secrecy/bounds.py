@@ -1037,7 +1037,7 @@ def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] =
 # Public API
 # --------------------------------------------------------------------------- #
 #: Rough speed of the box DP on a 2-core machine (predicted cell operations per second over the levels of
-#: the 20 preset bounds, ``scripts/bound_table.py``: 2.6e8-3.4e8 between runs); converts a time budget into
+#: the 20 preset bounds, ``benchmarks/bench_bound.py``: 2.6e8-3.4e8 between runs); converts a time budget into
 #: a deterministic ``work_limit``.
 WORK_PER_SECOND = 2.5e8
 

@@ -1,6 +1,9 @@
-"""Certified gap on the preset for every duration of Figs. 9-10, both modes (issue #6 target table).
+"""Bound benchmark: certified gap and time on the preset for every duration of Figs. 9-10, both modes.
 
-Usage: .venv/bin/python scripts/bound_table.py [--time-limit 30] [--out docs/bound_table.md]
+The issue #6 target: gap <= 1.5 % for each, each bound in at most 30 s. Prints one table row per bound,
+then the count at or below 1.5 %, the largest gap, the median and the longest time.
+
+Usage: .venv/bin/python benchmarks/bench_bound.py [--time-limit 30] [--out docs/bound_table.md]
 
 Each row is one ``upper_bound(load_scenario("paper"), mode, T, time_limit_s=...)`` call (default tolerance
 0.01, polish on), run one after the other so that each bound has the machine to itself.
@@ -42,13 +45,14 @@ def main() -> None:
     times = [float(row.split("|")[9]) for row in rows]
     text = "\n".join([
         f"Measured {time.strftime('%Y-%m-%d')} on {platform.machine()} ({__import__('os').cpu_count()} cores) with "
-        f"`.venv/bin/python scripts/bound_table.py --time-limit {args.time_limit:g}` "
+        f"`.venv/bin/python benchmarks/bench_bound.py --time-limit {args.time_limit:g}` "
         f"(total {time.perf_counter() - t_all:.0f} s).", "",
         "| mode | T (s) | bound (bps/Hz) | best plan | certified gap | finest box (m) | chain k | one-step DP bound at the finest level | time (s) |",
         "|---|---|---|---|---|---|---|---|---|",
         *rows, "",
         f"{sum(g <= 1.5 for g in gaps)} of {len(gaps)} durations at or below 1.5 %; largest gap {max(gaps):.2f} %; "
-        f"longest bound {max(times):.1f} s. Predicted work per second of DP levels: {work / max(seconds, 1e-9):.3g} "
+        f"median gap {sorted(gaps)[len(gaps) // 2]:.2f} %; median time {sorted(times)[len(times) // 2]:.1f} s, "
+        f"longest {max(times):.1f} s. Predicted work per second of DP levels: {work / max(seconds, 1e-9):.3g} "
         f"(`WORK_PER_SECOND` converts the reproduction's time budget into a deterministic work budget).", ""])
     print(text)
     if args.out:
