@@ -242,9 +242,9 @@ def cell_bound_rect(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu
 def slot_masks_and_rewards(win, offs, active, gx0, gy0, gz0, h, hz, fixed_z, start, end, vstep, n_slots,
                            zlo_n, zhi_n, recv, eav, colluding, alpha, rho, nu, pmax, lens, rew):
     """Clear ``active`` where the cell cannot meet the exact per-slot reachable set; fill rewards, each over
-    the box clipped to the slot's horizontal reachable bounding box ``lens[n] = (x0, x1, y0, y1)``."""
+    the box clipped to the slot's horizontal reachable bounding box ``lens[n] = (x0, x1, y0, y1)`` and to its
+    exact altitude interval ``[zlo_n[n], zhi_n[n]]``."""
     hx = 0.5 * h
-    hzz = 0.5 * hz
     eps = 1e-12
     for n in prange(n_slots):
         ix0, iy0, iz0, nx, ny, nz = win[n, 0], win[n, 1], win[n, 2], win[n, 3], win[n, 4], win[n, 5]
