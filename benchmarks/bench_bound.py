@@ -12,6 +12,7 @@ Each row is one ``upper_bound(load_scenario("paper"), mode, T, time_limit_s=...)
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import time
 from pathlib import Path
@@ -27,7 +28,7 @@ def main() -> None:
     ap.add_argument("--time-limit", type=float, default=30.0)
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args()
-    rows = []
+    rows, gaps, times = [], [], []
     work = seconds = 0.0
     t_all = time.perf_counter()
     for mode in ("non-colluding", "colluding"):
@@ -40,11 +41,11 @@ def main() -> None:
             rows.append(f"| {mode} | {T:g} | {r.upper_bound_bps_hz:.4f} | {r.plan_rate_bps_hz:.4f} | "
                         f"{100 * r.gap:.2f}% | {r.cell_m:.3g} x {r.cell_height_m:.3g} | {k or '-'} | "
                         f"{last.get('dp_bound_bps_hz', float('nan')):.4f} | {r.wall_time_s:.1f} |")
+            gaps.append(100 * r.gap)
+            times.append(r.wall_time_s)
             print(rows[-1], flush=True)
-    gaps = [float(row.split("|")[5].strip().rstrip("%")) for row in rows]
-    times = [float(row.split("|")[9]) for row in rows]
     text = "\n".join([
-        f"Measured {time.strftime('%Y-%m-%d')} on {platform.machine()} ({__import__('os').cpu_count()} cores) with "
+        f"Measured {time.strftime('%Y-%m-%d')} on {platform.machine()} ({os.cpu_count()} cores) with "
         f"`.venv/bin/python benchmarks/bench_bound.py --time-limit {args.time_limit:g}` "
         f"(total {time.perf_counter() - t_all:.0f} s).", "",
         "| mode | T (s) | bound (bps/Hz) | best plan | certified gap | finest box (m) | chain k | one-step DP bound at the finest level | time (s) |",

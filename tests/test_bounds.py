@@ -62,18 +62,24 @@ def test_phi_is_the_max_over_power():
         assert val <= brute + 1e-6 * (1 + abs(brute)) + 1e-7
 
 
+def _random_box_setting(rng):
+    """Random nodes (1-4 GRs, 0-3 eavesdroppers), alpha, rho, multiplier and box centre (scaled units)."""
+    k, j = int(rng.integers(1, 5)), int(rng.integers(0, 4))
+    alpha = float(rng.uniform(2, 4))
+    recv = rng.uniform(-3, 3, (k, 2))
+    eav = rng.uniform(-3, 3, (j, 2)).reshape(-1, 2)
+    rho = float(10 ** rng.uniform(1, 5))
+    nu = float(rng.choice([0.0, 10 ** rng.uniform(-4, 0)]))
+    c = np.array([*rng.uniform(-3, 3, 2), rng.uniform(1.5, 2.5)])
+    return alpha, recv, eav, rho, nu, c
+
+
 @pytest.mark.parametrize("mode", MODES)
 def test_box_reward_dominates_every_point_of_the_box(paper, mode):
     """cell_bound >= phi_nu(a(x), b(x)) for random boxes and random points inside them."""
     rng = np.random.default_rng(2 if mode == "colluding" else 3)
     for trial in range(60):
-        k, j = int(rng.integers(1, 5)), int(rng.integers(0, 4))
-        alpha = float(rng.uniform(2, 4))
-        recv = rng.uniform(-3, 3, (k, 2))
-        eav = rng.uniform(-3, 3, (j, 2)).reshape(-1, 2)
-        rho = float(10 ** rng.uniform(1, 5))
-        nu = float(rng.choice([0.0, 10 ** rng.uniform(-4, 0)]))
-        c = np.array([*rng.uniform(-3, 3, 2), rng.uniform(1.5, 2.5)])
+        alpha, recv, eav, rho, nu, c = _random_box_setting(rng)
         hx, hz = float(10 ** rng.uniform(-3, -0.5)), float(10 ** rng.uniform(-3, -0.7))
         ub = cell_bound(c[0], c[1], c[2], hx, hz, recv, eav, mode == "colluding", alpha, rho, nu, 4.0)
         pts = c + rng.uniform(-1, 1, (400, 3)) * np.array([hx, hx, hz])
@@ -92,13 +98,7 @@ def test_rectangular_box_reward_dominates_every_point(mode):
     """cell_bound_rect (boxes clipped to the reachable bounding box, possibly flat) >= phi_nu inside."""
     rng = np.random.default_rng(12 if mode == "colluding" else 13)
     for trial in range(60):
-        k, j = int(rng.integers(1, 5)), int(rng.integers(0, 4))
-        alpha = float(rng.uniform(2, 4))
-        recv = rng.uniform(-3, 3, (k, 2))
-        eav = rng.uniform(-3, 3, (j, 2)).reshape(-1, 2)
-        rho = float(10 ** rng.uniform(1, 5))
-        nu = float(rng.choice([0.0, 10 ** rng.uniform(-4, 0)]))
-        c = np.array([*rng.uniform(-3, 3, 2), rng.uniform(1.5, 2.5)])
+        alpha, recv, eav, rho, nu, c = _random_box_setting(rng)
         hw = 10 ** rng.uniform(-3, -0.5, 3)
         hw[int(rng.integers(0, 3))] *= float(rng.choice([0.0, 1.0]))   # degenerate (flat) boxes too
         ub = cell_bound_rect(c[0], c[1], c[2], hw[0], hw[1], hw[2], recv, eav, mode == "colluding", alpha, rho,

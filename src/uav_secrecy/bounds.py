@@ -852,7 +852,6 @@ def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] =
     use_chains = bool(chain_candidates)
     chain_k = None
     chain_value = math.inf
-    cost_factor = 1.0 + (CHAIN_COST if use_chains else 0.0)
     stats: list[dict[str, Any]] = []
     dp_value = math.inf
     path = None
@@ -917,7 +916,6 @@ def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] =
             # one-step gap is not worth its cost (missions that mostly hover): drop it for the finer levels
             if level.h <= vstep and chain_value > dp1_value - CHAIN_MIN_GAIN * max(dp1_value - best_lagr, 0.0):
                 use_chains = False
-                cost_factor = 1.0
         if not math.isfinite(value):
             raise ScenarioError("mission.duration_s", "no box path connects start and end; the mission is infeasible")
         dp_value = min(dp_value, value)   # every level is a valid bound; keep the best
@@ -985,12 +983,12 @@ def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] =
             subs.append((ix0 + i_a, iy0 + j_a, iz0 + k_a, m[k_a:k_b, j_a:j_b, i_a:i_b]))
         base_cells = sum(int(sb[3].size) for sb in subs)
         # predicted cost ~ cells x (3 R + z range)
-        cost_now = total * (3 * len(W) + du + dd + 1) * (1.0 + (CHAIN_COST if chained else 0.0))
+        base_now = total * (3 * len(W) + du + dd + 1)
+        cost_now = base_now * (1.0 + (CHAIN_COST if chained else 0.0))
         work_done += cost_now
         stats[-1]["work"] = float(cost_now)
         # time per predicted operation, calibrated separately for the one-step DP (with the rewards) and the
         # chains, so that dropping the chains does not distort the prediction for the next level
-        base_now = cost_now / (1.0 + (CHAIN_COST if chained else 0.0))
         rate = (dt - t_chain) / max(base_now, 1)
         chain_rate = t_chain / max(base_now * CHAIN_COST, 1) if chained else rate
         elapsed = time.perf_counter() - t0
@@ -1001,7 +999,7 @@ def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] =
             W_next = _widths(vstep / (level.h / fxy))
             du_n = 0 if fixed else fz * du
             base_next = new_total * (3 * len(W_next) + 2 * du_n + 1)
-            cost_next = base_next * cost_factor
+            cost_next = base_next * (1.0 + (CHAIN_COST if use_chains else 0.0))
             t_next = base_next * (rate + (CHAIN_COST * chain_rate if use_chains else 0.0))
             if work_limit is not None:
                 over = work_done + cost_next > work_limit
