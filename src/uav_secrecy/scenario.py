@@ -28,7 +28,7 @@ import numpy as np
 
 EavesdropperMode = Literal["non-colluding", "colluding"]
 EAVESDROPPER_MODES: tuple[str, ...] = ("non-colluding", "colluding")
-PRESETS: tuple[str, ...] = ("paper",)
+PRESETS: tuple[str, ...] = ("paper", "paper-50db")
 
 __all__ = [
     "EAVESDROPPER_MODES",
