@@ -216,38 +216,14 @@ def reproduce(scenario: str, out: Path, quick: bool, jobs: int | None, method: s
 
 
 class _progress_bar:
-    """A rich progress bar on stderr (``advance(done, total, label)``); silent when disabled or not a TTY."""
+    """``with _progress_bar(description, enabled) as advance: advance(done, total, label)`` -- the shared
+    :class:`~uav_secrecy.progress.ProgressReporter`: a rich bar on a terminal, plain lines on stderr
+    every few seconds otherwise (CI, nohup, log files), nothing when disabled (``--json``)."""
 
-    def __init__(self, description: str, enabled: bool = True):
-        self.description = description
-        self.enabled = enabled
-        self._progress = None
-        self._task = None
+    def __new__(cls, description: str, enabled: bool = True):
+        from .progress import ProgressReporter
 
-    def __enter__(self):
-        if self.enabled:
-            from rich.console import Console
-            from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn,
-                                       TimeRemainingColumn)
-
-            console = Console(stderr=True)
-            self._progress = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                                      TimeElapsedColumn(), TimeRemainingColumn(), TextColumn("{task.fields[label]}"),
-                                      console=console, transient=not console.is_terminal)
-            self._progress.__enter__()
-        return self.advance
-
-    def advance(self, done: int, total: int, label: str = "") -> None:
-        if self._progress is None:
-            return
-        if self._task is None:
-            self._task = self._progress.add_task(self.description, total=total, label="")
-        self._progress.update(self._task, completed=done, total=total, label=label[:40])
-
-    def __exit__(self, *exc):
-        if self._progress is not None:
-            self._progress.__exit__(*exc)
-        return False
+        return ProgressReporter(description, enabled=enabled)
 
 
 def _register_study_commands() -> None:

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import click
 
+from ..progress import ProgressReporter
 from ..scenario import ScenarioError
 
 __all__ = ["export", "main", "plot_study", "study_group", "sweep"]
@@ -23,51 +24,11 @@ def _default_store(spec_path: Path) -> Path:
     return Path(f"{spec_path.stem}.sqlite")
 
 
-class _SweepProgress:
-    """rich progress bar on stderr: done/total, rate (cases/s), elapsed, ETA, last case."""
-
-    def __init__(self, enabled: bool):
-        self.enabled = enabled
-        self.progress = None
-        self.task = None
-
-    def __enter__(self):
-        if self.enabled:
-            from rich.console import Console
-            from rich.progress import (BarColumn, MofNCompleteColumn, Progress, ProgressColumn, TextColumn,
-                                       TimeElapsedColumn, TimeRemainingColumn)
-            from rich.text import Text
-
-            class RateColumn(ProgressColumn):
-                def render(self, task):  # noqa: D401 - rich API
-                    speed = task.finished_speed or task.speed
-                    if not speed:
-                        return Text("-- cases/s", style="progress.data.speed")
-                    return Text(f"{speed:.2f} cases/s" if speed >= 0.1 else f"{60 * speed:.2f} cases/min",
-                                style="progress.data.speed")
-
-            console = Console(stderr=True)
-            self.progress = Progress(TextColumn("sweep"), BarColumn(), MofNCompleteColumn(), RateColumn(),
-                                     TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(),
-                                     TextColumn("{task.fields[label]}"), console=console,
-                                     transient=not console.is_terminal, speed_estimate_period=120.0)
-            self.progress.__enter__()
-        return self
-
-    def __call__(self, done: int, total: int, rec) -> None:
-        if self.progress is None:
-            return
-        if self.task is None:
-            self.task = self.progress.add_task("sweep", total=total, label="")
-        label = ""
-        if rec is not None:
-            label = f"{rec['scheme']}/{rec['mode']}" + ("" if rec["status"] == "ok" else " FAILED")
-        self.progress.update(self.task, completed=done, total=total, label=label)
-
-    def __exit__(self, *exc):
-        if self.progress is not None:
-            self.progress.__exit__(*exc)
-        return False
+def _case_label(rec) -> str:
+    """The bar's label for a finished case record (``proposed/colluding``, ``... FAILED``)."""
+    if rec is None:
+        return ""
+    return f"{rec['scheme']}/{rec['mode']}" + ("" if rec["status"] == "ok" else " FAILED")
 
 
 def _fmt(v, spec: str = ".4f") -> str:
@@ -140,7 +101,10 @@ def sweep(spec: Path, store_path: Path | None, jobs: int | None, dask_address: s
     client, close = connect_dask(dask_address) if dask_address is not None else (None, None)
     try:  # connected (or failed) before the store file is created: a bad address leaves nothing behind
         with Store(store_path) as store:
-            with _SweepProgress(enabled=not (as_json or no_progress)) as bar:
+            with ProgressReporter("sweep", enabled=not (as_json or no_progress)) as advance:
+                def bar(done: int, total: int, rec) -> None:
+                    advance(done, total, _case_label(rec))
+
                 def on_start(total: int, skipped: int) -> None:
                     if not as_json:
                         click.echo(f"Study '{study.name}': {total} cases, {skipped} already in {store_path}, "

@@ -1,0 +1,137 @@
+"""The shared progress reporter (issue #15, item 14): plain lines on stderr when it is not a terminal.
+
+``sweep`` (and ``reproduce``) used to print nothing for minutes under CI / nohup / a log file: the rich
+bar is invisible there. Now a plain ``label: done/total cases, rate, elapsed, ETA`` line appears at most
+every ``interval_s`` seconds, plus a final line.
+"""
+
+from __future__ import annotations
+
+import io
+import re
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+
+from test_studies import sub_env, write_spec
+
+from uav_secrecy.progress import ProgressReporter, format_duration, plain_line
+
+LINE = re.compile(r"^(?P<label>[\w-]+): (?P<done>\d+)/(?P<total>\d+) cases, (?:[\d.]+ cases/(?:s|min)|-- cases/s), "
+                  r"(?:\d+ (?:s|min|h)[\w ]*? elapsed(?:, ETA .+)?|(?:done in|stopped after) .+)$")
+
+
+class FakeClock:
+    def __init__(self):
+        self.t = 1000.0
+        self.lock = threading.Lock()
+
+    def __call__(self) -> float:
+        with self.lock:
+            return self.t
+
+    def step(self, dt: float) -> None:
+        with self.lock:
+            self.t += dt
+
+
+def test_plain_line_format():
+    assert plain_line("sweep", 12, 40, 30.0, 0.4) == "sweep: 12/40 cases, 0.40 cases/s, 30 s elapsed, ETA 1 min 10 s"
+    assert plain_line("sweep", 0, 40, 3.0, None) == "sweep: 0/40 cases, -- cases/s, 3 s elapsed, ETA --"
+    assert plain_line("sweep", 40, 40, 3725.0, 0.01, final="done in") == \
+        "sweep: 40/40 cases, 0.60 cases/min, done in 1 h 02 min"
+    assert format_duration(59.4) == "59 s" and format_duration(65) == "1 min 05 s"
+
+
+def test_plain_lines_are_rate_limited_and_end_with_a_final_line():
+    clock, buf = FakeClock(), io.StringIO()
+    with ProgressReporter("sweep", stream=buf, terminal=False, interval_s=5.0, heartbeat_s=1e9,
+                          clock=clock) as advance:
+        advance(0, 100)
+        for i in range(1, 101):  # 100 cases over 20 s (fake time)
+            clock.step(0.2)
+            advance(i, 100, f"case {i}")
+    lines = buf.getvalue().splitlines()
+    assert all(LINE.match(ln) for ln in lines), lines
+    # the first finished case prints at once, then at most one line per 5 s: <= 1 + 20 / 5, plus the final line
+    assert 2 <= len(lines) <= 6, lines
+    assert lines[0].startswith("sweep: 1/100 cases")
+    assert lines[-1].startswith("sweep: 100/100 cases, 5.00 cases/s, done in 20 s"), lines[-1]
+    mid = [ln for ln in lines[1:-1]]
+    assert all("ETA" in ln and "elapsed" in ln for ln in mid), mid
+
+
+def test_interrupted_run_says_stopped():
+    clock, buf = FakeClock(), io.StringIO()
+    with pytest.raises(KeyboardInterrupt):
+        with ProgressReporter("sweep", stream=buf, terminal=False, heartbeat_s=1e9, clock=clock) as advance:
+            advance(0, 10)
+            clock.step(4.0)
+            advance(3, 10)
+            raise KeyboardInterrupt
+    assert buf.getvalue().splitlines()[-1] == "sweep: 3/10 cases, 0.75 cases/s, stopped after 4 s"
+
+
+def test_disabled_writes_nothing():
+    buf = io.StringIO()
+    with ProgressReporter("sweep", enabled=False, stream=buf, terminal=False) as advance:
+        advance(0, 3)
+        advance(3, 3)
+    assert buf.getvalue() == ""
+
+
+def test_heartbeat_when_nothing_finishes():
+    """A long first case still shows the run is alive (a line per heartbeat, no finished case needed)."""
+    buf = io.StringIO()
+    with ProgressReporter("sweep", stream=buf, terminal=False, interval_s=0.05, heartbeat_s=0.1) as advance:
+        advance(0, 7)
+        deadline = time.monotonic() + 30
+        while "sweep: 0/7 cases" not in buf.getvalue() and time.monotonic() < deadline:
+            time.sleep(0.02)
+    first = buf.getvalue().splitlines()[0]
+    assert first.startswith("sweep: 0/7 cases, -- cases/s, ") and "ETA --" in first, first
+
+
+def test_reproduce_progress_bar_alias_prints_plain_lines(capsys):
+    """``reproduce`` keeps calling ``with _progress_bar(...) as advance: advance(done, total, label)``."""
+    from uav_secrecy.cli import _progress_bar
+
+    with _progress_bar("reproducing", enabled=True) as advance:  # capsys: stderr is not a terminal
+        advance(1, 2, "fig 2")
+        advance(2, 2, "fig 3")
+    lines = capsys.readouterr().err.splitlines()
+    assert lines[0].startswith("reproducing: 1/2 cases") and lines[-1].startswith("reproducing: 2/2 cases"), lines
+    assert "done in" in lines[-1]
+    with _progress_bar("reproducing", enabled=False) as advance:
+        advance(1, 1, "x")
+    assert capsys.readouterr().err == ""
+
+
+def test_terminal_draws_the_rich_bar():
+    buf = io.StringIO()
+    with ProgressReporter("sweep", stream=buf, terminal=True) as advance:
+        advance(0, 4)
+        advance(4, 4, "proposed/colluding")
+    out = buf.getvalue()
+    assert "sweep" in out and "4/4" in out and not LINE.search(out.splitlines()[-1] if out else "")
+
+
+@pytest.mark.parametrize("as_json", [False, True])
+def test_sweep_with_stderr_on_a_pipe_prints_plain_progress_lines(tmp_path, as_json):
+    spec = write_spec(tmp_path, powers="20.0", count=2)  # 8 cases
+    db = tmp_path / "p.sqlite"
+    cmd = [sys.executable, "-m", "uav_secrecy.studies.cli", "sweep", str(spec), "--store", str(db), "--jobs", "1"]
+    res = subprocess.run(cmd + (["--json"] if as_json else []), capture_output=True, text=True, timeout=120,
+                         env=sub_env(UAV_FAKE_DELAY="0.05", UAV_SECRECY_PROGRESS_INTERVAL="0.2"))
+    assert res.returncode == 0, res.stderr
+    lines = [ln for ln in res.stderr.splitlines() if ln.startswith("sweep: ")]
+    if as_json:
+        assert lines == [] and res.stderr == ""
+        return
+    assert all(LINE.match(ln) for ln in lines), lines
+    assert lines[0].startswith("sweep: 1/8 cases"), lines  # the first finished case shows at once
+    assert lines[-1].startswith("sweep: 8/8 cases") and "done in" in lines[-1], lines
+    assert "\x1b[" not in res.stderr  # no terminal control codes in a log
