@@ -67,17 +67,21 @@ def _print_summary(report) -> None:
 @click.option("--dask", "dask_address", default=None, metavar="ADDRESS",
               help="Run on a Dask distributed cluster (tcp://HOST:PORT, or 'local[:N]' for a LocalCluster); "
                    "needs the [dask] extra.")
+@click.option("--dask-timeout", type=click.FloatRange(0.1, 3600), default=60.0, show_default=True, metavar="SECONDS",
+              help="With --dask: how long to wait for the scheduler and its first worker.")
 @click.option("--retry-failed", is_flag=True, help="Rerun cases recorded as failed (finished ok cases are kept).")
 @click.option("--dry-run", is_flag=True, help="Validate the spec and count the cases; run nothing.")
 @click.option("--json", "as_json", is_flag=True, help="Print the report as JSON (no progress bar).")
 @click.option("--no-progress", is_flag=True, help="Do not draw the progress bar.")
-def sweep(spec: Path, store_path: Path | None, jobs: int | None, dask_address: str | None, retry_failed: bool,
-          dry_run: bool, as_json: bool, no_progress: bool) -> None:
+def sweep(spec: Path, store_path: Path | None, jobs: int | None, dask_address: str | None, dask_timeout: float,
+          retry_failed: bool, dry_run: bool, as_json: bool, no_progress: bool) -> None:
     """Run every case of the study SPEC (TOML) into an SQLite store; reruns resume where it stopped."""
-    from .runner import connect_dask, run_study
+    from .runner import connect_dask, parse_dask_address, run_study
     from .spec import expand_cases, load_spec
     from .store import Store
 
+    if dask_address is not None:
+        parse_dask_address(dask_address)  # a malformed address fails at once, before anything is created
     study = load_spec(spec)  # validates everything before any work starts
     if jobs is not None and dask_address is not None:
         raise ScenarioError("--jobs", "cannot be combined with --dask (the cluster decides); drop one of them")
@@ -98,8 +102,9 @@ def sweep(spec: Path, store_path: Path | None, jobs: int | None, dask_address: s
                    f"modes: {len(study.modes)}, methods: {len(study.methods)})"
                    + (f"; {info['already_stored']} already in {store_path}" if "already_stored" in info else ""))
         return
-    client, close = connect_dask(dask_address) if dask_address is not None else (None, None)
-    try:  # connected (or failed) before the store file is created: a bad address leaves nothing behind
+    # connected, with at least one worker (or failed), before the store file is created: nothing left behind
+    client, close = connect_dask(dask_address, timeout_s=dask_timeout) if dask_address is not None else (None, None)
+    try:
         with Store(store_path) as store:
             with ProgressReporter("sweep", enabled=not (as_json or no_progress)) as advance:
                 def bar(done: int, total: int, rec) -> None:

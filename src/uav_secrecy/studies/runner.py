@@ -12,8 +12,10 @@ from __future__ import annotations
 
 import importlib
 import os
+import re
 import socket
 import statistics
+import sys
 import time
 import traceback
 from collections import defaultdict
@@ -29,7 +31,8 @@ from ..scenario import ScenarioError
 from .spec import StudyCase, StudySpec, expand_cases
 from .store import ARRAY_COLUMNS, Store
 
-__all__ = ["SweepReport", "run_case", "run_cases", "run_study", "summarize"]
+__all__ = ["DASK_FORMS", "DASK_TIMEOUT_S", "SweepReport", "connect_dask", "parse_dask_address", "run_case", "run_cases",
+           "run_study", "summarize", "watch_parent"]
 
 Progress = Callable[[int, int, Mapping[str, Any] | None], None]
 
@@ -158,11 +161,77 @@ def run_cases(cases: list[StudyCase], store: Store, *, jobs: int | None = None, 
     return report
 
 
+_PR_SET_PDEATHSIG = 1
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # exists, owned by someone else (the pid was reused)
+        return False
+    except OSError:  # pragma: no cover - unknown: assume alive
+        return True
+    return True
+
+
+def watch_parent(parent_pid: int, poll_s: float = 0.5, deathsig: bool = True) -> None:
+    """Make this (worker) process exit when ``parent_pid`` is gone; use as a pool ``initializer``.
+
+    A worker of a process pool blocks on its task queue, so when the sweep's main process is killed
+    (``kill -9 PID``, ``kill -TERM PID``) it would stay idle forever, reparented to init. Here:
+
+    * on Linux, ``prctl(PR_SET_PDEATHSIG, SIGTERM)`` asks the kernel to send SIGTERM the moment the
+      parent dies (only when ``deathsig``: the signal follows the parent *thread* that started the
+      worker, so the pool must be created and used from the main thread);
+    * everywhere, a daemon thread polls ``os.getppid()`` every ``poll_s`` seconds and calls
+      ``os._exit`` once the parent changed (reparenting) or ``parent_pid`` no longer exists.
+
+    Workers never write to the store (the parent is its only writer), so exiting at any point is safe.
+    """
+    import threading
+
+    ppid0 = os.getppid()
+    if deathsig and sys.platform.startswith("linux"):
+        try:
+            import ctypes
+            import signal
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
+        except Exception:  # noqa: BLE001 - the polling thread below still works
+            pass
+
+    def gone() -> bool:
+        return os.getppid() != ppid0 or (parent_pid != ppid0 and not _pid_alive(parent_pid))
+
+    if gone():  # the parent died before prctl took effect
+        os._exit(1)
+
+    def poll() -> None:
+        while True:
+            time.sleep(poll_s)
+            if gone():
+                os._exit(1)
+
+    threading.Thread(target=poll, name="watch-parent", daemon=True).start()
+
+
+def _new_pool(jobs: int) -> ProcessPoolExecutor:
+    """A process pool whose workers exit when this process dies (see :func:`watch_parent`)."""
+    import threading
+
+    on_main_thread = threading.current_thread() is threading.main_thread()
+    return ProcessPoolExecutor(max_workers=jobs, initializer=watch_parent,
+                               initargs=(os.getpid(), 0.5, on_main_thread))
+
+
 def _run_pool(cases: list[StudyCase], jobs: int, finish: Callable[[Mapping[str, Any]], None]) -> None:
     queue = list(reversed(cases))  # pop() from the end keeps the spec order
     window = 2 * jobs
     crashes: dict[str, int] = defaultdict(int)
-    pool = ProcessPoolExecutor(max_workers=jobs)
+    pool = _new_pool(jobs)
     pending: dict[Future, StudyCase] = {}
     try:
         while queue or pending:
@@ -189,7 +258,7 @@ def _run_pool(cases: list[StudyCase], jobs: int, finish: Callable[[Mapping[str, 
                     queue.append(case)
                 pending.clear()
                 pool.shutdown(wait=False, cancel_futures=True)
-                pool = ProcessPoolExecutor(max_workers=jobs)
+                pool = _new_pool(jobs)
     except BaseException:
         _kill_pool(pool)
         raise
@@ -206,30 +275,104 @@ def _kill_pool(pool: ProcessPoolExecutor) -> None:
             pass
 
 
-def connect_dask(dask: Any) -> tuple[Any, Callable[[], None]]:
-    """A distributed Client for ``dask`` (a Client, an address like tcp://host:8786, or 'local[:N]')."""
+DASK_FORMS = "tcp://HOST:PORT or local[:N]"
+DASK_TIMEOUT_S = 60.0
+_DASK_SCHEMES = ("tcp", "tls")
+
+
+def parse_dask_address(address: Any) -> tuple[str, Any]:
+    """Check a ``--dask`` address without connecting: ``("local", N)`` or ``("remote", "tcp://HOST:PORT")``.
+
+    Accepted: ``local`` (one worker per core), ``local:N`` (N >= 1 workers), ``tcp://HOST:PORT`` or
+    ``tls://HOST:PORT`` (PORT 1-65535; ``[::1]`` for IPv6), and ``HOST:PORT`` (taken as tcp). Anything
+    else raises a one-line :class:`ScenarioError` naming the expected form.
+    """
+    from urllib.parse import urlsplit
+
+    text = "" if address is None else str(address)
+
+    def bad(problem: str) -> ScenarioError:
+        return ScenarioError("--dask", f"{problem}; use {DASK_FORMS} (e.g. tcp://127.0.0.1:8786 or local:4)")
+
+    if not text.strip():
+        raise bad("the address is empty")
+    if text != text.strip() or any(ch.isspace() for ch in text):
+        raise bad(f"address {text!r} contains white space")
+    if text == "local":
+        return "local", os.cpu_count() or 1
+    if text.startswith("local:"):
+        n = text.split(":", 1)[1]
+        if not re.fullmatch(r"[+-]?[0-9]+", n):
+            raise bad(f"'{text}': the number of workers {n!r} is not a whole number")
+        if int(n) < 1:
+            raise ScenarioError("--dask", f"'{text}' asks for {int(n)} workers, a LocalCluster needs at least 1; "
+                                          "use local:N with N >= 1 (or plain local for one per core)")
+        return "local", int(n)
+    full = text if "://" in text else f"tcp://{text}"
+    scheme = full.split("://", 1)[0]
+    if scheme not in _DASK_SCHEMES:
+        raise bad(f"'{text}' is not a Dask scheduler address (unsupported protocol '{scheme}://')")
+    try:
+        parts = urlsplit(full)
+        port = parts.port
+    except ValueError:
+        raise bad(f"'{text}' has no valid port number") from None
+    if parts.path or parts.query or parts.fragment or parts.username or parts.password:
+        raise bad(f"'{text}' is not of the form HOST:PORT")
+    if not parts.hostname:
+        raise bad(f"'{text}' has no host name")
+    if port is None or not 1 <= port <= 65535:
+        raise bad(f"'{text}' has no port number" if port is None else f"'{text}': port {port} is outside 1-65535")
+    return "remote", full
+
+
+def _wait_for_workers(client: Any, timeout_s: float, where: str, close: Callable[[], None]) -> None:
+    """Up to ``timeout_s`` for at least one running worker; else close and raise a one-line ScenarioError."""
+    try:
+        if client.scheduler_info().get("workers"):
+            return
+    except Exception:  # noqa: BLE001 - fall through to the bounded wait
+        pass
+    try:
+        client.wait_for_workers(1, timeout=timeout_s)
+    except (TimeoutError, OSError):
+        close()
+        raise ScenarioError("--dask", f"no Dask worker joined the scheduler at {where} within {timeout_s:g} s; "
+                                      f"start workers with `dask worker {where}` (or raise --dask-timeout)") from None
+
+
+def connect_dask(dask: Any, *, timeout_s: float = DASK_TIMEOUT_S) -> tuple[Any, Callable[[], None]]:
+    """A distributed Client for ``dask`` (a Client, an address like tcp://host:8786, or 'local[:N]').
+
+    The address is checked first (:func:`parse_dask_address`); after connecting, waits up to
+    ``timeout_s`` for at least one worker, so a scheduler without workers fails with a one-line
+    :class:`ScenarioError` instead of hanging.
+    """
     try:
         from distributed import Client, LocalCluster
     except ImportError:
         raise ScenarioError("--dask", "needs the optional Dask extra; install it with "
                                       "pip install 'uav-secrecy[dask]' (dask[distributed])") from None
     if isinstance(dask, Client):
+        _wait_for_workers(dask, timeout_s, str(getattr(dask.scheduler, "address", "the scheduler")), lambda: None)
         return dask, lambda: None
-    address = str(dask)
-    if address == "local" or address.startswith("local:"):
-        n = int(address.split(":", 1)[1]) if ":" in address else (os.cpu_count() or 1)
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
+    kind, target = parse_dask_address(dask)
+    if kind == "local":
+        cluster = LocalCluster(n_workers=target, threads_per_worker=1, processes=True, dashboard_address=None)
         client = Client(cluster)
 
         def close() -> None:
             client.close()
             cluster.close()
+
+        _wait_for_workers(client, timeout_s, cluster.scheduler_address, close)
         return client, close
     try:
-        client = Client(address, timeout="10s")
+        client = Client(target, timeout=f"{timeout_s:g}s")
     except (OSError, TimeoutError) as exc:
-        raise ScenarioError("--dask", f"cannot connect to the Dask scheduler at {address} ({exc}); start one with "
+        raise ScenarioError("--dask", f"cannot connect to the Dask scheduler at {target} ({exc}); start one with "
                                       "`dask scheduler` and `dask worker ADDRESS`, or check the address") from None
+    _wait_for_workers(client, timeout_s, target, client.close)
     return client, client.close
 
 
