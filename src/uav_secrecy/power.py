@@ -33,7 +33,7 @@ from scipy.optimize import brentq
 
 from .results import ResultBase
 
-__all__ = ["PowerAllocation", "constant_power", "optimal_power", "power_for_multiplier"]
+__all__ = ["PowerAllocation", "constant_power", "optimal_power", "power_for_multiplier", "slot_power"]
 
 _LN2 = math.log(2.0)
 
@@ -46,9 +46,13 @@ class PowerAllocation(ResultBase):
     ----------
     power_w : ``(N,)`` transmit power per slot (W).
     multiplier : optimal Lagrange multiplier ``nu`` of the average-power constraint (0 if inactive).
-    status : 0 budget met with equality, 1 footnote case (``nu = 0``, useful slots at ``P_peak``),
-        2 no useful slot (``a_n <= b_n`` everywhere, all powers zero).
-    message : human-readable summary.
+    status : how the step ended (SciPy convention: 0 = success, positive = a usable result for a
+        documented reason; the plan is optimal in every case)
+
+        * 0 -- the average-power budget is met with equality (``nu > 0``), or the budget is zero;
+        * 1 -- footnote case of eq. (28): the useful slots at ``P_peak`` fit in the budget (``nu = 0``);
+        * 2 -- no useful slot (``a_n <= b_n`` everywhere): all powers are zero.
+    message : one-line summary of the case.
     """
 
     power_w: np.ndarray
@@ -57,42 +61,71 @@ class PowerAllocation(ResultBase):
     message: str
 
     @property
+    def success(self) -> bool:
+        """``status == 0`` (the average-power constraint is active)."""
+        return self.status == 0
+
+    @property
     def useful(self) -> np.ndarray:
         """Boolean mask of slots with positive power."""
         return self.power_w > 0
 
 
+@njit(cache=True, fastmath=False)
+def slot_power(a: float, b: float, nu: float, peak_power_w: float) -> float:
+    """Eq. (28) for one slot: the maximiser over ``0 <= p <= P_peak`` of ``log2(1+ap) - log2(1+bp) - nu p``.
+
+    Zero when ``a <= b`` (or ``P_peak <= 0``); ``P_peak`` when ``nu <= 0``; otherwise the positive root of
+    ``(1+ap)(1+bp) = c``, ``c = (a-b)/(nu ln 2)``, in the cancellation-free form
+    ``p = 2(c-1) / ((a+b) + sqrt((a-b)^2 + 4abc))`` (zero when ``c <= 1``), clipped to ``[0, P_peak]``.
+    This is the one implementation of eq. (28): :func:`power_for_multiplier`, the root search of
+    :func:`optimal_power` and the certificate's per-slot reward (``uav_secrecy.bounds.phi``) all call it.
+    """
+    if not (a > b) or not (peak_power_w > 0.0):
+        return 0.0
+    if nu <= 0.0:
+        return peak_power_w
+    c = (a - b) / (nu * _LN2)
+    if not (c > 1.0):
+        return 0.0
+    disc = (a - b) * (a - b) + 4.0 * a * b * c
+    p = 2.0 * (c - 1.0) / ((a + b) + math.sqrt(max(disc, 0.0)))
+    if p > peak_power_w:
+        p = peak_power_w
+    if p < 0.0:
+        p = 0.0
+    return p
+
+
+@njit(cache=True)
+def _slot_powers(a: np.ndarray, b: np.ndarray, nu: float, peak_power_w: float, out: np.ndarray) -> None:
+    for i in range(a.shape[0]):
+        out[i] = slot_power(a[i], b[i], nu, peak_power_w)
+
+
 def power_for_multiplier(a: np.ndarray, b: np.ndarray, nu: float, peak_power_w: float) -> np.ndarray:
-    """Eq. (28) for a given multiplier ``nu > 0`` (vectorised). Slots with ``a <= b`` get zero.
+    """Eq. (28) for a given multiplier ``nu > 0`` (vectorised over broadcast ``a``, ``b``): :func:`slot_power`
+    per element. Slots with ``a <= b`` get zero; ``nu <= 0`` gives ``P_peak`` on the useful slots.
 
     Evaluated in the cancellation-free form ``p = 2(c-1) / ((a+b) + sqrt((a-b)^2 + 4abc))`` with
     ``c = (a-b)/(nu ln 2)``: the positive root of ``(1+ap)(1+bp) = c``, algebraically equal to (28).
     """
-    a = np.asarray(a, dtype=float)
-    b = np.asarray(b, dtype=float)
-    diff = a - b
-    useful = diff > 0
-    c = np.where(useful, diff, 0.0) / (nu * _LN2)
-    disc = diff * diff + 4.0 * a * b * c
-    p = 2.0 * (c - 1.0) / ((a + b) + np.sqrt(np.maximum(disc, 0.0)))
-    p = np.where(useful & (c > 1.0), p, 0.0)
-    return np.minimum(np.maximum(p, 0.0), peak_power_w)
+    a, b = np.broadcast_arrays(np.asarray(a, dtype=float), np.asarray(b, dtype=float))
+    shape = a.shape
+    a = np.ascontiguousarray(a).reshape(-1)
+    b = np.ascontiguousarray(b).reshape(-1)
+    out = np.empty(a.shape[0])
+    _slot_powers(a, b, float(nu), float(peak_power_w), out)
+    return out.reshape(shape)
 
 
 @njit(cache=True)
 def _total_power(a: np.ndarray, b: np.ndarray, nu: float, peak_power_w: float) -> float:
-    """``sum_n p_n(nu)`` of :func:`power_for_multiplier` on useful slots (a > b), compiled: the root
-    search evaluates it ~15 times per power step, where NumPy's per-call overhead dominated."""
+    """``sum_n p_n(nu)`` of :func:`slot_power`, compiled: the root search evaluates it ~15 times per power
+    step, where NumPy's per-call overhead dominated."""
     total = 0.0
-    scale = 1.0 / (nu * _LN2)
     for i in range(a.shape[0]):
-        diff = a[i] - b[i]
-        c = diff * scale
-        if c <= 1.0:
-            continue
-        disc = diff * diff + 4.0 * a[i] * b[i] * c
-        p = 2.0 * (c - 1.0) / ((a[i] + b[i]) + math.sqrt(max(disc, 0.0)))
-        total += min(max(p, 0.0), peak_power_w)
+        total += slot_power(a[i], b[i], nu, peak_power_w)
     return total
 
 
