@@ -236,6 +236,15 @@ def _register_study_commands() -> None:
 _register_study_commands()
 
 
+def _register_explore_command() -> None:
+    from .explore.cli import explore
+
+    app.add_command(explore)
+
+
+_register_explore_command()
+
+
 # --------------------------------------------------------------------------- #
 def main(argv: list[str] | None = None) -> int:
     """Console-script entry point. Returns (and exits with) the status code."""

@@ -1,0 +1,325 @@
+"""The explorer's computations, free of any web framework: request validation, the solves behind each
+endpoint, the downloads. Every function takes plain JSON-like input and raises
+:class:`~uav_secrecy.scenario.ScenarioError` (one line, the CLI's wording) on bad input.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import time
+from typing import Any, Mapping
+
+import numpy as np
+
+from ..results import to_jsonable
+from ..scenario import Scenario, ScenarioError
+
+__all__ = [
+    "BOUND_SECONDS", "FIXED_ALTITUDE_M", "HEATMAP_CELLS", "MAX_NODES", "MAX_SLOTS", "SCHEMES", "Request",
+    "bound_payload", "figure_png", "heatmap_payload", "initial_state", "parse_request", "plan_json",
+    "solve_payload", "view_extent",
+]
+
+SCHEMES = ("proposed", "2d", "fhf-adaptive", "fhf-constant")
+FIXED_ALTITUDE_M = 200.0     # altitude of the 2d scheme (the CLI's default --altitude-m)
+MAX_SLOTS = 2000             # interactive limit: the solve must stay well under a second
+MAX_NODES = 50               # per kind (receivers, eavesdroppers)
+HEATMAP_CELLS = 100          # live heat map: about 100 x 100 locations (the Fig. 2 map is 401 x 401)
+HEATMAP_CELLS_RANGE = (10, 200)
+BOUND_SECONDS = 2.5          # deterministic budget of the live certificate, in bounds.WORK_PER_SECOND units
+_OVERRIDE_KEYS = ("nodes.eavesdropper_mode", "mission.duration_s", "mission.average_power_dbm", "mission.slot_s")
+_REQUEST_KEYS = {"client", "edit", "scenario", "overrides", "scheme", "extent", "cells", "name", "which"}
+_MAX_EXTENT_M = 1e6
+
+
+class Request:
+    """A validated explorer request: the scenario (with the control overrides applied) and the controls."""
+
+    def __init__(self, scenario: Scenario, scheme: str, client: str, edit: int,
+                 extent: tuple[float, float, float, float] | None, cells: int, which: str):
+        self.scenario = scenario
+        self.scheme = scheme
+        self.client = client
+        self.edit = edit
+        self.extent = extent
+        self.cells = cells
+        self.which = which
+
+
+def _number(value: Any, key: str, what: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(float(value)):
+        raise ScenarioError(key, f"expected {what}, got {_short(value)}")
+    return float(value)
+
+
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def parse_request(body: Any) -> Request:
+    """Validate a request body ``{"scenario": {...TOML schema...}, "overrides": {dotted key: value},
+    "scheme": ..., "client": ..., "edit": ..., "extent": [x0, x1, y0, y1], "cells": n, "which": ...}``.
+
+    The scenario is built with :meth:`Scenario.from_dict` and the controls applied with
+    :meth:`Scenario.with_overrides`, so bad values get the CLI's one-line messages.
+    """
+    if not isinstance(body, Mapping):
+        raise ScenarioError(None, "request body must be a JSON object with a 'scenario' table; reload the page")
+    for key in body:
+        if key not in _REQUEST_KEYS:
+            raise ScenarioError(str(key)[:40], f"unknown request field; use {', '.join(sorted(_REQUEST_KEYS))}")
+    if "scenario" not in body:
+        raise ScenarioError("scenario", "missing; send the scenario as a table in the TOML schema")
+    name = body.get("name", "explorer")
+    if not isinstance(name, str) or not name or len(name) > 80 or not name.replace("-", "").replace("_", "").isalnum():
+        raise ScenarioError("name", f"expected a short name of letters, digits, '-' or '_', got {_short(name)}")
+    sc = Scenario.from_dict(body["scenario"], name=name)
+    overrides = body.get("overrides", {})
+    if not isinstance(overrides, Mapping):
+        raise ScenarioError("overrides", f"expected a table of dotted keys, got {_short(overrides)}")
+    for key in overrides:
+        if key not in _OVERRIDE_KEYS:
+            raise ScenarioError(str(key)[:60], f"not an explorer control; use one of {', '.join(_OVERRIDE_KEYS)}")
+    if overrides:
+        if sc.mission is None:
+            raise ScenarioError("mission", "the scenario has no [mission] table; add one to plan a mobile flight")
+        sc = sc.with_overrides(dict(overrides))
+    if sc.mission is None:
+        raise ScenarioError("mission", "the scenario has no [mission] table; add one to plan a mobile flight")
+    n = sc.mission.num_slots
+    if n > MAX_SLOTS:
+        raise ScenarioError("mission.slot_s", f"{n} slots is too many for the live explorer (max {MAX_SLOTS}); "
+                                              "use longer slots or a shorter mission (the CLI has no such limit)")
+    for key, count in (("nodes.receivers", sc.nodes.num_receivers), ("nodes.eavesdroppers", sc.nodes.num_eavesdroppers)):
+        if count > MAX_NODES:
+            raise ScenarioError(key, f"{count} nodes is too many for the live explorer (max {MAX_NODES}); remove some")
+    scheme = body.get("scheme", "proposed")
+    if scheme not in SCHEMES:
+        raise ScenarioError("scheme", f"unknown value {_short(scheme)}; choose one of {', '.join(repr(s) for s in SCHEMES)}")
+    client = body.get("client", "")
+    if not isinstance(client, str) or len(client) > 64:
+        raise ScenarioError("client", f"expected a short string id, got {_short(client)}")
+    edit = body.get("edit", 0)
+    if isinstance(edit, bool) or not isinstance(edit, int) or not (0 <= edit < 2 ** 53):
+        raise ScenarioError("edit", f"expected a non-negative integer edit id, got {_short(edit)}")
+    extent = body.get("extent")
+    if extent is not None:
+        if not isinstance(extent, (list, tuple)) or len(extent) != 4:
+            raise ScenarioError("extent", f"expected [x_min, x_max, y_min, y_max] in m, got {_short(extent)}")
+        x0, x1, y0, y1 = (_number(v, "extent", "[x_min, x_max, y_min, y_max] in m") for v in extent)
+        if not (x0 < x1 and y0 < y1) or max(abs(x0), abs(x1), abs(y0), abs(y1)) > _MAX_EXTENT_M:
+            raise ScenarioError("extent", f"expected x_min < x_max and y_min < y_max within {_MAX_EXTENT_M:g} m, "
+                                          f"got {_short(extent)}")
+        extent = (x0, x1, y0, y1)
+    cells = body.get("cells", HEATMAP_CELLS)
+    lo, hi = HEATMAP_CELLS_RANGE
+    if isinstance(cells, bool) or not isinstance(cells, int) or not (lo <= cells <= hi):
+        raise ScenarioError("cells", f"expected an integer in [{lo}, {hi}], got {_short(cells)}")
+    which = body.get("which", "plan")
+    if which not in ("plan", "map"):
+        raise ScenarioError("which", f"unknown figure {_short(which)}; use 'plan' or 'map'")
+    return Request(sc, scheme, client, edit, extent, cells, which)
+
+
+# --------------------------------------------------------------------------- #
+def view_extent(scenario: Scenario, margin: float = 0.12) -> list[float]:
+    """A square view (x_min, x_max, y_min, y_max) in m holding every node, the start and the end."""
+    pts = [scenario.nodes.receivers, scenario.nodes.eavesdroppers.reshape(-1, 2)]
+    if scenario.mission is not None:
+        pts.append(np.array([scenario.mission.start_m[:2], scenario.mission.end_m[:2]]))
+    p = np.concatenate(pts, axis=0)
+    lo, hi = p.min(axis=0), p.max(axis=0)
+    centre = (lo + hi) / 2
+    half = max(float(np.max(hi - lo)) / 2 * (1 + 2 * margin), 100.0)
+    return [float(centre[0] - half), float(centre[0] + half), float(centre[1] - half), float(centre[1] + half)]
+
+
+def initial_state(scenario: Scenario) -> dict[str, Any]:
+    """What the page starts from: the scenario (TOML schema), its name, the view, the limits."""
+    m = scenario.mission
+    return {
+        "name": scenario.name if scenario.name.replace("-", "").replace("_", "").isalnum() else "explorer",
+        "scenario": scenario.to_dict(),
+        "scheme": "proposed",
+        "schemes": list(SCHEMES),
+        "extent": view_extent(scenario),
+        "cells": HEATMAP_CELLS,
+        "fixed_altitude_m": FIXED_ALTITUDE_M,
+        "bound_seconds": BOUND_SECONDS,
+        "controls": {
+            "nodes.eavesdropper_mode": scenario.nodes.eavesdropper_mode,
+            "mission.duration_s": m.duration_s,
+            "mission.average_power_dbm": m.average_power_dbm,
+            "mission.slot_s": m.slot_s,
+        },
+    }
+
+
+def _mobile(scenario: Scenario, scheme: str):
+    from ..mobile import solve_mobile
+
+    return solve_mobile(scenario, scheme=scheme, fixed_altitude_m=FIXED_ALTITUDE_M)
+
+
+def solve_payload(req: Request) -> dict[str, Any]:
+    """The plan of ``req.scheme`` (``mobile --json`` format) and the average secrecy rate of all four
+    schemes; for a duration too short for the mission, the one-line message and the shortest feasible
+    duration instead of a plan."""
+    from ..initial import MissionInfeasibleError, shortest_feasible_duration
+
+    t0 = time.perf_counter()
+    sc = req.scenario
+    out: dict[str, Any] = {"edit": req.edit, "scheme": req.scheme}
+    rates: dict[str, Any] = {}
+    notes: dict[str, str] = {}
+    plan = None
+    for scheme in (req.scheme,) + tuple(s for s in SCHEMES if s != req.scheme):
+        try:
+            res = _mobile(sc, scheme)
+        except MissionInfeasibleError as exc:
+            if scheme == req.scheme:
+                out.update(status="infeasible", message=str(exc))
+                try:
+                    out["shortest_feasible_s"] = shortest_feasible_duration(
+                        sc, fixed_altitude_m=FIXED_ALTITUDE_M if scheme == "2d" else None)
+                except MissionInfeasibleError:
+                    out["shortest_feasible_s"] = None
+                if scheme != "2d":  # the other schemes share the proposed scheme's flight constraints
+                    break
+                continue
+            rates[scheme] = None
+            notes[scheme] = str(exc)
+            continue
+        rates[scheme] = res.average_secrecy_rate_bps_hz
+        if scheme == req.scheme:
+            plan = res
+    if plan is not None:
+        out.update(status="ok", plan=plan.to_dict())
+    out["rates"] = rates
+    out["notes"] = notes
+    out["solve_ms"] = 1000 * (time.perf_counter() - t0)
+    return to_jsonable(out)
+
+
+def heatmap_payload(req: Request) -> dict[str, Any]:
+    """Secrecy rate at the optimal altitude on a ``cells`` x ``cells`` grid over the view (P1-I.2 /
+    P1-II.2 at ``uav.max_power_dbm``) and the quasi-stationary optimum (P1-I / P1-II)."""
+    from ..static import altitude_region_map, solve_static
+
+    t0 = time.perf_counter()
+    sc = req.scenario
+    extent = req.extent or tuple(view_extent(sc))
+    span = max(extent[1] - extent[0], extent[3] - extent[2])
+    spacing = span / req.cells
+    amap = altitude_region_map(sc, extent_m=extent, spacing_m=spacing)
+    st = solve_static(sc)
+    rate = np.asarray(amap.secrecy_rate_bps_hz, dtype=float)
+    return to_jsonable({
+        "edit": req.edit,
+        "mode": amap.mode,
+        "power_dbm": sc.uav.max_power_dbm,
+        "x_m": np.round(amap.x_m, 3),
+        "y_m": np.round(amap.y_m, 3),
+        "rate_bps_hz": np.round(rate, 5),
+        "rate_max_bps_hz": float(rate.max()) if rate.size else 0.0,
+        "static": {"position_m": st.position_m, "secrecy_rate_bps_hz": st.secrecy_rate_bps_hz,
+                   "power_w": st.power_w, "benchmark_secrecy_rate_bps_hz": st.benchmark_secrecy_rate_bps_hz},
+        "heatmap_ms": 1000 * (time.perf_counter() - t0),
+    })
+
+
+def bound_payload(scenario_dict: Mapping[str, Any], name: str, scheme: str, edit: int,
+                  seconds: float = BOUND_SECONDS) -> dict[str, Any]:
+    """The certified upper bound for the scheme's problem, with a deterministic budget of ``seconds``
+    (``bounds.WORK_PER_SECOND`` units), and its gap to the plan of ``scheme``. Runs in the worker process."""
+    from .. import bounds
+    from ..initial import MissionInfeasibleError
+
+    t0 = time.perf_counter()
+    sc = Scenario.from_dict(scenario_dict, name=name)
+    try:
+        plan = _mobile(sc, scheme)
+    except MissionInfeasibleError as exc:
+        return {"edit": edit, "status": "infeasible", "message": str(exc)}
+    res = bounds.upper_bound(sc, scheme=scheme, fixed_altitude_m=FIXED_ALTITUDE_M, plans=[plan.trajectory_m],
+                             polish=False, work_limit=seconds * bounds.WORK_PER_SECOND)
+    rate = plan.average_secrecy_rate_bps_hz
+    return to_jsonable({
+        "edit": edit, "status": "ok", "scheme": scheme,
+        "upper_bound_bps_hz": res.upper_bound_bps_hz,
+        "plan_rate_bps_hz": rate,
+        "gap": bounds.relative_gap(res.upper_bound_bps_hz, rate),
+        "best_plan_rate_bps_hz": res.plan_rate_bps_hz,
+        "cell_m": res.cell_m,
+        "budget_s": seconds,
+        "bound_ms": 1000 * (time.perf_counter() - t0),
+    })
+
+
+# --------------------------------------------------------------------------- #
+# Downloads
+# --------------------------------------------------------------------------- #
+def plan_json(req: Request) -> str:
+    """The plan of ``req.scheme`` in the ``uav-secrecy mobile --json`` format (without the bound)."""
+    res = _mobile(req.scenario, req.scheme)
+    return json.dumps(res.to_dict(), indent=2, allow_nan=False) + "\n"
+
+
+def figure_png(req: Request) -> bytes:
+    """``which="plan"``: :meth:`MobileResult.plot` (trajectory, altitude, power, rate);
+    ``which="map"``: the explorer's top view (heat map, quasi-stationary optimum, trajectory by power)."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    res = _mobile(req.scenario, req.scheme)
+    buf = io.BytesIO()
+    if req.which == "plan":
+        fig = res.plot()
+    else:
+        fig = _top_view_figure(req, res)
+    try:
+        fig.savefig(buf, format="png", dpi=110)
+    finally:
+        plt.close(fig)
+    return buf.getvalue()
+
+
+def _top_view_figure(req: Request, res):
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import LineCollection
+
+    from ..plotting import draw_nodes
+    from ..static import altitude_region_map, solve_static
+
+    sc = req.scenario
+    extent = req.extent or tuple(view_extent(sc))
+    span = max(extent[1] - extent[0], extent[3] - extent[2])
+    amap = altitude_region_map(sc, extent_m=extent, spacing_m=span / req.cells)
+    st = solve_static(sc)
+    fig, ax = plt.subplots(figsize=(7.5, 6.4), constrained_layout=True)
+    mesh = ax.pcolormesh(amap.x_m, amap.y_m, amap.secrecy_rate_bps_hz, shading="nearest", cmap="viridis")
+    fig.colorbar(mesh, ax=ax, label=f"secrecy rate at optimal altitude, P = {sc.uav.max_power_dbm:g} dBm (bps/Hz)")
+    full = res.full_trajectory_m()
+    seg = np.stack([full[:-1, :2], full[1:, :2]], axis=1)
+    power = np.concatenate([res.power_w[:1], res.power_w, res.power_w[-1:]])
+    lc = LineCollection(seg, cmap="autumn", linewidths=2.5)
+    lc.set_array(0.5 * (power[:-1] + power[1:]))
+    ax.add_collection(lc)
+    fig.colorbar(lc, ax=ax, label="transmit power (W)")
+    draw_nodes(ax, sc, start_end=True, scale=1.6)
+    ax.scatter([st.position_m[0]], [st.position_m[1]], marker="*", s=220, color="white", edgecolor="k", zorder=7,
+               label=f"quasi-stationary optimum ({st.secrecy_rate_bps_hz:.3f} bps/Hz)")
+    ax.set_xlim(extent[0], extent[1])
+    ax.set_ylim(extent[2], extent[3])
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title(f"{res.scheme} ({res.eavesdropper_mode}), T = {res.duration_s:g} s: "
+                 f"{res.average_secrecy_rate_bps_hz:.4f} bps/Hz")
+    ax.legend(loc="upper right", fontsize=8)
+    return fig

@@ -1,0 +1,639 @@
+// uav-secrecy explorer: the page holds the scenario; every edit posts it to the JSON API (server.py).
+// No framework, no build step, nothing fetched from outside this server.
+"use strict";
+
+const SVGNS = "http://www.w3.org/2000/svg";
+const MAP_W = 640, MAP_H = 640;
+const BOUND_DEBOUNCE_MS = 400;
+
+// Everything the page knows; exposed as window.explorer for the browser test.
+const E = {
+  client: Math.random().toString(36).slice(2) + Date.now().toString(36),
+  edit: 0,
+  editTime: {},          // edit id -> performance.now() when the edit happened
+  latency: [],           // [{edit, ms}] edit -> plan and numbers on screen
+  initial: null,
+  name: "explorer",
+  scenario: null,        // TOML schema (Scenario.to_dict())
+  controls: {},          // dotted key -> value as typed (numbers when they parse)
+  scheme: "proposed",
+  extent: null,          // [x0, x1, y0, y1] of the view (m)
+  cells: 100,
+  tool: "move",
+  solve: null, solveEdit: -1,   // last answer of /api/solve that matched an edit
+  heat: null, heatKey: null, heatEdit: -1,
+  bound: null, boundEdit: -1, boundState: "none",
+  error: null,           // {edit, message} of a refused edit
+};
+window.explorer = E;
+
+// ------------------------------------------------------------------ helpers
+function el(tag, attrs, parent) {
+  const n = document.createElementNS(SVGNS, tag);
+  for (const k in attrs || {}) n.setAttribute(k, attrs[k]);
+  if (parent) parent.appendChild(n);
+  return n;
+}
+function clear(node) { while (node.firstChild) node.removeChild(node.firstChild); }
+function fmt(v, d) { return (v === null || v === undefined || !isFinite(v)) ? "–" : Number(v).toFixed(d); }
+function parseMaybe(text) {
+  const t = String(text).trim();
+  return /^[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$/.test(t) ? Number(t) : t;
+}
+function px(x) { const [x0, x1] = E.extent; return (x - x0) / (x1 - x0) * MAP_W; }
+function py(y) { const [, , y0, y1] = E.extent; return MAP_H - (y - y0) / (y1 - y0) * MAP_H; }
+function world(evt) {
+  const svg = document.getElementById("map");
+  const pt = svg.createSVGPoint();
+  pt.x = evt.clientX; pt.y = evt.clientY;
+  const p = pt.matrixTransform(svg.getScreenCTM().inverse());
+  const [x0, x1, y0, y1] = E.extent;
+  return [Math.round((x0 + p.x / MAP_W * (x1 - x0)) * 10) / 10,
+          Math.round((y0 + (MAP_H - p.y) / MAP_H * (y1 - y0)) * 10) / 10];
+}
+
+// Colour maps (viridis for the heat map, plasma for the power), 9 stops each, linear in between.
+const VIRIDIS = [[68, 1, 84], [71, 44, 122], [59, 81, 139], [44, 113, 142], [33, 144, 141], [39, 173, 129],
+                 [92, 200, 99], [170, 220, 50], [253, 231, 37]];
+const PLASMA = [[13, 8, 135], [84, 2, 163], [139, 10, 165], [185, 50, 137], [219, 92, 104], [244, 136, 73],
+                [254, 188, 43], [240, 249, 33], [240, 249, 33]];
+function cmap(stops, t) {
+  t = Math.min(1, Math.max(0, isFinite(t) ? t : 0)) * (stops.length - 1);
+  const i = Math.min(stops.length - 2, Math.floor(t)), f = t - i;
+  return stops[i].map((c, k) => Math.round(c + f * (stops[i + 1][k] - c)));
+}
+function rgb(c) { return `rgb(${c[0]},${c[1]},${c[2]})`; }
+
+// ------------------------------------------------------------------ requests
+function body(extra) {
+  return Object.assign({client: E.client, edit: E.edit, name: E.name, scenario: E.scenario,
+                        overrides: E.controls, scheme: E.scheme, extent: E.extent, cells: E.cells}, extra || {});
+}
+async function post(path, payload) {
+  const r = await fetch(path, {method: "POST", headers: {"Content-Type": "application/json"},
+                               body: JSON.stringify(payload)});
+  let j;
+  try { j = await r.json(); } catch (e) { j = {error: `server answered HTTP ${r.status} without JSON`}; }
+  return {ok: r.ok, status: r.status, j};
+}
+
+// One request in flight per channel; when it returns and the page has moved on, send the newest state.
+function channel(path, wanted, onResult) {
+  let inflight = false;
+  return function kick() {
+    if (inflight || !wanted()) return;
+    inflight = true;
+    const edit = E.edit, payload = body();
+    post(path, payload).then(res => onResult(edit, res, payload))
+      .catch(err => { if (edit === E.edit) showNetError(err); })
+      .finally(() => { inflight = false; if (E.edit !== edit) kick(); });
+  };
+}
+function heatKeyNow() {
+  const s = E.scenario;
+  return JSON.stringify([s.channel, s.nodes, s.uav, E.controls["nodes.eavesdropper_mode"], E.extent, E.cells]);
+}
+
+const kickSolve = channel("/api/solve", () => true, (edit, res) => {
+  if (edit !== E.edit || res.j.status === "stale") return;   // never show an older edit's answer
+  if (!res.ok) {
+    E.error = {edit, message: res.j.error || `HTTP ${res.status}`};
+    E.solve = null; E.solveEdit = edit;
+  } else {
+    E.error = null;
+    E.solve = res.j; E.solveEdit = edit;
+  }
+  render();
+  if (E.solve && E.solve.status === "ok") {
+    const t0 = E.editTime[edit];
+    requestAnimationFrame(() => {
+      if (t0 !== undefined) {
+        E.latency.push({edit, ms: performance.now() - t0});
+        setStatus();
+      }
+    });
+    scheduleBound();
+  }
+});
+
+const kickHeat = channel("/api/heatmap", () => heatKeyNow() !== E.heatKey, (edit, res) => {
+  if (edit !== E.edit || res.j.status === "stale") return;
+  if (!res.ok) return;  // the solve channel reports the same error
+  E.heat = res.j; E.heatKey = heatKeyNow(); E.heatEdit = edit;
+  renderHeat();
+  renderStatic();
+  markStale();
+});
+
+let boundTimer = null;
+function scheduleBound() {
+  clearTimeout(boundTimer);
+  E.boundState = "waiting";
+  renderBound();
+  boundTimer = setTimeout(() => {
+    const edit = E.edit;
+    if (!E.solve || E.solve.status !== "ok" || E.solveEdit !== edit) return;
+    E.boundState = "running"; renderBound();
+    post("/api/bound", body()).then(res => {
+      if (edit !== E.edit || res.j.status === "stale") return;
+      if (res.ok && res.j.status === "ok") { E.bound = res.j; E.boundEdit = edit; E.boundState = "ok"; }
+      else { E.bound = null; E.boundEdit = edit; E.boundState = "failed"; E.boundError = res.j.error || res.j.message; }
+      renderBound();
+    }).catch(() => { if (edit === E.edit) { E.boundState = "failed"; renderBound(); } });
+  }, BOUND_DEBOUNCE_MS);
+}
+
+// Every change of the scenario or the controls goes through here.
+function edited() {
+  E.edit += 1;
+  E.editTime[E.edit] = performance.now();
+  clearTimeout(boundTimer);
+  E.boundState = "waiting";
+  markStale();
+  updateDownloads();
+  kickSolve();
+  if (heatKeyNow() !== E.heatKey) kickHeat(); else E.heatEdit = E.edit;
+}
+
+function showNetError(err) {
+  E.error = {edit: E.edit, message: `cannot reach the explorer server (${err}); is uav-secrecy explore still running?`};
+  render();
+}
+
+// ------------------------------------------------------------------ rendering
+function markStale() {
+  const planCurrent = E.solveEdit === E.edit;
+  for (const id of ["traj-layer", "chart-z", "chart-p", "chart-r", "numbers"]) {
+    const n = document.getElementById(id);
+    if (n) n.classList.toggle("stale", !planCurrent);
+  }
+  const heatCurrent = E.heatKey === heatKeyNow();
+  for (const id of ["heat-layer", "static-layer", "static-opt"]) {
+    const n = document.getElementById(id);
+    if (n) n.classList.toggle("stale", !heatCurrent);
+  }
+  renderNodes();
+  setStatus();
+}
+
+function setStatus() {
+  const st = document.getElementById("status");
+  if (E.solveEdit !== E.edit) { st.textContent = "solving…"; st.dataset.state = "busy"; return; }
+  if (E.error) { st.textContent = "edit refused"; st.dataset.state = "error"; return; }
+  const last = E.latency.length ? E.latency[E.latency.length - 1] : null;
+  const s = E.solve;
+  let t = "up to date";
+  if (s && s.solve_ms !== undefined) t += ` · solve ${s.solve_ms.toFixed(0)} ms`;
+  if (last && last.edit === E.edit) t += ` · edit → screen ${last.ms.toFixed(0)} ms`;
+  st.textContent = t; st.dataset.state = "ok";
+}
+
+function render() {
+  renderMessage();
+  renderNodes();
+  renderPlan();
+  renderNumbers();
+  renderCharts();
+  renderBound();
+  markStale();
+}
+
+function renderMessage() {
+  const m = document.getElementById("message");
+  clear(m);
+  m.hidden = true;
+  if (E.error && E.error.edit === E.edit) {
+    m.hidden = false; m.dataset.kind = "error";
+    m.textContent = "error: " + E.error.message;
+  } else if (E.solve && E.solve.status === "infeasible" && E.solveEdit === E.edit) {
+    m.hidden = false; m.dataset.kind = "infeasible";
+    m.appendChild(document.createTextNode("error: " + E.solve.message));
+    const T = E.solve.shortest_feasible_s;
+    if (T !== null && T !== undefined) {
+      const b = document.createElement("button");
+      b.id = "use-shortest"; b.type = "button"; b.textContent = `use the shortest feasible duration, ${T} s`;
+      b.onclick = () => { E.controls["mission.duration_s"] = T; syncControls(); edited(); };
+      m.appendChild(b);
+    }
+  }
+  for (const [id, key] of [["duration", "mission.duration_s"], ["power", "mission.average_power_dbm"], ["slot", "mission.slot_s"]]) {
+    const bad = E.error && E.error.edit === E.edit && E.error.message.startsWith(key + ":");
+    document.getElementById(id).classList.toggle("invalid", !!bad);
+  }
+}
+
+function mapLayer(id) {
+  const svg = document.getElementById("map");
+  let g = document.getElementById(id);
+  if (!g) g = el("g", {id}, svg);
+  return g;
+}
+
+function initMap() {
+  const svg = document.getElementById("map");
+  clear(svg);
+  // drawing order = layer order
+  for (const id of ["heat-layer", "grid-layer", "disk-layer", "traj-layer", "static-layer", "node-layer"]) mapLayer(id);
+}
+
+function niceStep(span, n) {
+  const raw = span / n, p = Math.pow(10, Math.floor(Math.log10(raw)));
+  for (const m of [1, 2, 2.5, 5, 10]) if (m * p >= raw) return m * p;
+  return 10 * p;
+}
+
+function renderGrid() {
+  const g = mapLayer("grid-layer");
+  clear(g);
+  const [x0, x1, y0, y1] = E.extent;
+  const step = niceStep(x1 - x0, 6);
+  for (let x = Math.ceil(x0 / step) * step; x <= x1; x += step) {
+    el("line", {x1: px(x), x2: px(x), y1: 0, y2: MAP_H, stroke: "#fff", "stroke-opacity": 0.25}, g);
+    el("text", {x: px(x) + 2, y: MAP_H - 4}, g).textContent = `${Math.round(x)}`;
+  }
+  for (let y = Math.ceil(y0 / step) * step; y <= y1; y += step) {
+    el("line", {x1: 0, x2: MAP_W, y1: py(y), y2: py(y), stroke: "#fff", "stroke-opacity": 0.25}, g);
+    el("text", {x: 3, y: py(y) - 3}, g).textContent = `${Math.round(y)}`;
+  }
+  el("text", {x: MAP_W - 40, y: MAP_H - 18}, g).textContent = "x (m)";
+  el("text", {x: 3, y: 12}, g).textContent = "y (m)";
+}
+
+function renderHeat() {
+  const g = mapLayer("heat-layer");
+  clear(g);
+  const h = E.heat;
+  if (!h) return;
+  const nx = h.x_m.length, ny = h.y_m.length;
+  const canvas = document.createElement("canvas");
+  canvas.width = nx; canvas.height = ny;
+  const ctx = canvas.getContext("2d");
+  const img = ctx.createImageData(nx, ny);
+  const vmax = h.rate_max_bps_hz > 0 ? h.rate_max_bps_hz : 1;
+  for (let j = 0; j < ny; j++) {
+    const row = h.rate_bps_hz[j];
+    for (let i = 0; i < nx; i++) {
+      const c = cmap(VIRIDIS, row[i] / vmax), k = 4 * ((ny - 1 - j) * nx + i);
+      img.data[k] = c[0]; img.data[k + 1] = c[1]; img.data[k + 2] = c[2]; img.data[k + 3] = 255;
+    }
+  }
+  ctx.putImageData(img, 0, 0);
+  const dx = nx > 1 ? h.x_m[1] - h.x_m[0] : 1, dy = ny > 1 ? h.y_m[1] - h.y_m[0] : 1;
+  const xa = px(h.x_m[0] - dx / 2), xb = px(h.x_m[nx - 1] + dx / 2);
+  const ya = py(h.y_m[ny - 1] + dy / 2), yb = py(h.y_m[0] - dy / 2);
+  el("image", {href: canvas.toDataURL(), x: xa, y: ya, width: xb - xa, height: yb - ya,
+               preserveAspectRatio: "none"}, g);
+  renderLegend();
+}
+
+function renderStatic() {
+  const g = mapLayer("static-layer");
+  clear(g);
+  const h = E.heat;
+  if (!h) return;
+  const [x, y] = h.static.position_m;
+  const cx = px(x), cy = py(y), r = 11, pts = [];
+  for (let k = 0; k < 10; k++) {
+    const a = -Math.PI / 2 + k * Math.PI / 5, rr = k % 2 ? r * 0.45 : r;
+    pts.push(`${cx + rr * Math.cos(a)},${cy + rr * Math.sin(a)}`);
+  }
+  el("polygon", {points: pts.join(" "), fill: "#fff", stroke: "#000", "stroke-width": 1.2, id: "static-point"}, g)
+    .appendChild(el("title", {})).textContent = "optimal quasi-stationary point";
+  const s = h.static;
+  const t = document.getElementById("static-text");
+  t.textContent = `${fmt(s.secrecy_rate_bps_hz, 4)} bps/Hz at (${fmt(s.position_m[0], 1)}, ${fmt(s.position_m[1], 1)}, ` +
+                  `${fmt(s.position_m[2], 1)}) m, p = ${fmt(s.power_w, 3)} W (P = ${h.power_dbm} dBm, ${h.mode})`;
+  document.getElementById("static-opt").dataset.edit = String(E.heatEdit);
+}
+
+// Extension point for the robust design (eavesdropper location uncertainty; not landed yet): when the
+// scenario carries per-eavesdropper radii, draw each uncertainty disk here. Today's schema has none.
+function eavesdropperDisks(scenario) {
+  const radii = scenario.nodes.eavesdropper_uncertainty_m;   // future key of the robust design
+  if (!Array.isArray(radii)) return [];
+  return scenario.nodes.eavesdroppers.map((e, i) => ({x: e[0], y: e[1], r: Number(radii[i]) || 0}));
+}
+
+function renderDisks() {
+  const g = mapLayer("disk-layer");
+  clear(g);
+  for (const d of eavesdropperDisks(E.scenario)) {
+    el("ellipse", {cx: px(d.x), cy: py(d.y), rx: Math.abs(px(d.x + d.r) - px(d.x)), ry: Math.abs(py(d.y + d.r) - py(d.y)),
+                   fill: "#d62728", "fill-opacity": 0.12, stroke: "#d62728", "stroke-dasharray": "4 3"}, g);
+  }
+}
+
+function nodeShape(kind, x, y, g) {
+  if (kind === "receivers") {
+    el("polygon", {points: `${x},${y - 9} ${x - 8},${y + 6} ${x + 8},${y + 6}`, fill: "#1f77b4", stroke: "#000"}, g);
+  } else if (kind === "eavesdroppers") {
+    el("path", {d: `M${x - 7},${y - 7} L${x + 7},${y + 7} M${x + 7},${y - 7} L${x - 7},${y + 7}`,
+                stroke: "#000", "stroke-width": 6, "stroke-linecap": "round"}, g);
+    el("path", {d: `M${x - 7},${y - 7} L${x + 7},${y + 7} M${x + 7},${y - 7} L${x - 7},${y + 7}`,
+                stroke: "#d62728", "stroke-width": 4, "stroke-linecap": "round"}, g);
+  } else if (kind === "start") {
+    el("circle", {cx: x, cy: y, r: 7, fill: "#fff", stroke: "#000", "stroke-width": 2}, g);
+  } else {
+    el("rect", {x: x - 6.5, y: y - 6.5, width: 13, height: 13, fill: "#000"}, g);
+  }
+  el("circle", {cx: x, cy: y, r: 13, fill: "transparent"}, g);  // a larger grab area
+}
+
+function nodeList() {
+  const s = E.scenario, out = [];
+  s.nodes.receivers.forEach((p, i) => out.push({kind: "receivers", index: i, x: p[0], y: p[1]}));
+  s.nodes.eavesdroppers.forEach((p, i) => out.push({kind: "eavesdroppers", index: i, x: p[0], y: p[1]}));
+  out.push({kind: "start", index: 0, x: s.mission.start_m[0], y: s.mission.start_m[1]});
+  out.push({kind: "end", index: 0, x: s.mission.end_m[0], y: s.mission.end_m[1]});
+  return out;
+}
+
+function renderNodes() {
+  if (!E.scenario) return;
+  renderDisks();
+  const g = mapLayer("node-layer");
+  clear(g);
+  for (const n of nodeList()) {
+    const ng = el("g", {class: `node ${n.kind}`, "data-kind": n.kind, "data-index": n.index}, g);
+    nodeShape(n.kind, px(n.x), py(n.y), ng);
+    el("title", {}, ng).textContent = `${n.kind === "start" || n.kind === "end" ? n.kind : n.kind.slice(0, -1) + " " + (n.index + 1)}` +
+      ` (${n.x.toFixed(1)}, ${n.y.toFixed(1)}) m`;
+  }
+}
+
+function renderPlan() {
+  const g = mapLayer("traj-layer");
+  clear(g);
+  const s = E.solve;
+  if (!s || s.status !== "ok") return;
+  const plan = s.plan;
+  const full = [plan.start_m].concat(plan.trajectory_m, [plan.end_m]);
+  const pw = plan.power_w, pmax = Math.max(...pw, 1e-12);
+  for (let k = 0; k + 1 < full.length; k++) {
+    // segment k joins q[k] and q[k+1] (q[0] start, q[N+1] end): coloured by the mean power of its ends
+    const mid = k === 0 ? pw[0] : (k >= pw.length ? pw[pw.length - 1] : 0.5 * (pw[k - 1] + pw[k]));
+    el("line", {x1: px(full[k][0]), y1: py(full[k][1]), x2: px(full[k + 1][0]), y2: py(full[k + 1][1]),
+                stroke: rgb(cmap(PLASMA, mid / pmax)), "stroke-width": 4,
+                "stroke-linecap": "round"}, g);
+  }
+  // time markers: every 10 s (every 5 s for short missions)
+  const every = plan.duration_s > 30 ? 10 : 5;
+  for (let n = 1; n <= plan.slots; n++) {
+    const t = n * plan.slot_s;
+    if (Math.abs(t / every - Math.round(t / every)) > 1e-9) continue;
+    const q = plan.trajectory_m[n - 1];
+    el("circle", {cx: px(q[0]), cy: py(q[1]), r: 3.2, fill: "#fff", stroke: "#000"}, g);
+    el("text", {x: px(q[0]) + 6, y: py(q[1]) - 5, class: "tmark", fill: "#fff", stroke: "#000",
+                "stroke-width": 0.3}, g).textContent = `${t.toFixed(0)} s`;
+  }
+  g.dataset.edit = String(E.solveEdit);
+  renderLegend();
+}
+
+function renderLegend() {
+  const lg = document.getElementById("legend");
+  clear(lg);
+  const add = (html) => { const s = document.createElement("span"); s.innerHTML = html; lg.appendChild(s); };
+  add('<span class="sw" style="background:#1f77b4"></span>receiver');
+  add('<span class="sw" style="background:#d62728"></span>eavesdropper');
+  add('<span class="sw" style="background:#fff;border:1px solid #000;border-radius:50%"></span>start ' +
+      '<span class="sw" style="background:#000"></span>end');
+  add('☆ quasi-stationary optimum');
+  const grad = (stops) => `linear-gradient(to right, ${stops.map(rgb).join(",")})`;
+  if (E.heat) add(`heat map: secrecy rate at optimal altitude, 0 <span class="sw" style="width:5em;background:${grad(VIRIDIS)}"></span> ` +
+                  `${fmt(E.heat.rate_max_bps_hz, 2)} bps/Hz (P = ${E.heat.power_dbm} dBm)`);
+  if (E.solve && E.solve.status === "ok") {
+    const pmax = Math.max(...E.solve.plan.power_w);
+    add(`trajectory by power, 0 <span class="sw" style="width:5em;background:${grad(PLASMA)}"></span> ${fmt(pmax, 2)} W; dots every 10 s`);
+  }
+}
+
+function renderNumbers() {
+  const s = E.solve;
+  const avg = document.getElementById("avg-rate");
+  const tb = document.querySelector("#rates tbody");
+  clear(tb);
+  if (!s || s.status !== "ok") {
+    avg.textContent = s && s.status === "infeasible" ? "infeasible" : "–";
+    avg.dataset.value = ""; avg.dataset.edit = String(E.solveEdit);
+    return;
+  }
+  avg.textContent = fmt(s.plan.average_secrecy_rate_bps_hz, 4);
+  avg.dataset.value = String(s.plan.average_secrecy_rate_bps_hz);
+  avg.dataset.edit = String(E.solveEdit);
+  for (const name of E.initial.schemes) {
+    const tr = document.createElement("tr");
+    if (name === E.scheme) tr.className = "chosen";
+    const v = s.rates[name];
+    tr.innerHTML = `<td>${name}${name === "2d" ? ` (z = ${E.initial.fixed_altitude_m} m)` : ""}</td>` +
+      `<td data-scheme="${name}">${v === null || v === undefined ? (s.notes[name] ? "infeasible" : "–") : fmt(v, 4)}</td>`;
+    tb.appendChild(tr);
+  }
+}
+
+function renderBound() {
+  const b = document.getElementById("bound"), t = document.getElementById("bound-text");
+  b.dataset.state = E.boundState;
+  if (E.boundState === "ok" && E.bound && E.boundEdit === E.edit) {
+    t.textContent = `${fmt(E.bound.upper_bound_bps_hz, 4)} bps/Hz; the ${E.bound.scheme} plan is within ` +
+                    `${fmt(100 * E.bound.gap, 2)} % of the best possible (budget ${E.bound.budget_s} s)`;
+    b.dataset.edit = String(E.boundEdit);
+  } else if (E.boundState === "running" || E.boundState === "waiting") {
+    t.textContent = "certifying…"; b.dataset.edit = "-1";
+  } else if (E.boundState === "failed") {
+    t.textContent = "not available" + (E.boundError ? ` (${E.boundError})` : ""); b.dataset.edit = "-1";
+  } else { t.textContent = "–"; b.dataset.edit = "-1"; }
+}
+
+function chart(id, xs, ys, opts) {
+  const svg = document.getElementById(id);
+  clear(svg);
+  const W = 460, H = 150, L = 52, R = 10, T = 18, B = 28;
+  el("text", {x: L, y: 12}, svg).textContent = opts.title;
+  if (!xs.length) return;
+  let lo = Math.min(...ys, ...(opts.hlines || [])), hi = Math.max(...ys, ...(opts.hlines || []));
+  if (opts.zero) lo = Math.min(lo, 0);
+  if (hi - lo < 1e-9) { hi += 1; lo -= opts.zero ? 0 : 1; }
+  const pad = 0.05 * (hi - lo); hi += pad; if (!opts.zero) lo -= pad;
+  const xmax = Math.max(...xs);
+  const X = (v) => L + v / xmax * (W - L - R), Y = (v) => T + (hi - v) / (hi - lo) * (H - T - B);
+  const ax = el("g", {class: "axis"}, svg);
+  el("line", {x1: L, x2: W - R, y1: H - B, y2: H - B}, ax);
+  el("line", {x1: L, x2: L, y1: T, y2: H - B}, ax);
+  const xs_ = niceStep(xmax, 6), ys_ = niceStep(hi - lo, 4);
+  for (let v = 0; v <= xmax + 1e-9; v += xs_) {
+    el("line", {x1: X(v), x2: X(v), y1: H - B, y2: H - B + 4}, ax);
+    el("text", {x: X(v) - 6, y: H - B + 15}, ax).textContent = `${+v.toFixed(6)}`;
+  }
+  for (let v = Math.ceil(lo / ys_) * ys_; v <= hi + 1e-9; v += ys_) {
+    el("line", {x1: L - 4, x2: L, y1: Y(v), y2: Y(v)}, ax);
+    el("text", {x: 2, y: Y(v) + 4}, ax).textContent = `${+v.toPrecision(4)}`;
+  }
+  el("text", {x: (W + L) / 2 - 20, y: H - 1}, ax).textContent = "time (s)";
+  for (const h of opts.hlines || []) el("line", {x1: L, x2: W - R, y1: Y(h), y2: Y(h), stroke: "#999", "stroke-dasharray": "3 3"}, svg);
+  let d = "";
+  if (opts.step) {
+    const dt = xs.length > 1 ? xs[1] - xs[0] : 1;
+    xs.forEach((x, i) => { d += `${i ? "L" : "M"}${X(Math.max(x - dt / 2, 0))},${Y(ys[i])} L${X(Math.min(x + dt / 2, xmax))},${Y(ys[i])} `; });
+  } else xs.forEach((x, i) => { d += `${i ? "L" : "M"}${X(x)},${Y(ys[i])} `; });
+  el("path", {d, fill: "none", stroke: opts.color, "stroke-width": 1.8}, svg);
+}
+
+function renderCharts() {
+  const s = E.solve;
+  if (!s || s.status !== "ok") {
+    chart("chart-z", [], [], {title: "altitude z (m)"});
+    chart("chart-p", [], [], {title: "transmit power (W)"});
+    chart("chart-r", [], [], {title: "per-slot secrecy rate (bps/Hz)"});
+    return;
+  }
+  const plan = s.plan, n = plan.slots, dt = plan.slot_s;
+  const tf = [], zf = [], ts = [];
+  const full = [plan.start_m].concat(plan.trajectory_m, [plan.end_m]);
+  full.forEach((q, i) => { tf.push(i * dt); zf.push(q[2]); });
+  for (let k = 1; k <= n; k++) ts.push(k * dt);
+  const u = E.scenario.uav;
+  chart("chart-z", tf, zf, {title: "altitude z (m)", color: "#ff7f0e", hlines: [u.altitude_min_m, u.altitude_max_m]});
+  chart("chart-p", ts, plan.power_w, {title: `transmit power (W); average ${fmt(plan.average_power_w, 3)} W`,
+                                      color: "#9467bd", step: true, zero: true});
+  chart("chart-r", ts, plan.secrecy_rate_bps_hz, {title: `per-slot secrecy rate (bps/Hz); average ${fmt(plan.average_secrecy_rate_bps_hz, 4)}`,
+                                                  color: "#8c564b", step: true, zero: true,
+                                                  hlines: [plan.average_secrecy_rate_bps_hz]});
+}
+
+function updateDownloads() {
+  const state = encodeURIComponent(JSON.stringify(body()));
+  document.getElementById("dl-toml").href = `/api/scenario.toml?state=${state}`;
+  document.getElementById("dl-plan").href = `/api/plan.json?state=${state}`;
+  document.getElementById("dl-fig-plan").href = `/api/figure.png?state=${encodeURIComponent(JSON.stringify(body({which: "plan"})))}`;
+  document.getElementById("dl-fig-map").href = `/api/figure.png?state=${encodeURIComponent(JSON.stringify(body({which: "map"})))}`;
+}
+
+// ------------------------------------------------------------------ interaction
+let drag = null;
+function onMapPointerDown(evt) {
+  if (!E.scenario) return;
+  const target = evt.target.closest ? evt.target.closest(".node") : null;
+  const s = E.scenario;
+  if (E.tool === "move" && target) {
+    drag = {kind: target.dataset.kind, index: Number(target.dataset.index), id: evt.pointerId};
+    target.classList.add("dragging");
+    document.getElementById("map").setPointerCapture(evt.pointerId);
+    evt.preventDefault();
+  } else if (E.tool === "remove" && target) {
+    removeNode(target.dataset.kind, Number(target.dataset.index));
+  } else if (E.tool.startsWith("add-") && !target) {
+    const kind = E.tool.slice(4);
+    s.nodes[kind].push(world(evt));
+    edited();
+  }
+}
+function removeNode(kind, index) {
+  const s = E.scenario;
+  if (kind !== "receivers" && kind !== "eavesdroppers") {
+    E.error = {edit: E.edit, message: `mission.${kind}_m: the ${kind} point cannot be removed; drag it instead`};
+    renderMessage(); return;
+  }
+  if (kind === "receivers" && s.nodes.receivers.length <= 1) {
+    E.error = {edit: E.edit, message: "nodes.receivers: the last receiver cannot be removed; add another one first"};
+    renderMessage(); return;
+  }
+  s.nodes[kind].splice(index, 1);
+  edited();
+}
+function onPointerMove(evt) {
+  if (!drag || evt.pointerId !== drag.id) return;
+  const [x, y] = world(evt);
+  const s = E.scenario;
+  if (drag.kind === "start" || drag.kind === "end") {
+    const key = drag.kind === "start" ? "start_m" : "end_m";
+    if (s.mission[key][0] === x && s.mission[key][1] === y) return;
+    s.mission[key] = [x, y, s.mission[key][2]];
+  } else {
+    const p = s.nodes[drag.kind][drag.index];
+    if (p[0] === x && p[1] === y) return;
+    s.nodes[drag.kind][drag.index] = [x, y];
+  }
+  edited();
+}
+function onPointerUp(evt) {
+  if (!drag || evt.pointerId !== drag.id) return;
+  drag = null;
+  renderNodes();
+}
+
+function syncControls() {
+  document.getElementById("mode").value = E.controls["nodes.eavesdropper_mode"];
+  document.getElementById("scheme").value = E.scheme;
+  document.getElementById("duration").value = E.controls["mission.duration_s"];
+  document.getElementById("power").value = E.controls["mission.average_power_dbm"];
+  document.getElementById("slot").value = E.controls["mission.slot_s"];
+}
+
+function bindControls() {
+  const sel = document.getElementById("scheme");
+  clear(sel);
+  for (const s of E.initial.schemes) { const o = document.createElement("option"); o.value = s; o.textContent = s; sel.appendChild(o); }
+  document.getElementById("mode").onchange = (e) => { E.controls["nodes.eavesdropper_mode"] = e.target.value; edited(); };
+  sel.onchange = (e) => { E.scheme = e.target.value; edited(); };
+  for (const [id, key] of [["duration", "mission.duration_s"], ["power", "mission.average_power_dbm"], ["slot", "mission.slot_s"]]) {
+    const inp = document.getElementById(id);
+    const apply = () => {
+      const v = parseMaybe(inp.value);
+      if (v === E.controls[key]) return;
+      E.controls[key] = v; edited();
+    };
+    inp.addEventListener("change", apply);
+    inp.addEventListener("keydown", (e) => { if (e.key === "Enter") apply(); });
+  }
+  document.querySelectorAll('input[name="tool"]').forEach(r => r.addEventListener("change", (e) => {
+    E.tool = e.target.value;
+    document.getElementById("map").setAttribute("class", `tool-${E.tool}`);
+  }));
+  document.getElementById("fit").onclick = () => { E.extent = fitExtent(); renderAll(); edited(); };
+  document.getElementById("reset").onclick = () => { start(E.initial); edited(); };
+  const svg = document.getElementById("map");
+  svg.addEventListener("pointerdown", onMapPointerDown);
+  svg.addEventListener("pointermove", onPointerMove);
+  svg.addEventListener("pointerup", onPointerUp);
+  svg.addEventListener("pointercancel", onPointerUp);
+  svg.addEventListener("dblclick", (evt) => {
+    const t = evt.target.closest ? evt.target.closest(".node") : null;
+    if (t) removeNode(t.dataset.kind, Number(t.dataset.index));
+  });
+}
+
+function fitExtent() {
+  const pts = nodeList();
+  const xs = pts.map(p => p.x), ys = pts.map(p => p.y);
+  const cx = (Math.min(...xs) + Math.max(...xs)) / 2, cy = (Math.min(...ys) + Math.max(...ys)) / 2;
+  const half = Math.max(Math.max(...xs) - Math.min(...xs), Math.max(...ys) - Math.min(...ys), 200) / 2 * 1.24;
+  return [cx - half, cx + half, cy - half, cy + half];
+}
+
+function renderAll() { renderGrid(); renderHeat(); renderStatic(); render(); }
+
+function start(init) {
+  E.name = init.name;
+  E.scenario = JSON.parse(JSON.stringify(init.scenario));
+  E.controls = Object.assign({}, init.controls);
+  E.scheme = init.scheme;
+  E.extent = init.extent.slice();
+  E.cells = init.cells;
+  E.heat = null; E.heatKey = null; E.solve = null; E.error = null;
+  document.getElementById("scenario-name").textContent = `scenario '${init.name}'`;
+  syncControls();
+  initMap();
+  renderAll();
+}
+
+async function boot() {
+  try {
+    const r = await fetch("/api/initial");
+    E.initial = await r.json();
+  } catch (err) { showNetError(err); return; }
+  bindControls();
+  start(E.initial);
+  edited();
+}
+boot();
