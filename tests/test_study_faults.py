@@ -188,3 +188,164 @@ def test_pool_workers_exit_when_the_main_process_is_killed(tmp_path, sig):
     for r in rows:  # every stored row is complete
         assert r["status"] == "ok" and math.isfinite(r["average_secrecy_rate_bps_hz"])
         assert r["trajectory_m"].shape == (r["slots"], 3) and r["power_w"].shape == (r["slots"],)
+
+
+# --------------------------------------------------------------------------- #
+# Item 8: legend medians are the medians of the data
+# --------------------------------------------------------------------------- #
+def _rows_for_plots() -> list[dict]:
+    """Rates chosen so that the median of the ECDF step array (smallest value repeated) differs from the
+    data's median: [1.0, 1.9992, 2.5] -> steps [1.0, 1.0, 1.9992, 2.5], median 1.4996 (data: 1.9992)."""
+    rates = {("proposed", "non-colluding"): [1.0, 1.9992, 2.5], ("2d", "non-colluding"): [0.5, 0.61, 0.9],
+             ("proposed", "colluding"): [0.7, 0.8, 1.3, 1.31], ("2d", "colluding"): [0.1, 0.2, 0.25, 1.0]}
+    rows = []
+    for (scheme, mode), values in rates.items():
+        for topo, v in enumerate(values):
+            rows.append({"study": "s", "status": "ok", "scheme": scheme, "mode": mode, "method": "reference",
+                         "topology": topo, "receivers": 3, "eavesdroppers": 2, "params": {},
+                         "average_secrecy_rate_bps_hz": v})
+    return rows
+
+
+def _legends(monkeypatch, fn, rows, path) -> list[list[str]]:
+    seen = []
+
+    def spy(plt, fig, p):
+        seen.append([[t.get_text() for t in ax.get_legend().get_texts()] for ax in fig.axes])
+        plt.close(fig)
+        return p
+
+    monkeypatch.setattr(plots, "_save", spy)
+    assert fn(rows, path) == path
+    return seen[0]
+
+
+def _legend_median(text: str) -> float:
+    return float(re.search(r"median (-?[0-9.]+)\)", text).group(1))
+
+
+def test_rate_cdf_legend_quotes_the_median_of_the_data(monkeypatch, tmp_path):
+    rows = _rows_for_plots()
+    legends = _legends(monkeypatch, plots.plot_rate_cdf, rows, tmp_path / "rate_cdf.png")
+    for mode, texts in zip(["non-colluding", "colluding"], legends):
+        for text in texts:
+            scheme = text.split(" ")[0]
+            data = [r["average_secrecy_rate_bps_hz"] for r in rows if r["mode"] == mode and r["scheme"] == scheme]
+            assert _legend_median(text) == round(statistics.median(data), 4), (text, data)
+    assert "proposed (median 1.9992)" in legends[0]
+
+
+def test_gain_cdf_legend_quotes_the_median_of_the_data(monkeypatch, tmp_path):
+    rows = _rows_for_plots()
+    (texts,) = _legends(monkeypatch, plots.plot_gain_cdf, rows, tmp_path / "gain_cdf.png")
+    gains = plots.matched_gains(rows)
+    for text in texts:
+        mode = text.split(" ")[0]
+        data = [g["gain"] for g in gains[mode]]
+        assert _legend_median(text) == round(statistics.median(data), 4), (text, data)
+        assert f"n={len(data)}" in text
+
+
+def test_plot_study_legend_matches_the_sweep_summary(monkeypatch, tmp_path):
+    spec = load_spec(write_spec(tmp_path, powers="20.0, 30.0", count=3))
+    with Store(tmp_path / "m.sqlite") as store:
+        report = run_study(spec, store, jobs=1)
+        rows = list(store.rows(spec.name))
+    legends = _legends(monkeypatch, plots.plot_rate_cdf, rows, tmp_path / "r.png")
+    summary = report.summary["median_rate_bps_hz"]
+    for mode, texts in zip(["non-colluding", "colluding"], legends):
+        for text in texts:
+            scheme = text.split(" ")[0]
+            assert f"{summary[f'{scheme} / {mode}']:.4f}" in text, (text, summary)
+
+
+# --------------------------------------------------------------------------- #
+# Item 13: export files respect the umask
+# --------------------------------------------------------------------------- #
+@pytest.mark.parametrize("umask", [0o022, 0o027, 0o002])
+@pytest.mark.parametrize("suffix", [".csv", ".parquet"])
+def test_export_file_mode_follows_the_umask(tmp_path, umask, suffix):
+    if suffix == ".parquet":
+        pytest.importorskip("pyarrow")
+    spec = load_spec(write_spec(tmp_path, powers="20.0", count=1))
+    db = tmp_path / "u.sqlite"
+    with Store(db) as store:
+        run_study(spec, store, jobs=1)
+    out = tmp_path / f"u{suffix}"
+    old = os.umask(umask)
+    try:
+        with Store(db, create=False) as store:
+            path, n = export_store(store, out)
+    finally:
+        os.umask(old)
+    assert n == 4 and path == out
+    assert out.stat().st_mode & 0o777 == 0o666 & ~umask, oct(out.stat().st_mode)
+    assert [p.name for p in tmp_path.iterdir() if p.name.endswith(".tmp")] == []
+    if suffix == ".csv":
+        with open(out, newline="") as fh:
+            assert len(list(csv.DictReader(fh))) == 4
+
+
+def test_failed_export_leaves_the_old_file_untouched(tmp_path, monkeypatch):
+    spec = load_spec(write_spec(tmp_path, powers="20.0", count=1))
+    db = tmp_path / "u.sqlite"
+    with Store(db) as store:
+        run_study(spec, store, jobs=1)
+    out = tmp_path / "u.csv"
+    out.write_text("old\n")
+    import csv as csv_module
+
+    def boom(*a, **k):
+        raise RuntimeError("disk full")
+
+    monkeypatch.setattr(csv_module.DictWriter, "writerow", boom)
+    with Store(db, create=False) as store, pytest.raises(RuntimeError):
+        export_store(store, out)
+    assert out.read_text() == "old\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["spec.toml", "u.csv", "u.sqlite"]
+
+
+# --------------------------------------------------------------------------- #
+# Item 15: errors name the positional STORE argument
+# --------------------------------------------------------------------------- #
+@pytest.mark.parametrize("command", [["export", "--out", "x.csv"], ["plot-study", "--out", "figs"]])
+def test_missing_store_error_names_the_positional_argument(tmp_path, capsys, command, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    name, *opts = command
+    assert studies_main([name, "nosuch.sqlite", *opts]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: STORE: store 'nosuch.sqlite' does not exist; ") and "--store`" not in err[:30], err
+    assert len(err.splitlines()) == 1
+    assert not (tmp_path / "nosuch.sqlite").exists() and not (tmp_path / "x.csv").exists()
+
+
+def test_store_errors_name_the_argument_as_typed(tmp_path, capsys):
+    (tmp_path / "adir").mkdir()
+    junk = tmp_path / "junk.sqlite"
+    junk.write_bytes(b"this is not sqlite" * 100)
+    assert studies_main(["export", str(tmp_path / "adir"), "--out", str(tmp_path / "x.csv")]) == 2
+    err = capsys.readouterr().err
+    assert "STORE" in err and "--store" not in err, err  # click's own check of the argument
+    assert studies_main(["plot-study", str(junk), "--out", str(tmp_path / "f")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: STORE: ") and "not a usable SQLite study store" in err, err
+    spec = write_spec(tmp_path)
+    assert studies_main(["sweep", str(spec), "--store", str(tmp_path / "adir")]) == 2  # an option there
+    assert "--store" in capsys.readouterr().err
+
+
+def test_plot_study_without_ok_cases_names_store(tmp_path, capsys):
+    spec = load_spec(write_spec(tmp_path, powers="20.0", count=1))
+    db = tmp_path / "e.sqlite"
+    with Store(db) as store:
+        store.register_study(spec.name, spec.to_dict(), [])
+    assert studies_main(["plot-study", str(db), "--out", str(tmp_path / "f")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: STORE: ") and "no finished ok cases" in err, err
+
+
+def test_main_cli_export_names_store(tmp_path):
+    res = subprocess.run([*console_script(), "export", "nosuch.sqlite", "--out", "x.csv"], capture_output=True,
+                         text=True, cwd=tmp_path, env=sub_env(), timeout=120)
+    assert res.returncode == 2
+    assert res.stderr.startswith("error: STORE: store 'nosuch.sqlite' does not exist; "), res.stderr

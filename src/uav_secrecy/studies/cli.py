@@ -142,7 +142,7 @@ def export(store_path: Path, out: Path, fmt: str | None, study: str | None, no_a
     from .export import export_store
     from .store import Store
 
-    with Store(store_path, create=False) as store:
+    with Store(store_path, create=False, key="STORE") as store:
         path, n = export_store(store, out, fmt=fmt, study=study, arrays=not no_arrays)
     click.echo(f"wrote {n} rows to {path}")
 
@@ -159,7 +159,7 @@ def plot_study(store_path: Path, out: Path, study: str | None, keys: tuple[str, 
     from .plots import plot_study as _plot
     from .store import Store
 
-    with Store(store_path, create=False) as store:
+    with Store(store_path, create=False, key="STORE") as store:
         files = _plot(store, out, study=study, keys=list(keys) or None, fmt=fmt)
     for f in files:
         click.echo(f"wrote {f}")

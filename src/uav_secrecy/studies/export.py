@@ -12,11 +12,10 @@ from __future__ import annotations
 
 import csv
 import json
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
+from ..fileio import atomic_write
 from ..scenario import ScenarioError
 from .store import ARRAY_COLUMNS, CASE_COLUMNS, Store
 
@@ -50,7 +49,11 @@ def table(store: Store, study: str | None = None, *, arrays: bool = True) -> tup
 
 def export_store(store: Store, out: str | Path, *, fmt: str | None = None, study: str | None = None,
                  arrays: bool = True) -> tuple[Path, int]:
-    """Write the store to ``out`` (format from ``fmt`` or the suffix); returns (path, rows). Atomic."""
+    """Write the store to ``out`` (format from ``fmt`` or the suffix); returns (path, rows).
+
+    Atomic (:func:`uav_secrecy.fileio.atomic_write`): ``out`` is either the complete new file or untouched,
+    and gets the mode ``0666 & ~umask``.
+    """
     out = Path(out)
     fmt = fmt or {".csv": "csv", ".parquet": "parquet", ".pq": "parquet"}.get(out.suffix.lower())
     if fmt not in FORMATS:
@@ -67,34 +70,30 @@ def export_store(store: Store, out: str | Path, *, fmt: str | None = None, study
             raise ScenarioError("--format", "Parquet export needs pyarrow; install the extra with "
                                             "pip install 'uav-secrecy[parquet]' (or export to .csv)") from None
     columns, rows = table(store, study, arrays=arrays)
-    fd, tmp = tempfile.mkstemp(dir=directory, prefix=f".{out.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
+
+    def write(tmp: Path) -> None:
         if fmt == "csv":
             with open(tmp, "w", newline="", encoding="utf-8") as fh:
                 w = csv.DictWriter(fh, fieldnames=columns)
                 w.writeheader()
                 for r in rows:
                     w.writerow({k: (json.dumps(v) if isinstance(v, (list, dict)) else v) for k, v in r.items()})
-        else:
-            schema_types = {c: pa.list_(pa.list_(pa.float64())) if c == "trajectory_m" else pa.list_(pa.float64())
-                            for c in ARRAY_COLUMNS}
-            arrays_out = []
-            for c in columns:
-                vals = [r.get(c) for r in rows]
-                if c in schema_types:
-                    arrays_out.append(pa.array(vals, type=schema_types[c]))
-                elif any(isinstance(v, (list, dict)) for v in vals):
-                    arrays_out.append(pa.array([None if v is None else json.dumps(v) for v in vals], type=pa.string()))
-                else:
-                    try:
-                        arrays_out.append(pa.array(vals))
-                    except (pa.ArrowInvalid, pa.ArrowTypeError):  # mixed types in a grid column
-                        arrays_out.append(pa.array([None if v is None else str(v) for v in vals], type=pa.string()))
-            pq.write_table(pa.Table.from_arrays(arrays_out, names=columns), tmp)
-        os.replace(tmp, out)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+            return
+        schema_types = {c: pa.list_(pa.list_(pa.float64())) if c == "trajectory_m" else pa.list_(pa.float64())
+                        for c in ARRAY_COLUMNS}
+        arrays_out = []
+        for c in columns:
+            vals = [r.get(c) for r in rows]
+            if c in schema_types:
+                arrays_out.append(pa.array(vals, type=schema_types[c]))
+            elif any(isinstance(v, (list, dict)) for v in vals):
+                arrays_out.append(pa.array([None if v is None else json.dumps(v) for v in vals], type=pa.string()))
+            else:
+                try:
+                    arrays_out.append(pa.array(vals))
+                except (pa.ArrowInvalid, pa.ArrowTypeError):  # mixed types in a grid column
+                    arrays_out.append(pa.array([None if v is None else str(v) for v in vals], type=pa.string()))
+        pq.write_table(pa.Table.from_arrays(arrays_out, names=columns), str(tmp))
+
+    atomic_write(out, write)  # temp file + rename; mode 0666 & ~umask like any other file
     return out, len(rows)

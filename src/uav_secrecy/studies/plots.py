@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import math
+import statistics
 from collections import defaultdict
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
@@ -37,6 +38,11 @@ def _ecdf(values) -> tuple[np.ndarray, np.ndarray]:
     """Step points of the empirical CDF, starting from 0 at the smallest value."""
     v = np.sort(np.asarray(values, dtype=float))
     return np.concatenate([v[:1], v]), np.arange(len(v) + 1) / len(v)
+
+
+def _median_text(values) -> str:
+    """The median of the raw values as the legends print it (4 decimals, like the sweep summary)."""
+    return f"{statistics.median(values):.4f}"
 
 
 def _ok(rows: Iterable[Mapping[str, Any]]) -> list[Mapping[str, Any]]:
@@ -102,9 +108,9 @@ def plot_gain_cdf(rows: Sequence[Mapping[str, Any]], path: str | Path) -> Path |
         return None
     plt, fig, (ax,) = _figure(1)
     for i, (mode, items) in enumerate(sorted(gains.items(), key=lambda kv: _mode_order(gains).index(kv[0]))):
-        raw = np.asarray([x["gain"] for x in items], dtype=float)
+        raw = [float(x["gain"]) for x in items]
         g, y = _ecdf(raw)
-        ax.step(g, y, where="post", color=f"C{i}", label=f"{mode} (n={raw.size}, median {np.median(raw):.3f})")
+        ax.step(g, y, where="post", color=f"C{i}", label=f"{mode} (n={len(raw)}, median {_median_text(raw)})")
     ax.axvline(0.0, color="0.5", lw=0.8)
     ax.set_xlabel("3D gain over 2D: R(proposed) - R(2d)  [bps/Hz]")
     ax.set_ylabel("empirical CDF")
@@ -124,9 +130,10 @@ def plot_rate_cdf(rows: Sequence[Mapping[str, Any]], path: str | Path) -> Path |
         schemes = [s for s in _SCHEME_STYLE if any(r["scheme"] == s and r["mode"] == mode for r in ok)]
         schemes += sorted({r["scheme"] for r in ok if r["mode"] == mode} - set(schemes))
         for s in schemes:
-            v, y = _ecdf([r["average_secrecy_rate_bps_hz"] for r in ok if r["mode"] == mode and r["scheme"] == s])
+            raw = [float(r["average_secrecy_rate_bps_hz"]) for r in ok if r["mode"] == mode and r["scheme"] == s]
+            v, y = _ecdf(raw)  # the step points repeat the smallest value: never take statistics of them
             color, ls = _SCHEME_STYLE.get(s, (None, "-"))
-            ax.step(v, y, where="post", color=color, ls=ls, label=f"{s} (median {np.median(v):.3f})")
+            ax.step(v, y, where="post", color=color, ls=ls, label=f"{s} (median {_median_text(raw)})")
         ax.set_title(f"{mode} eavesdroppers", fontsize=10)
         ax.set_xlabel("average secrecy rate [bps/Hz]")
         ax.grid(alpha=0.3)
@@ -186,7 +193,7 @@ def plot_study(store: Any, out_dir: str | Path, *, study: str | None = None, key
     study = store.resolve_study(study)
     rows = list(store.rows(study))
     if not _ok(rows):
-        raise ScenarioError("--store", f"'{store.path}' has no finished ok cases{f' in study {study!r}' if study else ''}"
+        raise ScenarioError(getattr(store, "key", "STORE"), f"'{store.path}' has no finished ok cases{f' in study {study!r}' if study else ''}"
                                        "; run or resume the sweep first")
     if keys is None:
         keys = []

@@ -103,18 +103,21 @@ class Store:
     """A study result database (SQLite file). Use as a context manager or call :meth:`close`.
 
     ``Store(path, create=False)`` opens an existing store only (for export/plot) and raises
-    :class:`ScenarioError` when the file is missing or is not a study store.
+    :class:`ScenarioError` when the file is missing or is not a study store. ``key`` names the
+    store in those errors as the user gave it (``--store`` for ``sweep``, the positional ``STORE``
+    argument for ``export`` and ``plot-study``).
     """
 
-    def __init__(self, path: str | Path, *, create: bool = True):
+    def __init__(self, path: str | Path, *, create: bool = True, key: str = "--store"):
         self.path = Path(path)
+        self.key = key
         if not create and not self.path.exists():
-            raise ScenarioError("--store", f"store '{self.path}' does not exist; run `uav-secrecy sweep SPEC --store "
+            raise ScenarioError(self.key, f"store '{self.path}' does not exist; run `uav-secrecy sweep SPEC --store "
                                            f"{self.path}` first")
         if self.path.is_dir():
-            raise ScenarioError("--store", f"'{self.path}' is a directory; give a database file such as study.sqlite")
+            raise ScenarioError(self.key, f"'{self.path}' is a directory; give a database file such as study.sqlite")
         if create and not self.path.parent.exists():
-            raise ScenarioError("--store", f"directory '{self.path.parent}' does not exist; create it first")
+            raise ScenarioError(self.key, f"directory '{self.path.parent}' does not exist; create it first")
         try:
             self.conn = sqlite3.connect(str(self.path), timeout=60.0, isolation_level=None)
             self.conn.execute("PRAGMA busy_timeout = 60000")
@@ -122,7 +125,7 @@ class Store:
             self.conn.execute("PRAGMA synchronous = FULL")
             self._init_schema(create)
         except sqlite3.DatabaseError as exc:
-            raise ScenarioError("--store", f"'{self.path}' is not a usable SQLite study store ({exc}); "
+            raise ScenarioError(self.key, f"'{self.path}' is not a usable SQLite study store ({exc}); "
                                            "choose another file") from None
 
     # -- schema --------------------------------------------------------------- #
@@ -132,14 +135,14 @@ class Store:
             row = self.conn.execute("SELECT value FROM meta WHERE key='schema_version'").fetchone()
             version = int(row[0]) if row else 0
             if version != SCHEMA_VERSION:
-                raise ScenarioError("--store", f"'{self.path}' has store schema version {version}, this package "
+                raise ScenarioError(self.key, f"'{self.path}' has store schema version {version}, this package "
                                                f"reads version {SCHEMA_VERSION}; use a new store file")
             return
         if tables and "cases" not in tables:
-            raise ScenarioError("--store", f"'{self.path}' is an SQLite database but not a study store; "
+            raise ScenarioError(self.key, f"'{self.path}' is an SQLite database but not a study store; "
                                            "choose another file")
         if not create:
-            raise ScenarioError("--store", f"'{self.path}' is not a study store; run a sweep into it first")
+            raise ScenarioError(self.key, f"'{self.path}' is not a study store; run a sweep into it first")
         with self.transaction():
             for stmt in _DDL:
                 self.conn.execute(stmt)
