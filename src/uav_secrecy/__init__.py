@@ -2,12 +2,17 @@
 
 Public API
 ----------
-load_scenario, Scenario, ScenarioError      -- scenario files and presets (``"paper"``)
-solve_static, StaticResult                  -- quasi-stationary placement (P1-I, P1-II)
-altitude_region_map                         -- Fig. 2 altitude-region map
-solve_mobile, MobileResult, SCHEMES         -- joint 3D trajectory and power (P2-I, P2-II)
+load_scenario, Scenario, ScenarioError, PRESETS      -- scenario files and presets (``"paper"``, ``"paper-50db"``)
+solve_static, StaticResult, snr_benchmark            -- quasi-stationary placement (P1-I, P1-II)
+altitude_region_map, AltitudeRegionMap               -- Fig. 2 altitude-region map
+solve_mobile, MobileResult, SCHEMES                  -- joint 3D trajectory and power (P2-I, P2-II)
+upper_bound, BoundResult                             -- certified upper bound on the mobile problem
+secrecy_rate, average_secrecy_rate                   -- the model, eqs. (1)-(12)
+optimal_power, PowerAllocation                       -- the power step, eq. (28)
+shortest_feasible_duration, MissionInfeasibleError   -- mission feasibility
+reproduce                                            -- the paper's figures and checks (Section V)
 
-The solver modules are imported lazily, so ``import uav_secrecy`` stays cheap.
+The solver modules are imported on first use, so ``import uav_secrecy`` stays cheap.
 
 Example
 -------
@@ -17,29 +22,36 @@ Example
 2.484
 """
 
-from __future__ import annotations
+from importlib import import_module as _import_module
 
-from importlib import import_module
-from typing import Any
-
-from .scenario import PRESETS, Scenario, ScenarioError, load_scenario
+from .scenario import Scenario, ScenarioError, load_scenario
+from .vocabulary import EAVESDROPPER_MODES, PRESETS, SCHEMES
 
 __version__ = "0.2.0"
 
+#: public name -> module that defines it (imported when the name is first used)
 _LAZY = {
     "solve_static": "static", "StaticResult": "static", "altitude_region_map": "static",
     "AltitudeRegionMap": "static", "snr_benchmark": "static",
-    "solve_mobile": "mobile", "MobileResult": "mobile", "SCHEMES": "mobile",
-    "MissionInfeasibleError": "initial",
+    "solve_mobile": "mobile", "MobileResult": "mobile", "solve_schemes": "mobile",
+    "upper_bound": "bounds", "BoundResult": "bounds",
+    "secrecy_rate": "channel", "average_secrecy_rate": "channel",
+    "optimal_power": "power", "PowerAllocation": "power",
+    "shortest_feasible_duration": "initial", "MissionInfeasibleError": "initial",
     "reproduce": "experiments",
 }
 
-__all__ = ["PRESETS", "Scenario", "ScenarioError", "load_scenario", "__version__", *_LAZY]
+__all__ = ["EAVESDROPPER_MODES", "PRESETS", "SCHEMES", "Scenario", "ScenarioError", "load_scenario", "__version__",
+           *_LAZY]
 
 
-def __getattr__(name: str) -> Any:
+def __getattr__(name: str):
     if name in _LAZY:
-        value = getattr(import_module(f".{_LAZY[name]}", __name__), name)
+        value = getattr(_import_module(f".{_LAZY[name]}", __name__), name)
         globals()[name] = value
         return value
     raise AttributeError(f"module 'uav_secrecy' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)

@@ -9,7 +9,9 @@ Schemes (Section V)
 ``"fhf-adaptive"``  fly-hover-fly trajectory (Remark 1) with the optimal power allocation.
 ``"fhf-constant"``  fly-hover-fly trajectory with constant power ``P_ave``.
 
-Every reported rate is recomputed from the returned trajectory and power with the channel model
+:func:`solve_mobile` is a thin driver: validate the request, build the initial trajectory, run the
+scheme (a table from scheme name to a step function), build the result. Every reported rate is
+recomputed from the returned trajectory and power with the channel model
 (:func:`uav_secrecy.channel.secrecy_rate`, in metres); the solver's surrogate values are never reported
 as rates.
 
@@ -25,21 +27,22 @@ from __future__ import annotations
 
 import importlib
 import inspect
-import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
 from .channel import secrecy_rate
+from .global_init import global_initial_trajectory
 from .initial import check_feasibility, fly_hover_fly, hover_point
 from .power import constant_power, optimal_power
-from .results import ResultBase
-from .scenario import EAVESDROPPER_MODES, Scenario, ScenarioError, load_scenario
+from .results import ResultBase, save_figure
+from .scenario import Scenario, ScenarioError, load_scenario
 from .trajectory import LENGTH_UNIT_M, SCAStep, TrajectoryProblem
-from .trajectory import reference as _reference
+from .validation import check_choice, check_integer, check_number
+from .vocabulary import DEFAULT_2D_ALTITUDE_M, EAVESDROPPER_MODES, INIT_CHOICES, SCHEMES, TRAJECTORY_SCHEMES
 
 __all__ = [
     "SCHEMES",
@@ -50,14 +53,13 @@ __all__ = [
     "solve_schemes",
 ]
 
-SCHEMES: tuple[str, ...] = ("proposed", "2d", "fhf-adaptive", "fhf-constant")
+#: SCA back ends registered at run time: ``name -> sca_step(problem, trajectory, power_w[, *, solver])``.
+_METHODS: dict[str, Callable[..., SCAStep]] = {}
+#: back ends shipped with the package, imported on first use (``reference`` imports CVXPY, which is heavy).
+_LAZY_METHODS: dict[str, str] = {"fast": "uav_secrecy.trajectory.fast",
+                                 "reference": "uav_secrecy.trajectory.reference"}
 
-#: SCA back ends: ``name -> sca_step(problem, trajectory, power_w[, *, solver]) -> SCAStep``.
-_METHODS: dict[str, Callable[..., SCAStep]] = {"reference": _reference.sca_step}
-#: back ends imported on first use (module must define ``sca_step``).
-_LAZY_METHODS: dict[str, str] = {"fast": "uav_secrecy.trajectory.fast"}
-
-# status codes of MobileResult
+# status codes of MobileResult (documented in its docstring)
 STATUS_OK = 0
 STATUS_MAX_ITER = 1
 STATUS_DECREASE = 2
@@ -80,8 +82,8 @@ def register_method(name: str, sca_step: Callable[..., SCAStep]) -> None:
 
 
 def available_methods() -> tuple[str, ...]:
-    """Names of the SCA back ends: registered ones plus lazily imported ones (``"fast"``)."""
-    return tuple(_METHODS) + tuple(m for m in _LAZY_METHODS if m not in _METHODS)
+    """Names of the SCA back ends: the shipped ones (``"fast"``, ``"reference"``) plus registered ones."""
+    return tuple(_LAZY_METHODS) + tuple(m for m in _METHODS if m not in _LAZY_METHODS)
 
 
 def _resolve_method(name: Any) -> Callable[..., SCAStep]:
@@ -93,10 +95,10 @@ def _resolve_method(name: Any) -> Callable[..., SCAStep]:
             fn = module.sca_step
         except Exception as exc:  # noqa: BLE001 - report any import problem as one line
             raise ScenarioError("method", f"back end {name!r} is unavailable ({type(exc).__name__}: {exc}); "
-                                          "use method='reference'") from None
+                                          "use another method") from None
         register_method(name, fn)
         return fn
-    raise _choice_error("method", name, available_methods())
+    return _METHODS[check_choice("method", name, available_methods())]
 
 
 def _accepts_solver(fn: Callable[..., Any]) -> bool:
@@ -120,10 +122,12 @@ class MobileResult(ResultBase):
     power_w : ``(N,)`` transmit power (W); ``secrecy_rate_bps_hz`` : ``(N,)`` per-slot rate.
     iterations : completed AO iterations (0 for the fly-hover-fly schemes).
     converged : the AO stopped because the improvement fell below ``tol``.
-    status : 0 ok, 1 iteration limit, 2 SCA step decreased the objective (solver inaccuracy),
-        3 solver failure, 4 SCA step violated a constraint; the plan is the last feasible iterate.
+    status : 0 ok (converged, or a fly-hover-fly scheme), 1 iteration limit, 2 SCA step decreased the
+        objective (solver inaccuracy), 3 solver failure, 4 SCA step violated a constraint; in every case
+        the plan is the last feasible iterate. ``success`` is ``status == 0``.
     message : one line explaining ``status``.
-    wall_time_s : total solve time; conic_solves : number of convex programs solved.
+    wall_time_s : total time (solve and bound); ``solve_time_s`` the plan alone, ``bound_time_s`` the
+        certificate (None without one); conic_solves : number of convex programs solved.
     history : ``[{"iteration", "step": "power" | "trajectory", "objective"}]``, true objective (bps/Hz)
         after each step; non-decreasing.
     fixed_altitude_m : altitude of the 2D scheme (None otherwise); tol : AO tolerance (bps/Hz).
@@ -134,6 +138,7 @@ class MobileResult(ResultBase):
     upper_bound_bps_hz : certified upper bound on the optimal average secrecy rate
         (:func:`uav_secrecy.bounds.upper_bound`), when requested with ``bound=True``; else None.
     gap : relative gap ``(upper_bound - average) / average`` (None without a bound).
+    bound_budget : which budget limited the bound (``"time 30 s"`` or ``"work 7.5e9"``; None without one).
     scenario : the (overridden) scenario, not serialised.
     """
 
@@ -163,6 +168,9 @@ class MobileResult(ResultBase):
     init: str = "fhf"
     upper_bound_bps_hz: float | None = None
     gap: float | None = None
+    solve_time_s: float | None = None
+    bound_time_s: float | None = None
+    bound_budget: str | None = None
     scenario: Scenario | None = field(default=None, repr=False, compare=False, metadata={"json": False})
 
     @property
@@ -178,15 +186,27 @@ class MobileResult(ResultBase):
         """``(N+2, 3)`` with the fixed start and end."""
         return np.vstack([self.start_m, self.trajectory_m, self.end_m])
 
-    def plot(self, axes=None, *, save: str | Path | None = None):
+    def plot(self, ax=None, *, save: str | Path | None = None):
         """2x2 figure: horizontal trajectory (GRs, eavesdroppers, start, end marked), altitude, power and
-        secrecy rate versus time. Returns the figure. ``axes``: optional 2x2 array of matplotlib axes."""
-        import matplotlib.pyplot as plt  # lazy
+        secrecy rate versus time.
 
-        if axes is None:
+        Parameters
+        ----------
+        ax : optional 2x2 array of matplotlib axes to draw into (a new figure otherwise).
+        save : optional file name; the figure is written there (format from the suffix).
+
+        Output
+        ------
+        matplotlib.figure.Figure (every result's ``plot()`` returns its figure).
+        """
+        import matplotlib.pyplot as plt  # lazy: heavy and optional for solving
+
+        from .plotting import draw_nodes
+
+        if ax is None:
             fig, axes = plt.subplots(2, 2, figsize=(11, 8), constrained_layout=True)
         else:
-            axes = np.asarray(axes)
+            axes = np.asarray(ax)
             fig = axes.flat[0].figure
         ax_xy, ax_z, ax_p, ax_r = np.asarray(axes).ravel()[:4]
         full = self.full_trajectory_m()
@@ -195,8 +215,6 @@ class MobileResult(ResultBase):
         ax_xy.plot(full[:, 0], full[:, 1], "-", color="C0", lw=1.2, label="trajectory")
         ax_xy.plot(self.trajectory_m[:, 0], self.trajectory_m[:, 1], ".", color="C0", ms=3)
         if self.scenario is not None:
-            from .plotting import draw_nodes
-
             draw_nodes(ax_xy, self.scenario, start_end=True, start_m=self.start_m, end_m=self.end_m, scale=1.6)
         ax_xy.set_xlabel("x (m)")
         ax_xy.set_ylabel("y (m)")
@@ -220,24 +238,17 @@ class MobileResult(ResultBase):
         ax_r.set_xlabel("time (s)")
         ax_r.set_ylabel("secrecy rate (bps/Hz)")
         ax_r.legend(loc="best", fontsize=8)
-        if save is not None:
-            fig.savefig(save)
-        return fig
+        return save_figure(fig, save)
 
 
 # --------------------------------------------------------------------------- #
-# Solver
+# 1. validate
 # --------------------------------------------------------------------------- #
-def _choice_error(option: str, value: Any, choices: Iterable[str]) -> ScenarioError:
-    return ScenarioError(option, f"unknown value {value!r:.40}; choose one of {', '.join(repr(c) for c in choices)}")
-
-
 def _prepare(scenario, scheme, mode, duration_s, method, fixed_altitude_m):
-    if scheme not in SCHEMES:
-        raise _choice_error("scheme", scheme, SCHEMES)
+    check_choice("scheme", scheme, SCHEMES)
     _resolve_method(method)
-    if mode is not None and mode not in EAVESDROPPER_MODES:
-        raise _choice_error("mode", mode, EAVESDROPPER_MODES)
+    if mode is not None:
+        check_choice("mode", mode, EAVESDROPPER_MODES)
     scenario = load_scenario(scenario)
     if scenario.mission is None:
         raise ScenarioError("mission", "the scenario has no [mission] table; add one to plan a mobile flight")
@@ -246,17 +257,193 @@ def _prepare(scenario, scheme, mode, duration_s, method, fixed_altitude_m):
     scenario = scenario.with_mode(mode)
     fixed = None
     if scheme == "2d":
-        if isinstance(fixed_altitude_m, bool) or not isinstance(fixed_altitude_m, (int, float, np.floating)):
-            raise ScenarioError("fixed_altitude_m", f"expected an altitude in m, got {fixed_altitude_m!r:.40}")
-        fixed = float(fixed_altitude_m)
+        fixed = check_number("fixed_altitude_m", fixed_altitude_m, unit="m")
     check_feasibility(scenario, fixed_altitude_m=fixed)
     return scenario, fixed
 
 
+# --------------------------------------------------------------------------- #
+# 2. start
+# --------------------------------------------------------------------------- #
+def _initial_trajectory(problem: TrajectoryProblem, scheme: str, init: Any, fixed: float | None
+                        ) -> tuple[np.ndarray, str]:
+    """The AO's start (scaled ``(N, 3)``) and its name: ``"fhf"``, ``"global"`` or ``"custom"``."""
+    if init is None or (isinstance(init, str) and init == "fhf"):
+        return fly_hover_fly(problem), "fhf"
+    if isinstance(init, str):
+        check_choice("init", init, INIT_CHOICES)  # "best" is resolved by the caller
+        return (global_initial_trajectory(problem) if scheme in TRAJECTORY_SCHEMES else fly_hover_fly(problem)), \
+            "global"
+    traj = np.array(init, dtype=float) / LENGTH_UNIT_M
+    if traj.shape != (problem.num_slots, 3) or not np.all(np.isfinite(traj)):
+        raise ScenarioError("init", f"expected a finite ({problem.num_slots}, 3) trajectory in m, "
+                                    f"got shape {np.shape(init)}")
+    if fixed is not None:
+        traj[:, 2] = problem.fixed_altitude
+    if not problem.is_feasible(traj, tol_m=_FEAS_TOL_M):
+        bad = {k: v for k, v in problem.violations(traj).items() if v > _FEAS_TOL_M}
+        raise ScenarioError("init", f"initial trajectory violates {', '.join(f'{k} by {v:.3g}' for k, v in bad.items())}; "
+                                    "give a feasible trajectory or leave init=None")
+    return traj, "custom"
+
+
+# --------------------------------------------------------------------------- #
+# 3. alternate (the scheme table)
+# --------------------------------------------------------------------------- #
+@dataclass
+class _Outcome:
+    """What a scheme's step function returns: the plan (scaled) and how the AO ended."""
+
+    trajectory: np.ndarray
+    power: np.ndarray
+    history: list[dict[str, Any]]
+    message: str
+    iterations: int = 0
+    conic_solves: int = 0
+    status: int = STATUS_OK
+    converged: bool = False
+
+
+def _power_step(problem: TrajectoryProblem, x: np.ndarray) -> np.ndarray:
+    a, b = problem.gains(x)
+    return optimal_power(a, b, problem.average_power_w, problem.peak_power_w).power_w
+
+
+def _constant_power_scheme(problem: TrajectoryProblem, traj: np.ndarray, **_: Any) -> _Outcome:
+    power = constant_power(problem.num_slots, problem.average_power_w)
+    return _Outcome(traj, power, [{"iteration": 0, "step": "power", "objective": problem.objective(traj, power)}],
+                    "fly-hover-fly trajectory with constant power P_ave")
+
+
+def _adaptive_power_scheme(problem: TrajectoryProblem, traj: np.ndarray, **_: Any) -> _Outcome:
+    power = _power_step(problem, traj)
+    return _Outcome(traj, power, [{"iteration": 0, "step": "power", "objective": problem.objective(traj, power)}],
+                    "fly-hover-fly trajectory with optimal power allocation")
+
+
+def _sca_or_failure(sca_fn, problem, traj, power, sca_kwargs, it) -> tuple[np.ndarray | None, int, str]:
+    """One SCA step, checked: (new trajectory or None, failure status, failure message)."""
+    try:
+        step = sca_fn(problem, traj, power, **sca_kwargs)
+    except Exception as exc:  # noqa: BLE001 - a faulty back end must not lose the feasible iterate
+        return None, STATUS_SOLVER_FAILED, (f"SCA step {it} raised {type(exc).__name__}: "
+                                            f"{' '.join(str(exc).split())[:160]}; kept iterate {it - 1}")
+    if not step.success:
+        return None, STATUS_SOLVER_FAILED, f"SCA step {it} failed ({step.message}); kept iterate {it - 1}"
+    new = np.asarray(step.trajectory, dtype=float)
+    if new.shape != traj.shape or not np.all(np.isfinite(new)) or not problem.is_feasible(new, tol_m=_FEAS_TOL_M):
+        return None, STATUS_INFEASIBLE_STEP, f"SCA step {it} returned an infeasible trajectory; kept iterate {it - 1}"
+    return new, STATUS_OK, ""
+
+
+def _alternating_scheme(problem: TrajectoryProblem, traj: np.ndarray, *, method: str, solver: str, tol: float,
+                        max_iterations: int) -> _Outcome:
+    """Section IV's AO: exact power step (eq. (28)), one SCA trajectory step, until the gain is below ``tol``."""
+    sca_fn = _resolve_method(method)
+    sca_kwargs = {"solver": solver} if _accepts_solver(sca_fn) else {}
+    power = _power_step(problem, traj)
+    obj = problem.objective(traj, power)
+    out = _Outcome(traj, power, [{"iteration": 0, "step": "power", "objective": obj}],
+                   f"iteration limit {max_iterations} reached before the improvement fell below tol={tol:g}",
+                   status=STATUS_MAX_ITER)
+    for it in range(1, max_iterations + 1):
+        new, fail, why = _sca_or_failure(sca_fn, problem, out.trajectory, out.power, sca_kwargs, it)
+        out.conic_solves += 1
+        if new is None:
+            out.status, out.message = fail, why
+            break
+        new_obj = problem.objective(new, out.power)
+        if new_obj < obj:
+            drop = obj - new_obj
+            if drop <= tol:
+                out.status, out.converged = STATUS_OK, True
+                out.message = f"converged after {it - 1} iteration(s): SCA step {it} could not improve (change {-drop:.2e})"
+            else:
+                out.status = STATUS_DECREASE
+                out.message = f"SCA step {it} decreased the objective by {drop:.3g} (solver inaccuracy); kept iterate {it - 1}"
+            break
+        out.trajectory = new
+        out.history.append({"iteration": it, "step": "trajectory", "objective": new_obj})
+        new_power = _power_step(problem, new)
+        pw_obj = problem.objective(new, new_power)
+        if pw_obj >= new_obj:
+            out.power = new_power
+        else:  # cannot happen for an exact power step; guard against rounding
+            pw_obj = new_obj
+        out.history.append({"iteration": it, "step": "power", "objective": pw_obj})
+        out.iterations = it
+        improvement = pw_obj - obj
+        obj = pw_obj
+        if improvement < tol:
+            out.status, out.converged = STATUS_OK, True
+            out.message = f"converged after {it} iteration(s): improvement {improvement:.2e} < tol={tol:g}"
+            break
+    return out
+
+
+#: scheme name -> step function ``f(problem, initial_trajectory, **options) -> _Outcome``
+_SCHEME_STEPS: dict[str, Callable[..., _Outcome]] = {
+    "proposed": _alternating_scheme,
+    "2d": _alternating_scheme,
+    "fhf-adaptive": _adaptive_power_scheme,
+    "fhf-constant": _constant_power_scheme,
+}
+
+
+# --------------------------------------------------------------------------- #
+# 4. result
+# --------------------------------------------------------------------------- #
+def _result(scenario: Scenario, problem: TrajectoryProblem, scheme: str, method: str, fixed: float | None,
+            tol: float, init_name: str, out: _Outcome, t0: float) -> MobileResult:
+    traj_m = out.trajectory * LENGTH_UNIT_M
+    if fixed is not None:
+        traj_m[:, 2] = fixed
+    mode = problem.mode
+    rates = secrecy_rate(scenario, traj_m, out.power, mode=mode, clip=True)
+    m = scenario.mission
+    elapsed = time.perf_counter() - t0
+    return MobileResult(
+        scheme=scheme, eavesdropper_mode=mode, method=method if scheme in TRAJECTORY_SCHEMES else "none",
+        duration_s=float(m.duration_s), slot_s=float(m.slot_s), slots=int(problem.num_slots),
+        average_secrecy_rate_bps_hz=float(np.mean(rates)), trajectory_m=traj_m,
+        power_w=np.asarray(out.power, dtype=float), secrecy_rate_bps_hz=np.asarray(rates, dtype=float),
+        start_m=np.asarray(m.start_m, dtype=float), end_m=np.asarray(m.end_m, dtype=float),
+        iterations=out.iterations, converged=bool(out.converged), status=int(out.status), message=out.message,
+        wall_time_s=elapsed, conic_solves=out.conic_solves, history=out.history, fixed_altitude_m=fixed,
+        tol=float(tol), hover_point_m=hover_point(scenario.nodes.receivers),
+        average_power_w=float(np.mean(out.power)), init=init_name, solve_time_s=elapsed, scenario=scenario)
+
+
+def _finish_bound(result: MobileResult, bound: bool, time_limit_s: float, work_limit: float | None,
+                  t0: float) -> MobileResult:
+    """Attach the certificate when asked (timed separately from the solve)."""
+    if bound:
+        tb = time.perf_counter()
+        _attach_bound(result, time_limit_s, work_limit)
+        result.bound_time_s = time.perf_counter() - tb
+        result.bound_budget = f"work {work_limit:.3g}" if work_limit is not None else f"time {time_limit_s:g} s"
+        result.wall_time_s = time.perf_counter() - t0
+    return result
+
+
+def _solve_best(scenario, scheme, mode, kwargs, bound, bound_time_limit_s, bound_work_limit, t0) -> MobileResult:
+    """``init="best"``: solve from fly-hover-fly and (for the trajectory schemes) from the global start."""
+    best = solve_mobile(scenario, scheme, mode, None, init="fhf", **kwargs)
+    if scheme in TRAJECTORY_SCHEMES:
+        other = solve_mobile(scenario, scheme, mode, None, init="global", **kwargs)
+        solves = best.conic_solves + other.conic_solves
+        if other.average_secrecy_rate_bps_hz > best.average_secrecy_rate_bps_hz:
+            best = other
+        best.conic_solves = solves
+    best.message += f" (init=best kept the {best.init} start)"
+    best.solve_time_s = best.wall_time_s = time.perf_counter() - t0
+    return _finish_bound(best, bound, bound_time_limit_s, bound_work_limit, t0)
+
+
 def solve_mobile(scenario: Scenario | str | Path, scheme: str = "proposed", mode: str | None = None,
-                 duration_s: float | None = None, *, method: str = "fast", fixed_altitude_m: float = 200.0,
-                 tol: float = 1e-5, max_iterations: int = 200, solver: str = "CLARABEL",
-                 init: str | np.ndarray | None = "fhf", bound: bool = False,
+                 duration_s: float | None = None, *, method: str = "fast",
+                 fixed_altitude_m: float = DEFAULT_2D_ALTITUDE_M, tol: float = 1e-5, max_iterations: int = 200,
+                 solver: str = "CLARABEL", init: str | np.ndarray | None = "fhf", bound: bool = False,
                  bound_time_limit_s: float = 30.0, bound_work_limit: float | None = None) -> MobileResult:
     """Plan the mobile mission (P2-I / P2-II) with one of :data:`SCHEMES`.
 
@@ -271,7 +458,7 @@ def solve_mobile(scenario: Scenario | str | Path, scheme: str = "proposed", mode
     fixed_altitude_m : altitude of the ``"2d"`` scheme (m).
     tol : AO stops when an iteration improves the average secrecy rate by less than this (bps/Hz).
     max_iterations : AO iteration limit.
-    solver : CVXPY solver name for the SCA steps.
+    solver : CVXPY solver name for the SCA steps (``reference`` method).
     init : ``"fhf"`` (fly-hover-fly, Remark 1; also ``None``), ``"global"`` (dynamic-programming start,
         :func:`uav_secrecy.global_init.global_initial_trajectory`), ``"best"`` (solve from both, keep
         the better; never worse than ``"fhf"``) or a feasible ``(N, 3)`` trajectory in m.
@@ -293,157 +480,19 @@ def solve_mobile(scenario: Scenario | str | Path, scheme: str = "proposed", mode
         or the 2D altitude is unusable.
     """
     t0 = time.perf_counter()
-    if not (isinstance(tol, (int, float)) and math.isfinite(tol) and tol >= 0):
-        raise ScenarioError("tol", f"expected a non-negative number, got {tol!r:.40}")
-    if isinstance(max_iterations, bool) or not isinstance(max_iterations, int) or max_iterations < 0:
-        raise ScenarioError("max_iterations", f"expected a non-negative integer, got {max_iterations!r:.40}")
+    check_number("tol", tol, minimum=0.0)
+    check_integer("max_iterations", max_iterations, minimum=0)
     scenario, fixed = _prepare(scenario, scheme, mode, duration_s, method, fixed_altitude_m)
     mode = scenario.nodes.eavesdropper_mode
-    problem = TrajectoryProblem.from_scenario(scenario, mode=mode, fixed_altitude_m=fixed)
-    L = LENGTH_UNIT_M
-
     if isinstance(init, str) and init == "best":
         kwargs = dict(method=method, fixed_altitude_m=fixed_altitude_m, tol=tol, max_iterations=max_iterations,
                       solver=solver)
-        best = solve_mobile(scenario, scheme, mode, None, init="fhf", **kwargs)
-        if scheme in ("proposed", "2d"):
-            other = solve_mobile(scenario, scheme, mode, None, init="global", **kwargs)
-            solves = best.conic_solves + other.conic_solves
-            if other.average_secrecy_rate_bps_hz > best.average_secrecy_rate_bps_hz:
-                best = other
-            best.conic_solves = solves
-        best.message += f" (init=best kept the {best.init} start)"
-        if bound:
-            _attach_bound(best, bound_time_limit_s, bound_work_limit)
-        best.wall_time_s = time.perf_counter() - t0
-        return best
-    init_name = "fhf"
-    if init is None or (isinstance(init, str) and init == "fhf"):
-        traj = fly_hover_fly(problem)
-    elif isinstance(init, str) and init == "global":
-        init_name = "global"
-        if scheme in ("proposed", "2d"):
-            from .global_init import global_initial_trajectory
-
-            traj = global_initial_trajectory(problem)
-        else:
-            traj = fly_hover_fly(problem)
-    elif isinstance(init, str):
-        raise _choice_error("init", init, ("fhf", "global", "best"))
-    else:
-        init_name = "custom"
-        traj = np.array(init, dtype=float) / L
-        if traj.shape != (problem.num_slots, 3) or not np.all(np.isfinite(traj)):
-            raise ScenarioError("init", f"expected a finite ({problem.num_slots}, 3) trajectory in m, "
-                                        f"got shape {np.shape(init)}")
-        if fixed is not None:
-            traj[:, 2] = problem.fixed_altitude
-        if not problem.is_feasible(traj, tol_m=_FEAS_TOL_M):
-            bad = {k: v for k, v in problem.violations(traj).items() if v > _FEAS_TOL_M}
-            raise ScenarioError("init", f"initial trajectory violates {', '.join(f'{k} by {v:.3g}' for k, v in bad.items())}; "
-                                        "give a feasible trajectory or leave init=None")
-
-    def power_step(x: np.ndarray) -> np.ndarray:
-        a, b = problem.gains(x)
-        return optimal_power(a, b, problem.average_power_w, problem.peak_power_w).power_w
-
-    history: list[dict[str, Any]] = []
-    conic = 0
-    iterations = 0
-    status, converged = STATUS_OK, False
-    if scheme == "fhf-constant":
-        power = constant_power(problem.num_slots, problem.average_power_w)
-        message = "fly-hover-fly trajectory with constant power P_ave"
-        history.append({"iteration": 0, "step": "power", "objective": problem.objective(traj, power)})
-    else:
-        power = power_step(traj)
-        obj = problem.objective(traj, power)
-        history.append({"iteration": 0, "step": "power", "objective": obj})
-        message = "fly-hover-fly trajectory with optimal power allocation"
-        if scheme in ("proposed", "2d"):
-            sca_fn = _resolve_method(method)
-            sca_kwargs = {"solver": solver} if _accepts_solver(sca_fn) else {}
-            status, message = STATUS_MAX_ITER, f"iteration limit {max_iterations} reached before the improvement fell below tol={tol:g}"
-            for it in range(1, max_iterations + 1):
-                try:
-                    step = sca_fn(problem, traj, power, **sca_kwargs)
-                except Exception as exc:  # noqa: BLE001 - a faulty back end must not lose the feasible iterate
-                    conic += 1
-                    status = STATUS_SOLVER_FAILED
-                    message = (f"SCA step {it} raised {type(exc).__name__}: {' '.join(str(exc).split())[:160]}; "
-                               f"kept iterate {it - 1}")
-                    break
-                conic += 1
-                if not step.success:
-                    status, message = STATUS_SOLVER_FAILED, f"SCA step {it} failed ({step.message}); kept iterate {it - 1}"
-                    break
-                new = np.asarray(step.trajectory, dtype=float)
-                if new.shape != traj.shape or not np.all(np.isfinite(new)) or not problem.is_feasible(new, tol_m=_FEAS_TOL_M):
-                    status, message = STATUS_INFEASIBLE_STEP, f"SCA step {it} returned an infeasible trajectory; kept iterate {it - 1}"
-                    break
-                new_obj = problem.objective(new, power)
-                if new_obj < obj:
-                    drop = obj - new_obj
-                    if drop <= tol:
-                        status, converged = STATUS_OK, True
-                        message = f"converged after {it - 1} iteration(s): SCA step {it} could not improve (change {-drop:.2e})"
-                    else:
-                        status = STATUS_DECREASE
-                        message = f"SCA step {it} decreased the objective by {drop:.3g} (solver inaccuracy); kept iterate {it - 1}"
-                    break
-                traj = new
-                history.append({"iteration": it, "step": "trajectory", "objective": new_obj})
-                new_power = power_step(traj)
-                pw_obj = problem.objective(traj, new_power)
-                if pw_obj >= new_obj:
-                    power = new_power
-                else:  # cannot happen for an exact power step; guard against rounding
-                    pw_obj = new_obj
-                history.append({"iteration": it, "step": "power", "objective": pw_obj})
-                iterations = it
-                improvement = pw_obj - obj
-                obj = pw_obj
-                if improvement < tol:
-                    status, converged = STATUS_OK, True
-                    message = f"converged after {it} iteration(s): improvement {improvement:.2e} < tol={tol:g}"
-                    break
-
-    traj_m = traj * L
-    if fixed is not None:
-        traj_m[:, 2] = fixed
-    rates = secrecy_rate(scenario, traj_m, power, mode=mode, clip=True)
-    m = scenario.mission
-    result = MobileResult(
-        scheme=scheme,
-        eavesdropper_mode=mode,
-        method=method if scheme in ("proposed", "2d") else "none",
-        duration_s=float(m.duration_s),
-        slot_s=float(m.slot_s),
-        slots=int(problem.num_slots),
-        average_secrecy_rate_bps_hz=float(np.mean(rates)),
-        trajectory_m=traj_m,
-        power_w=np.asarray(power, dtype=float),
-        secrecy_rate_bps_hz=np.asarray(rates, dtype=float),
-        start_m=np.asarray(m.start_m, dtype=float),
-        end_m=np.asarray(m.end_m, dtype=float),
-        iterations=iterations,
-        converged=bool(converged),
-        status=int(status),
-        message=message,
-        wall_time_s=time.perf_counter() - t0,
-        conic_solves=conic,
-        history=history,
-        fixed_altitude_m=fixed,
-        tol=float(tol),
-        hover_point_m=hover_point(scenario.nodes.receivers),
-        average_power_w=float(np.mean(power)),
-        init=init_name,
-        scenario=scenario,
-    )
-    if bound:
-        _attach_bound(result, bound_time_limit_s, bound_work_limit)
-        result.wall_time_s = time.perf_counter() - t0
-    return result
+        return _solve_best(scenario, scheme, mode, kwargs, bound, bound_time_limit_s, bound_work_limit, t0)
+    problem = TrajectoryProblem.from_scenario(scenario, mode=mode, fixed_altitude_m=fixed)
+    traj, init_name = _initial_trajectory(problem, scheme, init, fixed)
+    out = _SCHEME_STEPS[scheme](problem, traj, method=method, solver=solver, tol=tol, max_iterations=max_iterations)
+    result = _result(scenario, problem, scheme, method, fixed, tol, init_name, out, t0)
+    return _finish_bound(result, bound, bound_time_limit_s, bound_work_limit, t0)
 
 
 def _attach_bound(result: MobileResult, time_limit_s: float, work_limit: float | None = None) -> None:
@@ -452,9 +501,48 @@ def _attach_bound(result: MobileResult, time_limit_s: float, work_limit: float |
 
     ub = upper_bound(result.scenario, mode=result.eavesdropper_mode, scheme=result.scheme,
                      fixed_altitude_m=result.fixed_altitude_m if result.fixed_altitude_m is not None else 200.0,
-                     plans=[result.trajectory_m], polish=False, time_limit_s=time_limit_s, work_limit=work_limit)
+                     plans=[result.trajectory_m], polish=None, time_limit_s=time_limit_s, work_limit=work_limit)
     result.upper_bound_bps_hz = float(ub.upper_bound_bps_hz)
     result.gap = float(relative_gap(ub.upper_bound_bps_hz, result.average_secrecy_rate_bps_hz))
+
+
+def ao_polisher(scenario: Scenario | str | Path, scheme: str = "proposed", fixed_altitude_m: float = 200.0,
+                duration_s: float | None = None, *, max_iterations: int = 30,
+                tol: float = 1e-4) -> Callable[[TrajectoryProblem, np.ndarray], np.ndarray | None]:
+    """Incumbent polisher for :func:`uav_secrecy.bounds.upper_bound` (``polish=``): AO/SCA refinement.
+
+    Returns ``polish(problem, trajectory) -> trajectory | None`` (scaled units, ``LENGTH_UNIT_M``), which runs
+    :func:`solve_mobile` from ``trajectory`` (``init=``, at most ``max_iterations`` AO iterations, ``tol``) on
+    ``scenario`` with ``duration_s`` applied -- give the same ``scenario``, ``scheme``, ``fixed_altitude_m``
+    and ``duration_s`` as to ``upper_bound``; the eavesdropper mode is the bound problem's. The ``"2d"``
+    scheme is polished at its fixed altitude, every other scheme by the proposed (3D) solver. Returns None
+    when the solve fails or its plan is infeasible (polishing is optional).
+
+    Raises
+    ------
+    ScenarioError
+        (when called) the scenario's slot count differs from the bound problem's (mismatched duration).
+    """
+    sc = load_scenario(scenario)
+    if duration_s is not None:
+        sc = sc.with_overrides({"mission.duration_s": float(duration_s)})
+    ao_scheme = "2d" if scheme == "2d" else "proposed"
+
+    def polish(problem: TrajectoryProblem, trajectory: np.ndarray) -> np.ndarray | None:
+        slots = sc.mission.num_slots if sc.mission is not None else None
+        if slots != problem.num_slots:
+            raise ScenarioError("duration_s", f"the polisher's scenario has {slots} slots, the bound's problem "
+                                              f"{problem.num_slots}; give ao_polisher the bound's duration_s")
+        try:
+            res = solve_mobile(sc, scheme=ao_scheme, mode=problem.mode, fixed_altitude_m=fixed_altitude_m,
+                               init=np.asarray(trajectory, dtype=float) * LENGTH_UNIT_M,
+                               max_iterations=max_iterations, tol=tol)
+        except Exception:  # noqa: BLE001 - polishing is optional
+            return None
+        out = np.asarray(res.trajectory_m, dtype=float) / LENGTH_UNIT_M
+        return out if problem.is_feasible(out) else None
+
+    return polish
 
 
 def solve_schemes(scenario: Scenario | str | Path, modes: Sequence[str] | None = None,

@@ -1,4 +1,16 @@
-"""Result objects: plain dataclasses that serialise to JSON (SciPy ``OptimizeResult`` in spirit)."""
+"""Result objects: plain dataclasses that serialise to JSON (SciPy ``OptimizeResult`` in spirit).
+
+Conventions shared by every result (``StaticResult``, ``MobileResult``, ``BoundResult``,
+``PowerAllocation``, ...):
+
+* ``status``: an integer with documented meanings in the class docstring; ``0`` is the normal outcome
+  (optimal / converged / tolerance reached), positive values name another outcome.
+* ``message``: one line saying what happened (never a traceback).
+* ``success``: whether the returned solution answers the request (a field or a property).
+* ``to_dict()`` / ``to_json()``: strict JSON (non-finite floats become ``null``).
+* ``plot(ax=None, *, save=None)``: draws into ``ax`` (or new axes), writes the figure to ``save`` when
+  given, and returns the Axes of a one-panel result or the Figure of a multi-panel one.
+"""
 
 from __future__ import annotations
 
@@ -9,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["ResultBase", "to_jsonable"]
+__all__ = ["ResultBase", "save_figure", "to_jsonable"]
 
 
 def to_jsonable(value: Any) -> Any:
@@ -53,3 +65,11 @@ class ResultBase:
 
     def to_json(self, indent: int | None = 2) -> str:
         return json.dumps(self.to_dict(), indent=indent, allow_nan=False)
+
+
+def save_figure(artist: Any, save: Any = None) -> Any:
+    """Write the figure of ``artist`` (an Axes or a Figure) to ``save`` when given; return ``artist``."""
+    if save is not None:
+        fig = artist if not hasattr(artist, "get_figure") or artist.get_figure() is None else artist.get_figure()
+        fig.savefig(save)
+    return artist

@@ -16,7 +16,6 @@ so that ``g(q, z) = snr_per_watt_at_1m / d**alpha`` (eqs. (1)-(2) divided by sig
 from __future__ import annotations
 
 import copy
-import difflib
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -26,9 +25,10 @@ from typing import Any, Literal, Mapping
 
 import numpy as np
 
+from .validation import ScenarioError, check_choice, did_you_mean
+from .vocabulary import EAVESDROPPER_MODES, PRESETS
+
 EavesdropperMode = Literal["non-colluding", "colluding"]
-EAVESDROPPER_MODES: tuple[str, ...] = ("non-colluding", "colluding")
-PRESETS: tuple[str, ...] = ("paper", "paper-50db")
 
 __all__ = [
     "EAVESDROPPER_MODES",
@@ -43,15 +43,6 @@ __all__ = [
     "load_scenario",
     "watt_to_dbm",
 ]
-
-
-class ScenarioError(ValueError):
-    """Invalid scenario input. ``str(err)`` is a single line naming the key and the fix."""
-
-    def __init__(self, key: str | None, message: str):
-        self.key = key
-        text = f"{key}: {message}" if key else message
-        super().__init__(" ".join(text.split()))
 
 
 def dbm_to_watt(dbm: float | np.ndarray) -> float | np.ndarray:
@@ -367,8 +358,7 @@ def _all_dotted_keys() -> list[str]:
 
 
 def _unknown_key_hint(key: str, allowed: Mapping[str, str]) -> str:
-    close = difflib.get_close_matches(key, list(allowed), n=1)
-    hint = f"did you mean '{close[0]}'?" if close else f"allowed keys: {', '.join(allowed)}"
+    hint = did_you_mean(key, allowed) or f"allowed keys: {', '.join(allowed)}"
     return f"unknown key; {hint}"
 
 
@@ -458,8 +448,11 @@ def _build(data: Mapping[str, Any], *, name: str, source: str | None) -> Scenari
         raise ScenarioError(None, "scenario must be a TOML document with [channel], [nodes], [uav] tables")
     for sec in data:
         if sec not in _SCHEMA and sec not in _IGNORED_SECTIONS:
-            close = difflib.get_close_matches(str(sec), list(_SCHEMA), n=1)
-            hint = f"did you mean [{close[0]}]?" if close else f"allowed tables: {', '.join(f'[{s}]' for s in _SCHEMA)}"
+            tables = ", ".join(f"[{s}]" for s in _SCHEMA)
+            if not isinstance(data[sec], Mapping):  # `foo = 1` before any table: a key, not a table
+                raise ScenarioError(str(sec), f"unknown top-level key; every key belongs in one of the tables {tables}")
+            hint = did_you_mean(str(sec), _SCHEMA, quote="") or f"allowed tables: {tables}"
+            hint = hint.replace("did you mean ", "did you mean [").replace("?", "]?") if hint.startswith("did") else hint
             raise ScenarioError(str(sec), f"unknown table; {hint}")
     for sec in _SCHEMA:
         if sec not in data and sec not in _OPTIONAL_SECTIONS:
@@ -479,9 +472,7 @@ def _build(data: Mapping[str, Any], *, name: str, source: str | None) -> Scenari
     nd = _section(data, "nodes")
     receivers = _points(nd["receivers"], "nodes.receivers", 2, allow_empty=False)
     eavesdroppers = _points(nd["eavesdroppers"], "nodes.eavesdroppers", 2, allow_empty=True)
-    mode = nd["eavesdropper_mode"]
-    if mode not in EAVESDROPPER_MODES:
-        raise ScenarioError("nodes.eavesdropper_mode", f"unknown mode {mode!r:.40}; use 'non-colluding' or 'colluding'")
+    mode = check_choice("nodes.eavesdropper_mode", nd["eavesdropper_mode"], EAVESDROPPER_MODES)
     nodes = NodesConfig(receivers, eavesdroppers, mode)
 
     # [uav]

@@ -68,14 +68,17 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
 
 from .channel import legitimate_gain, secrecy_rate, squared_distances
 from .plotting import draw_nodes
-from .results import ResultBase
-from .scenario import EAVESDROPPER_MODES, Scenario, ScenarioError, dbm_to_watt
+from .results import ResultBase, save_figure
+from .scenario import Scenario, ScenarioError, dbm_to_watt, load_scenario
+from .validation import check_choice
+from .vocabulary import EAVESDROPPER_MODES
 
 __all__ = [
     "AT_MAX",
@@ -102,16 +105,14 @@ _CHUNK_ELEMS = 1 << 20  # elements per temporary array in the vectorised kernels
 _REGION_TOL_M = 1e-6
 _TIE_BPS = 1e-11
 _POWER_DBM_RANGE = (-100.0, 100.0)  # same range as scenario validation
+_PRINTED_BPS = 5e-5  # half a unit of the 4th decimal: a smaller certified gap does not show in printed rates
 
 
 # --------------------------------------------------------------------------- #
 # validation helpers
 # --------------------------------------------------------------------------- #
 def _check_mode(scenario: Scenario, mode: str | None) -> str:
-    m = scenario.nodes.eavesdropper_mode if mode is None else mode
-    if m not in EAVESDROPPER_MODES:
-        raise ScenarioError("mode", f"unknown eavesdropper mode {m!r:.40}; use 'non-colluding' or 'colluding' (or None for the scenario's mode)")
-    return m
+    return check_choice("mode", scenario.nodes.eavesdropper_mode if mode is None else mode, EAVESDROPPER_MODES)
 
 
 def _check_power_dbm(scenario: Scenario, power_dbm: Any) -> float:
@@ -267,7 +268,7 @@ def _altitude_bisection(kern: _Kernel, hb: np.ndarray, he: np.ndarray) -> tuple[
     return z, kern.rbar(hb, he, z)
 
 
-def optimal_altitude(scenario: Scenario, horizontal: np.ndarray, power_w: float, mode: str | None = None, *,
+def optimal_altitude(scenario: Scenario | str | Path, horizontal: np.ndarray, power_w: float, mode: str | None = None, *,
                      method: str = "roots") -> tuple[np.ndarray, np.ndarray]:
     """Optimal altitude at full power for every horizontal location, problems (P1-I.3) / (P1-II.3).
 
@@ -279,7 +280,7 @@ def optimal_altitude(scenario: Scenario, horizontal: np.ndarray, power_w: float,
 
     Parameters
     ----------
-    scenario : Scenario
+    scenario : Scenario, preset name or TOML path
     horizontal : array_like, shape (..., 2)
         UAV horizontal locations ``q = (x, y)`` in m.
     power_w : float
@@ -311,6 +312,8 @@ def optimal_altitude(scenario: Scenario, horizontal: np.ndarray, power_w: float,
     >>> z.round(1).tolist(), r.round(4).tolist()
     ([150.0, 250.0], [2.4844, 1.0565])
     """
+    scenario = load_scenario(scenario)
+
     mode = _check_mode(scenario, mode)
     p = _check_power_w(power_w)
     q = _check_horizontal(horizontal)
@@ -454,7 +457,7 @@ def _snr_benchmark_location(scenario: Scenario, tol_m: float, counter: _Counter)
     return q
 
 
-def snr_benchmark(scenario: Scenario, power_w: float, mode: str | None = None, *,
+def snr_benchmark(scenario: Scenario | str | Path, power_w: float, mode: str | None = None, *,
                   tol_m: float = 1e-2) -> tuple[np.ndarray, float, float]:
     """Benchmark of Fig. 4: the location maximising the GRs' received SNR (eq. (8)) at full power.
 
@@ -465,7 +468,7 @@ def snr_benchmark(scenario: Scenario, power_w: float, mode: str | None = None, *
 
     Parameters
     ----------
-    scenario : Scenario
+    scenario : Scenario, preset name or TOML path
     power_w : float
         Maximum power ``P`` in W.
     mode : {"non-colluding", "colluding"} or None
@@ -489,6 +492,8 @@ def snr_benchmark(scenario: Scenario, power_w: float, mode: str | None = None, *
     >>> pos.round(1).tolist(), round(rate, 4)
     ([0.0, 300.0, 150.0], 1.0138)
     """
+    scenario = load_scenario(scenario)
+
     mode = _check_mode(scenario, mode)
     p = _check_power_w(power_w)
     q = _snr_benchmark_location(scenario, _check_tol(tol_m), _Counter())
@@ -544,7 +549,7 @@ class StaticResult(ResultBase):
     nfev: int
     scenario: Scenario | None = field(default=None, repr=False, metadata={"json": False})
 
-    def plot(self, ax=None, *, heatmap: bool = True, resolution: int = 161):
+    def plot(self, ax=None, *, heatmap: bool = True, resolution: int = 161, save: str | Path | None = None):
         """Horizontal map: GRs, eavesdroppers, the optimum and the SNR benchmark over a heat map of
         the optimal secrecy rate ``max(R-bar(q, z*(q), P), 0)`` (z optimised per pixel).
 
@@ -553,10 +558,11 @@ class StaticResult(ResultBase):
         ax : matplotlib Axes or None (a new figure is created)
         heatmap : draw the rate background (needs ``scenario``)
         resolution : pixels per side of the heat map
+        save : optional file name; the figure is written there (format from the suffix)
 
         Output
         ------
-        matplotlib.axes.Axes
+        matplotlib.axes.Axes (the convention of :mod:`uav_secrecy.results`)
         """
         import matplotlib.pyplot as plt
 
@@ -591,7 +597,7 @@ class StaticResult(ResultBase):
         ax.set_ylabel("y (m)")
         ax.set_title(f"Quasi-stationary UAV, P = {self.max_power_dbm:g} dBm")
         ax.legend(loc="best", fontsize="small")
-        return ax
+        return save_figure(ax, save)
 
 
 def _probe_points(scenario: Scenario) -> np.ndarray:
@@ -670,7 +676,7 @@ def _rate_cell_bound(scenario: Scenario, power_w: float, mode: str) -> Callable[
     return upper
 
 
-def solve_static(scenario: Scenario, mode: str | None = None, power_dbm: float | None = None, *,
+def solve_static(scenario: Scenario | str | Path, mode: str | None = None, power_dbm: float | None = None, *,
                  tol_m: float = 1e-2) -> StaticResult:
     """Optimal 3D placement and power of a quasi-stationary UAV, problems (P1-I) and (P1-II).
 
@@ -683,7 +689,7 @@ def solve_static(scenario: Scenario, mode: str | None = None, power_dbm: float |
 
     Parameters
     ----------
-    scenario : Scenario
+    scenario : Scenario, preset name or TOML path
     mode : {"non-colluding", "colluding"} or None
         Eavesdropper type (Type I: eq. (10), Type II: eq. (12)); None uses ``scenario.nodes.eavesdropper_mode``.
     power_dbm : float or None
@@ -711,6 +717,8 @@ def solve_static(scenario: Scenario, mode: str | None = None, power_dbm: float |
     (2.4844, [0.0, 434.9, 150.0], 1.9671)
     """
     t0 = time.perf_counter()
+    scenario = load_scenario(scenario)
+
     mode = _check_mode(scenario, mode)
     pdbm = _check_power_dbm(scenario, power_dbm)
     tol = _check_tol(tol_m)
@@ -754,8 +762,10 @@ def solve_static(scenario: Scenario, mode: str | None = None, power_dbm: float |
             bb["best_pt"], bb["best"] = probes[i0], r0
         q, v, ncand = _refine(f, bb, tol)
         gap = max(0.0, float(bb["ub"].max()) - v) if bb["ub"].size else 0.0
-        status, message = 0, (f"optimal (certified gap {gap:.2e} bps/Hz; {bb['centers'].shape[0]} cells of "
-                              f"{bb['h']:.3g} m survived, {ncand} refined)")
+        # "optimal" only when the certified gap is below the 4 decimals the CLI prints
+        search = f"{bb['centers'].shape[0]} cells of {bb['h']:.3g} m survived, {ncand} refined"
+        status, message = 0, (f"optimal (certified gap {gap:.2e} bps/Hz; {search})" if gap < _PRINTED_BPS else
+                              f"certified within {gap:.2e} bps/Hz of the optimum ({search})")
 
     z_star, rb = optimal_altitude(scenario, q[None], pw, mode)
     pos = np.array([q[0], q[1], float(z_star[0])])
@@ -808,17 +818,18 @@ class AltitudeRegionMap(ResultBase):
         names = {ZERO_RATE: "zero_rate", AT_MIN: "at_min", INTERIOR: "interior", AT_MAX: "at_max"}
         return {n: int(np.count_nonzero(self.region == c)) for c, n in names.items()}
 
-    def plot(self, ax=None, *, marker_spacing_m: float | None = None):
+    def plot(self, ax=None, *, marker_spacing_m: float | None = None, save: str | Path | None = None):
         """Fig. 2: ``+`` z* = z_min, ``x`` z* = z_max, blank in between, ``o`` zero secrecy rate.
 
         Parameters
         ----------
         ax : matplotlib Axes or None
         marker_spacing_m : spacing of the marker lattice (default: ~45 markers per side)
+        save : optional file name; the figure is written there (format from the suffix)
 
         Output
         ------
-        matplotlib.axes.Axes
+        matplotlib.axes.Axes (the convention of :mod:`uav_secrecy.results`)
         """
         import matplotlib.pyplot as plt
 
@@ -853,10 +864,10 @@ class AltitudeRegionMap(ResultBase):
         ax.set_ylabel("y (m)")
         ax.set_title(f"Optimal altitude regions ({self.mode} eavesdroppers)")
         ax.legend(loc="upper right", fontsize="small", framealpha=0.9)
-        return ax
+        return save_figure(ax, save)
 
 
-def altitude_region_map(scenario: Scenario, mode: str | None = None, power_dbm: float | None = None, *,
+def altitude_region_map(scenario: Scenario | str | Path, mode: str | None = None, power_dbm: float | None = None, *,
                         extent_m: tuple[float, float, float, float] | None = None,
                         spacing_m: float = 5.0) -> AltitudeRegionMap:
     """Classify every grid location by the solution of (P1-I.2) / (P1-II.2) (Fig. 2).
@@ -867,7 +878,7 @@ def altitude_region_map(scenario: Scenario, mode: str | None = None, power_dbm: 
 
     Parameters
     ----------
-    scenario : Scenario
+    scenario : Scenario, preset name or TOML path
     mode : {"non-colluding", "colluding"} or None
     power_dbm : float or None
         Maximum power ``P`` in dBm (None: the scenario's).
@@ -888,6 +899,8 @@ def altitude_region_map(scenario: Scenario, mode: str | None = None, power_dbm: 
     ((41, 41), True)
     """
     t0 = time.perf_counter()
+    scenario = load_scenario(scenario)
+
     mode = _check_mode(scenario, mode)
     pdbm = _check_power_dbm(scenario, power_dbm)
     if isinstance(spacing_m, bool) or not isinstance(spacing_m, (int, float)) or not (
