@@ -1,0 +1,405 @@
+"""The explorer's server (issue #17) without a browser: the service functions, every endpoint over real
+HTTP (uvicorn in a thread), stale-edit handling, the cancellable certificate worker, the command's
+bad-input errors, and a fuzz campaign of random and malformed payloads against every endpoint.
+"""
+
+from __future__ import annotations
+
+import copy
+import http.client
+import json
+import socket
+import subprocess
+import sys
+import threading
+import time
+import urllib.parse
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from conftest import run_cli
+
+from uav_secrecy import load_scenario
+from uav_secrecy.cli import main as cli_main
+from uav_secrecy.explore import service
+from uav_secrecy.mobile import solve_mobile
+from uav_secrecy.scenario import Scenario, ScenarioError
+from uav_secrecy.static import solve_static
+
+uvicorn = pytest.importorskip("uvicorn", reason="pip install uvicorn starlette (the explorer's dependencies)")
+
+
+# --------------------------------------------------------------------------- #
+# A real server in a background thread
+# --------------------------------------------------------------------------- #
+class LiveServer:
+    def __init__(self, scenario: Scenario, **app_kwargs):
+        from uav_secrecy.explore.server import create_app
+
+        self.sock = socket.socket()
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.listen(64)
+        self.port = self.sock.getsockname()[1]
+        self.server = uvicorn.Server(uvicorn.Config(create_app(scenario, **app_kwargs), log_level="warning",
+                                                    access_log=False, lifespan="on"))
+        self.thread = threading.Thread(target=self.server.run, kwargs={"sockets": [self.sock]}, daemon=True)
+        self.thread.start()
+        for _ in range(1200):
+            if self.server.started:
+                break
+            time.sleep(0.05)
+        assert self.server.started, "the explorer server did not start"
+
+    def request(self, method: str, path: str, body: bytes | str | None = None, headers=None, timeout: float = 120):
+        conn = http.client.HTTPConnection("127.0.0.1", self.port, timeout=timeout)
+        try:
+            if isinstance(body, str):
+                body = body.encode("utf-8")
+            conn.request(method, path, body=body, headers=headers or {"Content-Type": "application/json"})
+            resp = conn.getresponse()
+            return resp.status, dict(resp.getheaders()), resp.read()
+        finally:
+            conn.close()
+
+    def post(self, path: str, payload) -> tuple[int, dict]:
+        status, _, data = self.request("POST", path, json.dumps(payload))
+        return status, json.loads(data)
+
+    def close(self):
+        self.server.should_exit = True
+        self.thread.join(30)
+        self.sock.close()
+
+
+@pytest.fixture(scope="module")
+def live(paper):
+    srv = LiveServer(paper, bound_seconds=0.05)
+    yield srv
+    srv.close()
+
+
+def base_body(paper, **extra):
+    return {"client": "t", "edit": 0, "name": "paper", "scenario": paper.to_dict(),
+            "overrides": {}, "scheme": "proposed", **extra}
+
+
+_EDIT = iter(range(1, 10 ** 9))
+
+
+def fresh(body: dict) -> dict:
+    """A copy of ``body`` with a new (larger) edit id, so it is never stale."""
+    b = copy.deepcopy(body)
+    b["edit"] = next(_EDIT) * 1000
+    return b
+
+
+# --------------------------------------------------------------------------- #
+# Service functions
+# --------------------------------------------------------------------------- #
+@pytest.mark.parametrize("overrides, cli_args", [
+    ({"mission.duration_s": 41.3}, ["--duration", "41.3"]),
+    ({"mission.duration_s": -5}, ["--duration", "-5"]),
+    ({"nodes.eavesdropper_mode": "sometimes"}, None),
+    ({"mission.average_power_dbm": 40}, None),
+    ({"mission.slot_s": "abc"}, None),
+])
+def test_bad_controls_get_the_cli_message(paper, overrides, cli_args):
+    with pytest.raises(ScenarioError) as err:
+        service.parse_request(base_body(paper, overrides=overrides))
+    message = str(err.value)
+    assert "\n" not in message and message.split(":")[0] == next(iter(overrides))
+    with pytest.raises(ScenarioError) as lib:  # the library (and so the CLI) says exactly the same
+        paper.with_overrides(overrides)
+    assert str(lib.value) == message
+    if cli_args:
+        proc = run_cli("mobile", "paper", "--no-bound", *cli_args)
+        assert proc.returncode == 2 and proc.stderr.strip() == f"error: {message}"
+
+
+def test_solve_payload_is_solve_mobile(paper):
+    out = service.solve_payload(service.parse_request(base_body(paper)))
+    assert out["status"] == "ok"
+    for scheme in service.SCHEMES:
+        ref = solve_mobile(paper, scheme=scheme, fixed_altitude_m=service.FIXED_ALTITUDE_M)
+        assert out["rates"][scheme] == ref.average_secrecy_rate_bps_hz
+    ref = solve_mobile(paper).to_dict()
+    assert out["plan"]["average_secrecy_rate_bps_hz"] == ref["average_secrecy_rate_bps_hz"]
+    assert np.array_equal(out["plan"]["trajectory_m"], ref["trajectory_m"])
+    assert set(out["plan"]) == set(ref)
+
+
+def test_infeasible_duration_names_the_shortest(paper):
+    out = service.solve_payload(service.parse_request(base_body(paper, overrides={"mission.duration_s": 20})))
+    assert out["status"] == "infeasible" and "plan" not in out
+    assert out["shortest_feasible_s"] == 40.5
+    proc = run_cli("mobile", "paper", "--no-bound", "--duration", "20")
+    assert proc.returncode == 2 and proc.stderr.strip() == f"error: {out['message']}"
+
+
+def test_heatmap_payload(paper):
+    req = service.parse_request(base_body(paper, extent=[-500.0, 500.0, -200.0, 800.0], cells=40))
+    out = service.heatmap_payload(req)
+    rate = np.array(out["rate_bps_hz"])
+    assert rate.shape == (len(out["y_m"]), len(out["x_m"])) == (41, 41)
+    assert np.all(rate >= 0) and out["rate_max_bps_hz"] == pytest.approx(rate.max(), abs=1e-5)
+    st = solve_static(paper)
+    assert out["static"]["secrecy_rate_bps_hz"] == st.secrecy_rate_bps_hz
+    assert out["static"]["position_m"] == pytest.approx(list(st.position_m))
+    assert rate.max() <= st.secrecy_rate_bps_hz + 1e-4  # the optimum is the best location
+
+
+def test_request_limits(paper):
+    with pytest.raises(ScenarioError, match="mission.slot_s: 4000 slots is too many"):
+        service.parse_request(base_body(paper, overrides={"mission.slot_s": 0.0125}))
+    with pytest.raises(ScenarioError, match="^cells:"):
+        service.parse_request(base_body(paper, cells=5000))
+    with pytest.raises(ScenarioError, match="^extent:"):
+        service.parse_request(base_body(paper, extent=[1, 0, 0, 1]))
+    with pytest.raises(ScenarioError, match="^bogus: unknown request field"):
+        service.parse_request(base_body(paper, bogus=1))
+    with pytest.raises(ScenarioError, match="^mission.max_speed_mps: not an explorer control"):
+        service.parse_request(base_body(paper, overrides={"mission.max_speed_mps": 3}))
+
+
+# --------------------------------------------------------------------------- #
+# Endpoints
+# --------------------------------------------------------------------------- #
+def test_page_and_static_files(live):
+    status, headers, html = live.request("GET", "/")
+    assert status == 200 and b"/static/app.js" in html and headers["content-type"].startswith("text/html")
+    for path in ("/static/app.js", "/static/style.css"):
+        status, _, data = live.request("GET", path)
+        assert status == 200 and len(data) > 100
+    assert b"http://" not in live.request("GET", "/static/app.js")[2].replace(b"http://www.w3.org/2000/svg", b"")
+
+
+def test_initial_and_solve(live, paper):
+    status, _, data = live.request("GET", "/api/initial")
+    init = json.loads(data)
+    assert status == 200 and Scenario.from_dict(init["scenario"], name=init["name"]) == paper
+    status, out = live.post("/api/solve", fresh(base_body(paper)))
+    assert status == 200 and out["status"] == "ok"
+    assert out["plan"]["average_secrecy_rate_bps_hz"] == solve_mobile(paper).average_secrecy_rate_bps_hz
+
+
+def test_bad_input_is_400_with_the_one_line(live, paper):
+    status, out = live.post("/api/solve", fresh(base_body(paper, overrides={"mission.duration_s": 41.3})))
+    assert status == 400
+    assert out == {"error": "mission.duration_s: 41.3 s is not a multiple of mission.slot_s = 0.5 s; use e.g. 41 or 41.5"}
+    status, _, data = live.request("POST", "/api/solve", b"{not json")
+    assert status == 400 and json.loads(data)["error"].startswith("request body is not valid JSON")
+    status, _, data = live.request("POST", "/api/solve", b"x" * (service_limit() + 10))
+    assert status == 413
+
+
+def service_limit() -> int:
+    from uav_secrecy.explore.server import MAX_BODY_BYTES
+
+    return MAX_BODY_BYTES
+
+
+def test_stale_edits_are_skipped(live, paper):
+    body = base_body(paper, client="stale-test")
+    body["edit"] = 50
+    assert live.post("/api/solve", body)[1]["status"] == "ok"
+    body["edit"] = 49
+    for path in ("/api/solve", "/api/heatmap", "/api/bound"):
+        status, out = live.post(path, body)
+        assert status == 200 and out == {"edit": 49, "status": "stale"}
+
+
+def test_heatmap_and_bound_endpoints(live, paper):
+    status, out = live.post("/api/heatmap", fresh(base_body(paper, cells=20)))
+    assert status == 200 and np.array(out["rate_bps_hz"]).ndim == 2
+    status, out = live.post("/api/bound", fresh(base_body(paper)))
+    assert status == 200 and out["status"] == "ok"
+    assert out["upper_bound_bps_hz"] >= out["plan_rate_bps_hz"] * (1 - 1e-9)
+    assert out["plan_rate_bps_hz"] == solve_mobile(paper).average_secrecy_rate_bps_hz
+
+
+def test_downloads(live, paper, tmp_path):
+    body = base_body(paper, overrides={"mission.duration_s": 45, "nodes.eavesdropper_mode": "colluding"})
+    state = urllib.parse.quote(json.dumps(body))
+    status, headers, data = live.request("GET", f"/api/scenario.toml?state={state}")
+    assert status == 200 and 'filename="paper.toml"' in headers["content-disposition"]
+    path = tmp_path / "paper.toml"
+    path.write_bytes(data)
+    loaded = load_scenario(path)
+    assert loaded.to_dict() == paper.with_overrides({"mission.duration_s": 45, "nodes.eavesdropper_mode": "colluding"}).to_dict()
+    assert run_cli("show", str(path)).returncode == 0
+    status, _, data = live.request("GET", f"/api/plan.json?state={state}")
+    ref = solve_mobile(loaded).to_dict()
+    got, want = json.loads(data), json.loads(json.dumps(ref))
+    assert status == 200 and set(got) == set(want)
+    assert {k: v for k, v in got.items() if not k.endswith("time_s")} == \
+        {k: v for k, v in want.items() if not k.endswith("time_s")}  # all but the timings
+    for which in ("plan", "map"):
+        status, headers, png = live.request("POST", "/api/figure.png", json.dumps({**body, "which": which}))
+        assert status == 200 and headers["content-type"] == "image/png" and png[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+# --------------------------------------------------------------------------- #
+# The certificate worker: cancelling ends the process
+# --------------------------------------------------------------------------- #
+def test_bound_runner_cancel_ends_the_running_job(paper):
+    from uav_secrecy.explore.bound_worker import BoundRunner
+
+    runner = BoundRunner()
+    try:
+        job = {"scenario_dict": paper.to_dict(), "name": "paper", "scheme": "proposed", "edit": 1}
+        quick = runner.run({**job, "seconds": 0.05})
+        assert quick["status"] == "ok" and quick["edit"] == 1
+        result: dict = {}
+        worker = threading.Thread(target=lambda: result.setdefault("r", runner.run({**job, "edit": 2, "seconds": 600})))
+        worker.start()
+        old = runner._proc
+        for _ in range(600):  # wait until the job is in the worker
+            if runner._busy_token is not None:
+                break
+            time.sleep(0.05)
+        time.sleep(0.5)
+        runner.cancel()
+        worker.join(60)
+        assert not worker.is_alive() and result["r"] is None
+        assert not old.is_alive() and runner._proc is not old
+        again = runner.run({**job, "edit": 3, "seconds": 0.05})  # the fresh worker answers
+        assert again["status"] == "ok" and again["edit"] == 3
+    finally:
+        runner.close()
+
+
+# --------------------------------------------------------------------------- #
+# The command
+# --------------------------------------------------------------------------- #
+def test_command_bad_input_is_one_line(tmp_path, capsys):
+    busy = socket.socket()
+    busy.bind(("127.0.0.1", 0))
+    busy.listen(1)
+    port = busy.getsockname()[1]
+    try:
+        cases = [
+            (["explore", "paper", "--port", str(port), "--no-browser"], f"error: --port: port {port} on 127.0.0.1 is already in use"),
+            (["explore", "paper", "--host", "no.such.host.invalid", "--no-browser"], "error: --host: cannot resolve"),
+            (["explore", "nosuchpreset", "--no-browser"], "error: unknown preset or missing file 'nosuchpreset'"),
+            (["explore", "paper", "--port", "70000"], "error: Invalid value for '--port'"),
+        ]
+        no_mission = tmp_path / "static_only.toml"
+        no_mission.write_text(load_scenario("paper").to_toml().split("[mission]")[0])
+        cases.append((["explore", str(no_mission), "--no-browser"], "error: mission: the scenario has no [mission] table"))
+        for argv, expected in cases:
+            assert cli_main(argv) == 2, argv
+            err = capsys.readouterr().err
+            assert err.startswith(expected) and err.count("\n") == 1, err
+    finally:
+        busy.close()
+
+
+def test_help_does_not_import_the_web_framework():
+    code = ("import sys; from uav_secrecy.cli import main; main(['--help']) if False else None; "
+            "import uav_secrecy.cli; print('starlette' in sys.modules or 'uvicorn' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
+    proc = run_cli("explore", "--help")
+    assert proc.returncode == 0 and "--no-browser" in proc.stdout and "--port" in proc.stdout
+
+
+# --------------------------------------------------------------------------- #
+# Fuzz: random and malformed payloads to every endpoint
+# --------------------------------------------------------------------------- #
+ENDPOINTS = ["/api/solve", "/api/heatmap", "/api/bound", "/api/scenario.toml", "/api/plan.json", "/api/figure.png"]
+json_values = st.recursive(
+    st.none() | st.booleans() | st.integers(-10 ** 20, 10 ** 20) | st.floats(allow_nan=False) | st.text(max_size=20),
+    lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=12), inner, max_size=4),
+    max_leaves=12)
+
+
+def _leaf_paths(obj, prefix=()):
+    if isinstance(obj, dict):
+        for k, v in obj.items():
+            yield from _leaf_paths(v, prefix + (k,))
+    elif isinstance(obj, list) and obj:
+        for i, v in enumerate(obj):
+            yield from _leaf_paths(v, prefix + (i,))
+    yield prefix
+
+
+@st.composite
+def mutated_bodies(draw, template):
+    body = copy.deepcopy(template)
+    paths = [p for p in _leaf_paths(body) if p]
+    for _ in range(draw(st.integers(1, 3))):
+        path = draw(st.sampled_from(paths))
+        parent = body
+        try:
+            for key in path[:-1]:
+                parent = parent[key]
+            if draw(st.booleans()) and isinstance(parent, dict):
+                parent.pop(path[-1], None)
+            else:
+                parent[path[-1]] = draw(json_values)
+        except (KeyError, IndexError, TypeError):
+            pass
+    return body
+
+
+def check_response(status: int, headers: dict, data: bytes) -> None:
+    assert status in (200, 400, 404, 405, 413), (status, data[:300])
+    assert b"Traceback" not in data and b'File "' not in data
+    if status != 200 and headers.get("content-type", "").startswith("application/json"):
+        err = json.loads(data)["error"]
+        assert isinstance(err, str) and "\n" not in err and len(err) <= 300
+
+
+def still_serving(live, paper) -> None:
+    status, out = live.post("/api/solve", fresh(base_body(paper, client="fuzz-check")))
+    assert status == 200 and out["status"] == "ok"
+
+
+FUZZ = settings(max_examples=40, deadline=None, derandomize=True,
+                suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+
+
+@FUZZ
+@given(path=st.sampled_from(ENDPOINTS), raw=st.binary(max_size=200))
+def test_fuzz_raw_bytes(live, paper, path, raw):
+    check_response(*live.request("POST", path, raw))
+    still_serving(live, paper)
+
+
+@FUZZ
+@given(path=st.sampled_from(ENDPOINTS), value=json_values)
+def test_fuzz_random_json(live, paper, path, value):
+    check_response(*live.request("POST", path, json.dumps(value)))
+    check_response(*live.request("GET", f"{path}?state={urllib.parse.quote(json.dumps(value))}"))
+    still_serving(live, paper)
+
+
+@settings(max_examples=80, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@given(data=st.data())
+def test_fuzz_mutated_requests(live, paper, data):
+    path = data.draw(st.sampled_from(ENDPOINTS[:3] + ENDPOINTS[3:5]))
+    body = data.draw(mutated_bodies(base_body(paper, client="fuzz", extent=[-600.0, 600.0, -300.0, 900.0], cells=20)))
+    if isinstance(body, dict) and body.get("client") == "fuzz":
+        body["client"] = f"fuzz{next(_EDIT)}"  # a new page each time: never skipped as stale
+    check_response(*live.request("POST", path, json.dumps(body)))
+    still_serving(live, paper)
+
+
+def test_fuzz_http_level_garbage_and_recovery(live, paper):
+    check_response(*live.request("GET", "/api/plan.json"))                       # no state
+    check_response(*live.request("GET", "/api/plan.json?state=%ZZ%00"))          # bad escapes
+    check_response(*live.request("GET", "/api/solve"))                           # wrong method
+    check_response(*live.request("POST", "/api/nothing", b"{}"))                 # unknown path
+    check_response(*live.request("POST", "/api/solve", b'{"scenario": NaN}'))   # non-JSON constant
+    check_response(*live.request("POST", "/api/solve", b"[" * 100000))          # deep nesting
+    check_response(*live.request("POST", "/api/solve", b"{}", headers={"Content-Length": "abc"}))
+    with socket.create_connection(("127.0.0.1", live.port), timeout=10) as s:  # a broken HTTP request
+        s.sendall(b"\x00\xff garbage\r\n\r\n")
+        s.recv(1000)
+    with socket.create_connection(("127.0.0.1", live.port), timeout=10) as s:  # a client that gives up
+        s.sendall(b"POST /api/solve HTTP/1.1\r\nHost: x\r\nContent-Length: 5000\r\n\r\n{\"scen")
+    still_serving(live, paper)
