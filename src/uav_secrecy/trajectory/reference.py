@@ -41,8 +41,8 @@ from dataclasses import dataclass
 import cvxpy as cp
 import numpy as np
 
-from ..initial import restore_feasibility
 from . import SCAStep, TrajectoryProblem
+from .feasibility import restore_feasibility
 
 __all__ = ["Linearisation", "linearise", "sca_step", "surrogate_slot_values", "surrogate_value"]
 
@@ -194,7 +194,7 @@ def sca_step(problem: TrajectoryProblem, trajectory: np.ndarray, power_w: np.nda
     ------
     SCAStep
         The surrogate's maximiser, cleaned of solver-level constraint violations by
-        :func:`uav_secrecy.initial.restore_feasibility` (altitude set exactly in the 2D scheme), and
+        :func:`uav_secrecy.trajectory.feasibility.restore_feasibility` (altitude set exactly in the 2D scheme), and
         the surrogate value there (bps/Hz, a lower bound of the true objective). On solver failure or a
         non-finite result: ``success=False`` and the input trajectory.
     """
