@@ -22,12 +22,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from .scenario import EAVESDROPPER_MODES, Scenario
+from .gains import LoSGainModel, squared_distances
+from .scenario import Scenario
+from .validation import check_choice
+from .vocabulary import EAVESDROPPER_MODES
 
 __all__ = [
     "channel_gain",
     "eavesdropper_gain",
     "eavesdropper_snr",
+    "gain_model",
     "legitimate_gain",
     "receiver_snr",
     "secrecy_rate",
@@ -39,37 +43,26 @@ __all__ = [
 _LN2 = np.log(2.0)
 
 
-def squared_distances(positions: np.ndarray, nodes: np.ndarray) -> np.ndarray:
-    """``||q - w||^2 + z^2`` for every position and node.
-
-    Input: positions ``(..., 3)`` m, nodes ``(M, 2)`` m. Output: ``(..., M)`` m^2.
-    """
-    positions = np.asarray(positions, dtype=float)
-    nodes = np.asarray(nodes, dtype=float).reshape(-1, 2)
-    dx = positions[..., None, 0] - nodes[:, 0]
-    dy = positions[..., None, 1] - nodes[:, 1]
-    return dx * dx + dy * dy + positions[..., None, 2] ** 2
-
-
 def channel_gain(positions: np.ndarray, nodes: np.ndarray, alpha: float, snr_per_watt_at_1m: float) -> np.ndarray:
     """Channel power-to-noise ratio per watt, eqs. (1)-(2): ``rho / (||q-w||^2 + z^2)^(alpha/2)``.
 
-    Output shape ``(..., M)``, unit 1/W.
+    The model is :class:`uav_secrecy.gains.LoSGainModel`. Output shape ``(..., M)``, unit 1/W.
     """
-    return snr_per_watt_at_1m * squared_distances(positions, nodes) ** (-0.5 * alpha)
+    return LoSGainModel(alpha, snr_per_watt_at_1m).gain(positions, nodes)
+
+
+def gain_model(scenario: Scenario) -> LoSGainModel:
+    """The scenario's per-node gain model in metres (``rho = snr_per_watt_at_1m``)."""
+    return LoSGainModel(scenario.channel.path_loss_exponent, scenario.channel.snr_per_watt_at_1m)
 
 
 def _resolve_mode(scenario: Scenario, mode: str | None) -> str:
-    mode = scenario.nodes.eavesdropper_mode if mode is None else mode
-    if mode not in EAVESDROPPER_MODES:
-        raise ValueError(f"eavesdropper mode {mode!r} unknown; use 'non-colluding' or 'colluding'")
-    return mode
+    return check_choice("mode", scenario.nodes.eavesdropper_mode if mode is None else mode, EAVESDROPPER_MODES)
 
 
 def legitimate_gain(scenario: Scenario, positions: np.ndarray) -> np.ndarray:
     """CoMP/MRC gain at the GRs, ``a = sum_k g_bk`` (eq. (8) per watt). Output ``(...)``."""
-    ch = scenario.channel
-    return channel_gain(positions, scenario.nodes.receivers, ch.path_loss_exponent, ch.snr_per_watt_at_1m).sum(axis=-1)
+    return gain_model(scenario).gain(positions, scenario.nodes.receivers).sum(axis=-1)
 
 
 def eavesdropper_gain(scenario: Scenario, positions: np.ndarray, mode: str | None = None) -> np.ndarray:
@@ -81,8 +74,7 @@ def eavesdropper_gain(scenario: Scenario, positions: np.ndarray, mode: str | Non
     positions = np.asarray(positions, dtype=float)
     if scenario.nodes.num_eavesdroppers == 0:
         return np.zeros(positions.shape[:-1])
-    ch = scenario.channel
-    g = channel_gain(positions, scenario.nodes.eavesdroppers, ch.path_loss_exponent, ch.snr_per_watt_at_1m)
+    g = gain_model(scenario).gain(positions, scenario.nodes.eavesdroppers)
     return g.max(axis=-1) if mode == "non-colluding" else g.sum(axis=-1)
 
 

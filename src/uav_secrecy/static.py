@@ -73,7 +73,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from .channel import legitimate_gain, secrecy_rate, squared_distances
+from .channel import gain_model, legitimate_gain, secrecy_rate, squared_distances
 from .plotting import draw_nodes
 from .results import ResultBase, save_figure
 from .scenario import Scenario, ScenarioError, dbm_to_watt, load_scenario
@@ -160,19 +160,15 @@ class _Kernel:
             # equal exponents: the strongest eavesdropper is the horizontally nearest one for every z
             he = he.min(axis=1, keepdims=True)
         self.he = he
-        self.c = 0.5 * scenario.channel.path_loss_exponent
-        self.prho = power_w * scenario.channel.snr_per_watt_at_1m
+        self.model = gain_model(scenario)
+        self.power_w = power_w
         self.zmin = float(scenario.uav.altitude_min_m)
         self.zmax = float(scenario.uav.altitude_max_m)
 
     def _snr(self, u: np.ndarray) -> np.ndarray:
-        # G = P rho u^(-alpha/2): the channel model of uav_secrecy.channel.channel_gain times P,
-        # written on squared distances so the horizontal part is computed once per location.
-        if self.c == 1.0:
-            return self.prho / u
-        if self.c == 2.0:
-            return self.prho / (u * u)
-        return self.prho * np.power(u, -self.c)
+        # G = P rho u^(-alpha/2) (uav_secrecy.gains), on squared distances so that the horizontal part is
+        # computed once per location
+        return self.model.gain_from_squared_distance(u, self.power_w)
 
     def terms(self, h: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(sum G, sum G/u) for squared horizontal distances h (..., M) and s = z^2 (...)."""
@@ -440,7 +436,7 @@ def _snr_benchmark_location(scenario: Scenario, tol_m: float, counter: _Counter)
     zmin = scenario.uav.altitude_min_m
     c = 0.5 * scenario.channel.path_loss_exponent
     k = w.shape[0]
-    norm = k * scenario.channel.snr_per_watt_at_1m * zmin ** (-2 * c)
+    norm = k * float(gain_model(scenario).gain_from_squared_distance(np.float64(zmin * zmin)))  # K g(d=0, z_min)
 
     def f(q: np.ndarray) -> np.ndarray:
         counter.n += q.shape[0]
@@ -635,9 +631,8 @@ def _rate_cell_bound(scenario: Scenario, power_w: float, mode: str) -> Callable[
       is maximal at ``z = z_min`` and ``d = clip(z_min / sqrt(alpha + 1), d_near, d_far)``. This never
       exceeds the global constant ``alpha / (z_min ln 2)`` of the module docstring by more than rounding.
     """
-    c = 0.5 * scenario.channel.path_loss_exponent
-    alpha = 2.0 * c
-    rp = power_w * scenario.channel.snr_per_watt_at_1m
+    model = gain_model(scenario)
+    alpha = model.alpha
     zmin, zmax = scenario.uav.altitude_min_m, scenario.uav.altitude_max_m
     w = scenario.nodes.receivers
     e = scenario.nodes.eavesdroppers
@@ -650,17 +645,17 @@ def _rate_cell_bound(scenario: Scenario, power_w: float, mode: str) -> Callable[
         near2 = np.maximum(ax_ - half, 0.0) ** 2 + np.maximum(ay_ - half, 0.0) ** 2
         far2 = (ax_ + half) ** 2 + (ay_ + half) ** 2
         dg = np.clip(d_peak, np.sqrt(near2), np.sqrt(far2))
-        grad_max = alpha * rp * dg * (dg * dg + zmin ** 2) ** (-c - 1.0)
-        return near2, far2, grad_max
+        grad_max = model.max_horizontal_gradient(dg, zmin, power_w)
+        g_lo, g_hi = model.box_gain_range(near2, far2, zmin, zmax, power_w)
+        return g_lo, g_hi, grad_max
 
     def upper(centers: np.ndarray, vals: np.ndarray, half: float) -> np.ndarray:
-        n2, f2, gb = geom(centers, w, half)
-        a_max = (rp * (n2 + zmin ** 2) ** (-c)).sum(axis=1)
-        a_min = (rp * (f2 + zmax ** 2) ** (-c)).sum(axis=1)
+        a_lo, a_hi, gb = geom(centers, w, half)
+        a_max = a_hi.sum(axis=1)
+        a_min = a_lo.sum(axis=1)
         lip = gb.sum(axis=1) / (1.0 + a_min)
         if e.shape[0]:
-            n2e, f2e, ge = geom(centers, e, half)
-            g_min = rp * (f2e + zmax ** 2) ** (-c)
+            g_min, _, ge = geom(centers, e, half)
             if mode == "non-colluding":
                 b_min = g_min.max(axis=1)
                 lip = lip + (ge / (1.0 + g_min)).max(axis=1)

@@ -15,7 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..channel import channel_gain, secrecy_rate_from_gains
+from ..channel import secrecy_rate_from_gains
+from ..gains import LoSGainModel
 from ..scenario import Scenario, ScenarioError
 
 __all__ = ["LENGTH_UNIT_M", "SCAStep", "TrajectoryProblem"]
@@ -87,12 +88,18 @@ class TrajectoryProblem:
         )
 
     # -- model in scaled units --------------------------------------------- #
+    @property
+    def gain_model(self) -> LoSGainModel:
+        """The per-node gain model in scaled units (:mod:`uav_secrecy.gains`)."""
+        return LoSGainModel(self.alpha, self.rho)
+
     def gains(self, trajectory: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(a, b)`` per slot: legitimate gain sum_k g_bk and eavesdropping gain (max or sum), 1/W."""
-        a = channel_gain(trajectory, self.receivers, self.alpha, self.rho).sum(axis=-1)
+        model = self.gain_model
+        a = model.gain(trajectory, self.receivers).sum(axis=-1)
         if self.eavesdroppers.shape[0] == 0:
             return a, np.zeros_like(a)
-        g = channel_gain(trajectory, self.eavesdroppers, self.alpha, self.rho)
+        g = model.gain(trajectory, self.eavesdroppers)
         b = g.max(axis=-1) if self.mode == "non-colluding" else g.sum(axis=-1)
         return a, b
 

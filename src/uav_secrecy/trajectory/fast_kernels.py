@@ -26,6 +26,8 @@ import math
 import numpy as np
 from numba import njit
 
+from ..gains import gain_from_sq, path_loss, path_loss_grad_scale, sq_distance
+
 BW = 5  # half-bandwidth of the Newton matrix with the (x, y, z, e) per-slot interleaving
 SFLOOR = 10.0  # initial multipliers: s0 >= SFLOOR ||grad f0|| / ||barrier gradient|| (tuned: 8-15 iterations)
 
@@ -54,17 +56,14 @@ def linearise(Xc, p, rho, alpha, Wr, We, noncolluding, act, apw, lc, A0, Ec, G):
         # current rate R-bar (the power step's a_n, b_n)
         s = 0.0
         for k in range(K):
-            dx = x - Wr[k, 0]
-            dy = y - Wr[k, 1]
-            D = dx * dx + dy * dy + z * z
-            s += a / D ** beta
+            s += gain_from_sq(a, sq_distance(x - Wr[k, 0], y - Wr[k, 1], z), beta)
         b = 0.0
         for j in range(J):
             dx = x - We[j, 0]
             dy = y - We[j, 1]
-            D = dx * dx + dy * dy + z * z
-            Ec[n, j] = D ** beta
-            sc = alpha * D ** (beta - 1.0)
+            D = sq_distance(dx, dy, z)
+            Ec[n, j] = path_loss(D, beta)
+            sc = path_loss_grad_scale(D, beta)
             G[n, j, 0] = sc * dx
             G[n, j, 1] = sc * dy
             G[n, j, 2] = sc * z
@@ -80,9 +79,7 @@ def linearise(Xc, p, rho, alpha, Wr, We, noncolluding, act, apw, lc, A0, Ec, G):
             nact += 1
             A0[n] = math.log1p(s)
             for k in range(K):
-                dx = x - Wr[k, 0]
-                dy = y - Wr[k, 1]
-                zeta = (dx * dx + dy * dy + z * z) ** beta
+                zeta = path_loss(sq_distance(x - Wr[k, 0], y - Wr[k, 1], z), beta)
                 c = a / (zeta * zeta) / (1.0 + s)
                 lc[n, k] = c
                 A0[n] += c * zeta
@@ -109,9 +106,7 @@ def surrogate_sum(X, Xc, act, apw, lc, A0, Ec, G, Wr, beta, noncolluding):
         z = X[n, 2]
         r = A0[n]
         for k in range(K):
-            dx = x - Wr[k, 0]
-            dy = y - Wr[k, 1]
-            r -= lc[n, k] * (dx * dx + dy * dy + z * z) ** beta
+            r -= lc[n, k] * path_loss(sq_distance(x - Wr[k, 0], y - Wr[k, 1], z), beta)
         if J > 0:
             a = apw[n]
             emin = np.inf
@@ -391,7 +386,7 @@ def _obj_slot(n, X, Xc, apw, lc, Ec, G, Wr, beta, emode, want_hess, g, h):
         v0 = x - Wr[k, 0]
         v1 = y - Wr[k, 1]
         v2 = z
-        D = v0 * v0 + v1 * v1 + v2 * v2
+        D = sq_distance(v0, v1, v2)
         c = lc[n, k]
         Db1 = 1.0 if quad else D ** (beta - 1.0)
         val += c * Db1 * D

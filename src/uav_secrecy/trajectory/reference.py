@@ -73,23 +73,20 @@ def linearise(problem: TrajectoryProblem, point: np.ndarray, power_w: np.ndarray
     a, b = problem.gains(point)
     rbar = (np.log1p(a * p) - np.log1p(b * p)) / _LN2
     idx = np.nonzero((p > 0) & (rbar > 0))[0]
-    alpha = problem.alpha
+    model = problem.gain_model
     pt = point[idx]
     c = problem.rho * p[idx]
     # legitimate: zeta_k^m = D_k^(alpha/2)
-    rec3 = np.column_stack([problem.receivers, np.zeros(len(problem.receivers))])
-    dk = ((pt[:, None, :] - rec3[None, :, :]) ** 2).sum(axis=-1)          # (A, K)
-    zeta_m = dk ** (alpha / 2)
+    zeta_m = model.path_loss(model.squared_distance(pt, problem.receivers))   # (A, K)
     s_m = (c[:, None] / zeta_m).sum(axis=1)
     coef = c[:, None] / zeta_m ** 2 / (_LN2 * (1.0 + s_m[:, None]))
     legit_const = np.log1p(s_m) / _LN2 + (coef * zeta_m).sum(axis=1)
     # eavesdroppers: tangent plane of D_j^(alpha/2)
     eve3 = np.column_stack([problem.eavesdroppers, np.zeros(len(problem.eavesdroppers))])
     diff = pt[:, None, :] - eve3[None, :, :]                                # (A, J, 3)
-    dj = (diff ** 2).sum(axis=-1)                                           # (A, J)
-    scale = alpha * dj ** ((alpha - 2) / 2)
-    grad = scale[..., None] * diff                                          # (A, J, 3)
-    const = dj ** (alpha / 2) - (grad * pt[:, None, :]).sum(axis=-1)
+    dj = model.squared_distance(pt, problem.eavesdroppers)                  # (A, J)
+    grad = model.path_loss_grad_scale(dj)[..., None] * diff                 # (A, J, 3)
+    const = model.path_loss(dj) - (grad * pt[:, None, :]).sum(axis=-1)
     return Linearisation(idx, np.log(c), legit_const, coef, grad, const)
 
 
@@ -105,9 +102,8 @@ def surrogate_slot_values(problem: TrajectoryProblem, point: np.ndarray, power_w
     out = np.zeros(problem.num_slots)
     if lin.idx.size == 0:
         return out
-    alpha = problem.alpha
-    rec3 = np.column_stack([problem.receivers, np.zeros(len(problem.receivers))])
-    zeta = (((x[:, None, :] - rec3[None, :, :]) ** 2).sum(axis=-1)) ** (alpha / 2)
+    model = problem.gain_model
+    zeta = model.path_loss(model.squared_distance(x, problem.receivers))
     legit = lin.legit_const - (lin.legit_coef * zeta).sum(axis=1)
     if problem.eavesdroppers.shape[0] == 0:
         out[lin.idx] = legit
