@@ -264,6 +264,7 @@ def test_bound_runner_cancel_ends_the_running_job(paper):
         runner.cancel()
         worker.join(60)
         assert not worker.is_alive() and result["r"] is None
+        old.join(30)
         assert not old.is_alive() and runner._proc is not old
         again = runner.run({**job, "edit": 3, "seconds": 0.05})  # the fresh worker answers
         assert again["status"] == "ok" and again["edit"] == 3

@@ -12,6 +12,8 @@ import os
 import threading
 from typing import Any
 
+RESPAWN_DELAY_S = 1.0  # after a cancel, start the next worker this much later
+
 
 def _worker_main(conn) -> None:  # pragma: no cover - runs in the child process
     try:
@@ -64,25 +66,40 @@ class BoundRunner:
         self._proc, self._conn = proc, parent
 
     def _kill(self) -> None:
+        """End the worker without waiting for it (the server's event loop must not block)."""
         proc, conn = self._proc, self._conn
         self._proc = self._conn = None
         if conn is not None:
             conn.close()
         if proc is not None and proc.is_alive():
             proc.terminate()
+            threading.Thread(target=self._reap, args=(proc,), daemon=True).start()
+
+    @staticmethod
+    def _reap(proc) -> None:
+        proc.join(5)
+        if proc.is_alive():
+            proc.kill()
             proc.join(5)
-            if proc.is_alive():
-                proc.kill()
-                proc.join(5)
+
+    def _respawn_later(self, delay_s: float) -> None:
+        def respawn() -> None:
+            with self._lock:
+                if self._proc is None and not self._closed:
+                    self._spawn()
+        timer = threading.Timer(delay_s, respawn)
+        timer.daemon = True
+        timer.start()
 
     def cancel(self) -> None:
-        """End the running job, if any (its :meth:`run` returns None), and get a fresh worker ready."""
+        """End the running job, if any (its :meth:`run` returns None). A fresh worker starts a moment
+        later, so its start-up does not compete with the solve that caused the cancel."""
         with self._lock:
             if self._busy_token is None or self._closed:
                 return
             self._busy_token = None
             self._kill()
-            self._spawn()
+        self._respawn_later(RESPAWN_DELAY_S)
 
     def run(self, job: dict[str, Any]) -> dict[str, Any] | None:
         """Run ``bound_payload(**job)`` in the worker (blocking; call it from a thread). Returns the result,
@@ -93,6 +110,7 @@ class BoundRunner:
                 return None
             if self._busy_token is not None:  # a newer job supersedes the running one
                 self._kill()
+            if self._proc is None:
                 self._spawn()
             self._busy_token = token
             conn = self._conn

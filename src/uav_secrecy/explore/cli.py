@@ -87,5 +87,8 @@ def explore(scenario: str, port: int, host: str, no_browser: bool) -> None:
         threading.Thread(target=_open_when_ready, daemon=True).start()
     try:
         server.run(sockets=[sock])
+    except KeyboardInterrupt:  # Ctrl+C is how a server is stopped: not an error
+        pass
     finally:
         sock.close()
+    click.echo("explorer stopped")

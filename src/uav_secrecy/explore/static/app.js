@@ -12,6 +12,7 @@ const E = {
   edit: 0,
   editTime: {},          // edit id -> performance.now() when the edit happened
   latency: [],           // [{edit, ms}] edit -> plan and numbers on screen
+  heatLatency: [],       // [{edit, ms}] edit -> heat map and quasi-stationary optimum on screen
   initial: null,
   name: "explorer",
   scenario: null,        // TOML schema (Scenario.to_dict())
@@ -83,8 +84,8 @@ function channel(path, wanted, onResult) {
   return function kick() {
     if (inflight || !wanted()) return;
     inflight = true;
-    const edit = E.edit, payload = body();
-    post(path, payload).then(res => onResult(edit, res, payload))
+    const edit = E.edit, payload = body(), sentAt = performance.now();
+    post(path, payload).then(res => onResult(edit, res, sentAt))
       .catch(err => { if (edit === E.edit) showNetError(err); })
       .finally(() => { inflight = false; if (E.edit !== edit) kick(); });
   };
@@ -94,7 +95,7 @@ function heatKeyNow() {
   return JSON.stringify([s.channel, s.nodes, s.uav, E.controls["nodes.eavesdropper_mode"], E.extent, E.cells]);
 }
 
-const kickSolve = channel("/api/solve", () => true, (edit, res) => {
+const kickSolve = channel("/api/solve", () => true, (edit, res, sentAt) => {
   if (edit !== E.edit || res.j.status === "stale") return;   // never show an older edit's answer
   if (!res.ok) {
     E.error = {edit, message: res.j.error || `HTTP ${res.status}`};
@@ -104,11 +105,15 @@ const kickSolve = channel("/api/solve", () => true, (edit, res) => {
     E.solve = res.j; E.solveEdit = edit;
   }
   render();
+  // the heat map runs after the plan: the plan (~20 ms of solving) never waits behind it
+  if (!E.error && heatKeyNow() !== E.heatKey) kickHeat(); else if (!E.error) { E.heatEdit = edit; markStale(); }
   if (E.solve && E.solve.status === "ok") {
-    const t0 = E.editTime[edit];
+    const t0 = E.editTime[edit], answered = performance.now(), server = E.solve.solve_ms;
     requestAnimationFrame(() => {
       if (t0 !== undefined) {
-        E.latency.push({edit, ms: performance.now() - t0});
+        // ms: edit -> on screen; queued: edit -> request sent; http: request -> answer; solve: in the server
+        E.latency.push({edit, ms: performance.now() - t0, queued_ms: sentAt - t0, http_ms: answered - sentAt,
+                        solve_ms: server});
         setStatus();
       }
     });
@@ -123,6 +128,8 @@ const kickHeat = channel("/api/heatmap", () => heatKeyNow() !== E.heatKey, (edit
   renderHeat();
   renderStatic();
   markStale();
+  const t0 = E.editTime[edit];
+  requestAnimationFrame(() => { if (t0 !== undefined) E.heatLatency.push({edit, ms: performance.now() - t0}); });
 });
 
 let boundTimer = null;
@@ -152,7 +159,6 @@ function edited() {
   markStale();
   updateDownloads();
   kickSolve();
-  if (heatKeyNow() !== E.heatKey) kickHeat(); else E.heatEdit = E.edit;
 }
 
 function showNetError(err) {
@@ -510,13 +516,20 @@ function updateDownloads() {
 }
 
 // ------------------------------------------------------------------ interaction
-let drag = null;
+let drag = null, lastDown = null;
 function onMapPointerDown(evt) {
   if (!E.scenario) return;
   const target = evt.target.closest ? evt.target.closest(".node") : null;
   const s = E.scenario;
   if (E.tool === "move" && target) {
-    drag = {kind: target.dataset.kind, index: Number(target.dataset.index), id: evt.pointerId};
+    const kind = target.dataset.kind, index = Number(target.dataset.index), now = performance.now();
+    if (lastDown && lastDown.kind === kind && lastDown.index === index && now - lastDown.t < 450) {
+      lastDown = null;                       // a double click removes the node
+      removeNode(kind, index);
+      return;
+    }
+    lastDown = {kind, index, t: now};
+    drag = {kind, index, id: evt.pointerId};
     target.classList.add("dragging");
     document.getElementById("map").setPointerCapture(evt.pointerId);
     evt.preventDefault();
@@ -545,6 +558,7 @@ function onPointerMove(evt) {
   if (!drag || evt.pointerId !== drag.id) return;
   const [x, y] = world(evt);
   const s = E.scenario;
+  lastDown = null;                           // a drag is not half of a double click
   if (drag.kind === "start" || drag.kind === "end") {
     const key = drag.kind === "start" ? "start_m" : "end_m";
     if (s.mission[key][0] === x && s.mission[key][1] === y) return;
@@ -597,10 +611,6 @@ function bindControls() {
   svg.addEventListener("pointermove", onPointerMove);
   svg.addEventListener("pointerup", onPointerUp);
   svg.addEventListener("pointercancel", onPointerUp);
-  svg.addEventListener("dblclick", (evt) => {
-    const t = evt.target.closest ? evt.target.closest(".node") : null;
-    if (t) removeNode(t.dataset.kind, Number(t.dataset.index));
-  });
 }
 
 function fitExtent() {

@@ -1,0 +1,231 @@
+"""The explorer in a real browser (issue #17): Playwright for Python driving Debian's Chromium against
+``uav-secrecy explore`` started as a user would (a subprocess on a free port).
+
+Checks the displayed average secrecy rate against ``solve_mobile``, drags an eavesdropper and checks the
+new optimum, adds and removes nodes, switches the mode, refuses an infeasible and an invalid duration
+with the CLI's messages, downloads the scenario TOML and reloads it with ``load_scenario``, waits for the
+certificate, and measures edit-to-screen latency. Artifacts (screenshot, latency JSON) go to
+``$UAV_SECRECY_TEST_ARTIFACTS`` or to ``explorer-artifacts/`` in pytest's temporary directory.
+
+Needs Chromium at /usr/bin/chromium (``apt-get update && apt-get install -y chromium``) and the
+``playwright`` Python package (in the ``test`` extra); without them the test is skipped, saying so.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import queue
+import re
+import shutil
+import signal
+import statistics
+import subprocess
+import threading
+from pathlib import Path
+
+import pytest
+
+from conftest import console_script, run_cli
+
+from uav_secrecy import load_scenario
+from uav_secrecy.mobile import solve_mobile
+from uav_secrecy.scenario import Scenario
+
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                 "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+INSTALL_HINT = ("install it with `apt-get update && apt-get install -y chromium` (as root) and "
+                "`pip install playwright` (in the test extra); .ci/run does both")
+WAIT_MS = 120_000  # generous: the machine may be busy; the test waits for events, never for a clock
+
+
+def _chromium_or_skip():
+    if not (os.path.exists(CHROMIUM) and os.access(CHROMIUM, os.X_OK)):
+        pytest.skip(f"browser test skipped: Chromium not found at {CHROMIUM}; {INSTALL_HINT}")
+    try:
+        from playwright.sync_api import sync_playwright  # noqa: F401
+    except ImportError:
+        pytest.skip(f"browser test skipped: the playwright package is missing; {INSTALL_HINT}")
+
+
+@pytest.fixture(scope="module")
+def artifacts(tmp_path_factory) -> Path:
+    path = Path(os.environ.get("UAV_SECRECY_TEST_ARTIFACTS") or tmp_path_factory.mktemp("explorer-artifacts"))
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+@pytest.fixture(scope="module")
+def explorer_url():
+    _chromium_or_skip()
+    env = dict(os.environ, MPLBACKEND="Agg", PYTHONUNBUFFERED="1")
+    proc = subprocess.Popen([*console_script(), "explore", "paper", "--port", "0", "--no-browser"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    lines: queue.Queue = queue.Queue()
+    threading.Thread(target=lambda: [lines.put(line) for line in proc.stdout], daemon=True).start()
+    try:
+        line = lines.get(timeout=120)
+    except queue.Empty:
+        proc.kill()
+        pytest.fail(f"uav-secrecy explore printed no URL; stderr: {proc.stderr.read()[:500]}")
+    match = re.search(r"(http://127\.0\.0\.1:\d+/)", line)
+    assert match, line
+    yield match.group(1)
+    proc.send_signal(signal.SIGINT)  # Ctrl+C: the server stops cleanly
+    try:
+        assert proc.wait(timeout=60) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+
+
+@pytest.fixture(scope="module")
+def page(explorer_url):
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        context = browser.new_context(viewport={"width": 1280, "height": 1000}, accept_downloads=True)
+        pg = context.new_page()
+        errors: list[str] = []
+        pg.on("pageerror", lambda exc: errors.append(str(exc)))
+        pg.goto(explorer_url)
+        yield pg
+        browser.close()
+    assert not errors, errors
+
+
+def settle(pg) -> int:
+    """Wait until the plan, the numbers and the heat map on screen belong to the newest edit."""
+    pg.wait_for_function("() => { const E = window.explorer; return E && E.edit > 0 && E.solveEdit === E.edit"
+                         " && E.heatKey !== null && E.heatEdit === E.edit; }", timeout=WAIT_MS)
+    return pg.evaluate("window.explorer.edit")
+
+
+def page_scenario(pg) -> Scenario:
+    state = pg.evaluate("({scenario: window.explorer.scenario, controls: window.explorer.controls})")
+    return Scenario.from_dict(state["scenario"]).with_overrides(state["controls"])
+
+
+def shown_rate(pg) -> float:
+    edit = pg.evaluate("window.explorer.edit")
+    assert pg.get_attribute("#avg-rate", "data-edit") == str(edit)
+    return float(pg.get_attribute("#avg-rate", "data-value"))
+
+
+def set_field(pg, selector: str, value: str) -> None:
+    pg.fill(selector, value)
+    pg.press(selector, "Enter")
+    # the invariant: right after an edit, the old plan is either replaced or marked as out of date
+    assert pg.evaluate("() => { const E = window.explorer; return E.solveEdit === E.edit ||"
+                       " document.getElementById('traj-layer').classList.contains('stale'); }")
+
+
+def drag_node(pg, selector: str, dx: float, dy: float, steps: int = 12) -> None:
+    box = pg.locator(selector).bounding_box()
+    x, y = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+    pg.mouse.move(x, y)
+    pg.mouse.down()
+    pg.mouse.move(x + dx, y + dy, steps=steps)
+    pg.mouse.up()
+
+
+def test_explorer_in_the_browser(page, artifacts, tmp_path):
+    pg = page
+    paper = load_scenario("paper")
+
+    # 1. the page shows solve_mobile's optimum on the preset
+    settle(pg)
+    ref = solve_mobile(paper)
+    assert shown_rate(pg) == ref.average_secrecy_rate_bps_hz
+    assert pg.inner_text("#avg-rate") == f"{ref.average_secrecy_rate_bps_hz:.4f}"
+    for scheme in ("2d", "fhf-adaptive", "fhf-constant"):
+        want = solve_mobile(paper, scheme=scheme).average_secrecy_rate_bps_hz
+        assert pg.inner_text(f'#rates td[data-scheme="{scheme}"]') == f"{want:.4f}"
+    assert pg.locator("#traj-layer line").count() == ref.slots + 1
+    pg.wait_for_selector("#bound[data-state=ok]", timeout=WAIT_MS)  # the certificate lands
+    assert re.search(r"within \d+\.\d\d %", pg.inner_text("#bound-text"))
+    pg.screenshot(path=str(artifacts / "explorer.png"), full_page=True)
+
+    # 2. drag an eavesdropper towards the receivers: the plan and the number move to the new optimum
+    before_traj = pg.evaluate("window.explorer.solve.plan.trajectory_m")
+    drag_node(pg, '.node.eavesdroppers[data-index="0"]', 30, -60)
+    settle(pg)
+    sc = page_scenario(pg)
+    moved = sc.nodes.eavesdroppers[0]
+    assert moved[1] > paper.nodes.eavesdroppers[0][1] + 20  # towards the receivers at y = 300 m
+    new = solve_mobile(sc)
+    assert shown_rate(pg) == new.average_secrecy_rate_bps_hz != ref.average_secrecy_rate_bps_hz
+    shown_traj = pg.evaluate("window.explorer.solve.plan.trajectory_m")
+    assert shown_traj == new.trajectory_m.tolist() != before_traj
+
+    # 3. add an eavesdropper with the tool, then remove it by double-click; switch the mode
+    pg.check('input[name="tool"][value="add-eavesdroppers"]')
+    box = pg.locator("#map").bounding_box()
+    pg.mouse.click(box["x"] + box["width"] * 0.75, box["y"] + box["height"] * 0.35)
+    settle(pg)
+    assert len(page_scenario(pg).nodes.eavesdroppers) == 3
+    assert shown_rate(pg) == solve_mobile(page_scenario(pg)).average_secrecy_rate_bps_hz
+    pg.check('input[name="tool"][value="move"]')
+    pg.dblclick('.node.eavesdroppers[data-index="2"]')
+    settle(pg)
+    assert len(page_scenario(pg).nodes.eavesdroppers) == 2
+    pg.select_option("#mode", "colluding")
+    settle(pg)
+    assert page_scenario(pg).nodes.eavesdropper_mode == "colluding"
+    assert shown_rate(pg) == solve_mobile(page_scenario(pg)).average_secrecy_rate_bps_hz
+
+    # 4. invalid and infeasible durations are refused with the CLI's one-line messages
+    cli = run_cli("mobile", "paper", "--no-bound", "--duration", "41.3")
+    set_field(pg, "#duration", "41.3")
+    pg.wait_for_selector("#message[data-kind=error]", timeout=WAIT_MS)
+    assert pg.inner_text("#message") == cli.stderr.strip()
+    assert pg.locator("#traj-layer line").count() == 0  # the old plan is not shown as current
+    cli = run_cli("mobile", "paper", "--no-bound", "--duration", "20")
+    set_field(pg, "#duration", "20")
+    pg.wait_for_selector("#message[data-kind=infeasible]", timeout=WAIT_MS)
+    assert pg.inner_text("#message").startswith(cli.stderr.strip())
+    assert "40.5 s" in pg.inner_text("#message") and pg.inner_text("#avg-rate") == "infeasible"
+    assert pg.locator("#traj-layer line").count() == 0  # no plan, the shortest feasible duration instead
+    pg.click("#use-shortest")
+    settle(pg)
+    assert page_scenario(pg).mission.duration_s == 40.5 and pg.input_value("#duration") == "40.5"
+    assert shown_rate(pg) == solve_mobile(page_scenario(pg)).average_secrecy_rate_bps_hz
+
+    # 5. download the scenario as TOML; it loads with load_scenario and the CLI
+    with pg.expect_download() as dl:
+        pg.click("#dl-toml")
+    path = tmp_path / "explorer.toml"
+    shutil.copyfile(dl.value.path(), path)
+    assert load_scenario(path).to_dict() == page_scenario(pg).to_dict()
+    assert run_cli("show", str(path)).returncode == 0
+    with pg.expect_download() as dl:
+        pg.click("#dl-plan")
+    plan = json.loads(Path(dl.value.path()).read_text())
+    assert plan["average_secrecy_rate_bps_hz"] == solve_mobile(page_scenario(pg)).average_secrecy_rate_bps_hz
+
+    # 6. latency: edit -> plan and numbers on screen, and edit -> heat map (recorded by the page)
+    edits = []
+    for k in range(6):
+        set_field(pg, "#duration", str(45 + k))
+        edits.append(settle(pg))
+        drag_node(pg, '.node.eavesdroppers[data-index="1"]', 6 if k % 2 else -6, 4, steps=1)
+        edits.append(settle(pg))
+    entries = {e["edit"]: e for e in pg.evaluate("window.explorer.latency")}
+    latency = {k: e["ms"] for k, e in entries.items()}
+    heat = {e["edit"]: e["ms"] for e in pg.evaluate("window.explorer.heatLatency")}
+    plan_ms = [latency[e] for e in edits if e in latency]
+    heat_ms = [heat[e] for e in edits if e in heat]
+    assert len(plan_ms) == len(edits) and len(heat_ms) >= 6
+    report = {"plan_ms": plan_ms, "heat_ms": heat_ms,
+              "plan_median_ms": statistics.median(plan_ms), "plan_max_ms": max(plan_ms),
+              "heat_median_ms": statistics.median(heat_ms), "heat_max_ms": max(heat_ms),
+              "plan_breakdown": [entries[e] for e in edits if e in entries]}
+    (artifacts / "latency.json").write_text(json.dumps(report, indent=2) + "\n")
+    print(f"\nexplorer latency (ms): {json.dumps({k: v for k, v in report.items() if k != 'plan_breakdown'})}"
+          f"\nartifacts: {artifacts}")
+    assert max(plan_ms) < WAIT_MS  # only a hang fails here; the numbers are reported, not judged
+    pg.wait_for_selector("#bound[data-state=ok]", timeout=WAIT_MS)
+    assert pg.get_attribute("#bound", "data-edit") == str(pg.evaluate("window.explorer.edit"))
+    pg.screenshot(path=str(artifacts / "explorer-after-edits.png"), full_page=True)
