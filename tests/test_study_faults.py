@@ -349,3 +349,40 @@ def test_main_cli_export_names_store(tmp_path):
                          text=True, cwd=tmp_path, env=sub_env(), timeout=120)
     assert res.returncode == 2
     assert res.stderr.startswith("error: STORE: store 'nosuch.sqlite' does not exist; "), res.stderr
+
+
+def test_port_that_accepts_but_is_not_a_scheduler_times_out(tmp_path):
+    """``Client(addr, timeout=...)`` waits forever for the handshake of a non-Dask server (dask/distributed#8071)."""
+    pytest.importorskip("distributed")
+    import socket
+    import threading
+
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen(16)
+    held: list[socket.socket] = []
+
+    def accept_and_hold() -> None:
+        while True:
+            try:
+                conn, _ = server.accept()
+            except OSError:
+                return
+            held.append(conn)  # never answers
+
+    threading.Thread(target=accept_and_hold, daemon=True).start()
+    address = f"tcp://127.0.0.1:{server.getsockname()[1]}"
+    spec = write_spec(tmp_path)
+    db = tmp_path / "q.sqlite"
+    try:
+        res = subprocess.run([*console_script(), "sweep", str(spec), "--store", str(db), "--dask", address,
+                              "--dask-timeout", "2"], capture_output=True, text=True, env=sub_env(), timeout=180)
+    finally:
+        server.close()
+        for conn in held:
+            conn.close()
+    assert res.returncode == 2, res.stderr
+    err = res.stderr.strip()
+    assert len(err.splitlines()) == 1 and f"cannot connect to the Dask scheduler at {address}" in err, err
+    assert "no Dask handshake within 2 s" in err, err
+    assert _store_files(db) == []

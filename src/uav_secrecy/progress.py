@@ -188,8 +188,17 @@ class ProgressReporter:
     def _write(self, line: str) -> None:
         stream = self._stream if self._stream is not None else sys.stderr
         try:
-            stream.write(line + "\n")
-            stream.flush()
+            if stream is sys.__stderr__ and stream is not None:
+                # the real stderr: one os.write, without taking the Python buffer's lock -- a process pool
+                # forking while this (ticker) thread held that lock would leave it locked in the workers
+                # (stderr is line-buffered: complete lines written by others are already out)
+                data = (line + "\n").encode(getattr(stream, "encoding", None) or "utf-8", errors="replace")
+                fd = stream.fileno()
+                while data:
+                    data = data[os.write(fd, data):]
+            else:
+                stream.write(line + "\n")
+                stream.flush()
         except (OSError, ValueError):  # closed pipe / stream: progress is never worth a crash
             return
         self._printed_done = self._done

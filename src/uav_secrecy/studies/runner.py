@@ -341,6 +341,46 @@ def _wait_for_workers(client: Any, timeout_s: float, where: str, close: Callable
                                       f"start workers with `dask worker {where}` (or raise --dask-timeout)") from None
 
 
+def _probe_scheduler(address: str, timeout_s: float) -> None:
+    """Open and close one Dask comm to ``address`` within ``timeout_s`` (tcp only), else a ScenarioError.
+
+    ``Client(address, timeout=...)`` does not time out when something that is not a Dask scheduler
+    accepts the connection and never answers (dask/distributed#8071, e.g. the dashboard port): the
+    handshake read waits forever. ``asyncio.wait_for`` bounds it; the probe runs in its own thread and
+    event loop so that it also works where a loop is already running (Jupyter).
+    """
+    import asyncio
+    import threading
+
+    from distributed.comm import connect
+
+    async def probe() -> None:
+        comm = await connect(address, timeout=timeout_s)
+        await comm.close()
+
+    outcome: dict[str, BaseException | None] = {}
+
+    def run() -> None:
+        try:
+            asyncio.run(asyncio.wait_for(probe(), timeout_s + 1.0))
+            outcome["error"] = None
+        except BaseException as exc:  # noqa: BLE001 - reported below
+            outcome["error"] = exc
+
+    thread = threading.Thread(target=run, name="dask-probe", daemon=True)
+    thread.start()
+    thread.join(timeout_s + 10.0)
+    exc = outcome.get("error", TimeoutError("no answer"))
+    if exc is None:
+        return
+    if "error" not in outcome or (isinstance(exc, (asyncio.TimeoutError, TimeoutError)) and not str(exc)):
+        why = f"no Dask handshake within {timeout_s:g} s, is it the scheduler's port and not the dashboard's?"
+    else:
+        why = " ".join(str(exc).split()) or type(exc).__name__
+    raise ScenarioError("--dask", f"cannot connect to the Dask scheduler at {address} ({why}); start one with "
+                                  "`dask scheduler` and `dask worker ADDRESS`, or check the address")
+
+
 def connect_dask(dask: Any, *, timeout_s: float = DASK_TIMEOUT_S) -> tuple[Any, Callable[[], None]]:
     """A distributed Client for ``dask`` (a Client, an address like tcp://host:8786, or 'local[:N]').
 
@@ -367,6 +407,8 @@ def connect_dask(dask: Any, *, timeout_s: float = DASK_TIMEOUT_S) -> tuple[Any, 
 
         _wait_for_workers(client, timeout_s, cluster.scheduler_address, close)
         return client, close
+    if target.startswith("tcp://"):
+        _probe_scheduler(target, timeout_s)
     try:
         client = Client(target, timeout=f"{timeout_s:g}s")
     except (OSError, TimeoutError) as exc:
