@@ -57,6 +57,7 @@ import time
 import numpy as np
 
 from . import SCAStep, TrajectoryProblem
+from . import fast_ipm as _ipm
 from . import fast_kernels as _k
 
 __all__ = ["sca_step", "surrogate_value", "warmup", "TOL_GAP", "TOL_DUAL"]
@@ -242,14 +243,14 @@ def sca_step(problem: TrajectoryProblem, trajectory: np.ndarray, power_w: np.nda
     if not found:
         return _fail(Xc, cur, "no strictly feasible start near the current point (is it feasible?)", t0)
     nact = d.nact
-    X, status, iters, gap, lam = _k.ipm(X0, Xc, d.act, d.apw, d.lc, d.Ec, d.G, d.Wr, d.beta, d.emode, start, end,
+    X, status, iters, gap, lam = _ipm.ipm(X0, Xc, d.act, d.apw, d.lc, d.Ec, d.G, d.Wr, d.beta, d.emode, start, end,
                                    V, Vu, Vd, zmin, zmax, opt_xy, opt_z, frozen, TOL_GAP * nact, TOL_DUAL,
                                    _MAXIT, _TRACE, lam0, _WSCALE)
     new = np.ascontiguousarray(X[:, :3])
     if problem.fixed_altitude is not None:
         new[:, 2] = float(problem.fixed_altitude)
     val = d.value(new)
-    viol = _k.max_violation(new, start, end, V, Vu, Vd, zmin, zmax, problem.fixed_altitude is None)
+    viol = _ipm.max_violation(new, start, end, V, Vu, Vd, zmin, zmax, problem.fixed_altitude is None)
     msgs = {0: "converged", 1: "iteration limit", 2: "line search stalled", 3: "Newton matrix not positive definite",
             4: "infeasible start"}
     info = f"fast IPM: {msgs.get(status, status)} after {iters} iterations (gap {gap / (N * _LN2):.1e} bps/Hz)"
