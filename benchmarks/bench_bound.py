@@ -6,7 +6,7 @@ then the count at or below 1.5 %, the largest gap, the median and the longest ti
 Usage: .venv/bin/python benchmarks/bench_bound.py [--time-limit 30] [--out docs/bound_table.md]
 
 Each row is one ``upper_bound(load_scenario("paper"), mode, T, time_limit_s=...)`` call (default tolerance
-0.01, polish on), run one after the other so that each bound has the machine to itself.
+0.01, polished by `mobile.ao_polisher`), run one after the other so that each bound has the machine to itself.
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ from pathlib import Path
 
 from uav_secrecy import load_scenario
 from uav_secrecy.bounds import upper_bound
+from uav_secrecy.mobile import ao_polisher
 
 DURATIONS = (40.5, 41, 42, 45, 50, 60, 70, 80, 90, 100)
 
@@ -33,7 +34,9 @@ def main() -> None:
     t_all = time.perf_counter()
     for mode in ("non-colluding", "colluding"):
         for T in DURATIONS:
-            r = upper_bound(load_scenario("paper"), mode=mode, duration_s=T, time_limit_s=args.time_limit)
+            sc = load_scenario("paper")
+            r = upper_bound(sc, mode=mode, duration_s=T, time_limit_s=args.time_limit,
+                            polish=ao_polisher(sc, duration_s=T))
             last = r.levels[-1]
             work += sum(lv.get("work", 0.0) for lv in r.levels)
             seconds += sum(lv["time_s"] for lv in r.levels if "work" in lv)

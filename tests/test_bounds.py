@@ -21,6 +21,7 @@ from uav_secrecy.bounds import (BoundResult, _dilate, _dilate_par, _offsets, _wi
                                 upper_bound)
 from uav_secrecy.global_init import global_initial_trajectory
 from uav_secrecy.initial import fly_hover_fly, shortest_feasible_duration, straight_line
+from uav_secrecy.scenario import ScenarioError
 from uav_secrecy.trajectory import LENGTH_UNIT_M, TrajectoryProblem
 
 L = LENGTH_UNIT_M
@@ -446,3 +447,82 @@ def test_global_init_is_feasible_and_not_worse_than_fhf_on_preset(paper):
     pr2 = TrajectoryProblem.from_scenario(sc, fixed_altitude_m=200.0)
     x2 = global_initial_trajectory(pr2, time_limit_s=2.0)
     assert pr2.is_feasible(x2) and np.allclose(x2[:, 2], 2.0)
+
+
+def test_polish_is_injected_called_once_and_its_infeasible_result_ignored(paper):
+    """``polish`` gets the bound's problem and a feasible scaled plan; an infeasible answer changes nothing."""
+    sc = paper.with_overrides({"mission.duration_s": 41.0})
+    calls = []
+
+    def bad(problem, traj):
+        calls.append((problem.num_slots, traj.shape, problem.is_feasible(traj)))
+        return traj + 10.0   # 1 km off: infeasible
+
+    r = upper_bound(sc, tolerance=0.05, work_limit=3e7, polish=bad)
+    assert calls == [(82, (82, 3), True)]
+    ref = upper_bound(sc, tolerance=0.05, work_limit=3e7, polish=lambda problem, traj: None)
+    assert (r.upper_bound_bps_hz, r.plan_rate_bps_hz, r.multiplier) == \
+        (ref.upper_bound_bps_hz, ref.plan_rate_bps_hz, ref.multiplier)
+    # no polishing at all (None and the old False) is the same call
+    off = upper_bound(sc, tolerance=0.05, work_limit=3e7, polish=None)
+    off_false = upper_bound(sc, tolerance=0.05, work_limit=3e7, polish=False)
+    assert off.upper_bound_bps_hz == off_false.upper_bound_bps_hz
+    assert [lv["bound_bps_hz"] for lv in off.levels] == [lv["bound_bps_hz"] for lv in off_false.levels]
+    # given plans: the polisher is not used
+    calls.clear()
+    upper_bound(sc, tolerance=0.05, work_limit=3e7, polish=bad, plans=[r.plan_trajectory_m])
+    assert calls == []
+    for wrong in (True, "ao", 1):
+        with pytest.raises(ScenarioError, match="polish"):
+            upper_bound(sc, polish=wrong)
+
+
+def test_ao_polisher_gives_a_feasible_plan_and_checks_the_duration(paper):
+    from uav_secrecy.mobile import ao_polisher
+
+    sc = paper.with_overrides({"mission.duration_s": 41.0})
+    pr = TrajectoryProblem.from_scenario(sc)
+    x0 = fly_hover_fly(pr)
+    out = ao_polisher(paper, duration_s=41.0, max_iterations=5)(pr, x0)
+    assert out is not None and out.shape == x0.shape and pr.is_feasible(out)
+    assert plan_rate(pr, out)[0] >= plan_rate(pr, x0)[0] - 1e-9
+    with pytest.raises(ScenarioError, match="duration_s"):
+        ao_polisher(paper, duration_s=50.0)(pr, x0)
+    pr2 = TrajectoryProblem.from_scenario(sc, fixed_altitude_m=200.0)
+    out2 = ao_polisher(sc, "2d", 200.0, max_iterations=5)(pr2, fly_hover_fly(pr2))
+    assert out2 is not None and np.allclose(out2[:, 2], 2.0)
+
+
+def test_bound_result_status_and_message(paper):
+    sc = paper.with_overrides({"mission.duration_s": 41.0})
+    done = upper_bound(sc, tolerance=1.0, work_limit=3e7)
+    assert done.status == 0 and done.success and done.gap <= 1.0
+    assert done.message.startswith("tolerance reached") and "\n" not in done.message
+    short = upper_bound(sc, tolerance=1e-6, work_limit=2e6)
+    assert short.status == 1 and not short.success and short.gap > 1e-6
+    assert "work budget" in short.message and f"{short.gap:.2%}" in short.message
+    assert "stopped" in short.levels[-1]
+    d = short.to_dict()
+    assert d["status"] == 1 and d["message"] == short.message
+    assert {"upper_bound_bps_hz", "plan_rate_bps_hz", "gap", "levels", "chain_steps", "tolerance_statement"} <= set(d)
+    # the per-level records keep their keys and order; 'work' on every level that predicted a refinement
+    keys = ["level", "cell_m", "cell_height_m", "boxes", "window_cells", "bound_bps_hz", "dp_bound_bps_hz",
+            "dp_path_value", "chain_path_value", "chain_steps", "chain_bound_bps_hz", "plan_bps_hz", "gap",
+            "time_s", "t_rew", "t_dp", "t_chain"]
+    for lv in done.levels[:-1]:
+        assert list(lv) == keys + ["work"]
+    assert list(done.levels[-1]) == keys
+    assert list(short.levels[-1]) == keys + ["work", "stopped"]
+    pr = TrajectoryProblem.from_scenario(sc)
+    res = dual_dp(pr, plan_rate(pr, fly_hover_fly(pr))[2], [fly_hover_fly(pr)], tolerance=0.0, max_levels=2)
+    assert res.status == 1 and "level limit (2 levels)" in res.message and len(res.levels) == 2
+
+
+def test_bounds_does_not_import_the_solvers_above_it():
+    import subprocess
+    import sys
+
+    code = ("import sys, uav_secrecy.bounds, uav_secrecy.global_init; "
+            "print(sorted(m for m in ('uav_secrecy.mobile', 'cvxpy') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"

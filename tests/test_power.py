@@ -8,8 +8,11 @@ import warnings
 import cvxpy as cp
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from uav_secrecy.power import PowerAllocation, constant_power, optimal_power, power_for_multiplier
+from uav_secrecy.bounds import phi
+from uav_secrecy.power import PowerAllocation, constant_power, optimal_power, power_for_multiplier, slot_power
 
 LN2 = math.log(2.0)
 
@@ -138,3 +141,31 @@ def test_extreme_gain_ranges_are_stable():
     assert np.all(np.isfinite(p)) and p.mean() <= 1.0 + 1e-12
     ref = cvxpy_power(a, b, 1.0, 4.0)
     assert objective(a, b, p) >= objective(a, b, ref) - 1e-9
+
+
+@settings(max_examples=200, deadline=None)
+@given(a=st.floats(0.0, 1e6), b=st.floats(0.0, 1e6), nu=st.floats(-1.0, 100.0), peak=st.floats(0.0, 10.0))
+def test_slot_power_is_eq28_and_the_vectorised_form_is_the_same_kernel(a, b, nu, peak):
+    """One implementation of eq. (28): the scalar kernel, the vectorised form and the certificate's phi agree."""
+    p = slot_power(a, b, nu, peak)
+    assert 0.0 <= p <= peak
+    assert power_for_multiplier(np.array([a]), np.array([b]), nu, peak)[0] == p
+    if a <= b or peak == 0.0:
+        assert p == 0.0
+    elif nu <= 0.0:
+        assert p == peak
+    else:
+        # p maximises log2(1+ap) - log2(1+bp) - nu p over [0, peak] (concave in p): no grid point does better
+        f = lambda q: (np.log1p(a * q) - np.log1p(b * q)) / LN2 - nu * q  # noqa: E731
+        grid = np.linspace(0.0, peak, 201)
+        assert f(p) >= f(grid).max() - 1e-9 * (1.0 + abs(f(grid).max()))
+        assert phi(a, b, nu, peak) == pytest.approx(max(f(p), 0.0), rel=1e-12, abs=1e-15)
+
+
+def test_power_allocation_success_is_status_zero():
+    active = optimal_power(np.array([4.0, 2.0, 0.5]), np.array([1.0, 0.5, 1.0]), 1.0, 4.0)
+    footnote = optimal_power(np.array([4.0, 0.5]), np.array([1.0, 1.0]), 1.0, 1.5)
+    useless = optimal_power(np.array([1.0]), np.array([2.0]), 1.0, 2.0)
+    assert [r.status for r in (active, footnote, useless)] == [0, 1, 2]
+    assert [r.success for r in (active, footnote, useless)] == [True, False, False]
+    assert power_for_multiplier(np.array([[4.0, 1.0]]), np.array([1.0]), 0.05, 3.0).shape == (1, 2)

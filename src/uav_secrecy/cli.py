@@ -165,9 +165,11 @@ def bound(scenario: str, scheme: str, eavesdroppers: str | None, duration: float
     """Certified upper bound on the average secrecy rate of the mobile problem (and the best plan found)."""
     sc = load_scenario(scenario)
     from .bounds import upper_bound
+    from .mobile import ao_polisher
 
     result = upper_bound(sc, mode=eavesdroppers, duration_s=duration, scheme=scheme, fixed_altitude_m=altitude_m,
-                         tolerance=tolerance, time_limit_s=time_limit)
+                         tolerance=tolerance, time_limit_s=time_limit,
+                         polish=ao_polisher(sc, scheme, altitude_m, duration))
     if as_json:
         _echo_json(result.to_dict())
         return

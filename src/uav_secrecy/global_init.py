@@ -27,6 +27,7 @@ import time
 import numpy as np
 
 from .bounds import dual_dp, plan_rate
+from .initial import check_feasibility, fly_hover_fly
 from .scenario import Scenario, load_scenario
 from .trajectory import TrajectoryProblem
 
@@ -53,8 +54,6 @@ def global_initial_trajectory(target: TrajectoryProblem | Scenario | str, mode: 
     ------
     ``(N, 3)`` trajectory satisfying every constraint of ``problem`` (slots 1..N, scaled).
     """
-    from .initial import check_feasibility, fly_hover_fly
-
     if isinstance(target, TrajectoryProblem):
         problem = target
     else:

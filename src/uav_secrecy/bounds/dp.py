@@ -1,0 +1,524 @@
+"""Coarse-to-fine dual dynamic programme at a fixed multiplier (``dual_dp``).
+
+One refinement *level* (:class:`Level`) is a box window per slot with an ``active`` mask. At each level:
+rewards (upper bounds of ``phi_nu`` per box), the one-step box DP (forward and backward passes), optionally
+the chain relaxation (:class:`ChainChoice`), the maximiser path projected to a feasible plan
+(:class:`~uav_secrecy.bounds.incumbents.Incumbents`), then exact pruning below the best Lagrangian value
+and a refinement that the :class:`Budget` predicts to fit. Each level's figures are a :class:`LevelStats`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+import numpy as np
+
+from ..scenario import ScenarioError
+from ..trajectory import LENGTH_UNIT_M, TrajectoryProblem
+from .chains import chain_bound
+from .geometry import (_offsets, _widths, _windows_from_bounds, altitude_box_base, altitude_intervals,
+                       altitude_moves, altitude_windows, disc_bboxes, lens_bboxes)
+from .incumbents import Incumbents
+from .kernels import box_rewards, dp_pass, gather, slot_masks, slot_masks_and_rewards, union_mask
+from .projection import project
+
+__all__ = ["Budget", "ChainChoice", "DualDPResult", "Grid", "Level", "LevelStats", "dual_dp"]
+
+#: largest level (window cells) ``dual_dp`` refines to by default: about 30 bytes per cell, so 4.5 GB
+MAX_CELLS = 150_000_000
+#: weight of the altitude box when choosing what to refine (``dual_dp``): altitude moves are exact, so the
+#: altitude box only blurs the rewards while the horizontal box also relaxes every move; favour horizontal
+Z_WEIGHT = 0.25
+#: chain lengths tried by the chain relaxation (``chain_bound``) on cheap levels; the tightest is kept
+CHAIN_CANDIDATES = (4, 8, 16, 32)
+CHAIN_SELECT_CELLS = 3_000_000   # levels with at most this many window cells re-select the chain length
+CHAIN_COST = 1.0                 # predicted cost of the chain pass relative to the one-step DP (two passes)
+CHAIN_PRUNE = False              # prune with the chains' through values too (a second pass; prunes little)
+CHAIN_MIN_GAIN = 0.1             # below this share of the one-step gap the chains are dropped (see dual_dp)
+
+
+@dataclass(frozen=True)
+class Grid:
+    """Kernel-ready data of one dual DP: the problem's arrays, exact per-slot reachable sets and grid origin."""
+
+    problem: TrajectoryProblem
+    nu: float
+    start: np.ndarray
+    end: np.ndarray
+    recv: np.ndarray
+    eav: np.ndarray
+    colluding: bool
+    pmax: float
+    zlo: np.ndarray      # exact altitude interval per slot
+    zhi: np.ndarray
+    lens: np.ndarray     # (N, 4) horizontal reachable bounding boxes
+    fixed: bool          # one altitude (2D scheme or a zero-height window)
+    gx0: float
+    gy0: float
+    gz0: float
+
+    @classmethod
+    def build(cls, problem: TrajectoryProblem, nu: float) -> "Grid":
+        zlo, zhi = altitude_intervals(problem)
+        if np.any(zlo > zhi + 1e-12):
+            raise ScenarioError("mission.duration_s", "the altitude limits cannot connect start and end")
+        lo_x, _, lo_y, _ = disc_bboxes(problem)
+        return cls(problem=problem, nu=float(nu), start=np.ascontiguousarray(problem.start, dtype=float),
+                   end=np.ascontiguousarray(problem.end, dtype=float),
+                   recv=np.ascontiguousarray(problem.receivers, dtype=float),
+                   eav=np.ascontiguousarray(problem.eavesdroppers, dtype=float).reshape(-1, 2),
+                   colluding=problem.mode == "colluding", pmax=float(problem.peak_power_w), zlo=zlo, zhi=zhi,
+                   lens=lens_bboxes(problem),
+                   fixed=problem.fixed_altitude is not None or problem.z_max - problem.z_min <= 1e-12,
+                   gx0=float(lo_x.min()), gy0=float(lo_y.min()),
+                   gz0=float(problem.fixed_altitude) if problem.fixed_altitude is not None else float(problem.z_min))
+
+    @property
+    def n_slots(self) -> int:
+        return self.problem.num_slots
+
+    def moves(self, h: float, hz: float) -> tuple[np.ndarray, int, int]:
+        """One-step move rule on boxes ``h x hz``: horizontal widths ``W`` and altitude box moves up/down."""
+        pr = self.problem
+        W = _widths(pr.max_step / h)
+        if self.fixed:
+            return W, 0, 0
+        return W, altitude_moves(pr.max_climb, hz), altitude_moves(pr.max_descent, hz)
+
+
+@dataclass
+class Level:
+    """One refinement level: boxes ``h x h x hz``; ``win`` ``(N, 6)`` windows, ``offs`` ``(N+1,)`` offsets,
+    ``active`` flat mask of the boxes still in play."""
+
+    h: float
+    hz: float
+    win: np.ndarray      # (N, 6) int64
+    offs: np.ndarray     # (N + 1,) int64
+    active: np.ndarray   # flat bool
+
+    @classmethod
+    def first(cls, grid: Grid, base_cells: int) -> "Level":
+        """Coarsest level: ``base_cells`` boxes across the largest extent, the commensurate altitude boxes."""
+        pr = grid.problem
+        lo_x, hi_x, lo_y, hi_y = disc_bboxes(pr)
+        extent = max(float(hi_x.max() - grid.gx0), float(hi_y.max() - grid.gy0), 1e-6)
+        h = extent / base_cells
+        if grid.fixed:
+            hz, nzg = 0.0, 1
+        else:
+            hz = altitude_box_base(pr.max_climb, pr.max_descent, pr.z_max - pr.z_min, h)
+            nzg = max(1, int(math.ceil((pr.z_max - pr.z_min) / hz - 1e-9)))
+        k0, k1 = altitude_windows(grid.zlo, grid.zhi, grid.gz0, hz, nzg, grid.fixed)
+        win = _windows_from_bounds(lo_x, hi_x, lo_y, hi_y, k0, k1, grid.gx0, grid.gy0, h)
+        offs = _offsets(win)
+        return cls(h, hz, win, offs, np.ones(int(offs[-1]), dtype=bool))
+
+    @property
+    def total(self) -> int:
+        return int(self.offs[-1])
+
+    def box_centre(self, grid: Grid, s: int, idx: int) -> tuple[float, float, float]:
+        """Centre (scaled) of cell ``idx`` of slot ``s``'s window."""
+        ix0, iy0, iz0, nx, ny, nz = self.win[s]
+        kk, rem = divmod(idx, ny * nx)
+        jj, ii = divmod(rem, nx)
+        z = grid.gz0 if grid.fixed else grid.gz0 + (iz0 + kk + 0.5) * self.hz
+        return grid.gx0 + (ix0 + ii + 0.5) * self.h, grid.gy0 + (iy0 + jj + 0.5) * self.h, z
+
+    def crop(self, keep: np.ndarray) -> list[tuple[int, int, int, np.ndarray]]:
+        """Per slot the bounding sub-window of the ``keep`` cells: ``(ix0, iy0, iz0, mask (nz, ny, nx))``."""
+        subs = []
+        for s in range(self.win.shape[0]):
+            o0, o1 = int(self.offs[s]), int(self.offs[s + 1])
+            ix0, iy0, iz0, nx, ny, nz = self.win[s]
+            m = keep[o0:o1].reshape(nz, ny, nx)
+            if not m.any():  # cannot happen (the incumbent path survives); keep the window
+                m = self.active[o0:o1].reshape(nz, ny, nx)
+            ks, js, is_ = np.nonzero(m)
+            k_a, k_b = ks.min(), ks.max() + 1
+            j_a, j_b = js.min(), js.max() + 1
+            i_a, i_b = is_.min(), is_.max() + 1
+            subs.append((ix0 + i_a, iy0 + j_a, iz0 + k_a, m[k_a:k_b, j_a:j_b, i_a:i_b]))
+        return subs
+
+    def refined(self, subs: list[tuple[int, int, int, np.ndarray]], fac_xy: int, fac_z: int,
+                fixed: bool) -> "Level":
+        """The next level: every kept box split ``fac_xy`` times horizontally, ``fac_z`` times in altitude."""
+        new_win = np.zeros_like(self.win)
+        masks = []
+        for s, (gx, gy, gz, sub) in enumerate(subs):
+            sub = np.repeat(np.repeat(np.repeat(sub, fac_z, axis=0), fac_xy, axis=1), fac_xy, axis=2)
+            new_win[s] = [fac_xy * gx, fac_xy * gy, fac_z * gz, sub.shape[2], sub.shape[1], sub.shape[0]]
+            masks.append(sub.ravel())
+        return Level(self.h / fac_xy, self.hz / fac_z if not fixed else 0.0, new_win, _offsets(new_win),
+                     np.concatenate(masks))
+
+
+@dataclass
+class LevelStats:
+    """Figures of one level; :meth:`as_dict` gives the ``DualDPResult.levels`` / ``BoundResult.levels`` dict
+    (``work`` only on levels that went on to predict a refinement, ``stopped`` on the level that the budget
+    stopped)."""
+
+    level: int
+    cell_m: float
+    cell_height_m: float
+    boxes: int
+    window_cells: int
+    bound_bps_hz: float
+    dp_bound_bps_hz: float
+    dp_path_value: float
+    chain_path_value: float | None
+    chain_steps: int | None
+    chain_bound_bps_hz: float | None
+    plan_bps_hz: float
+    gap: float
+    time_s: float
+    t_rew: float
+    t_dp: float
+    t_chain: float
+    work: float | None = None
+    stopped: str | None = None
+
+    def as_dict(self) -> dict[str, Any]:
+        out = dict(self.__dict__)
+        for key in ("work", "stopped"):
+            if out[key] is None:
+                del out[key]
+        return out
+
+
+class ChainChoice:
+    """State of the chain relaxation across levels: whether it is still used, its length ``k`` (chosen as
+    the tightest of :data:`CHAIN_CANDIDATES` on levels of at most :data:`CHAIN_SELECT_CELLS` cells, kept on
+    larger ones) and its last value."""
+
+    def __init__(self, n_slots: int, enabled: bool) -> None:
+        # candidates k with at least two slots per chain
+        self.candidates = [kc for kc in CHAIN_CANDIDATES if 2 * kc <= n_slots] if enabled else []
+        self.use = bool(self.candidates)
+        self.k: int | None = None
+        self.value = math.inf
+
+    def evaluate(self, grid: Grid, level: Level, rew: np.ndarray) -> np.ndarray | None:
+        """Chain bound of this level (sets :attr:`value`, :attr:`k`); per-box through values with CHAIN_PRUNE."""
+        pr = grid.problem
+        kw = dict(step=pr.max_step, h=level.h, hz=level.hz, climb=pr.max_climb, descent=pr.max_descent,
+                  fixed=grid.fixed)
+        args = (level.win, level.offs, level.active, rew)
+        tried: dict[int, float] = {}
+        if self.k is None or level.total <= CHAIN_SELECT_CELLS:
+            # pick the chain length on cheap levels (the tightest of the candidates), keep it afterwards
+            tried = {kc: chain_bound(*args, kc, **kw)[0] for kc in self.candidates}
+            self.k = min(tried, key=tried.__getitem__)
+        if self.k in tried and not CHAIN_PRUNE:
+            self.value = tried[self.k]
+            return None
+        self.value, thr = chain_bound(*args, self.k, **kw, through=CHAIN_PRUNE)
+        return thr
+
+    def review(self, level: Level, vstep: float, dp1_value: float, lagrangian: float) -> None:
+        """On boxes no larger than a step, a chain relaxation that gains under CHAIN_MIN_GAIN of the one-step
+        gap is not worth its cost (missions that mostly hover): drop it for the finer levels."""
+        if level.h <= vstep and self.value > dp1_value - CHAIN_MIN_GAIN * max(dp1_value - lagrangian, 0.0):
+            self.use = False
+
+
+@dataclass
+class Budget:
+    """Time / work budget of the refinement and the cost model that predicts the next level.
+
+    A level of ``cells`` window cells with move widths ``W`` and altitude moves ``du``, ``dd`` costs about
+    ``cells * (3 len(W) + du + dd + 1)`` cell operations for the one-step DP, times ``1 + CHAIN_COST`` with
+    chains. With ``work_limit`` the predicted operations are summed and compared with it (deterministic);
+    otherwise the predicted time (per-operation rates measured on the level just done) must fit in
+    ``time_limit_s`` with a 1.3 safety factor (the first refinement is always allowed).
+    """
+
+    t0: float
+    time_limit_s: float
+    work_limit: float | None
+    max_cells: int
+    work_done: float = 0.0
+
+    def charge(self, cells: int, n_widths: int, du: int, dd: int, chained: bool) -> float:
+        """Add the cost of a finished level; returns it."""
+        cost = self.base_cost(cells, n_widths, du + dd) * (1.0 + (CHAIN_COST if chained else 0.0))
+        self.work_done += cost
+        return cost
+
+    @staticmethod
+    def base_cost(cells: int, n_widths: int, z_moves: int) -> int:
+        return cells * (3 * n_widths + z_moves + 1)
+
+    def choose(self, lev: int, options: list[tuple[int, int]], cells: list[int], n_widths: list[int],
+               z_moves: list[int], rate: float, chain_rate: float, chains: bool) -> tuple[int | None, str, str]:
+        """First option (index) predicted to fit, or None with why none does (the level's ``stopped`` text)
+        and which limit stopped it (for :attr:`DualDPResult.message`)."""
+        elapsed = time.perf_counter() - self.t0
+        msgs = []
+        by_budget = False
+        for i, (fxy, fz) in enumerate(options):
+            base_next = self.base_cost(cells[i], n_widths[i], z_moves[i])
+            cost_next = base_next * (1.0 + (CHAIN_COST if chains else 0.0))
+            t_next = base_next * (rate + (CHAIN_COST * chain_rate if chains else 0.0))
+            if self.work_limit is not None:
+                over = self.work_done + cost_next > self.work_limit
+            else:
+                over = lev > 0 and elapsed + 1.3 * t_next > self.time_limit_s
+            if cells[i] > self.max_cells or over:
+                by_budget = by_budget or over
+                msgs.append(f"next level x{fxy}/z{fz}: {cells[i]} cells, predicted {t_next:.1f} s")
+                continue
+            return i, "", ""
+        if self.work_limit is not None:
+            limit = f"work {self.work_done:.3g} of {self.work_limit:.3g}"
+            name = f"work budget ({self.work_done:.3g} of {self.work_limit:.3g} cell operations)"
+        else:
+            limit = f"elapsed {elapsed:.1f} s, limit {self.time_limit_s:g} s"
+            name = f"time limit ({elapsed:.1f} s elapsed of {self.time_limit_s:g} s)"
+        if not by_budget:
+            name = f"cell limit ({self.max_cells} window cells)"
+        return None, "; ".join(msgs) + f" ({limit})", name
+
+
+@dataclass
+class DualDPResult:
+    """Raw outcome of :func:`dual_dp` (scaled units).
+
+    ``status`` (SciPy convention): 0 the requested tolerance was reached; 1 refinement stopped first, with a
+    valid bound, because the budget (time or work), the cell limit or ``max_levels`` ran out. ``message``
+    names what stopped it and the gap.
+    """
+
+    nu: float
+    dp_value: float             # max relaxed path value sum_n phi (>= max over feasible trajectories)
+    lagrangian_lower: float     # best Lagrangian value of a feasible plan at nu
+    path: np.ndarray            # (N, 3) box centres of the DP maximiser (scaled)
+    plan: np.ndarray            # best feasible plan (scaled)
+    plan_rate: float
+    plan_power_w: np.ndarray
+    plan_multiplier: float
+    levels: list[dict[str, Any]]
+    cell_m: float
+    cell_height_m: float
+    status: int = 0
+    message: str = ""
+
+    @property
+    def success(self) -> bool:
+        return self.status == 0
+
+    def bound(self, problem: TrajectoryProblem) -> float:
+        return max(self.dp_value, self.lagrangian_lower) / problem.num_slots + self.nu * problem.average_power_w
+
+
+def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] = (), *, tolerance: float = 0.01,
+            time_limit_s: float = 30.0, base_cells: int = 24, max_levels: int = 12,
+            max_cells: int | None = None, z_weight: float | None = None, verbose: bool = False,
+            work_limit: float | None = None, chains: bool = True) -> DualDPResult:
+    """Coarse-to-fine dual DP at a fixed multiplier ``nu`` (scaled units).
+
+    ``plans`` are feasible trajectories (scaled) used for pruning and as incumbents. Refinement stops
+    when ``(bound - best plan rate) / best plan rate <= tolerance``, when no refinement (preferred one,
+    else horizontal-only, else altitude-only) is predicted to fit the time limit and ``max_cells``, or
+    after ``max_levels`` levels. With ``work_limit`` (in predicted cell operations, see
+    ``WORK_PER_SECOND``) the budget is deterministic -- the same input gives the same bound on any
+    machine and under any load -- and ``time_limit_s`` is ignored. ``z_weight`` scales the altitude box
+    ratio when choosing what to refine (None: :data:`Z_WEIGHT`). ``chains`` adds the chain relaxation
+    (:func:`~uav_secrecy.bounds.chains.chain_bound`) to every level.
+    """
+    t0 = time.perf_counter()
+    grid = Grid.build(problem, nu)
+    level = Level.first(grid, base_cells)
+    incumbents = Incumbents(problem, nu)
+    for p in plans:
+        incumbents.consider(np.asarray(p, dtype=float))
+    chain = ChainChoice(problem.num_slots, chains)
+    budget = Budget(t0, time_limit_s, work_limit, MAX_CELLS if max_cells is None else max_cells)
+    z_weight = Z_WEIGHT if z_weight is None else z_weight
+    stats: list[LevelStats] = []
+    dp_value = math.inf
+    path = None
+    status, message = 1, f"level limit ({max_levels} levels) reached before any level"
+    for lev in range(max_levels):
+        tl = time.perf_counter()
+        out = _solve_level(grid, level, chain, incumbents.lagrangian)
+        dp_value = min(dp_value, out.value)   # every level is a valid bound; keep the best
+        path = _maximiser_path(grid, level, out.through)
+        incumbents.consider(project(problem, path))
+        stats.append(_level_stats(grid, lev, level, out, incumbents, dp_value, chain, time.perf_counter() - tl))
+        if verbose:
+            print(stats[-1].as_dict())
+        gap = stats[-1].gap
+        status, message = 0, f"tolerance reached: certified gap {gap:.2%} <= {tolerance:.2%}"
+        if gap <= tolerance:
+            break
+        status, message = 1, f"level limit ({max_levels} levels) reached at certified gap {gap:.2%}"
+        if lev == max_levels - 1:
+            break
+        nxt, limit = _refine(grid, level, out, incumbents, chain, budget, stats[-1], lev, z_weight)
+        if nxt is None:
+            message = f"{limit} ran out at certified gap {gap:.2%} > tolerance {tolerance:.2%}"
+            if verbose:
+                print(stats[-1].stopped)
+            break
+        level = nxt
+    return DualDPResult(nu=float(nu), dp_value=dp_value, lagrangian_lower=incumbents.lagrangian, path=path,
+                        plan=incumbents.plan, plan_rate=incumbents.rate, plan_power_w=incumbents.power_w,
+                        plan_multiplier=incumbents.multiplier, levels=[s.as_dict() for s in stats],
+                        cell_m=level.h * LENGTH_UNIT_M, cell_height_m=level.hz * LENGTH_UNIT_M,
+                        status=status, message=message)
+
+
+@dataclass
+class _LevelDP:
+    """What one level's dynamic programmes produced."""
+
+    rew: np.ndarray            # per-box reward bounds (flat)
+    through: np.ndarray        # best one-step path value through each box (-inf where inactive)
+    W: np.ndarray              # horizontal move widths
+    du: int                    # altitude box moves up / down per slot
+    dd: int
+    dp1_value: float           # one-step DP value
+    value: float               # min of the one-step and the chain values
+    chained: bool              # the chain relaxation ran on this level
+    chain_thr: np.ndarray | None
+    t_rew: float
+    t_dp: float
+    t_chain: float
+
+
+def _rewards(grid: Grid, level: Level) -> np.ndarray:
+    """Mask the boxes outside the exact per-slot reachable sets and bound ``phi_nu`` over every other box."""
+    pr = grid.problem
+    win, offs, active = level.win, level.offs, level.active
+    total = level.total
+    rew = np.empty(total)
+    slot_masks(win, offs, active, grid.gx0, grid.gy0, grid.gz0, level.h, level.hz, grid.fixed, grid.start,
+               grid.end, pr.max_step, grid.n_slots, grid.zlo, grid.zhi)
+    bx0, by0, bz0 = (int(v) for v in win[:, :3].min(axis=0))
+    bx1, by1, bz1 = (int(v) for v in (win[:, :3] + win[:, 3:]).max(axis=0))
+    bnx, bny, bnz = bx1 - bx0, by1 - by0, bz1 - bz0
+    # near the shortest duration most reachable sets are thin: clip boxes to them (per slot, slower)
+    lens = grid.lens
+    thin = bool(np.mean(np.minimum(lens[:, 1] - lens[:, 0], lens[:, 3] - lens[:, 2]) < 4 * level.h) > 0.5)
+    if not thin and bnx * bny * bnz <= max(4 * total, 1_000_000):
+        u = union_mask(win, offs, active, bx0, by0, bz0, bnx, bny, bnz)
+        vals = box_rewards(u, bx0, by0, bz0, bnx, bny, bnz, grid.gx0, grid.gy0, grid.gz0, level.h, level.hz,
+                           grid.fixed, float(pr.z_max), grid.recv, grid.eav, grid.colluding, pr.alpha, pr.rho,
+                           grid.nu, grid.pmax)
+        gather(win, offs, active, vals, bx0, by0, bz0, bnx, bny, rew)
+    else:
+        slot_masks_and_rewards(win, offs, active, grid.gx0, grid.gy0, grid.gz0, level.h, level.hz, grid.fixed,
+                               grid.start, grid.end, pr.max_step, grid.n_slots, grid.zlo, grid.zhi, grid.recv,
+                               grid.eav, grid.colluding, pr.alpha, pr.rho, grid.nu, grid.pmax, lens, rew)
+    return rew
+
+
+def _solve_level(grid: Grid, level: Level, chain: ChainChoice, lagrangian: float) -> _LevelDP:
+    """Rewards, the one-step box DP (backward and forward) and, if still in use, the chain relaxation."""
+    tl = time.perf_counter()
+    win, offs, active = level.win, level.offs, level.active
+    total = level.total
+    rew = _rewards(grid, level)
+    W, du, dd = grid.moves(level.h, level.hz)
+    t_rew = time.perf_counter() - tl
+    tmp = np.empty(int((win[:, 3] * win[:, 4] * win[:, 5]).max()))
+    bwd = np.empty(total)
+    dp_pass(win, offs, active, rew, W, du, dd, False, bwd, tmp)
+    fwd = np.empty(total)
+    dp_pass(win, offs, active, rew, W, du, dd, True, fwd, tmp)
+    n = grid.n_slots
+    value = float(np.max(fwd[int(offs[n - 1]):int(offs[n])])) if total else -math.inf
+    dp1_value = value
+    chain_thr = None
+    chained = chain.use
+    t_chain = 0.0
+    if chained:
+        tc0 = time.perf_counter()
+        chain_thr = chain.evaluate(grid, level, rew)
+        value = min(value, chain.value)
+        t_chain = time.perf_counter() - tc0
+        chain.review(level, grid.problem.max_step, dp1_value, lagrangian)
+    if not math.isfinite(value):
+        raise ScenarioError("mission.duration_s", "no box path connects start and end; the mission is infeasible")
+    t_dp = time.perf_counter() - tl - t_rew
+    through = fwd  # in place: forward + backward - reward (inactive stays -inf)
+    through += bwd
+    np.subtract(through, rew, out=through, where=active)
+    return _LevelDP(rew, through, W, du, dd, dp1_value, value, chained, chain_thr, t_rew, t_dp, t_chain)
+
+
+def _maximiser_path(grid: Grid, level: Level, through: np.ndarray) -> np.ndarray:
+    """``(N, 3)`` centres of the best box per slot (scaled)."""
+    path = np.empty((grid.n_slots, 3))
+    for s in range(grid.n_slots):
+        o0, o1 = int(level.offs[s]), int(level.offs[s + 1])
+        path[s] = level.box_centre(grid, s, int(np.argmax(through[o0:o1])))
+    return path
+
+
+def _level_stats(grid: Grid, lev: int, level: Level, out: _LevelDP, inc: Incumbents, dp_value: float,
+                 chain: ChainChoice, dt: float) -> LevelStats:
+    pr = grid.problem
+    n = grid.n_slots
+    to_rate = grid.nu * pr.average_power_w
+    bound = max(dp_value, inc.lagrangian) / n + to_rate
+    gap = (bound - inc.rate) / inc.rate if inc.rate > 0 else math.inf
+    chained = out.chained
+    return LevelStats(
+        level=lev, cell_m=level.h * LENGTH_UNIT_M, cell_height_m=level.hz * LENGTH_UNIT_M,
+        boxes=int(level.active.sum()), window_cells=level.total, bound_bps_hz=bound,
+        dp_bound_bps_hz=max(out.dp1_value, inc.lagrangian) / n + to_rate, dp_path_value=out.dp1_value,
+        chain_path_value=chain.value if chained else None, chain_steps=chain.k if chained else None,
+        chain_bound_bps_hz=(max(chain.value, inc.lagrangian) / n + to_rate) if chained else None,
+        plan_bps_hz=inc.rate, gap=gap, time_s=dt, t_rew=out.t_rew, t_dp=out.t_dp - out.t_chain,
+        t_chain=out.t_chain)
+
+
+def _refinement_options(grid: Grid, level: Level, z_weight: float) -> list[tuple[int, int]]:
+    """``(fac_xy, fac_z)`` splits to try, best first: refine the relatively coarser dimension (relaxation of
+    the step per slot), both if close; then the cheaper single-dimension refinements."""
+    pr = grid.problem
+    ratio_xy = level.h / pr.max_step
+    zstep = min(pr.max_climb, pr.max_descent) or max(pr.max_climb, pr.max_descent, 1e-9)
+    ratio_z = z_weight * level.hz / zstep
+    fac_z = 1 if (grid.fixed or ratio_z < ratio_xy / 1.5) else 2
+    fac_xy = 2 if (grid.fixed or ratio_xy >= ratio_z / 1.5) else 1
+    options = [(fac_xy, fac_z)]
+    if not grid.fixed:
+        options += [o for o in ((2, 1), (1, 2)) if o not in options]
+    return options
+
+
+def _refine(grid: Grid, level: Level, out: _LevelDP, inc: Incumbents, chain: ChainChoice, budget: Budget,
+            rec: LevelStats, lev: int, z_weight: float) -> tuple[Level | None, str]:
+    """Prune the boxes no path through which beats the best Lagrangian value (exact), then the next level
+    if the budget allows one (``rec`` gets ``work`` and, when stopped, ``stopped``); else None and the limit."""
+    thr = inc.lagrangian - 1e-9 * (1.0 + abs(inc.lagrangian))
+    surv = level.active & (out.through >= thr)
+    if out.chain_thr is not None:
+        surv &= out.chain_thr >= thr
+    options = _refinement_options(grid, level, z_weight)
+    subs = level.crop(surv)
+    kept = sum(int(sb[3].size) for sb in subs)
+    base_now = Budget.base_cost(level.total, len(out.W), out.du + out.dd)
+    rec.work = float(budget.charge(level.total, len(out.W), out.du, out.dd, out.chained))
+    # time per predicted operation, calibrated separately for the one-step DP (with the rewards) and the
+    # chains, so that dropping the chains does not distort the prediction for the next level
+    rate = (rec.time_s - out.t_chain) / max(base_now, 1)
+    chain_rate = out.t_chain / max(base_now * CHAIN_COST, 1) if out.chained else rate
+    vstep = grid.problem.max_step
+    cells = [kept * fxy * fxy * fz for fxy, fz in options]
+    n_widths = [len(_widths(vstep / (level.h / fxy))) for fxy, _ in options]
+    z_moves = [0 if grid.fixed else 2 * fz * out.du for _, fz in options]
+    chosen, stopped, limit = budget.choose(lev, options, cells, n_widths, z_moves, rate, chain_rate, chain.use)
+    if chosen is None:
+        rec.stopped = stopped
+        return None, limit
+    return level.refined(subs, *options[chosen], grid.fixed), ""

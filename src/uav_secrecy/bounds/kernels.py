@@ -1,0 +1,462 @@
+"""Compiled kernels of the certificate (numba): the per-slot reward ``phi``, per-box reward bounds, slot masks,
+the union/gather of box rewards and the max-dilation DP pass.
+
+Every kernel works on flat arrays of *windows*: ``win[n] = (ix0, iy0, iz0, nx, ny, nz)`` is slot ``n``'s box
+window on the global grid (origin ``(gx0, gy0, gz0)``, box side ``h``, height ``hz``), ``offs[n]`` its first
+cell in the flat arrays (``active`` mask, rewards, values); cells are ordered ``(k, j, i)`` (altitude, y, x).
+The geometry that builds the windows is :mod:`uav_secrecy.bounds.geometry`; the level loop is
+:mod:`uav_secrecy.bounds.dp`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from ..power import slot_power
+
+LN2 = math.log(2.0)
+NEG = -np.inf
+PAR_CELLS = 20_000   # windows at least this large are dilated in parallel (numba threads)
+
+
+@njit(cache=True, fastmath=False)
+def phi(a, b, nu, pmax):
+    """``max_{0<=p<=pmax} log2(1+ap) - log2(1+bp) - nu p`` with ``[.]^+``: the per-slot Lagrangian reward.
+
+    The maximiser is eq. (28) (:func:`uav_secrecy.power.slot_power`, ``P_peak`` when ``nu <= 0``); the value
+    is clipped at zero (a slot may always transmit nothing)."""
+    p = slot_power(a, b, nu, pmax)
+    if p <= 0.0:
+        return 0.0
+    v = (math.log1p(a * p) - math.log1p(b * p)) / LN2 - nu * p
+    return v if v > 0.0 else 0.0
+
+
+@njit(cache=True)
+def phi_vec(a, b, nu, pmax):
+    out = np.empty(a.shape[0])
+    for i in range(a.shape[0]):
+        out[i] = phi(a[i], b[i], nu, pmax)
+    return out
+
+
+@njit(cache=True)
+def _box_dist2(cx, cy, hx, wx, wy):
+    """(nearest, farthest) squared horizontal distance from the square of centre (cx, cy), half-width hx."""
+    return _rect_dist2(cx, cy, hx, hx, wx, wy)
+
+
+@njit(cache=True)
+def _rect_dist2(cx, cy, hx, hy, wx, wy):
+    """(nearest, farthest) squared horizontal distance from the rectangle of centre (cx, cy), half-widths (hx, hy)."""
+    dx = abs(cx - wx)
+    dy = abs(cy - wy)
+    nx = dx - hx
+    ny = dy - hy
+    if nx < 0.0:
+        nx = 0.0
+    if ny < 0.0:
+        ny = 0.0
+    fx = dx + hx
+    fy = dy + hy
+    return nx * nx + ny * ny, fx * fx + fy * fy
+
+
+@njit(cache=True, inline="always")
+def _gain(rho, s, half):
+    if half == 1.0:
+        return rho / s
+    return rho * math.exp(-half * math.log(s))
+
+
+@njit(cache=True)
+def cell_bound(cx, cy, cz, hx, hz, recv, eav, colluding, alpha, rho, nu, pmax):
+    """Rigorous upper bound of phi_nu(a(x), b(x)) over the box centre (cx,cy,cz), half-widths (hx,hx,hz).
+
+    min of (B1) the interval bound phi(a_hi, b_lo) and (B2) the log-ratio bound
+    l_hi + [phi(a_lo, b_hi) - log2(a_lo/b_hi)] with l_hi from a second-order Taylor bound of
+    log2 a - log2 b~ over the box (b~ = g_j* for non-colluding, the sum for colluding).
+    """
+    return cell_bound_rect(cx, cy, cz, hx, hx, hz, recv, eav, colluding, alpha, rho, nu, pmax)
+
+
+@njit(cache=True)
+def cell_bound_rect(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu, pmax):
+    """:func:`cell_bound` for a box of half-widths (hx, hy, hz)."""
+    half = 0.5 * alpha
+    zlo = cz - hz
+    zhi = cz + hz
+    zlo2 = zlo * zlo
+    zhi2 = zhi * zhi
+    K = recv.shape[0]
+    J = eav.shape[0]
+    a_hi = 0.0
+    a_lo = 0.0
+    a_c = 0.0
+    gax = 0.0
+    gay = 0.0
+    gaz = 0.0
+    dminr2 = np.inf
+    for k in range(K):
+        n2, f2 = _rect_dist2(cx, cy, hx, hy, recv[k, 0], recv[k, 1])
+        sn = n2 + zlo2
+        sf = f2 + zhi2
+        a_hi += _gain(rho, sn, half)
+        a_lo += _gain(rho, sf, half)
+        if sn < dminr2:
+            dminr2 = sn
+        ex = cx - recv[k, 0]
+        ey = cy - recv[k, 1]
+        sc = ex * ex + ey * ey + cz * cz
+        g = _gain(rho, sc, half)
+        a_c += g
+        # grad g = -alpha g (x - w)/s
+        t = -alpha * g / sc
+        gax += t * ex
+        gay += t * ey
+        gaz += t * cz
+    if J == 0:
+        return phi(a_hi, 0.0, nu, pmax)
+    b_lo = 0.0
+    b_hi = 0.0
+    b_c = 0.0
+    gbx = 0.0
+    gby = 0.0
+    gbz = 0.0
+    dmine2 = np.inf
+    jstar = 0
+    if colluding:
+        for j in range(J):
+            n2, f2 = _rect_dist2(cx, cy, hx, hy, eav[j, 0], eav[j, 1])
+            sn = n2 + zlo2
+            sf = f2 + zhi2
+            b_hi += _gain(rho, sn, half)
+            b_lo += _gain(rho, sf, half)
+            if sn < dmine2:
+                dmine2 = sn
+            ex = cx - eav[j, 0]
+            ey = cy - eav[j, 1]
+            sc = ex * ex + ey * ey + cz * cz
+            g = _gain(rho, sc, half)
+            b_c += g
+            t = -alpha * g / sc
+            gbx += t * ex
+            gby += t * ey
+            gbz += t * cz
+        mb = alpha + alpha * alpha
+    else:
+        best = -1.0
+        for j in range(J):
+            n2, f2 = _rect_dist2(cx, cy, hx, hy, eav[j, 0], eav[j, 1])
+            sn = n2 + zlo2
+            sf = f2 + zhi2
+            gh = _gain(rho, sn, half)
+            gl = _gain(rho, sf, half)
+            if gh > b_hi:
+                b_hi = gh
+            if gl > b_lo:
+                b_lo = gl
+            ex = cx - eav[j, 0]
+            ey = cy - eav[j, 1]
+            sc = ex * ex + ey * ey + cz * cz
+            g = _gain(rho, sc, half)
+            if g > best:
+                best = g
+                jstar = j
+        ex = cx - eav[jstar, 0]
+        ey = cy - eav[jstar, 1]
+        sc = ex * ex + ey * ey + cz * cz
+        b_c = _gain(rho, sc, half)
+        t = -alpha * b_c / sc
+        gbx = t * ex
+        gby = t * ey
+        gbz = t * cz
+        n2, f2 = _rect_dist2(cx, cy, hx, hy, eav[jstar, 0], eav[jstar, 1])
+        dmine2 = n2 + zlo2
+        mb = alpha
+    b1 = phi(a_hi, b_lo, nu, pmax)
+    # B2: log-ratio with second-order remainder (Hessian norms: (alpha+alpha^2)/d^2 for log of a sum,
+    # alpha/d^2 for log of one gain), in bits.
+    lx = (gax / a_c - gbx / b_c) / LN2
+    ly = (gay / a_c - gby / b_c) / LN2
+    lz = (gaz / a_c - gbz / b_c) / LN2
+    hess = ((alpha + alpha * alpha) / dminr2 + mb / dmine2) / LN2
+    r2 = hx * hx + hy * hy + hz * hz
+    l_hi = (math.log(a_c) - math.log(b_c)) / LN2 + abs(lx) * hx + abs(ly) * hy + abs(lz) * hz + 0.5 * hess * r2
+    b2 = l_hi + phi(a_lo, b_hi, nu, pmax) - (math.log(a_lo) - math.log(b_hi)) / LN2
+    v = b1 if b1 < b2 else b2
+    if v < 0.0:
+        v = 0.0
+    return v + 1e-12 * (1.0 + v)
+
+
+@njit(cache=True, parallel=True)
+def slot_masks_and_rewards(win, offs, active, gx0, gy0, gz0, h, hz, fixed_z, start, end, vstep, n_slots,
+                           zlo_n, zhi_n, recv, eav, colluding, alpha, rho, nu, pmax, lens, rew):
+    """Clear ``active`` where the cell cannot meet the exact per-slot reachable set; fill rewards, each over
+    the box clipped to the slot's horizontal reachable bounding box ``lens[n] = (x0, x1, y0, y1)`` and to its
+    exact altitude interval ``[zlo_n[n], zhi_n[n]]``."""
+    hx = 0.5 * h
+    eps = 1e-12
+    for n in prange(n_slots):
+        ix0, iy0, iz0, nx, ny, nz = win[n, 0], win[n, 1], win[n, 2], win[n, 3], win[n, 4], win[n, 5]
+        r_s = (n + 1) * vstep * (1.0 + eps) + eps
+        r_e = (n_slots - n) * vstep * (1.0 + eps) + eps
+        o = offs[n]
+        for k in range(nz):
+            if fixed_z:
+                cz = gz0
+                hzc = 0.0
+                zok = (zlo_n[n] - 1e-9 <= cz) and (cz <= zhi_n[n] + 1e-9)
+            else:
+                zb = gz0 + (iz0 + k) * hz
+                zok = (zb <= zhi_n[n] + 1e-12) and (zb + hz >= zlo_n[n] - 1e-12)
+                # clip the box to the slot's exact altitude interval (the box's points outside it are unreachable)
+                za = max(zb, zlo_n[n])
+                zc = min(zb + hz, zhi_n[n])
+                if zc < za:
+                    za = zc = 0.5 * (za + zc)
+                cz = 0.5 * (za + zc)
+                hzc = 0.5 * (zc - za)
+            for j in range(ny):
+                cy = gy0 + (iy0 + j + 0.5) * h
+                for i in range(nx):
+                    idx = o + (k * ny + j) * nx + i
+                    if not active[idx]:
+                        rew[idx] = NEG
+                        continue
+                    if not zok:
+                        active[idx] = False
+                        rew[idx] = NEG
+                        continue
+                    cx = gx0 + (ix0 + i + 0.5) * h
+                    n2s, _ = _box_dist2(cx, cy, hx, start[0], start[1])
+                    n2e, _ = _box_dist2(cx, cy, hx, end[0], end[1])
+                    if n2s > r_s * r_s or n2e > r_e * r_e:
+                        active[idx] = False
+                        rew[idx] = NEG
+                        continue
+                    # clip the box to the slot's horizontal reachable bounding box (exact sets are inside)
+                    x0 = max(cx - hx, lens[n, 0])
+                    x1 = min(cx + hx, lens[n, 1])
+                    y0 = max(cy - hx, lens[n, 2])
+                    y1 = min(cy + hx, lens[n, 3])
+                    if x1 < x0:
+                        x0 = x1 = 0.5 * (x0 + x1)
+                    if y1 < y0:
+                        y0 = y1 = 0.5 * (y0 + y1)
+                    rew[idx] = cell_bound_rect(0.5 * (x0 + x1), 0.5 * (y0 + y1), cz, 0.5 * (x1 - x0), 0.5 * (y1 - y0),
+                                               hzc, recv, eav, colluding, alpha, rho, nu, pmax)
+
+
+@njit(cache=True)
+def slot_masks(win, offs, active, gx0, gy0, gz0, h, hz, fixed_z, start, end, vstep, n_slots, zlo_n, zhi_n):
+    """Clear ``active`` where the box misses the exact reachable set of its slot."""
+    hx = 0.5 * h
+    eps = 1e-12
+    for n in range(n_slots):
+        ix0, iy0, iz0, nx, ny, nz = win[n, 0], win[n, 1], win[n, 2], win[n, 3], win[n, 4], win[n, 5]
+        r_s = (n + 1) * vstep * (1.0 + eps) + eps
+        r_e = (n_slots - n) * vstep * (1.0 + eps) + eps
+        o = offs[n]
+        for k in range(nz):
+            if fixed_z:
+                zok = (zlo_n[n] - 1e-9 <= gz0) and (gz0 <= zhi_n[n] + 1e-9)
+            else:
+                zb = gz0 + (iz0 + k) * hz
+                zok = (zb <= zhi_n[n] + 1e-12) and (zb + hz >= zlo_n[n] - 1e-12)
+            for j in range(ny):
+                cy = gy0 + (iy0 + j + 0.5) * h
+                for i in range(nx):
+                    idx = o + (k * ny + j) * nx + i
+                    if not active[idx]:
+                        continue
+                    if not zok:
+                        active[idx] = False
+                        continue
+                    cx = gx0 + (ix0 + i + 0.5) * h
+                    n2s, _ = _box_dist2(cx, cy, hx, start[0], start[1])
+                    n2e, _ = _box_dist2(cx, cy, hx, end[0], end[1])
+                    if n2s > r_s * r_s or n2e > r_e * r_e:
+                        active[idx] = False
+
+
+@njit(cache=True)
+def union_mask(win, offs, active, bx0, by0, bz0, bnx, bny, bnz):
+    u = np.zeros(bnx * bny * bnz, dtype=np.bool_)
+    for n in range(win.shape[0]):
+        ix0, iy0, iz0, nx, ny, nz = win[n, 0], win[n, 1], win[n, 2], win[n, 3], win[n, 4], win[n, 5]
+        o = offs[n]
+        for k in range(nz):
+            for j in range(ny):
+                base = ((iz0 + k - bz0) * bny + (iy0 + j - by0)) * bnx + (ix0 - bx0)
+                for i in range(nx):
+                    if active[o + (k * ny + j) * nx + i]:
+                        u[base + i] = True
+    return u
+
+
+@njit(cache=True, parallel=True)
+def box_rewards(u, bx0, by0, bz0, bnx, bny, bnz, gx0, gy0, gz0, h, hz, fixed_z, ztop, recv, eav, colluding,
+                alpha, rho, nu, pmax):
+    """Reward bound of every box of the union window (altitude clipped to ``[gz0, ztop]``)."""
+    out = np.full(u.shape[0], NEG)
+    hx = 0.5 * h
+    for kj in prange(bnz * bny):
+        k = kj // bny
+        j = kj - k * bny
+        if fixed_z:
+            cz = gz0
+            hzz = 0.0
+        else:
+            za = gz0 + (bz0 + k) * hz
+            zc = min(za + hz, ztop)
+            if zc < za:
+                zc = za
+            cz = 0.5 * (za + zc)
+            hzz = 0.5 * (zc - za)
+        cy = gy0 + (by0 + j + 0.5) * h
+        base = kj * bnx
+        for i in range(bnx):
+            if u[base + i]:
+                cx = gx0 + (bx0 + i + 0.5) * h
+                out[base + i] = cell_bound(cx, cy, cz, hx, hzz, recv, eav, colluding, alpha, rho, nu, pmax)
+    return out
+
+
+@njit(cache=True)
+def gather(win, offs, active, vals, bx0, by0, bz0, bnx, bny, out):
+    for n in range(win.shape[0]):
+        ix0, iy0, iz0, nx, ny, nz = win[n, 0], win[n, 1], win[n, 2], win[n, 3], win[n, 4], win[n, 5]
+        o = offs[n]
+        for k in range(nz):
+            for j in range(ny):
+                base = ((iz0 + k - bz0) * bny + (iy0 + j - by0)) * bnx + (ix0 - bx0)
+                for i in range(nx):
+                    t = o + (k * ny + j) * nx + i
+                    out[t] = vals[base + i] if active[t] else NEG
+
+
+@njit(cache=True)
+def _dilate(vals, so, sw, tw, W, zlo, zhi, out, oo):
+    """out[target window] = max over allowed source cells of vals[source window].
+
+    Allowed: |dy| = d with W[d] >= 0 and |dx| <= W[d]; target k - source k in [zlo, zhi] (global indices).
+    """
+    sx0, sy0, sz0, snx, sny, snz = sw[0], sw[1], sw[2], sw[3], sw[4], sw[5]
+    tx0, ty0, tz0, tnx, tny, tnz = tw[0], tw[1], tw[2], tw[3], tw[4], tw[5]
+    R = W.shape[0] - 1
+    wmax = W[0]
+    for kt in range(tnz):
+        _dilate_layer(vals, so, sx0, sy0, sz0, snx, sny, snz, tx0, ty0, tz0, tnx, tny, W, R, wmax, zlo, zhi,
+                      out, oo, kt)
+
+
+@njit(cache=True, parallel=True)
+def _dilate_par(vals, so, sw, tw, W, zlo, zhi, out, oo):
+    """:func:`_dilate`, parallel over target altitude layers (each writes its own rows)."""
+    sx0, sy0, sz0, snx, sny, snz = sw[0], sw[1], sw[2], sw[3], sw[4], sw[5]
+    tx0, ty0, tz0, tnx, tny, tnz = tw[0], tw[1], tw[2], tw[3], tw[4], tw[5]
+    R = W.shape[0] - 1
+    wmax = W[0]
+    for kt in prange(tnz):
+        _dilate_layer(vals, so, sx0, sy0, sz0, snx, sny, snz, tx0, ty0, tz0, tnx, tny, W, R, wmax, zlo, zhi,
+                      out, oo, kt)
+
+
+@njit(cache=True)
+def _dilate_layer(vals, so, sx0, sy0, sz0, snx, sny, snz, tx0, ty0, tz0, tnx, tny, W, R, wmax, zlo, zhi, out, oo,
+                  kt):
+    lay = oo + kt * tny * tnx
+    for t in range(tny * tnx):
+        out[lay + t] = NEG
+    kg = tz0 + kt
+    ks_lo = kg - zhi - sz0
+    ks_hi = kg - zlo - sz0
+    if ks_lo < 0:
+        ks_lo = 0
+    if ks_hi > snz - 1:
+        ks_hi = snz - 1
+    if ks_lo > ks_hi:
+        return
+    rowbuf = np.empty(snx)
+    M = np.empty((wmax + 1, tnx))
+    for ys in range(sny):
+        yg = sy0 + ys
+        yt_lo = yg - R - ty0
+        yt_hi = yg + R - ty0
+        if yt_lo < 0:
+            yt_lo = 0
+        if yt_hi > tny - 1:
+            yt_hi = tny - 1
+        if yt_lo > yt_hi:
+            continue
+        anyf = False
+        for xs in range(snx):
+            m = NEG
+            for ks in range(ks_lo, ks_hi + 1):
+                v = vals[so + (ks * sny + ys) * snx + xs]
+                if v > m:
+                    m = v
+            rowbuf[xs] = m
+            if m > NEG:
+                anyf = True
+        if not anyf:
+            continue
+        for xt in range(tnx):
+            xs = xt + tx0 - sx0
+            M[0, xt] = rowbuf[xs] if (xs >= 0 and xs < snx) else NEG
+        for w in range(1, wmax + 1):
+            for xt in range(tnx):
+                m = M[w - 1, xt]
+                xs = xt + tx0 - sx0 - w
+                if xs >= 0 and xs < snx:
+                    if rowbuf[xs] > m:
+                        m = rowbuf[xs]
+                xs = xt + tx0 - sx0 + w
+                if xs >= 0 and xs < snx:
+                    if rowbuf[xs] > m:
+                        m = rowbuf[xs]
+                M[w, xt] = m
+        for yt in range(yt_lo, yt_hi + 1):
+            d = abs(yt + ty0 - yg)
+            w = W[d]
+            if w < 0:
+                continue
+            base = lay + yt * tnx
+            for xt in range(tnx):
+                v = M[w, xt]
+                if v > out[base + xt]:
+                    out[base + xt] = v
+
+
+@njit(cache=True)
+def dp_pass(win, offs, active, rew, W, du, dd, forward, vals, tmp):
+    """Forward (``vals`` = best prefix value ending in the cell, including its reward) or backward
+    (best suffix value starting in the cell) pass over all slots. Inactive cells get -inf."""
+    n_slots = win.shape[0]
+    order = np.arange(n_slots) if forward else np.arange(n_slots - 1, -1, -1)
+    first = True
+    prev = 0
+    for n in order:
+        o = offs[n]
+        size = win[n, 3] * win[n, 4] * win[n, 5]
+        if first:
+            for t in range(size):
+                vals[o + t] = rew[o + t] if active[o + t] else NEG
+            first = False
+        else:
+            zl, zh = (-dd, du) if forward else (-du, dd)
+            if size >= PAR_CELLS and win[n, 5] > 1:
+                _dilate_par(vals, offs[prev], win[prev], win[n], W, zl, zh, tmp, 0)
+            else:
+                _dilate(vals, offs[prev], win[prev], win[n], W, zl, zh, tmp, 0)
+            for t in range(size):
+                if active[o + t]:
+                    vals[o + t] = rew[o + t] + tmp[t]
+                else:
+                    vals[o + t] = NEG
+        prev = n
