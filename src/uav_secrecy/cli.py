@@ -9,34 +9,35 @@ from __future__ import annotations
 import json
 import os
 import sys
-import tempfile
 from pathlib import Path
 
 import click
 
-from .scenario import ScenarioError, load_scenario
+# Only the standard library, click and the two vocabulary modules at start-up: `uav-secrecy --help` must not
+# pay for NumPy, numba or SciPy. Every command imports the library modules it runs (heavy dependencies).
+from .validation import ScenarioError
+from .vocabulary import DEFAULT_2D_ALTITUDE_M, DEFAULT_METHOD, EAVESDROPPER_MODES, INIT_CHOICES, METHODS, PRESETS, \
+    SCHEMES
 
 EXIT_BAD_INPUT = 2
-MODES = ("non-colluding", "colluding")
-SCHEMES = ("proposed", "2d", "fhf-adaptive", "fhf-constant")
-INITS = ("fhf", "global", "best")
-SCENARIO_HELP = "Scenario TOML file or preset name (paper)."
+MODES = EAVESDROPPER_MODES
+INITS = INIT_CHOICES
+SCENARIO_HELP = f"Scenario TOML file or preset name ({', '.join(PRESETS)})."
+
+
+def load_scenario(path_or_preset: str):
+    """:func:`uav_secrecy.scenario.load_scenario`, imported when a command runs (it needs NumPy)."""
+    from .scenario import load_scenario as _load
+
+    return _load(path_or_preset)
 
 
 def _atomic_write(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` via a temporary file + rename: never a half-written file."""
-    path = Path(path)
+    """Write ``text`` to ``path`` atomically with the umask's permissions (:mod:`uav_secrecy.fileio`)."""
+    from .fileio import atomic_write_text
+
     _check_out_dir(path)
-    directory = path.parent if str(path.parent) else Path(".")
-    fd, tmp = tempfile.mkstemp(dir=directory, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    atomic_write_text(path, text)
 
 
 def _check_out_dir(path: Path) -> None:
@@ -104,20 +105,25 @@ def static(scenario: str, eavesdroppers: str | None, power_dbm: float | None, as
               help="Trajectory/power scheme.")
 @click.option("--eavesdroppers", type=click.Choice(MODES), default=None, help="Override nodes.eavesdropper_mode.")
 @click.option("--duration", type=float, default=None, help="Override mission.duration_s (T, s).")
-@click.option("--method", type=click.Choice(("fast", "reference")), default="fast", show_default=True,
+@click.option("--method", type=click.Choice(METHODS), default=DEFAULT_METHOD, show_default=True,
               help="Trajectory back end: fast (banded interior point) or reference (paper's CVXPY model).")
-@click.option("--altitude-m", type=float, default=200.0, show_default=True, help="Fixed altitude of the 2d scheme (m).")
+@click.option("--altitude-m", type=float, default=DEFAULT_2D_ALTITUDE_M, show_default=True,
+              help="Fixed altitude of the 2d scheme (m).")
 @click.option("--init", type=click.Choice(INITS), default="fhf", show_default=True,
               help="Initial trajectory: fly-hover-fly, global DP search, or the better of both.")
 @click.option("--bound/--no-bound", default=True, show_default=True,
               help="Certify the plan with an upper bound and report the gap.")
 @click.option("--bound-time", type=click.FloatRange(0.1, 3600), default=30.0, show_default=True,
-              help="Time limit of the bound computation (s).")
+              help="Time limit of the bound computation (s); the bound then depends on the machine's load.")
+@click.option("--work-limit", type=click.FloatRange(1e3, 1e15), default=None,
+              help="Deterministic budget of the bound in cell operations (about 2.5e8 per second here) instead "
+                   "of --bound-time: the same input gives the same bound on any machine.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of a summary.")
 @click.option("--out", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Also write the JSON result to this file (atomically).")
 def mobile(scenario: str, scheme: str, eavesdroppers: str | None, duration: float | None, method: str,
-           altitude_m: float, init: str, bound: bool, bound_time: float, as_json: bool, out: Path | None) -> None:
+           altitude_m: float, init: str, bound: bool, bound_time: float, work_limit: float | None, as_json: bool,
+           out: Path | None) -> None:
     """Joint 3D trajectory and power allocation (P2-I / P2-II) for one scheme."""
     sc = load_scenario(scenario)
     if out is not None:
@@ -125,7 +131,8 @@ def mobile(scenario: str, scheme: str, eavesdroppers: str | None, duration: floa
     from .mobile import solve_mobile
 
     result = solve_mobile(sc, scheme=scheme, mode=eavesdroppers, duration_s=duration, method=method,
-                          fixed_altitude_m=altitude_m, init=init, bound=bound, bound_time_limit_s=bound_time)
+                          fixed_altitude_m=altitude_m, init=init, bound=bound, bound_time_limit_s=bound_time,
+                          bound_work_limit=work_limit)
     payload = result.to_dict()
     if out is not None:
         _atomic_write(out, json.dumps(payload, indent=2, allow_nan=False) + "\n")
@@ -136,14 +143,15 @@ def mobile(scenario: str, scheme: str, eavesdroppers: str | None, duration: floa
                f"T = {result.duration_s:g} s ({result.slots} slots), method {result.method}")
     click.echo(f"  average secrecy rate   {result.average_secrecy_rate_bps_hz:.4f} bps/Hz")
     if result.upper_bound_bps_hz is not None:
-        click.echo(f"  certified upper bound  {result.upper_bound_bps_hz:.4f} bps/Hz (gap {100 * result.gap:.2f} %)")
+        click.echo(f"  certified upper bound  {result.upper_bound_bps_hz:.4f} bps/Hz (gap {100 * result.gap:.2f} %; "
+                   f"budget {result.bound_budget}, {result.bound_time_s:.2f} s)")
     p = result.power_w
     click.echo(f"  power                  mean {p.mean():.4g} W, peak {p.max():.4g} W, "
                f"{int((p <= 1e-12).sum())} silent slots")
     z = result.trajectory_m[:, 2]
     click.echo(f"  altitude               {z.min():.1f} .. {z.max():.1f} m")
     click.echo(f"  iterations             {result.iterations} ({'converged' if result.converged else 'not converged'})")
-    click.echo(f"  status                 {result.message} ({result.wall_time_s:.2f} s)")
+    click.echo(f"  status                 {result.message} (solve {result.solve_time_s:.2f} s)")
     if out is not None:
         click.echo(f"  written                {out}")
 
@@ -154,7 +162,8 @@ def mobile(scenario: str, scheme: str, eavesdroppers: str | None, duration: floa
               help="Bound the problem of this scheme (2d: fixed altitude; fhf schemes use the 3D bound).")
 @click.option("--eavesdroppers", type=click.Choice(MODES), default=None, help="Override nodes.eavesdropper_mode.")
 @click.option("--duration", type=float, default=None, help="Override mission.duration_s (T, s).")
-@click.option("--altitude-m", type=float, default=200.0, show_default=True, help="Fixed altitude of the 2d scheme (m).")
+@click.option("--altitude-m", type=float, default=DEFAULT_2D_ALTITUDE_M, show_default=True,
+              help="Fixed altitude of the 2d scheme (m).")
 @click.option("--tolerance", type=click.FloatRange(1e-4, 1.0), default=0.01, show_default=True,
               help="Stop refining once the relative gap to the best plan found is below this.")
 @click.option("--time-limit", type=click.FloatRange(0.1, 3600), default=30.0, show_default=True,

@@ -138,7 +138,8 @@ class MobileResult(ResultBase):
     upper_bound_bps_hz : certified upper bound on the optimal average secrecy rate
         (:func:`uav_secrecy.bounds.upper_bound`), when requested with ``bound=True``; else None.
     gap : relative gap ``(upper_bound - average) / average`` (None without a bound).
-    bound_budget : which budget limited the bound (``"time 30 s"`` or ``"work 7.5e9"``; None without one).
+    bound_budget : the budget the bound ran under (``"time limit 30 s"``, load-dependent, or
+        ``"work limit 7.5e+09 cell operations"``, deterministic); None without a bound.
     scenario : the (overridden) scenario, not serialised.
     """
 
@@ -421,7 +422,8 @@ def _finish_bound(result: MobileResult, bound: bool, time_limit_s: float, work_l
         tb = time.perf_counter()
         _attach_bound(result, time_limit_s, work_limit)
         result.bound_time_s = time.perf_counter() - tb
-        result.bound_budget = f"work {work_limit:.3g}" if work_limit is not None else f"time {time_limit_s:g} s"
+        result.bound_budget = (f"work limit {work_limit:.3g} cell operations" if work_limit is not None
+                               else f"time limit {time_limit_s:g} s")
         result.wall_time_s = time.perf_counter() - t0
     return result
 
