@@ -386,3 +386,40 @@ def test_port_that_accepts_but_is_not_a_scheduler_times_out(tmp_path):
     assert len(err.splitlines()) == 1 and f"cannot connect to the Dask scheduler at {address}" in err, err
     assert "no Dask handshake within 2 s" in err, err
     assert _store_files(db) == []
+
+
+def measure_orphan_exit(trials: int = 3) -> list[float | None]:
+    """Seconds from SIGKILL of the sweep's main PID until all its pool workers are gone (None: > 30 s).
+
+    ``.venv/bin/python tests/test_study_faults.py`` prints them (the numbers in docs/reliability.md).
+    """
+    import tempfile
+
+    times: list[float | None] = []
+    with tempfile.TemporaryDirectory() as tmp:
+        spec = write_spec(Path(tmp), powers="20.0, 25.0, 30.0", count=4)
+        for trial in range(trials):
+            db = Path(tmp) / f"o{trial}.sqlite"
+            proc = subprocess.Popen([sys.executable, "-m", "uav_secrecy.studies.cli", "sweep", str(spec), "--store",
+                                     str(db), "--jobs", "2", "--no-progress"], env=sub_env(UAV_FAKE_DELAY="0.3"),
+                                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+            deadline = time.monotonic() + 120
+            while (len(_children(proc.pid)) < 2 or _rows(db) < 2) and time.monotonic() < deadline:
+                time.sleep(0.02)
+            workers = _children(proc.pid)
+            os.kill(proc.pid, signal.SIGKILL)
+            t0 = time.monotonic()
+            proc.wait()
+            while any(_alive(w) for w in workers) and time.monotonic() - t0 < 30:
+                time.sleep(0.01)
+            left = [w for w in workers if _alive(w)]
+            times.append(None if left else time.monotonic() - t0)
+            for w in left:
+                os.kill(w, signal.SIGKILL)
+    return times
+
+
+if __name__ == "__main__":  # pragma: no cover - measurement for the docs
+    for i, t in enumerate(measure_orphan_exit()):
+        print(f"trial {i}: pool workers gone {'more than 30 s' if t is None else f'{t:.2f} s'} after SIGKILL of the "
+              "sweep's main process")
