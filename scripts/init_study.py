@@ -115,7 +115,7 @@ def run_case(key: str):
     init_rate = plan_rate(pr, x0)[0]
     glob = solve_mobile(sc, "proposed", init=x0 * LENGTH_UNIT_M)
     t2 = time.perf_counter()
-    ub = upper_bound(sc, tolerance=0.01, time_limit_s=float(os.environ.get("INIT_STUDY_BOUND_TIME", "30")), polish=False,
+    ub = upper_bound(sc, tolerance=0.01, time_limit_s=float(os.environ.get("INIT_STUDY_BOUND_TIME", "30")), polish=None,
                      plans=[fhf.trajectory_m, glob.trajectory_m])
     t3 = time.perf_counter()
     r_f, r_g = fhf.average_secrecy_rate_bps_hz, glob.average_secrecy_rate_bps_hz
@@ -127,7 +127,7 @@ def run_case(key: str):
     if refine > 0 and g_f > 0.02 and g_f - g_b < 0.5 * g_f:
         # the global start did not close half of a > 2 % gap: refine the bound, which tells whether the
         # bound (it falls) or the plan (it stays) is the loose side. Both bounds are valid: keep the smaller.
-        ub2 = upper_bound(sc, tolerance=0.005, time_limit_s=refine, polish=False,
+        ub2 = upper_bound(sc, tolerance=0.005, time_limit_s=refine, polish=None,
                           plans=[fhf.trajectory_m, glob.trajectory_m])
         refined = ub2.upper_bound_bps_hz
         U = min(U, refined)
