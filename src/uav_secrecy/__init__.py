@@ -12,7 +12,8 @@ optimal_power, PowerAllocation                       -- the power step, eq. (28)
 shortest_feasible_duration, MissionInfeasibleError   -- mission feasibility
 reproduce                                            -- the paper's figures and checks (Section V)
 
-The solver modules are imported on first use, so ``import uav_secrecy`` stays cheap.
+Every module is imported on first use of one of its names, so ``import uav_secrecy`` (and the CLI's
+``--help``) loads neither NumPy nor numba.
 
 Example
 -------
@@ -24,13 +25,14 @@ Example
 
 from importlib import import_module as _import_module
 
-from .scenario import Scenario, ScenarioError, load_scenario
+from .validation import ScenarioError
 from .vocabulary import EAVESDROPPER_MODES, PRESETS, SCHEMES
 
 __version__ = "0.2.0"
 
 #: public name -> module that defines it (imported when the name is first used)
 _LAZY = {
+    "Scenario": "scenario", "load_scenario": "scenario",
     "solve_static": "static", "StaticResult": "static", "altitude_region_map": "static",
     "AltitudeRegionMap": "static", "snr_benchmark": "static",
     "solve_mobile": "mobile", "MobileResult": "mobile", "solve_schemes": "mobile",
@@ -41,8 +43,7 @@ _LAZY = {
     "reproduce": "experiments",
 }
 
-__all__ = ["EAVESDROPPER_MODES", "PRESETS", "SCHEMES", "Scenario", "ScenarioError", "load_scenario", "__version__",
-           *_LAZY]
+__all__ = ["EAVESDROPPER_MODES", "PRESETS", "SCHEMES", "ScenarioError", "__version__", *_LAZY]
 
 
 def __getattr__(name: str):
