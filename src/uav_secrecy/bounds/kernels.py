@@ -15,6 +15,9 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from ..gains import gain_from_sq as _gain
+from ..gains import rect_sq_distance_range as _rect_dist2
+from ..gains import sq_distance
 from ..power import slot_power
 
 LN2 = math.log(2.0)
@@ -47,29 +50,6 @@ def phi_vec(a, b, nu, pmax):
 def _box_dist2(cx, cy, hx, wx, wy):
     """(nearest, farthest) squared horizontal distance from the square of centre (cx, cy), half-width hx."""
     return _rect_dist2(cx, cy, hx, hx, wx, wy)
-
-
-@njit(cache=True)
-def _rect_dist2(cx, cy, hx, hy, wx, wy):
-    """(nearest, farthest) squared horizontal distance from the rectangle of centre (cx, cy), half-widths (hx, hy)."""
-    dx = abs(cx - wx)
-    dy = abs(cy - wy)
-    nx = dx - hx
-    ny = dy - hy
-    if nx < 0.0:
-        nx = 0.0
-    if ny < 0.0:
-        ny = 0.0
-    fx = dx + hx
-    fy = dy + hy
-    return nx * nx + ny * ny, fx * fx + fy * fy
-
-
-@njit(cache=True, inline="always")
-def _gain(rho, s, half):
-    if half == 1.0:
-        return rho / s
-    return rho * math.exp(-half * math.log(s))
 
 
 @njit(cache=True)
@@ -110,7 +90,7 @@ def cell_bound_rect(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu
             dminr2 = sn
         ex = cx - recv[k, 0]
         ey = cy - recv[k, 1]
-        sc = ex * ex + ey * ey + cz * cz
+        sc = sq_distance(ex, ey, cz)
         g = _gain(rho, sc, half)
         a_c += g
         # grad g = -alpha g (x - w)/s
@@ -139,7 +119,7 @@ def cell_bound_rect(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu
                 dmine2 = sn
             ex = cx - eav[j, 0]
             ey = cy - eav[j, 1]
-            sc = ex * ex + ey * ey + cz * cz
+            sc = sq_distance(ex, ey, cz)
             g = _gain(rho, sc, half)
             b_c += g
             t = -alpha * g / sc
@@ -161,14 +141,14 @@ def cell_bound_rect(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu
                 b_lo = gl
             ex = cx - eav[j, 0]
             ey = cy - eav[j, 1]
-            sc = ex * ex + ey * ey + cz * cz
+            sc = sq_distance(ex, ey, cz)
             g = _gain(rho, sc, half)
             if g > best:
                 best = g
                 jstar = j
         ex = cx - eav[jstar, 0]
         ey = cy - eav[jstar, 1]
-        sc = ex * ex + ey * ey + cz * cz
+        sc = sq_distance(ex, ey, cz)
         b_c = _gain(rho, sc, half)
         t = -alpha * b_c / sc
         gbx = t * ex
