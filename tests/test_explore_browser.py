@@ -227,5 +227,10 @@ def test_explorer_in_the_browser(page, artifacts, tmp_path):
           f"\nartifacts: {artifacts}")
     assert max(plan_ms) < WAIT_MS  # only a hang fails here; the numbers are reported, not judged
     pg.wait_for_selector("#bound[data-state=ok]", timeout=WAIT_MS)
-    assert pg.get_attribute("#bound", "data-edit") == str(pg.evaluate("window.explorer.edit"))
+    last = pg.evaluate("window.explorer.edit")
+    assert pg.get_attribute("#bound", "data-edit") == str(last)
+    bound_ms = [e["ms"] for e in pg.evaluate("window.explorer.boundLatency") if e["edit"] == last]
+    report["bound_after_last_edit_ms"] = bound_ms[0]
+    (artifacts / "latency.json").write_text(json.dumps(report, indent=2) + "\n")
+    print(f"certificate after the last edit: {bound_ms[0]:.0f} ms")
     pg.screenshot(path=str(artifacts / "explorer-after-edits.png"), full_page=True)

@@ -10,9 +10,10 @@ from __future__ import annotations
 import multiprocessing as mp
 import os
 import threading
+import time
 from typing import Any
 
-RESPAWN_DELAY_S = 1.0  # after a cancel, start the next worker this much later
+RESPAWN_IDLE_S = 1.0  # after a cancel, start the next worker once edits have paused this long
 
 
 def _worker_main(conn) -> None:  # pragma: no cover - runs in the child process
@@ -22,6 +23,12 @@ def _worker_main(conn) -> None:  # pragma: no cover - runs in the child process
         pass
     from .service import bound_payload
 
+    try:  # load the compiled kernels now, before a job waits for them
+        from ..scenario import load_scenario
+
+        bound_payload(load_scenario("paper").to_dict(), "paper", "proposed", -1, seconds=0.001)
+    except Exception:  # noqa: BLE001 - only a warm-up
+        pass
     conn.send({"ready": True})
     while True:
         try:
@@ -56,6 +63,7 @@ class BoundRunner:
         self._conn = None
         self._busy_token: object | None = None
         self._closed = False
+        self._last_activity = 0.0
         self._spawn()
 
     def _spawn(self) -> None:
@@ -82,24 +90,32 @@ class BoundRunner:
             proc.kill()
             proc.join(5)
 
-    def _respawn_later(self, delay_s: float) -> None:
-        def respawn() -> None:
-            with self._lock:
-                if self._proc is None and not self._closed:
-                    self._spawn()
-        timer = threading.Timer(delay_s, respawn)
-        timer.daemon = True
-        timer.start()
+    def touch(self) -> None:
+        """Note activity (an edit): a replacement worker starts only once the page has been quiet."""
+        self._last_activity = time.monotonic()
+
+    def _respawn_when_idle(self) -> None:
+        def wait_then_spawn() -> None:
+            while True:
+                time.sleep(0.1)
+                with self._lock:
+                    if self._closed or self._proc is not None:
+                        return
+                    if time.monotonic() - self._last_activity >= RESPAWN_IDLE_S:
+                        self._spawn()
+                        return
+        threading.Thread(target=wait_then_spawn, daemon=True).start()
 
     def cancel(self) -> None:
-        """End the running job, if any (its :meth:`run` returns None). A fresh worker starts a moment
-        later, so its start-up does not compete with the solve that caused the cancel."""
+        """End the running job, if any (its :meth:`run` returns None). A fresh worker starts once no edit
+        has arrived for ``RESPAWN_IDLE_S``, so its start-up never competes with a burst of edits."""
         with self._lock:
             if self._busy_token is None or self._closed:
                 return
             self._busy_token = None
             self._kill()
-        self._respawn_later(RESPAWN_DELAY_S)
+        self.touch()
+        self._respawn_when_idle()
 
     def run(self, job: dict[str, Any]) -> dict[str, Any] | None:
         """Run ``bound_payload(**job)`` in the worker (blocking; call it from a thread). Returns the result,

@@ -172,8 +172,10 @@ def create_app(scenario: Scenario, *, bound_seconds: float = service.BOUND_SECON
         if not edits.see(req.client, req.edit):
             return JSONResponse({"edit": req.edit, "status": "stale"})
         runner = state["runner"]
-        if runner is not None and state["bound_client"] == req.client:
-            runner.cancel()  # the running certificate is for an older edit of this page
+        if runner is not None:
+            runner.touch()
+            if state["bound_client"] == req.client:
+                runner.cancel()  # the running certificate is for an older edit of this page
         return JSONResponse(await _in(solve_pool, _unless_stale(service.solve_payload, req)))
 
     async def api_heatmap(request: HttpRequest) -> Response:

@@ -13,6 +13,7 @@ const E = {
   editTime: {},          // edit id -> performance.now() when the edit happened
   latency: [],           // [{edit, ms}] edit -> plan and numbers on screen
   heatLatency: [],       // [{edit, ms}] edit -> heat map and quasi-stationary optimum on screen
+  boundLatency: [],      // [{edit, ms}] edit -> certificate on screen
   initial: null,
   name: "explorer",
   scenario: null,        // TOML schema (Scenario.to_dict())
@@ -110,7 +111,7 @@ const kickSolve = channel("/api/solve", () => true, (edit, res, sentAt) => {
   if (E.solve && E.solve.status === "ok") {
     const t0 = E.editTime[edit], answered = performance.now(), server = E.solve.solve_ms;
     requestAnimationFrame(() => {
-      if (t0 !== undefined) {
+      if (t0 !== undefined && edit > 1) {    // edit 1 is the page load, not a user's edit
         // ms: edit -> on screen; queued: edit -> request sent; http: request -> answer; solve: in the server
         E.latency.push({edit, ms: performance.now() - t0, queued_ms: sentAt - t0, http_ms: answered - sentAt,
                         solve_ms: server});
@@ -143,7 +144,10 @@ function scheduleBound() {
     E.boundState = "running"; renderBound();
     post("/api/bound", body()).then(res => {
       if (edit !== E.edit || res.j.status === "stale") return;
-      if (res.ok && res.j.status === "ok") { E.bound = res.j; E.boundEdit = edit; E.boundState = "ok"; }
+      if (res.ok && res.j.status === "ok") {
+        E.bound = res.j; E.boundEdit = edit; E.boundState = "ok";
+        if (E.editTime[edit] !== undefined) E.boundLatency.push({edit, ms: performance.now() - E.editTime[edit]});
+      }
       else { E.bound = null; E.boundEdit = edit; E.boundState = "failed"; E.boundError = res.j.error || res.j.message; }
       renderBound();
     }).catch(() => { if (edit === E.edit) { E.boundState = "failed"; renderBound(); } });
@@ -255,7 +259,7 @@ function renderGrid() {
   const step = niceStep(x1 - x0, 6);
   for (let x = Math.ceil(x0 / step) * step; x <= x1; x += step) {
     el("line", {x1: px(x), x2: px(x), y1: 0, y2: MAP_H, stroke: "#fff", "stroke-opacity": 0.25}, g);
-    el("text", {x: px(x) + 2, y: MAP_H - 4}, g).textContent = `${Math.round(x)}`;
+    if (px(x) < MAP_W - 30) el("text", {x: px(x) + 2, y: MAP_H - 4}, g).textContent = `${Math.round(x)}`;
   }
   for (let y = Math.ceil(y0 / step) * step; y <= y1; y += step) {
     el("line", {x1: 0, x2: MAP_W, y1: py(y), y2: py(y), stroke: "#fff", "stroke-opacity": 0.25}, g);
@@ -389,8 +393,8 @@ function renderPlan() {
     if (Math.abs(t / every - Math.round(t / every)) > 1e-9) continue;
     const q = plan.trajectory_m[n - 1];
     el("circle", {cx: px(q[0]), cy: py(q[1]), r: 3.2, fill: "#fff", stroke: "#000"}, g);
-    el("text", {x: px(q[0]) + 6, y: py(q[1]) - 5, class: "tmark", fill: "#fff", stroke: "#000",
-                "stroke-width": 0.3}, g).textContent = `${t.toFixed(0)} s`;
+    el("text", {x: px(q[0]) + 6, y: py(q[1]) - 5, class: "tmark", fill: "#000", stroke: "#fff",
+                "stroke-width": 3, "paint-order": "stroke"}, g).textContent = `${t.toFixed(0)} s`;
   }
   g.dataset.edit = String(E.solveEdit);
   renderLegend();
