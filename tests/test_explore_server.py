@@ -164,6 +164,20 @@ def test_request_limits(paper):
         service.parse_request(base_body(paper, overrides={"mission.max_speed_mps": 3}))
 
 
+@settings(max_examples=300, deadline=None, derandomize=True)
+@given(data=st.data())
+def test_parse_request_raises_only_scenario_errors(paper, data):
+    """Property: any JSON value or mutated request either validates or raises ScenarioError (one line)."""
+    body = data.draw(st.one_of(json_values, mutated_bodies(base_body(paper, extent=[0.0, 1.0, 0.0, 1.0]))))
+    try:
+        req = service.parse_request(body)
+    except ScenarioError as exc:
+        assert "\n" not in str(exc) and str(exc)
+        return
+    assert req.scheme in service.SCHEMES and req.scenario.mission.num_slots <= service.MAX_SLOTS
+    assert Scenario.from_dict(req.scenario.to_dict(), name=req.scenario.name) == req.scenario
+
+
 # --------------------------------------------------------------------------- #
 # Endpoints
 # --------------------------------------------------------------------------- #

@@ -199,6 +199,7 @@ function setStatus() {
 }
 
 function render() {
+  enableDownloads();
   renderMessage();
   renderNodes();
   renderPlan();
@@ -509,6 +510,12 @@ function renderCharts() {
   chart("chart-r", ts, plan.secrecy_rate_bps_hz, {title: `per-slot secrecy rate (bps/Hz); average ${fmt(plan.average_secrecy_rate_bps_hz, 4)}`,
                                                   color: "#8c564b", step: true, zero: true,
                                                   hlines: [plan.average_secrecy_rate_bps_hz]});
+}
+
+function enableDownloads() {
+  const valid = !E.error && E.solveEdit === E.edit, planned = valid && E.solve && E.solve.status === "ok";
+  document.getElementById("dl-toml").classList.toggle("disabled", !valid);
+  for (const id of ["dl-plan", "dl-fig-plan", "dl-fig-map"]) document.getElementById(id).classList.toggle("disabled", !planned);
 }
 
 function updateDownloads() {
