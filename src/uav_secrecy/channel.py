@@ -30,8 +30,10 @@ from .vocabulary import EAVESDROPPER_MODES
 __all__ = [
     "channel_gain",
     "eavesdropper_gain",
+    "eavesdropper_offsets",
     "eavesdropper_snr",
     "gain_model",
+    "receiver_offsets",
     "legitimate_gain",
     "receiver_snr",
     "secrecy_rate",
@@ -56,25 +58,44 @@ def gain_model(scenario: Scenario) -> LoSGainModel:
     return LoSGainModel(scenario.channel.path_loss_exponent, scenario.channel.snr_per_watt_at_1m)
 
 
+def receiver_offsets(scenario: Scenario, robust: bool = True) -> np.ndarray | None:
+    """``+r_k``: each receiver's worst case is the farthest point of its uncertainty disk (None when exact)."""
+    r = scenario.nodes.receiver_uncertainty_m
+    return r if robust and np.any(r > 0) else None
+
+
+def eavesdropper_offsets(scenario: Scenario, robust: bool = True) -> np.ndarray | None:
+    """``-r_j``: each eavesdropper's worst case is the nearest point of its uncertainty disk (None when exact)."""
+    r = scenario.nodes.eavesdropper_uncertainty_m
+    return -r if robust and np.any(r > 0) else None
+
+
 def _resolve_mode(scenario: Scenario, mode: str | None) -> str:
     return check_choice("mode", scenario.nodes.eavesdropper_mode if mode is None else mode, EAVESDROPPER_MODES)
 
 
-def legitimate_gain(scenario: Scenario, positions: np.ndarray) -> np.ndarray:
-    """CoMP/MRC gain at the GRs, ``a = sum_k g_bk`` (eq. (8) per watt). Output ``(...)``."""
-    return gain_model(scenario).gain(positions, scenario.nodes.receivers).sum(axis=-1)
+def legitimate_gain(scenario: Scenario, positions: np.ndarray, *, robust: bool = True) -> np.ndarray:
+    """CoMP/MRC gain at the GRs, ``a = sum_k g_bk`` (eq. (8) per watt). Output ``(...)``.
+
+    With uncertainty radii (``robust``, the default) the worst case over the disks: every GR at the farthest
+    point of its disk (the sum decreases in each distance, and the disks are independent)."""
+    return gain_model(scenario).gain(positions, scenario.nodes.receivers,
+                                     receiver_offsets(scenario, robust)).sum(axis=-1)
 
 
-def eavesdropper_gain(scenario: Scenario, positions: np.ndarray, mode: str | None = None) -> np.ndarray:
+def eavesdropper_gain(scenario: Scenario, positions: np.ndarray, mode: str | None = None, *,
+                      robust: bool = True) -> np.ndarray:
     """Effective eavesdropping gain ``b``: ``max_j g_ej`` (Type I, eq. (9)) or ``sum_j g_ej`` (Type II, eq. (11)).
 
-    Zero when there are no eavesdroppers (J = 0). Output ``(...)``.
+    Zero when there are no eavesdroppers (J = 0). With uncertainty radii (``robust``, the default) the worst
+    case: every eavesdropper at the point of its disk nearest the UAV (both max and sum increase in each
+    gain, and the disks are independent). Output ``(...)``.
     """
     mode = _resolve_mode(scenario, mode)
     positions = np.asarray(positions, dtype=float)
     if scenario.nodes.num_eavesdroppers == 0:
         return np.zeros(positions.shape[:-1])
-    g = gain_model(scenario).gain(positions, scenario.nodes.eavesdroppers)
+    g = gain_model(scenario).gain(positions, scenario.nodes.eavesdroppers, eavesdropper_offsets(scenario, robust))
     return g.max(axis=-1) if mode == "non-colluding" else g.sum(axis=-1)
 
 
@@ -100,7 +121,7 @@ def secrecy_rate_from_gains(a: np.ndarray, b: np.ndarray, power_w: np.ndarray | 
 
 
 def secrecy_rate(scenario: Scenario, positions: np.ndarray, power_w: np.ndarray | float,
-                 mode: str | None = None, clip: bool = True) -> np.ndarray:
+                 mode: str | None = None, clip: bool = True, *, robust: bool = True) -> np.ndarray:
     """Secrecy rate in bps/Hz at each position, eq. (10) (Type I) or eq. (12) (Type II).
 
     Parameters
@@ -110,20 +131,22 @@ def secrecy_rate(scenario: Scenario, positions: np.ndarray, power_w: np.ndarray 
     power_w : float or array broadcastable to ``(...)``, W
     mode : ``"non-colluding"`` | ``"colluding"`` | None (scenario's mode)
     clip : apply ``[.]^+`` (True) or return R-bar (False)
+    robust : with uncertainty radii in the scenario, the exact worst case over the disks (True) or the rate
+        at the estimated positions (False, the "nominal" rate); no difference without radii
 
     Output
     ------
     array ``(...)``, bps/Hz
     """
-    a = legitimate_gain(scenario, positions)
-    b = eavesdropper_gain(scenario, positions, mode)
+    a = legitimate_gain(scenario, positions, robust=robust)
+    b = eavesdropper_gain(scenario, positions, mode, robust=robust)
     return secrecy_rate_from_gains(a, b, power_w, clip=clip)
 
 
 def average_secrecy_rate(scenario: Scenario, trajectory: np.ndarray, power_w: np.ndarray,
-                         mode: str | None = None) -> float:
-    """Objective of (P2-i): ``(1/N) sum_n R(q[n], z[n], p[n])`` with ``[.]^+``.
+                         mode: str | None = None, *, robust: bool = True) -> float:
+    """Objective of (P2-i): ``(1/N) sum_n R(q[n], z[n], p[n])`` with ``[.]^+`` (worst case per slot with radii).
 
     Input: trajectory ``(N, 3)`` m (slots 1..N), power ``(N,)`` W.
     """
-    return float(np.mean(secrecy_rate(scenario, trajectory, power_w, mode=mode, clip=True)))
+    return float(np.mean(secrecy_rate(scenario, trajectory, power_w, mode=mode, clip=True, robust=robust)))

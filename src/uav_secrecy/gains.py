@@ -40,8 +40,9 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-__all__ = ["LoSGainModel", "gain_from_sq", "path_loss", "path_loss_grad_scale", "rect_sq_distance_range",
-           "sq_distance", "squared_distances"]
+__all__ = ["RECEIVER_SMOOTHING", "LoSGainModel", "effective_horizontal_sq", "gain_from_sq", "offset_factor",
+           "smoothed_receiver_sq", "path_loss", "path_loss_grad_scale",
+           "rect_sq_distance_range", "sq_distance", "sq_distance_offset", "squared_distances"]
 
 
 # --------------------------------------------------------------------------- #
@@ -51,6 +52,49 @@ __all__ = ["LoSGainModel", "gain_from_sq", "path_loss", "path_loss_grad_scale", 
 def sq_distance(dx, dy, z):
     """Squared UAV-node distance ``s = dx^2 + dy^2 + z^2`` (m^2 or length units^2)."""
     return dx * dx + dy * dy + z * z
+
+
+@njit(cache=True, inline="always")
+def sq_distance_offset(dx, dy, z, offset):
+    """Effective squared distance with the horizontal distance moved by ``offset``: ``max(h + offset, 0)^2 + z^2``
+    (``h = sqrt(dx^2 + dy^2)``). ``offset = +r``: the farthest point of a node's uncertainty disk of radius
+    ``r`` (worst case for a receiver); ``-r``: the nearest (worst case for an eavesdropper); 0: the node itself."""
+    if offset == 0.0:
+        return dx * dx + dy * dy + z * z
+    h = math.sqrt(dx * dx + dy * dy) + offset
+    if h < 0.0:
+        h = 0.0
+    return h * h + z * z
+
+
+@njit(cache=True, inline="always")
+def offset_factor(dx, dy, offset):
+    """``h_eff / h`` with ``h_eff = max(h + offset, 0)``: the gradient of :func:`sq_distance_offset` in the
+    horizontal position is ``2 offset_factor * (dx, dy)`` (1 without an offset; 0 where the UAV is over an
+    eavesdropper's disk, ``h <= -offset``, where the worst-case distance is the altitude alone)."""
+    if offset == 0.0:
+        return 1.0
+    h = math.sqrt(dx * dx + dy * dy)
+    he = h + offset
+    if he <= 0.0 or h <= 0.0:
+        return 0.0
+    return he / h
+
+
+#: smoothing length (solver units) of a receiver's worst-case distance ``h + r`` inside the SCA surrogate:
+#: ``sqrt(h^2 + eps^2) + r >= h + r`` keeps the surrogate a global lower bound and twice differentiable
+RECEIVER_SMOOTHING = 1e-4
+
+
+@njit(cache=True, inline="always")
+def smoothed_receiver_sq(dx, dy, z, offset):
+    """``(s, t, gx, gy)`` of the smoothed worst-case receiver distance ``s = (hh + r)^2 + z^2`` with
+    ``hh = sqrt(h^2 + eps^2)`` (``eps`` = :data:`RECEIVER_SMOOTHING`), ``t = (hh + r) / hh`` and
+    ``(gx, gy) = (dx, dy) / hh``: ``grad s = 2 (t dx, t dy, z)`` and the horizontal Hessian of ``s`` is
+    ``2 (t I + (1 - t) g g^T)``. ``s`` is convex in the position and at least the exact worst case."""
+    hh = math.sqrt(dx * dx + dy * dy + RECEIVER_SMOOTHING * RECEIVER_SMOOTHING)
+    he = hh + offset
+    return he * he + z * z, he / hh, dx / hh, dy / hh
 
 
 @njit(cache=True, inline="always")
@@ -98,8 +142,9 @@ def rect_sq_distance_range(cx, cy, hx, hy, wx, wy):
 # --------------------------------------------------------------------------- #
 # NumPy model (vectorised over positions and nodes)
 # --------------------------------------------------------------------------- #
-def squared_distances(positions: np.ndarray, nodes: np.ndarray) -> np.ndarray:
-    """``||q - w||^2 + z^2`` for every position and node.
+def squared_distances(positions: np.ndarray, nodes: np.ndarray, offsets: np.ndarray | None = None) -> np.ndarray:
+    """``||q - w||^2 + z^2`` for every position and node, or with ``offsets`` (one per node, same unit) the
+    effective ``max(||q - w|| + offset, 0)^2 + z^2`` of :func:`sq_distance_offset`.
 
     Input: positions ``(..., 3)``, nodes ``(M, 2)`` (same length unit). Output: ``(..., M)``.
     """
@@ -107,7 +152,19 @@ def squared_distances(positions: np.ndarray, nodes: np.ndarray) -> np.ndarray:
     nodes = np.asarray(nodes, dtype=float).reshape(-1, 2)
     dx = positions[..., None, 0] - nodes[:, 0]
     dy = positions[..., None, 1] - nodes[:, 1]
-    return dx * dx + dy * dy + positions[..., None, 2] ** 2
+    h2 = dx * dx + dy * dy
+    if offsets is not None and np.any(offsets):
+        h2 = effective_horizontal_sq(h2, offsets)
+    return h2 + positions[..., None, 2] ** 2
+
+
+def effective_horizontal_sq(h2: np.ndarray, offsets: np.ndarray | None) -> np.ndarray:
+    """``max(sqrt(h2) + offset, 0)^2`` per node (last axis), the worst-case squared horizontal distance over
+    uncertainty disks (``offset = +r`` receivers, ``-r`` eavesdroppers); ``h2`` unchanged without offsets."""
+    if offsets is None or not np.any(offsets):
+        return h2
+    h = np.maximum(np.sqrt(h2) + np.asarray(offsets, dtype=float), 0.0)
+    return h * h
 
 
 @dataclass(frozen=True)
@@ -127,9 +184,10 @@ class LoSGainModel:
     def half(self) -> float:
         return 0.5 * self.alpha
 
-    def squared_distance(self, positions: np.ndarray, nodes: np.ndarray) -> np.ndarray:
-        """``(..., M)`` squared distances of positions ``(..., 3)`` to nodes ``(M, 2)``."""
-        return squared_distances(positions, nodes)
+    def squared_distance(self, positions: np.ndarray, nodes: np.ndarray,
+                         offsets: np.ndarray | None = None) -> np.ndarray:
+        """``(..., M)`` squared distances of positions ``(..., 3)`` to nodes ``(M, 2)`` (effective with ``offsets``)."""
+        return squared_distances(positions, nodes, offsets)
 
     def gain_from_squared_distance(self, s: np.ndarray, power: float = 1.0) -> np.ndarray:
         """``power * rho * s^(-alpha/2)`` elementwise (an SNR when ``power`` is the transmit power in W)."""
@@ -149,9 +207,12 @@ class LoSGainModel:
         """``grad d^alpha = path_loss_grad_scale(s) * (x - w_x, y - w_y, z)``, i.e. ``alpha s^(alpha/2 - 1)``."""
         return self.alpha * s ** (self.half - 1.0)
 
-    def gain(self, positions: np.ndarray, nodes: np.ndarray) -> np.ndarray:
-        """Gain per watt ``(..., M)`` for positions ``(..., 3)`` and nodes ``(M, 2)``, eqs. (1)-(2) / sigma^2."""
-        return self.rho * self.squared_distance(positions, nodes) ** (-self.half)
+    def gain(self, positions: np.ndarray, nodes: np.ndarray, offsets: np.ndarray | None = None) -> np.ndarray:
+        """Gain per watt ``(..., M)`` for positions ``(..., 3)`` and nodes ``(M, 2)``, eqs. (1)-(2) / sigma^2.
+
+        With ``offsets`` (one per node): the gain at the point ``max(h + offset, 0)`` away horizontally, i.e. the
+        smallest (``+r``) or the largest (``-r``) gain over a node's uncertainty disk of radius ``r``."""
+        return self.rho * self.squared_distance(positions, nodes, offsets) ** (-self.half)
 
     def box_gain_range(self, near2: np.ndarray, far2: np.ndarray, z_lo: float, z_hi: float,
                        power: float = 1.0) -> tuple[np.ndarray, np.ndarray]:

@@ -38,7 +38,7 @@ from .channel import secrecy_rate
 from .global_init import global_initial_trajectory
 from .initial import check_feasibility, fly_hover_fly, hover_point
 from .power import constant_power, optimal_power
-from .results import ResultBase, save_figure
+from .results import ROBUST_FIELD, ResultBase, save_figure
 from .scenario import Scenario, ScenarioError, load_scenario
 from .trajectory import LENGTH_UNIT_M, SCAStep, TrajectoryProblem
 from .validation import check_choice, check_integer, check_number
@@ -138,6 +138,10 @@ class MobileResult(ResultBase):
     upper_bound_bps_hz : certified upper bound on the optimal average secrecy rate
         (:func:`uav_secrecy.bounds.upper_bound`), when requested with ``bound=True``; else None.
     gap : relative gap ``(upper_bound - average) / average`` (None without a bound).
+    nominal_average_secrecy_rate_bps_hz, eavesdropper_uncertainty_m, receiver_uncertainty_m : only with
+        location uncertainty (radii > 0, :mod:`uav_secrecy.gains`): then every rate above is the worst case per
+        slot over the uncertainty disks (what was optimised), and the nominal rate is the same plan at the
+        estimated node positions.
     bound_budget : the budget the bound ran under (``"time limit 30 s"``, load-dependent, or
         ``"work limit 7.5e+09 cell operations"``, deterministic); None without a bound.
     scenario : the (overridden) scenario, not serialised.
@@ -172,6 +176,9 @@ class MobileResult(ResultBase):
     solve_time_s: float | None = None
     bound_time_s: float | None = None
     bound_budget: str | None = None
+    nominal_average_secrecy_rate_bps_hz: float | None = field(default=None, metadata=ROBUST_FIELD)
+    eavesdropper_uncertainty_m: list[float] | None = field(default=None, metadata=ROBUST_FIELD)
+    receiver_uncertainty_m: list[float] | None = field(default=None, metadata=ROBUST_FIELD)
     scenario: Scenario | None = field(default=None, repr=False, compare=False, metadata={"json": False})
 
     @property
@@ -403,6 +410,13 @@ def _result(scenario: Scenario, problem: TrajectoryProblem, scheme: str, method:
     rates = secrecy_rate(scenario, traj_m, out.power, mode=mode, clip=True)
     m = scenario.mission
     elapsed = time.perf_counter() - t0
+    robust = {}
+    if scenario.nodes.robust:
+        robust = dict(
+            nominal_average_secrecy_rate_bps_hz=float(np.mean(secrecy_rate(scenario, traj_m, out.power, mode=mode,
+                                                                           robust=False))),
+            eavesdropper_uncertainty_m=scenario.nodes.eavesdropper_uncertainty_m.tolist(),
+            receiver_uncertainty_m=scenario.nodes.receiver_uncertainty_m.tolist())
     return MobileResult(
         scheme=scheme, eavesdropper_mode=mode, method=method if scheme in TRAJECTORY_SCHEMES else "none",
         duration_s=float(m.duration_s), slot_s=float(m.slot_s), slots=int(problem.num_slots),
@@ -412,7 +426,7 @@ def _result(scenario: Scenario, problem: TrajectoryProblem, scheme: str, method:
         iterations=out.iterations, converged=bool(out.converged), status=int(out.status), message=out.message,
         wall_time_s=elapsed, conic_solves=out.conic_solves, history=out.history, fixed_altitude_m=fixed,
         tol=float(tol), hover_point_m=hover_point(scenario.nodes.receivers),
-        average_power_w=float(np.mean(out.power)), init=init_name, solve_time_s=elapsed, scenario=scenario)
+        average_power_w=float(np.mean(out.power)), init=init_name, solve_time_s=elapsed, scenario=scenario, **robust)
 
 
 def _finish_bound(result: MobileResult, bound: bool, time_limit_s: float, work_limit: float | None,

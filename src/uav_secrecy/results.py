@@ -21,7 +21,10 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["ResultBase", "save_figure", "to_jsonable"]
+__all__ = ["ROBUST_FIELD", "ResultBase", "save_figure", "to_jsonable"]
+
+#: dataclass field metadata of the robust-design fields (serialised only when set)
+ROBUST_FIELD = {"omit_none": True}
 
 
 def to_jsonable(value: Any) -> Any:
@@ -52,13 +55,17 @@ def to_jsonable(value: Any) -> Any:
 class ResultBase:
     """Mixin for result dataclasses: ``to_dict()``, ``to_json()``.
 
-    Fields whose dataclass metadata has ``{"json": False}`` are left out of the dict.
+    Fields whose dataclass metadata has ``{"json": False}`` are left out of the dict; fields with
+    ``{"omit_none": True}`` are left out while they are None (e.g. the robust-design fields of a
+    scenario without location uncertainty, so that the paper's results keep their exact JSON).
     """
 
     def to_dict(self) -> dict[str, Any]:
         out: dict[str, Any] = {}
         for f in dataclasses.fields(self):  # type: ignore[arg-type]
             if f.metadata.get("json", True) is False:
+                continue
+            if f.metadata.get("omit_none") and getattr(self, f.name) is None:
                 continue
             out[f.name] = to_jsonable(getattr(self, f.name))
         return out

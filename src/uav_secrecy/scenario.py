@@ -89,11 +89,24 @@ class NodesConfig:
     """Ground nodes: K >= 1 receivers (GRs) and J >= 0 eavesdroppers, horizontal positions in m.
 
     ``receivers`` has shape (K, 2), ``eavesdroppers`` shape (J, 2); both are read-only arrays.
+    ``receiver_uncertainty_m`` (K,) and ``eavesdropper_uncertainty_m`` (J,) are the radii of the disks in
+    which each node's true position lies (the listed position is the estimate; 0 = known exactly, the
+    paper's model). With any radius > 0 the solvers design for the worst case over the disks.
     """
 
     receivers: np.ndarray
     eavesdroppers: np.ndarray
     eavesdropper_mode: EavesdropperMode
+    receiver_uncertainty_m: np.ndarray | None = None
+    eavesdropper_uncertainty_m: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        for name, nodes in (("receiver_uncertainty_m", self.receivers),
+                            ("eavesdropper_uncertainty_m", self.eavesdroppers)):
+            value = getattr(self, name)
+            radii = np.zeros(nodes.shape[0]) if value is None else np.array(value, dtype=float).reshape(-1)
+            radii.setflags(write=False)
+            object.__setattr__(self, name, radii)
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, NodesConfig):
@@ -102,7 +115,14 @@ class NodesConfig:
             self.eavesdropper_mode == other.eavesdropper_mode
             and np.array_equal(self.receivers, other.receivers)
             and np.array_equal(self.eavesdroppers, other.eavesdroppers)
+            and np.array_equal(self.receiver_uncertainty_m, other.receiver_uncertainty_m)
+            and np.array_equal(self.eavesdropper_uncertainty_m, other.eavesdropper_uncertainty_m)
         )
+
+    @property
+    def robust(self) -> bool:
+        """Whether any node position is uncertain (any radius > 0)."""
+        return bool(np.any(self.receiver_uncertainty_m > 0) or np.any(self.eavesdropper_uncertainty_m > 0))
 
     __hash__ = None  # type: ignore[assignment]
 
@@ -207,6 +227,10 @@ class Scenario:
                 "receivers": self.nodes.receivers.tolist(),
                 "eavesdroppers": self.nodes.eavesdroppers.tolist(),
                 "eavesdropper_mode": self.nodes.eavesdropper_mode,
+                # the radii only when some is positive: the paper's scenarios keep their exact dicts
+                **{key: _radii_value(radii) for key, radii in (
+                    ("eavesdropper_uncertainty_m", self.nodes.eavesdropper_uncertainty_m),
+                    ("receiver_uncertainty_m", self.nodes.receiver_uncertainty_m)) if np.any(radii > 0)},
             },
             "uav": {
                 "altitude_min_m": self.uav.altitude_min_m,
@@ -327,6 +351,8 @@ _SCHEMA: dict[str, dict[str, str]] = {
         "receivers": "list of [x, y] pairs in m",
         "eavesdroppers": "list of [x, y] pairs in m (may be empty)",
         "eavesdropper_mode": "'non-colluding' or 'colluding'",
+        "eavesdropper_uncertainty_m": "radius in m (one for all) or a list with one per eavesdropper; default 0",
+        "receiver_uncertainty_m": "radius in m (one for all) or a list with one per receiver; default 0",
     },
     "uav": {
         "altitude_min_m": "positive number (m)",
@@ -346,6 +372,8 @@ _SCHEMA: dict[str, dict[str, str]] = {
     },
 }
 _OPTIONAL_SECTIONS = {"mission"}
+_OPTIONAL_KEYS = {"nodes.eavesdropper_uncertainty_m", "nodes.receiver_uncertainty_m"}
+_MAX_RADIUS_M = 1e6
 _IGNORED_SECTIONS = {"meta"}  # free-form: name, description, notes
 _MAX_NODES = 10_000
 _COORD_LIMIT = 1e7  # m; beyond this the float model loses meaning
@@ -438,9 +466,33 @@ def _section(data: Mapping[str, Any], name: str) -> Mapping[str, Any]:
         if key not in _SCHEMA[name]:
             raise ScenarioError(f"{name}.{key}", _unknown_key_hint(key, _SCHEMA[name]))
     for key, expect in _SCHEMA[name].items():
-        if key not in sec:
+        if key not in sec and f"{name}.{key}" not in _OPTIONAL_KEYS:
             raise ScenarioError(f"{name}.{key}", f"missing; add {key} = <{expect}> to [{name}]")
     return sec
+
+
+def _radii(value: Any, key: str, count: int, what: str) -> np.ndarray:
+    """Uncertainty radii (m): one number for every node, or a list with one per node; each finite, >= 0."""
+    if value is None:
+        return np.zeros(count)
+    if isinstance(value, list):
+        if len(value) != count:
+            raise ScenarioError(key, f"has {len(value)} entries but there are {count} {what}; give one radius per "
+                                     f"{what[:-1]} or a single number for all")
+        radii = np.array([finite_number(v, f"{key}[{i}]", "a radius in m") for i, v in enumerate(value)])
+    else:
+        radii = np.full(count, finite_number(value, key, "a radius in m or a list of radii"))
+    for i, r in enumerate(radii):
+        if not 0.0 <= r <= _MAX_RADIUS_M:
+            where = key if not isinstance(value, list) else f"{key}[{i}]"
+            raise ScenarioError(where, f"{r:g} m is outside [0, {_MAX_RADIUS_M:g}]; give a radius >= 0 m (0 = position "
+                                       "known exactly)")
+    return radii
+
+
+def _radii_value(radii: np.ndarray) -> float | list[float]:
+    """One number when every radius is the same, else the list (the TOML form of :func:`_radii`)."""
+    return float(radii[0]) if radii.size and np.all(radii == radii[0]) else radii.tolist()
 
 
 def _build(data: Mapping[str, Any], *, name: str, source: str | None) -> Scenario:
@@ -473,7 +525,11 @@ def _build(data: Mapping[str, Any], *, name: str, source: str | None) -> Scenari
     receivers = _points(nd["receivers"], "nodes.receivers", 2, allow_empty=False)
     eavesdroppers = _points(nd["eavesdroppers"], "nodes.eavesdroppers", 2, allow_empty=True)
     mode = check_choice("nodes.eavesdropper_mode", nd["eavesdropper_mode"], EAVESDROPPER_MODES)
-    nodes = NodesConfig(receivers, eavesdroppers, mode)
+    nodes = NodesConfig(receivers, eavesdroppers, mode,
+                        _radii(nd.get("receiver_uncertainty_m"), "nodes.receiver_uncertainty_m", len(receivers),
+                               "receivers"),
+                        _radii(nd.get("eavesdropper_uncertainty_m"), "nodes.eavesdropper_uncertainty_m",
+                               len(eavesdroppers), "eavesdroppers"))
 
     # [uav]
     uv = _section(data, "uav")

@@ -36,7 +36,8 @@ from typing import Any
 
 import numpy as np
 
-from ..channel import gain_model, squared_distances
+from ..channel import eavesdropper_offsets, gain_model, receiver_offsets, squared_distances
+from ..gains import effective_horizontal_sq
 from ..scenario import Scenario, ScenarioError, load_scenario
 from ..validation import check_choice
 from ..vocabulary import EAVESDROPPER_MODES
@@ -96,8 +97,11 @@ class _Kernel:
     def __init__(self, scenario: Scenario, q: np.ndarray, power_w: float, mode: str):
         q = q.reshape(-1, 2)
         pos0 = np.concatenate([q, np.zeros((q.shape[0], 1))], axis=1)
-        self.hb = squared_distances(pos0, scenario.nodes.receivers)  # (N, K)
-        he = squared_distances(pos0, scenario.nodes.eavesdroppers)  # (N, J)
+        # squared horizontal distances, worst case over the uncertainty disks when there are radii
+        self.hb = effective_horizontal_sq(squared_distances(pos0, scenario.nodes.receivers),
+                                          receiver_offsets(scenario))  # (N, K)
+        he = effective_horizontal_sq(squared_distances(pos0, scenario.nodes.eavesdroppers),
+                                     eavesdropper_offsets(scenario))  # (N, J)
         if mode == "non-colluding" and he.shape[1] > 1:
             # equal exponents: the strongest eavesdropper is the horizontally nearest one for every z
             he = he.min(axis=1, keepdims=True)

@@ -15,7 +15,7 @@ import numpy as np
 
 from ..channel import secrecy_rate
 from ..plotting import draw_nodes
-from ..results import ResultBase, save_figure
+from ..results import ROBUST_FIELD, ResultBase, save_figure
 from ..scenario import Scenario, dbm_to_watt, load_scenario
 from .altitude import _check_mode, _check_power_dbm, optimal_altitude
 from .search import (_branch_and_bound, _check_tol, _Counter, _far_probe_points, _pick, _probe_points,
@@ -44,6 +44,9 @@ class StaticResult(ResultBase):
     optimality_gap_bps_hz : certified upper bound on ``R_opt - secrecy_rate_bps_hz`` (branch and bound).
     search_box_m : [[x_lo, y_lo], [x_hi, y_hi]] box proven to contain every optimum (None if no positive rate).
     success, status (0 ok, 1 zero rate everywhere searched), message, wall_time_s.
+    nominal_secrecy_rate_bps_hz, eavesdropper_uncertainty_m, receiver_uncertainty_m : only with location
+        uncertainty (radii > 0): then ``secrecy_rate_bps_hz`` is the worst case over the disks that was
+        optimised, and the nominal rate is the same placement at the estimated positions.
     nfev : number of horizontal locations at which (P1-i.2) was solved (each one = one
         vectorised altitude search; the SNR benchmark's gain evaluations are included).
     scenario : the scenario (not serialised).
@@ -65,6 +68,9 @@ class StaticResult(ResultBase):
     message: str
     wall_time_s: float
     nfev: int
+    nominal_secrecy_rate_bps_hz: float | None = field(default=None, metadata=ROBUST_FIELD)
+    eavesdropper_uncertainty_m: list[float] | None = field(default=None, metadata=ROBUST_FIELD)
+    receiver_uncertainty_m: list[float] | None = field(default=None, metadata=ROBUST_FIELD)
     scenario: Scenario | None = field(default=None, repr=False, metadata={"json": False})
 
     def plot(self, ax=None, *, heatmap: bool = True, resolution: int = 161, save: str | Path | None = None):
@@ -220,9 +226,16 @@ def solve_static(scenario: Scenario | str | Path, mode: str | None = None, power
     brate = float(secrecy_rate(scenario, bpos, pw, mode))
     bpow = pw if brate > 0 else 0.0
 
+    robust = {}
+    if scenario.nodes.robust:  # the worst case was optimised; also report the plan at the estimated positions
+        robust = dict(
+            nominal_secrecy_rate_bps_hz=float(secrecy_rate(scenario, pos, p_opt, mode, robust=False)) if p_opt > 0
+            else 0.0,
+            eavesdropper_uncertainty_m=scenario.nodes.eavesdropper_uncertainty_m.tolist(),
+            receiver_uncertainty_m=scenario.nodes.receiver_uncertainty_m.tolist())
     return StaticResult(
         secrecy_rate_bps_hz=rate, position_m=pos, power_w=p_opt, eavesdropper_mode=mode, max_power_w=pw,
         max_power_dbm=pdbm, benchmark_secrecy_rate_bps_hz=brate, benchmark_position_m=bpos,
         benchmark_power_w=bpow, optimality_gap_bps_hz=gap, search_box_m=box, success=True, status=status,
-        message=message, wall_time_s=time.perf_counter() - t0, nfev=counter.n, scenario=scenario)
+        message=message, wall_time_s=time.perf_counter() - t0, nfev=counter.n, scenario=scenario, **robust)
 

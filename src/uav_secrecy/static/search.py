@@ -39,7 +39,8 @@ from typing import Any, Callable
 
 import numpy as np
 
-from ..channel import gain_model, legitimate_gain, secrecy_rate
+from ..channel import eavesdropper_offsets, gain_model, legitimate_gain, receiver_offsets, secrecy_rate
+from ..gains import effective_horizontal_sq
 from ..scenario import Scenario, ScenarioError, load_scenario
 from .altitude import _check_mode, _check_power_w, optimal_altitude
 
@@ -268,29 +269,31 @@ def _rate_cell_bound(scenario: Scenario, power_w: float, mode: str) -> Callable[
     """
     model = gain_model(scenario)
     alpha = model.alpha
+    r_off, e_off = receiver_offsets(scenario), eavesdropper_offsets(scenario)
     zmin, zmax = scenario.uav.altitude_min_m, scenario.uav.altitude_max_m
     w = scenario.nodes.receivers
     e = scenario.nodes.eavesdroppers
     lip_global = alpha / (zmin * _LN2)
     d_peak = zmin / math.sqrt(alpha + 1.0)
 
-    def geom(centers: np.ndarray, nodes: np.ndarray, half: float):
+    def geom(centers: np.ndarray, nodes: np.ndarray, half: float, offsets):
         ax_ = np.abs(centers[:, None, 0] - nodes[None, :, 0])
         ay_ = np.abs(centers[:, None, 1] - nodes[None, :, 1])
-        near2 = np.maximum(ax_ - half, 0.0) ** 2 + np.maximum(ay_ - half, 0.0) ** 2
-        far2 = (ax_ + half) ** 2 + (ay_ + half) ** 2
+        # nearest / farthest (effective, with uncertainty offsets) squared horizontal distance of the cell
+        near2 = effective_horizontal_sq(np.maximum(ax_ - half, 0.0) ** 2 + np.maximum(ay_ - half, 0.0) ** 2, offsets)
+        far2 = effective_horizontal_sq((ax_ + half) ** 2 + (ay_ + half) ** 2, offsets)
         dg = np.clip(d_peak, np.sqrt(near2), np.sqrt(far2))
         grad_max = model.max_horizontal_gradient(dg, zmin, power_w)
         g_lo, g_hi = model.box_gain_range(near2, far2, zmin, zmax, power_w)
         return g_lo, g_hi, grad_max
 
     def upper(centers: np.ndarray, vals: np.ndarray, half: float) -> np.ndarray:
-        a_lo, a_hi, gb = geom(centers, w, half)
+        a_lo, a_hi, gb = geom(centers, w, half, r_off)
         a_max = a_hi.sum(axis=1)
         a_min = a_lo.sum(axis=1)
         lip = gb.sum(axis=1) / (1.0 + a_min)
         if e.shape[0]:
-            g_min, _, ge = geom(centers, e, half)
+            g_min, _, ge = geom(centers, e, half, e_off)
             if mode == "non-colluding":
                 b_min = g_min.max(axis=1)
                 lip = lip + (ge / (1.0 + g_min)).max(axis=1)

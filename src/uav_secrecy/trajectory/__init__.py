@@ -11,11 +11,12 @@ Every back end exposes ``sca_step(problem, trajectory, power_w) -> SCAStep``.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 
-from ..channel import secrecy_rate_from_gains
+from ..channel import eavesdropper_offsets, receiver_offsets, secrecy_rate_from_gains
 from ..gains import LoSGainModel
 from ..scenario import Scenario, ScenarioError
 
@@ -41,6 +42,9 @@ class TrajectoryProblem:
     z_min, z_max : altitude window (scaled).
     fixed_altitude : scaled altitude for the 2D scheme (z[n] fixed), or None.
     average_power_w, peak_power_w : P_ave and P_peak (W), eq. (15).
+    receiver_offsets, eavesdropper_offsets : ``(K,)``, ``(J,)`` scaled worst-case distance offsets over the
+        nodes' uncertainty disks (``+r_k``, ``-r_j``; :func:`uav_secrecy.gains.sq_distance_offset`), or None
+        when every position is known (the paper's model). The objective is then the worst case per slot.
     """
 
     receivers: np.ndarray
@@ -59,6 +63,26 @@ class TrajectoryProblem:
     average_power_w: float
     peak_power_w: float
     fixed_altitude: float | None = None
+    receiver_offsets: np.ndarray | None = None
+    eavesdropper_offsets: np.ndarray | None = None
+
+    @property
+    def robust(self) -> bool:
+        """Whether the objective is the worst case over uncertainty disks."""
+        return self.receiver_offsets is not None or self.eavesdropper_offsets is not None
+
+    def nominal(self) -> "TrajectoryProblem":
+        """The same problem at the estimated node positions (no uncertainty)."""
+        return dataclasses.replace(self, receiver_offsets=None, eavesdropper_offsets=None)
+
+    def node_rows(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(K, 3)`` and ``(J, 3)`` rows ``(x, y, offset)`` for the compiled kernels (offset 0 when exact)."""
+        out = []
+        for nodes, off in ((self.receivers, self.receiver_offsets), (self.eavesdroppers, self.eavesdropper_offsets)):
+            nodes = np.asarray(nodes, dtype=float).reshape(-1, 2)
+            col = np.zeros(nodes.shape[0]) if off is None else np.asarray(off, dtype=float)
+            out.append(np.ascontiguousarray(np.column_stack([nodes, col])))
+        return out[0], out[1]
 
     @classmethod
     def from_scenario(cls, scenario: Scenario, mode: str | None = None,
@@ -85,6 +109,8 @@ class TrajectoryProblem:
             average_power_w=m.average_power_w,
             peak_power_w=m.peak_power_w,
             fixed_altitude=None if fixed_altitude_m is None else fixed_altitude_m / L,
+            receiver_offsets=None if (o := receiver_offsets(scenario)) is None else o / L,
+            eavesdropper_offsets=None if (o := eavesdropper_offsets(scenario)) is None else o / L,
         )
 
     # -- model in scaled units --------------------------------------------- #
@@ -94,12 +120,13 @@ class TrajectoryProblem:
         return LoSGainModel(self.alpha, self.rho)
 
     def gains(self, trajectory: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(a, b)`` per slot: legitimate gain sum_k g_bk and eavesdropping gain (max or sum), 1/W."""
+        """``(a, b)`` per slot: legitimate gain sum_k g_bk and eavesdropping gain (max or sum), 1/W; the worst
+        case over the uncertainty disks when the problem has offsets."""
         model = self.gain_model
-        a = model.gain(trajectory, self.receivers).sum(axis=-1)
+        a = model.gain(trajectory, self.receivers, self.receiver_offsets).sum(axis=-1)
         if self.eavesdroppers.shape[0] == 0:
             return a, np.zeros_like(a)
-        g = model.gain(trajectory, self.eavesdroppers)
+        g = model.gain(trajectory, self.eavesdroppers, self.eavesdropper_offsets)
         b = g.max(axis=-1) if self.mode == "non-colluding" else g.sum(axis=-1)
         return a, b
 

@@ -90,8 +90,7 @@ class _Data:
         K = problem.receivers.shape[0]
         J = problem.eavesdroppers.shape[0]
         self.Xc = Xc
-        self.Wr = np.ascontiguousarray(problem.receivers, dtype=float).reshape(K, 2)
-        We = np.ascontiguousarray(problem.eavesdroppers, dtype=float).reshape(J, 2)
+        self.Wr, We = problem.node_rows()  # (x, y, worst-case offset) per node
         self.nc = problem.mode == "non-colluding"
         self.beta = 0.5 * float(problem.alpha)
         self.act = np.zeros(N, dtype=np.bool_)

@@ -27,10 +27,20 @@ import math
 import numpy as np
 from numba import njit
 
-from ..gains import gain_from_sq, path_loss, path_loss_grad_scale, sq_distance
+from ..gains import (gain_from_sq, offset_factor, path_loss, path_loss_grad_scale, smoothed_receiver_sq,
+                     sq_distance, sq_distance_offset)
 
 BW = 5  # half-bandwidth of the Newton matrix with the (x, y, z, e) per-slot interleaving
 SFLOOR = 10.0  # initial multipliers: s0 >= SFLOOR ||grad f0|| / ||barrier gradient|| (tuned: 8-15 iterations)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def receiver_sq(dx, dy, z, offset):
+    """The receiver distance the surrogate uses: exact without an offset, else the smoothed worst case of
+    :func:`uav_secrecy.gains.smoothed_receiver_sq` (>= the exact one, so the surrogate stays a lower bound)."""
+    if offset == 0.0:
+        return sq_distance(dx, dy, z)
+    return smoothed_receiver_sq(dx, dy, z, offset)[0]
 
 
 # --------------------------------------------------------------------------- #
@@ -41,7 +51,9 @@ def linearise(Xc, p, rho, alpha, Wr, We, noncolluding, act, apw, lc, A0, Ec, G):
     """Fill the surrogate data at the current point ``Xc (N, 3)``; returns the number of active slots.
 
     act (N,) bool, apw (N,) = rho p, lc (N, K) legit coefficients (nats), A0 (N,) constants (nats),
-    Ec (N, J) = D_j(Xc)^beta, G (N, J, 3) gradient of D_j^beta at Xc.
+    Ec (N, J) = D_j(Xc)^beta, G (N, J, 3) gradient of D_j^beta at Xc. Node rows are ``(x, y, offset)``: the
+    worst-case distance offset over the node's uncertainty disk (``+r`` receivers, ``-r`` eavesdroppers, 0
+    for exactly known nodes; :func:`uav_secrecy.gains.sq_distance_offset`).
     """
     N = Xc.shape[0]
     K = Wr.shape[0]
@@ -57,16 +69,17 @@ def linearise(Xc, p, rho, alpha, Wr, We, noncolluding, act, apw, lc, A0, Ec, G):
         # current rate R-bar (the power step's a_n, b_n)
         s = 0.0
         for k in range(K):
-            s += gain_from_sq(a, sq_distance(x - Wr[k, 0], y - Wr[k, 1], z), beta)
+            s += gain_from_sq(a, sq_distance_offset(x - Wr[k, 0], y - Wr[k, 1], z, Wr[k, 2]), beta)
         b = 0.0
         for j in range(J):
             dx = x - We[j, 0]
             dy = y - We[j, 1]
-            D = sq_distance(dx, dy, z)
+            D = sq_distance_offset(dx, dy, z, We[j, 2])
             Ec[n, j] = path_loss(D, beta)
             sc = path_loss_grad_scale(D, beta)
-            G[n, j, 0] = sc * dx
-            G[n, j, 1] = sc * dy
+            fe = offset_factor(dx, dy, We[j, 2])  # tangent plane of the convex d_eff^alpha (a subgradient on a disk)
+            G[n, j, 0] = sc * fe * dx
+            G[n, j, 1] = sc * fe * dy
             G[n, j, 2] = sc * z
             g = a / Ec[n, j]
             if noncolluding:
@@ -80,7 +93,7 @@ def linearise(Xc, p, rho, alpha, Wr, We, noncolluding, act, apw, lc, A0, Ec, G):
             nact += 1
             A0[n] = math.log1p(s)
             for k in range(K):
-                zeta = path_loss(sq_distance(x - Wr[k, 0], y - Wr[k, 1], z), beta)
+                zeta = path_loss(sq_distance_offset(x - Wr[k, 0], y - Wr[k, 1], z, Wr[k, 2]), beta)
                 c = a / (zeta * zeta) / (1.0 + s)
                 lc[n, k] = c
                 A0[n] += c * zeta
@@ -107,7 +120,7 @@ def surrogate_sum(X, Xc, act, apw, lc, A0, Ec, G, Wr, beta, noncolluding):
         z = X[n, 2]
         r = A0[n]
         for k in range(K):
-            r -= lc[n, k] * path_loss(sq_distance(x - Wr[k, 0], y - Wr[k, 1], z), beta)
+            r -= lc[n, k] * path_loss(receiver_sq(x - Wr[k, 0], y - Wr[k, 1], z, Wr[k, 2]), beta)
         if J > 0:
             a = apw[n]
             emin = np.inf

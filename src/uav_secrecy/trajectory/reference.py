@@ -77,14 +77,20 @@ def linearise(problem: TrajectoryProblem, point: np.ndarray, power_w: np.ndarray
     pt = point[idx]
     c = problem.rho * p[idx]
     # legitimate: zeta_k^m = D_k^(alpha/2)
-    zeta_m = model.path_loss(model.squared_distance(pt, problem.receivers))   # (A, K)
+    zeta_m = model.path_loss(model.squared_distance(pt, problem.receivers, problem.receiver_offsets))  # (A, K)
     s_m = (c[:, None] / zeta_m).sum(axis=1)
     coef = c[:, None] / zeta_m ** 2 / (_LN2 * (1.0 + s_m[:, None]))
     legit_const = np.log1p(s_m) / _LN2 + (coef * zeta_m).sum(axis=1)
-    # eavesdroppers: tangent plane of D_j^(alpha/2)
+    # eavesdroppers: tangent plane of D_j^(alpha/2) (the convex worst-case distance with uncertainty offsets)
     eve3 = np.column_stack([problem.eavesdroppers, np.zeros(len(problem.eavesdroppers))])
     diff = pt[:, None, :] - eve3[None, :, :]                                # (A, J, 3)
-    dj = model.squared_distance(pt, problem.eavesdroppers)                  # (A, J)
+    if problem.eavesdropper_offsets is not None:  # d/dq of max(h - r, 0)^2 = 2 (h_eff / h) (q - w)
+        h = np.hypot(diff[..., 0], diff[..., 1])
+        he = np.maximum(h + problem.eavesdropper_offsets, 0.0)
+        factor = np.divide(he, h, out=np.zeros_like(h), where=h > 0)
+        diff = diff.copy()
+        diff[..., :2] *= factor[..., None]
+    dj = model.squared_distance(pt, problem.eavesdroppers, problem.eavesdropper_offsets)  # (A, J)
     grad = model.path_loss_grad_scale(dj)[..., None] * diff                 # (A, J, 3)
     const = model.path_loss(dj) - (grad * pt[:, None, :]).sum(axis=-1)
     return Linearisation(idx, np.log(c), legit_const, coef, grad, const)
@@ -103,7 +109,7 @@ def surrogate_slot_values(problem: TrajectoryProblem, point: np.ndarray, power_w
     if lin.idx.size == 0:
         return out
     model = problem.gain_model
-    zeta = model.path_loss(model.squared_distance(x, problem.receivers))
+    zeta = model.path_loss(model.squared_distance(x, problem.receivers, problem.receiver_offsets))
     legit = lin.legit_const - (lin.legit_coef * zeta).sum(axis=1)
     if problem.eavesdroppers.shape[0] == 0:
         out[lin.idx] = legit
@@ -148,10 +154,17 @@ def _build(problem: TrajectoryProblem, lin: Linearisation):
         return cp.Problem(cp.Maximize(0), cons), X
     Xa = X[lin.idx, :]
     legit = lin.legit_const
+    offsets = problem.receiver_offsets
     for k, w in enumerate(problem.receivers):
         W = np.tile(np.array([w[0], w[1], 0.0]), (A, 1))
         zeta = cp.Variable(A, name=f"zeta_{k}")  # eq. (P23_1): zeta_k >= (||q - w_k||^2 + z^2)^(alpha/2)
-        if alpha == 2.0:
+        if offsets is not None and offsets[k] > 0:
+            # worst case over the receiver's disk: zeta_k >= ((||q - w_k|| + r_k)^2 + z^2)^(alpha/2), convex
+            t = cp.Variable(A, name=f"far_{k}")
+            cons.append(t >= cp.norm(Xa[:, :2] - W[:, :2], 2, axis=1) + offsets[k])
+            dist = cp.norm(cp.hstack([cp.reshape(t, (A, 1), order="C"), Xa[:, 2:3]]), 2, axis=1)
+            cons.append(zeta >= (cp.square(dist) if alpha == 2.0 else cp.power(dist, alpha, approx=False)))
+        elif alpha == 2.0:
             cons.append(zeta >= cp.sum(cp.square(Xa - W), axis=1))
         else:  # exact power cone (approx=False): a rational approximation would break the bound
             cons.append(zeta >= cp.power(cp.norm(Xa - W, 2, axis=1), alpha, approx=False))
