@@ -68,8 +68,8 @@ class Grid:
         lo_x, _, lo_y, _ = disc_bboxes(problem)
         return cls(problem=problem, nu=float(nu), start=np.ascontiguousarray(problem.start, dtype=float),
                    end=np.ascontiguousarray(problem.end, dtype=float),
-                   recv=np.ascontiguousarray(problem.receivers, dtype=float),
-                   eav=np.ascontiguousarray(problem.eavesdroppers, dtype=float).reshape(-1, 2),
+                   # node rows (x, y, worst-case offset): the robust problem's rewards use the offsets
+                   recv=problem.node_rows()[0], eav=problem.node_rows()[1],
                    colluding=problem.mode == "colluding", pmax=float(problem.peak_power_w), zlo=zlo, zhi=zhi,
                    lens=lens_bboxes(problem),
                    fixed=problem.fixed_altitude is not None or problem.z_max - problem.z_min <= 1e-12,

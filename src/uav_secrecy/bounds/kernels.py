@@ -63,9 +63,33 @@ def cell_bound(cx, cy, cz, hx, hz, recv, eav, colluding, alpha, rho, nu, pmax):
     return cell_bound_rect(cx, cy, cz, hx, hx, hz, recv, eav, colluding, alpha, rho, nu, pmax)
 
 
+@njit(cache=True, inline="always")
+def _node_offset(nodes, i):
+    """Worst-case distance offset of node ``i`` (rows ``(x, y[, offset])``; 0 without the third column)."""
+    return nodes[i, 2] if nodes.shape[1] > 2 else 0.0
+
+
+@njit(cache=True, inline="always")
+def _effective(n2, f2, off):
+    """Nearest / farthest squared horizontal distance of a box to a node moved by its uncertainty offset."""
+    if off == 0.0:
+        return n2, f2
+    hn = math.sqrt(n2) + off
+    hf = math.sqrt(f2) + off
+    hn = hn if hn > 0.0 else 0.0
+    hf = hf if hf > 0.0 else 0.0
+    return hn * hn, hf * hf
+
+
 @njit(cache=True)
 def cell_bound_rect(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu, pmax):
-    """:func:`cell_bound` for a box of half-widths (hx, hy, hz)."""
+    """:func:`cell_bound` for a box of half-widths (hx, hy, hz).
+
+    Node rows may carry a third column, the worst-case distance offset over the node's uncertainty disk
+    (:func:`uav_secrecy.gains.sq_distance_offset`): the interval bound (B1) then uses the effective
+    nearest / farthest distances, which is sound because the worst-case gains are monotone in them; the
+    second-order bound (B2) assumes the Euclidean distance and is not used (robust problems get B1 alone).
+    """
     half = 0.5 * alpha
     zlo = cz - hz
     zhi = cz + hz
@@ -73,6 +97,13 @@ def cell_bound_rect(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu
     zhi2 = zhi * zhi
     K = recv.shape[0]
     J = eav.shape[0]
+    robust = False
+    for k in range(K):
+        if _node_offset(recv, k) != 0.0:
+            robust = True
+    for j in range(J):
+        if _node_offset(eav, j) != 0.0:
+            robust = True
     a_hi = 0.0
     a_lo = 0.0
     a_c = 0.0
@@ -82,6 +113,7 @@ def cell_bound_rect(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu
     dminr2 = np.inf
     for k in range(K):
         n2, f2 = _rect_dist2(cx, cy, hx, hy, recv[k, 0], recv[k, 1])
+        n2, f2 = _effective(n2, f2, _node_offset(recv, k))
         sn = n2 + zlo2
         sf = f2 + zhi2
         a_hi += _gain(rho, sn, half)
@@ -99,7 +131,7 @@ def cell_bound_rect(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu
         gay += t * ey
         gaz += t * cz
     if J == 0:
-        return phi(a_hi, 0.0, nu, pmax)
+        return phi(a_hi, 0.0, nu, pmax) + (1e-12 if robust else 0.0)
     b_lo = 0.0
     b_hi = 0.0
     b_c = 0.0
@@ -111,6 +143,7 @@ def cell_bound_rect(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu
     if colluding:
         for j in range(J):
             n2, f2 = _rect_dist2(cx, cy, hx, hy, eav[j, 0], eav[j, 1])
+            n2, f2 = _effective(n2, f2, _node_offset(eav, j))
             sn = n2 + zlo2
             sf = f2 + zhi2
             b_hi += _gain(rho, sn, half)
@@ -131,6 +164,7 @@ def cell_bound_rect(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu
         best = -1.0
         for j in range(J):
             n2, f2 = _rect_dist2(cx, cy, hx, hy, eav[j, 0], eav[j, 1])
+            n2, f2 = _effective(n2, f2, _node_offset(eav, j))
             sn = n2 + zlo2
             sf = f2 + zhi2
             gh = _gain(rho, sn, half)
@@ -158,6 +192,8 @@ def cell_bound_rect(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu
         dmine2 = n2 + zlo2
         mb = alpha
     b1 = phi(a_hi, b_lo, nu, pmax)
+    if robust:
+        return b1 + 1e-12 * (1.0 + b1)
     # B2: log-ratio with second-order remainder (Hessian norms: (alpha+alpha^2)/d^2 for log of a sum,
     # alpha/d^2 for log of one gain), in bits.
     lx = (gax / a_c - gbx / b_c) / LN2
