@@ -23,7 +23,7 @@ LAYERS: list[list[str]] = [
     ["uav_secrecy"],                      # the package __init__ (lazy re-exports only)
     ["channel", "plotting"],
     ["power", "trajectory"],
-    ["initial", "static"],
+    ["initial", "static", "evaluation"],
     ["bounds"],
     ["global_init"],
     ["mobile"],

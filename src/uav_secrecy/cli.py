@@ -32,6 +32,30 @@ def load_scenario(path_or_preset: str):
     return _load(path_or_preset)
 
 
+def _uncertainty_options(command):
+    """``--eavesdropper-uncertainty R`` / ``--receiver-uncertainty R``: one radius (m) for every node of that kind."""
+    command = click.option("--receiver-uncertainty", "receiver_radius", type=float, default=None, metavar="R",
+                           help="Radius (m) of every receiver's location-uncertainty disk; overrides "
+                                "nodes.receiver_uncertainty_m (the design is then the worst case).")(command)
+    return click.option("--eavesdropper-uncertainty", "eavesdropper_radius", type=float, default=None, metavar="R",
+                        help="Radius (m) of every eavesdropper's location-uncertainty disk; overrides "
+                             "nodes.eavesdropper_uncertainty_m (the design is then the worst case).")(command)
+
+
+def _load_with_uncertainty(scenario: str, eavesdropper_radius: float | None, receiver_radius: float | None):
+    """The scenario with the command line's uncertainty radii applied (validated like the TOML keys)."""
+    sc = load_scenario(scenario)
+    overrides = {key: value for key, value in (("nodes.eavesdropper_uncertainty_m", eavesdropper_radius),
+                                               ("nodes.receiver_uncertainty_m", receiver_radius)) if value is not None}
+    if not overrides:
+        return sc
+    try:
+        return sc.with_overrides(overrides)
+    except ScenarioError as exc:  # name the option the user typed
+        flag = "--eavesdropper-uncertainty" if "eavesdropper_uncertainty" in str(exc) else "--receiver-uncertainty"
+        raise ScenarioError(flag, str(exc).split(": ", 1)[-1]) from None
+
+
 def _atomic_write(path: Path, text: str) -> None:
     """Write ``text`` to ``path`` atomically with the umask's permissions (:mod:`uav_secrecy.fileio`)."""
     from .fileio import atomic_write_text
@@ -78,10 +102,12 @@ def show(scenario: str) -> None:
 @click.argument("scenario")
 @click.option("--eavesdroppers", type=click.Choice(MODES), default=None, help="Override nodes.eavesdropper_mode.")
 @click.option("--power-dbm", type=float, default=None, help="Override uav.max_power_dbm (P, dBm).")
+@_uncertainty_options
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of a summary.")
-def static(scenario: str, eavesdroppers: str | None, power_dbm: float | None, as_json: bool) -> None:
+def static(scenario: str, eavesdroppers: str | None, power_dbm: float | None, eavesdropper_radius: float | None,
+           receiver_radius: float | None, as_json: bool) -> None:
     """Optimal quasi-stationary 3D placement and power (P1-I / P1-II) and the SNR benchmark."""
-    sc = load_scenario(scenario)
+    sc = _load_with_uncertainty(scenario, eavesdropper_radius, receiver_radius)
     from .static import solve_static
 
     result = solve_static(sc, mode=eavesdroppers, power_dbm=power_dbm)
@@ -92,7 +118,10 @@ def static(scenario: str, eavesdroppers: str | None, power_dbm: float | None, as
     click.echo(f"Quasi-stationary UAV, scenario '{sc.name}', {result.eavesdropper_mode} eavesdroppers, "
                f"P = {result.max_power_w:.4g} W")
     click.echo(f"  optimal secrecy rate   {result.secrecy_rate_bps_hz:.4f} bps/Hz at {_fmt_pos(result.position_m)}, "
-               f"p = {result.power_w:.4g} W")
+               f"p = {result.power_w:.4g} W" + (" (worst case over the uncertainty disks)"
+                                                 if result.nominal_secrecy_rate_bps_hz is not None else ""))
+    if result.nominal_secrecy_rate_bps_hz is not None:
+        click.echo(f"  at the estimates       {result.nominal_secrecy_rate_bps_hz:.4f} bps/Hz (nominal node positions)")
     click.echo(f"  SNR-max benchmark      {result.benchmark_secrecy_rate_bps_hz:.4f} bps/Hz at "
                f"{_fmt_pos(result.benchmark_position_m)}")
     click.echo(f"  gain over benchmark    {gain:+.4f} bps/Hz")
@@ -118,14 +147,15 @@ def static(scenario: str, eavesdroppers: str | None, power_dbm: float | None, as
 @click.option("--work-limit", type=click.FloatRange(1e3, 1e15), default=None,
               help="Deterministic budget of the bound in cell operations (about 2.5e8 per second here) instead "
                    "of --bound-time: the same input gives the same bound on any machine.")
+@_uncertainty_options
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of a summary.")
 @click.option("--out", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Also write the JSON result to this file (atomically).")
 def mobile(scenario: str, scheme: str, eavesdroppers: str | None, duration: float | None, method: str,
-           altitude_m: float, init: str, bound: bool, bound_time: float, work_limit: float | None, as_json: bool,
-           out: Path | None) -> None:
+           altitude_m: float, init: str, bound: bool, bound_time: float, work_limit: float | None,
+           eavesdropper_radius: float | None, receiver_radius: float | None, as_json: bool, out: Path | None) -> None:
     """Joint 3D trajectory and power allocation (P2-I / P2-II) for one scheme."""
-    sc = load_scenario(scenario)
+    sc = _load_with_uncertainty(scenario, eavesdropper_radius, receiver_radius)
     if out is not None:
         _check_out_dir(out)
     from .mobile import solve_mobile
@@ -141,7 +171,12 @@ def mobile(scenario: str, scheme: str, eavesdroppers: str | None, duration: floa
         return
     click.echo(f"Mobile UAV, scenario '{sc.name}', scheme {result.scheme}, {result.eavesdropper_mode} eavesdroppers, "
                f"T = {result.duration_s:g} s ({result.slots} slots), method {result.method}")
-    click.echo(f"  average secrecy rate   {result.average_secrecy_rate_bps_hz:.4f} bps/Hz")
+    click.echo(f"  average secrecy rate   {result.average_secrecy_rate_bps_hz:.4f} bps/Hz" +
+               (" (worst case per slot over the uncertainty disks)"
+                if result.nominal_average_secrecy_rate_bps_hz is not None else ""))
+    if result.nominal_average_secrecy_rate_bps_hz is not None:
+        click.echo(f"  at the estimates       {result.nominal_average_secrecy_rate_bps_hz:.4f} bps/Hz "
+                   "(nominal node positions)")
     if result.upper_bound_bps_hz is not None:
         click.echo(f"  certified upper bound  {result.upper_bound_bps_hz:.4f} bps/Hz (gap {100 * result.gap:.2f} %; "
                    f"budget {result.bound_budget}, {result.bound_time_s:.2f} s)")
