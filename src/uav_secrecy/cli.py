@@ -202,22 +202,61 @@ def mobile(scenario: str, scheme: str, eavesdroppers: str | None, duration: floa
 @click.option("--tolerance", type=click.FloatRange(1e-4, 1.0), default=0.01, show_default=True,
               help="Stop refining once the relative gap to the best plan found is below this.")
 @click.option("--time-limit", type=click.FloatRange(0.1, 3600), default=30.0, show_default=True,
-              help="Time limit (s).")
+              help="Time limit (s); the bound then depends on the machine's load.")
+@click.option("--work-limit", type=click.FloatRange(1e3, 1e15), default=None,
+              help="Deterministic budget in cell operations (about 2.5e8 per second here) instead of --time-limit: "
+                   "the same input gives the same bound on any machine.")
+@_uncertainty_options
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of a summary.")
 def bound(scenario: str, scheme: str, eavesdroppers: str | None, duration: float | None, altitude_m: float,
-          tolerance: float, time_limit: float, as_json: bool) -> None:
+          tolerance: float, time_limit: float, work_limit: float | None, eavesdropper_radius: float | None,
+          receiver_radius: float | None, as_json: bool) -> None:
     """Certified upper bound on the average secrecy rate of the mobile problem (and the best plan found)."""
-    sc = load_scenario(scenario)
+    sc = _load_with_uncertainty(scenario, eavesdropper_radius, receiver_radius)
     from .bounds import upper_bound
     from .mobile import ao_polisher
 
     result = upper_bound(sc, mode=eavesdroppers, duration_s=duration, scheme=scheme, fixed_altitude_m=altitude_m,
-                         tolerance=tolerance, time_limit_s=time_limit,
+                         tolerance=tolerance, time_limit_s=time_limit, work_limit=work_limit,
                          polish=ao_polisher(sc, scheme, altitude_m, duration))
+    budget = (f"work limit {work_limit:.3g} cell operations" if work_limit is not None
+              else f"time limit {time_limit:g} s, load-dependent")
+    if as_json:
+        _echo_json({**result.to_dict(), "budget": budget})
+        return
+    click.echo(f"{result.summary()}; budget: {budget}")
+
+
+@app.command()
+@click.argument("scenario")
+@click.argument("plan", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--samples", type=click.IntRange(1, 10_000_000), default=1000, show_default=True,
+              help="Monte Carlo draws of the node positions (uniform in the disks, fixed over the mission).")
+@click.option("--seed", type=click.IntRange(0, 2**63 - 1), default=0, show_default=True, help="Random seed.")
+@click.option("--eavesdroppers", type=click.Choice(MODES), default=None, help="Override nodes.eavesdropper_mode.")
+@_uncertainty_options
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of a summary.")
+def evaluate(scenario: str, plan: Path, samples: int, seed: int, eavesdroppers: str | None,
+             eavesdropper_radius: float | None, receiver_radius: float | None, as_json: bool) -> None:
+    """Score PLAN (the JSON of `mobile --json` or `--out`) against SCENARIO with location uncertainty: exact
+    worst case, nominal rate and a Monte Carlo over sampled node positions."""
+    sc = _load_with_uncertainty(scenario, eavesdropper_radius, receiver_radius)
+    from .evaluation import evaluate_plan
+
+    result = evaluate_plan(sc, plan, samples=samples, seed=seed, mode=eavesdroppers)
     if as_json:
         _echo_json(result.to_dict())
         return
-    click.echo(result.summary())
+    mc = result.monte_carlo
+    click.echo(f"Plan {plan} ({result.slots} slots) against scenario '{sc.name}', {result.eavesdropper_mode} "
+               f"eavesdroppers, radii: eavesdroppers {result.eavesdropper_uncertainty_m} m, receivers "
+               f"{result.receiver_uncertainty_m} m")
+    click.echo(f"  worst case (exact)     {result.worst_case_average_secrecy_rate_bps_hz:.4f} bps/Hz "
+               "(every node at its worst point in every slot)")
+    click.echo(f"  nominal                {result.nominal_average_secrecy_rate_bps_hz:.4f} bps/Hz (estimated positions)")
+    click.echo(f"  Monte Carlo ({mc['samples']} draws, seed {mc['seed']}, nodes fixed over the mission): mean "
+               f"{mc['mean']:.4f}, 5th percentile {mc['p5']:.4f}, min {mc['min']:.4f}; "
+               f"{100 * mc['below_worst_case']:.2f} % below the worst case")
 
 
 @app.command()
