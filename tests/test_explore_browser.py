@@ -114,6 +114,16 @@ def shown_rate(pg) -> float:
     return float(pg.get_attribute("#avg-rate", "data-value"))
 
 
+def wait_for_certificate(pg) -> None:
+    try:
+        pg.wait_for_selector("#bound[data-state=ok]", timeout=WAIT_MS)
+    except Exception:
+        state = pg.evaluate("({edit: window.explorer.edit, solveEdit: window.explorer.solveEdit, "
+                            "boundState: window.explorer.boundState, boundEdit: window.explorer.boundEdit, "
+                            "boundError: window.explorer.boundError || null})")
+        pytest.fail(f"the certificate did not land: {state}")
+
+
 def set_field(pg, selector: str, value: str) -> None:
     pg.fill(selector, value)
     pg.press(selector, "Enter")
@@ -144,7 +154,7 @@ def test_explorer_in_the_browser(page, artifacts, tmp_path):
         want = solve_mobile(paper, scheme=scheme).average_secrecy_rate_bps_hz
         assert pg.inner_text(f'#rates td[data-scheme="{scheme}"]') == f"{want:.4f}"
     assert pg.locator("#traj-layer line").count() == ref.slots + 1
-    pg.wait_for_selector("#bound[data-state=ok]", timeout=WAIT_MS)  # the certificate lands
+    wait_for_certificate(pg)  # the certificate lands
     assert re.search(r"within \d+\.\d\d %", pg.inner_text("#bound-text"))
     pg.screenshot(path=str(artifacts / "explorer.png"), full_page=True)
 
@@ -226,7 +236,7 @@ def test_explorer_in_the_browser(page, artifacts, tmp_path):
     print(f"\nexplorer latency (ms): {json.dumps({k: v for k, v in report.items() if k != 'plan_breakdown'})}"
           f"\nartifacts: {artifacts}")
     assert max(plan_ms) < WAIT_MS  # only a hang fails here; the numbers are reported, not judged
-    pg.wait_for_selector("#bound[data-state=ok]", timeout=WAIT_MS)
+    wait_for_certificate(pg)
     last = pg.evaluate("window.explorer.edit")
     assert pg.get_attribute("#bound", "data-edit") == str(last)
     bound_ms = [e["ms"] for e in pg.evaluate("window.explorer.boundLatency") if e["edit"] == last]

@@ -269,7 +269,7 @@ def test_bound_runner_cancel_ends_the_running_job(paper):
         result: dict = {}
         worker = threading.Thread(target=lambda: result.setdefault("r", runner.run({**job, "edit": 2, "seconds": 600})))
         worker.start()
-        old = runner._proc
+        old = runner.active_process
         for _ in range(600):  # wait until the job is in the worker
             if runner._busy_token is not None:
                 break
@@ -279,7 +279,7 @@ def test_bound_runner_cancel_ends_the_running_job(paper):
         worker.join(60)
         assert not worker.is_alive() and result["r"] is None
         old.join(30)
-        assert not old.is_alive() and runner._proc is not old
+        assert not old.is_alive() and runner.active_process is not old
         again = runner.run({**job, "edit": 3, "seconds": 0.05})  # the fresh worker answers
         assert again["status"] == "ok" and again["edit"] == 3
     finally:

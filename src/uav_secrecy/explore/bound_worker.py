@@ -1,8 +1,9 @@
 """The certificate runs in its own low-priority process so it never holds the server's interpreter lock
 (the bound's numba kernels do not release it) and can be cancelled by ending that process.
 
-:class:`BoundRunner` keeps one warm worker process; :meth:`BoundRunner.run` sends it a job and waits;
-:meth:`BoundRunner.cancel` ends a running job (its caller gets ``None``) and starts a fresh worker.
+:class:`BoundRunner` keeps a warm worker process and a warm spare; :meth:`BoundRunner.run` sends the
+active worker a job and waits; :meth:`BoundRunner.cancel` ends a running job (its caller gets ``None``) by
+ending its process, promotes the spare, and starts a new spare once the edits pause.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ import threading
 import time
 from typing import Any
 
-RESPAWN_IDLE_S = 1.0  # after a cancel, start the next worker once edits have paused this long
+RESPAWN_IDLE_S = 0.25  # after a cancel, start the replacement worker once edits have paused this long
 
 
 def _worker_main(conn) -> None:  # pragma: no cover - runs in the child process
@@ -54,32 +55,38 @@ def _worker_main(conn) -> None:  # pragma: no cover - runs in the child process
 
 
 class BoundRunner:
-    """One background worker process for certificates; newest job wins."""
+    """Worker processes for certificates: one active, one warm spare; newest job wins."""
 
-    def __init__(self) -> None:
+    def __init__(self, spare: bool = True) -> None:
         self._ctx = mp.get_context("spawn")
         self._lock = threading.Lock()
-        self._proc = None
-        self._conn = None
+        self._want_spare = spare
+        self._active: tuple | None = None   # (process, connection)
+        self._spare: tuple | None = None
         self._busy_token: object | None = None
         self._closed = False
         self._last_activity = 0.0
-        self._spawn()
+        self._maintaining = False
+        self._active = self._start()
+        self._maintain()
 
-    def _spawn(self) -> None:
+    # -- processes ---------------------------------------------------------- #
+    def _start(self) -> tuple:
         parent, child = self._ctx.Pipe()
         proc = self._ctx.Process(target=_worker_main, args=(child,), daemon=True, name="uav-secrecy-bound")
         proc.start()
         child.close()
-        self._proc, self._conn = proc, parent
+        return proc, parent
 
-    def _kill(self) -> None:
-        """End the worker without waiting for it (the server's event loop must not block)."""
-        proc, conn = self._proc, self._conn
-        self._proc = self._conn = None
-        if conn is not None:
+    def _end(self, worker: tuple | None, close: bool = True) -> None:
+        """End a worker without waiting for it (the server's event loop must not block). ``close=False``
+        when a thread is reading its connection: that thread sees EOF and closes it."""
+        if worker is None:
+            return
+        proc, conn = worker
+        if close:
             conn.close()
-        if proc is not None and proc.is_alive():
+        if proc.is_alive():
             proc.terminate()
             threading.Thread(target=self._reap, args=(proc,), daemon=True).start()
 
@@ -90,46 +97,66 @@ class BoundRunner:
             proc.kill()
             proc.join(5)
 
-    def touch(self) -> None:
-        """Note activity (an edit): a replacement worker starts only once the page has been quiet."""
-        self._last_activity = time.monotonic()
+    def _maintain(self) -> None:
+        """Start the missing workers (active, spare) once no edit has arrived for RESPAWN_IDLE_S."""
+        with self._lock:
+            if self._maintaining or self._closed:
+                return
+            self._maintaining = True
 
-    def _respawn_when_idle(self) -> None:
-        def wait_then_spawn() -> None:
+        def loop() -> None:
             while True:
                 time.sleep(0.1)
                 with self._lock:
-                    if self._closed or self._proc is not None:
+                    if self._closed:
+                        self._maintaining = False
                         return
-                    if time.monotonic() - self._last_activity >= RESPAWN_IDLE_S:
-                        self._spawn()
+                    missing_active = self._active is None
+                    missing_spare = self._want_spare and self._spare is None
+                    if not (missing_active or missing_spare):
+                        self._maintaining = False
                         return
-        threading.Thread(target=wait_then_spawn, daemon=True).start()
+                    if time.monotonic() - self._last_activity < RESPAWN_IDLE_S:
+                        continue
+                    if missing_active:
+                        self._active = self._start()
+                    else:
+                        self._spare = self._start()
+
+        threading.Thread(target=loop, daemon=True).start()
+
+    # -- public ------------------------------------------------------------- #
+    def touch(self) -> None:
+        """Note activity (an edit): replacement workers start only once the page has been quiet."""
+        self._last_activity = time.monotonic()
 
     def cancel(self) -> None:
-        """End the running job, if any (its :meth:`run` returns None). A fresh worker starts once no edit
-        has arrived for ``RESPAWN_IDLE_S``, so its start-up never competes with a burst of edits."""
+        """End the running job, if any (its :meth:`run` returns None); the spare becomes the active worker."""
         with self._lock:
             if self._busy_token is None or self._closed:
                 return
             self._busy_token = None
-            self._kill()
+            self._end(self._active, close=False)
+            self._active, self._spare = self._spare, None
         self.touch()
-        self._respawn_when_idle()
+        self._maintain()
 
     def run(self, job: dict[str, Any]) -> dict[str, Any] | None:
-        """Run ``bound_payload(**job)`` in the worker (blocking; call it from a thread). Returns the result,
-        or None if the job was cancelled by a newer one."""
+        """Run ``bound_payload(**job)`` in the active worker (blocking; call it from a thread). Returns the
+        result, or None if the job was cancelled (by :meth:`cancel` or a newer job)."""
         token = object()
         with self._lock:
             if self._closed:
                 return None
             if self._busy_token is not None:  # a newer job supersedes the running one
-                self._kill()
-            if self._proc is None:
-                self._spawn()
+                self._end(self._active, close=False)
+                self._active, self._spare = self._spare, None
+            if self._active is None:
+                self._active = self._start()
             self._busy_token = token
-            conn = self._conn
+            worker = self._active
+            conn = worker[1]
+        self._maintain()
         try:
             conn.send(job)
             result = conn.recv()
@@ -141,10 +168,20 @@ class BoundRunner:
             with self._lock:
                 if self._busy_token is token:
                     self._busy_token = None
+                if self._active is not worker and self._spare is not worker:
+                    conn.close()  # the worker was ended while this thread read from it
         return result
+
+    @property
+    def active_process(self):
+        """The active worker process (tests)."""
+        return None if self._active is None else self._active[0]
 
     def close(self) -> None:
         with self._lock:
             self._closed = True
+            busy = self._busy_token is not None
             self._busy_token = None
-            self._kill()
+            self._end(self._active, close=not busy)
+            self._end(self._spare)
+            self._active = self._spare = None
