@@ -1,55 +1,81 @@
-"""The paper reproduction: `uav-secrecy reproduce --quick` end to end, the cache, and the claim checks."""
+"""The paper reproduction: `uav-secrecy reproduce --quick` end to end (both readings of the link budget),
+the cache (code fingerprint, compute times, --no-cache), and the claim checks."""
 
 from __future__ import annotations
 
 import csv
 import json
-import time
+import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from conftest import run_cli
-from uav_secrecy.experiments.reproduce import MODES, _checks, make_plan
+from conftest import ROOT, run_cli
+from uav_secrecy.experiments import cases as cases_mod
+from uav_secrecy.experiments.cases import Case, CaseCache, RunStats, code_fingerprint, run_cases
+from uav_secrecy.experiments.checks import MODES, THRESHOLDS, _fig2_checks, _rate_checks, _static_checks
+from uav_secrecy.experiments.reproduce import make_plan
 from uav_secrecy.mobile import SCHEMES
 
 FIGURES = ["fig2a", "fig2b", "fig3", "fig4", "fig5", "fig6", "fig7", "fig8", "fig9", "fig10"]
+READINGS = ["paper", "paper-50db"]
+CLAIM_IDS = ["2.1", "2.2", "2.3", "2.4", "2.5", "3.1", "3.2a", "3.2b", "3.3", "4.1", "4.2", "5.1", "5.2", "6.1",
+             "5.3", "7.1", "7.2", "7.3", "7.4", "8.1", "9.1", "9.2", "9.3", "9.4", "9.5"]
 
 
 @pytest.fixture(scope="module")
 def quick_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("reproduction")
-    t0 = time.perf_counter()
-    res = run_cli("reproduce", "--quick", "--out", str(out), "--jobs", "2", "--json", timeout=600)
-    return out, res, time.perf_counter() - t0
+    res = run_cli("reproduce", "--quick", "--out", str(out), "--jobs", "2", "--json", timeout=900)
+    return out, res
 
 
-def test_quick_reproduction_writes_everything(quick_run):
-    out, res, _ = quick_run
+def test_quick_reproduction_writes_both_readings(quick_run):
+    out, res = quick_run
     assert res.returncode == 0, res.stderr
     summary = json.loads(res.stdout)
-    for name in FIGURES:
-        for ext in ("png", "pdf", "csv"):
-            path = out / f"{name}.{ext}"
-            assert path.exists() and path.stat().st_size > 0, path
-        with (out / f"{name}.csv").open() as fh:
-            rows = list(csv.reader(fh))
-        assert len(rows) > 2 and all(len(r) == len(rows[0]) for r in rows), name
-    md = (out / "report.md").read_text()
-    html = (out / "report.html").read_text()
-    for name in FIGURES:
-        assert f"{name}.png" in md and f"{name}.png" in html
-    assert len(summary["checks"]) == 8
-    for check in summary["checks"]:
-        assert ("PASS" if check["passed"] else "FAIL") + f" | {check['claim']}" in md
-    # the paper's claims hold on the preset
-    failed = [c["claim"] + ": " + c["detail"] for c in summary["checks"] if not c["passed"]]
-    assert not failed, failed
+    assert list(summary["readings"]) == READINGS
+    for reading in READINGS:
+        folder = out / reading
+        for name in FIGURES:
+            for ext in ("png", "pdf", "csv"):
+                path = folder / f"{name}.{ext}"
+                assert path.exists() and path.stat().st_size > 0, path
+            with (folder / f"{name}.csv").open() as fh:
+                rows = list(csv.reader(fh))
+            assert len(rows) > 2 and all(len(r) == len(rows[0]) for r in rows), name
+        md = (folder / "report.md").read_text()
+        html = (folder / "report.html").read_text()
+        for name in FIGURES:
+            assert f"{name}.png" in md and f"{name}.png" in html
+        checks = summary["readings"][reading]["checks"]
+        assert [c["id"] for c in checks] == CLAIM_IDS  # every claim of Section V, in the paper's order
+        for c in checks:
+            assert c["claim"] and c["reading"] and c["measured"], c
+            assert f"| {c['id']} |" in md and ("**PASS**" if c["passed"] else "**FAIL**") in md
+    # the top-level report puts the readings side by side, with the conclusion first
+    top = (out / "report.md").read_text()
+    assert top.index("## Conclusion") < top.index("## Claims side by side")
+    for cid in CLAIM_IDS:
+        assert f"| {cid} |" in top
+    assert "`paper`" in top and "`paper-50db`" in top and summary["conclusion"] in top
+    assert (out / "report.html").read_text().count("<tr>") >= len(CLAIM_IDS)
+
+
+def test_interior_altitude_region_only_under_the_50db_reading(quick_run):
+    """Issue #12: the paper's Fig. 2 interior-altitude region appears under the 50 dB reading only."""
+    _, res = quick_run
+    readings = json.loads(res.stdout)["readings"]
+    by_id = {r: {c["id"]: c for c in readings[r]["checks"]} for r in READINGS}
+    assert not by_id["paper"]["2.3"]["passed"], by_id["paper"]["2.3"]
+    assert by_id["paper-50db"]["2.3"]["passed"], by_id["paper-50db"]["2.3"]
+    assert by_id["paper"]["2.3"]["measured"].startswith("non-colluding: 0 of")
 
 
 def test_fig9_csv_matches_solver(quick_run):
-    out, _, _ = quick_run
-    with (out / "fig9.csv").open() as fh:
+    out, _ = quick_run
+    with (out / "paper" / "fig9.csv").open() as fh:
         rows = list(csv.DictReader(fh))
     durations = [float(r["duration_s"]) for r in rows]
     assert durations[0] == pytest.approx(40.5) and durations[-1] == pytest.approx(100.0)
@@ -57,37 +83,170 @@ def test_fig9_csv_matches_solver(quick_run):
     assert all(b >= a - 1e-6 for a, b in zip(proposed, proposed[1:]))
 
 
-def test_second_run_is_cached_and_fast(quick_run):
-    out, _, first = quick_run
-    t0 = time.perf_counter()
+def test_second_run_is_cached_and_keeps_compute_time(quick_run, tmp_path):
+    out, first = quick_run
+    first = json.loads(first.stdout)
     res = run_cli("reproduce", "--quick", "--out", str(out), "--jobs", "2", "--json")
-    second = time.perf_counter() - t0
     assert res.returncode == 0, res.stderr
     summary = json.loads(res.stdout)
-    assert summary["cases_cached"] == summary["cases"]
-    assert second < first  # nothing recomputed
+    assert summary["cases_cached"] == summary["cases"] == first["cases"]
+    # the compute time of the cases is the one stored with them, not this (cached) run's time
+    assert summary["compute_time_s"] == pytest.approx(first["compute_time_s"], rel=1e-9)
+    assert summary["compute_time_s"] > 0
+    for reading in READINGS:
+        assert summary["readings"][reading]["compute_time_s"] == pytest.approx(
+            first["readings"][reading]["compute_time_s"], rel=1e-9)
+    assert "compute time of the cases" in (out / "report.md").read_text()
+    # text output: no leading blank line on stdout or stderr, and the figures copied for the README
+    figs = tmp_path / "figs"
+    res = run_cli("reproduce", "--quick", "--out", str(out), "--jobs", "2", "--figures-dir", str(figs))
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.startswith("Reproduced 2 reading(s)"), res.stdout[:200]
+    assert not res.stderr.startswith("\n"), res.stderr[:200]
+    assert (figs / "fig2a.png").exists() and (figs / "paper-50db" / "fig2a.png").exists()
 
 
-def _fake_inputs(scenario, plan, *, break_order=False):
-    static = {m: [{"secrecy_rate_bps_hz": 2.0 - 0.5 * (m == "colluding") + 0.01 * i,
-                   "position_m": [0.0 + 5 * i * (m == "colluding"), 400.0 + 5 * i, 150.0],
-                   "benchmark_secrecy_rate_bps_hz": 1.0} for i, _ in enumerate(plan.powers_dbm)] for m in MODES}
-    region = {"non-colluding": {"region": [[1, 3]]}, "colluding": {"region": [[0, 1]]}}
-    rates = {m: {s: {T: 1.0 + 0.01 * T - 0.1 * k - 0.5 * (m == "colluding")
-                     for T in plan.rate_durations_s} for k, s in enumerate(SCHEMES)} for m in MODES}
-    if break_order:
-        rates["colluding"]["2d"][plan.rate_durations_s[0]] = 5.0
-    traj = {m: {T: {"power_w": [0.0, 1.0]} for T in plan.trajectory_durations_s} for m in MODES}
-    return static, region, rates, traj
+def test_preset_and_scenario_are_exclusive(tmp_path):
+    res = run_cli("reproduce", "--preset", "paper", "--scenario", "paper", "--out", str(tmp_path / "x"))
+    assert res.returncode == 2
+    assert res.stderr.strip().startswith("error: --preset: cannot be combined with --scenario")
+    assert "Traceback" not in res.stderr and not (tmp_path / "x").exists()
 
 
-def test_checks_report_failures(paper):
-    plan = make_plan(paper, quick=True, method="reference")
-    good = _checks(paper, plan, *_fake_inputs(paper, plan))
-    bad = _checks(paper, plan, *_fake_inputs(paper, plan, break_order=True))
-    assert good[0].passed and not bad[0].passed
-    assert "colluding" in bad[0].detail
-    assert not bad[1].passed  # colluding 2d now beats non-colluding
+# --------------------------------------------------------------------------- #
+# cache: code fingerprint, compute times, --no-cache
+# --------------------------------------------------------------------------- #
+def _package_copy(tmp_path: Path) -> Path:
+    dst = tmp_path / "uav_secrecy"
+    shutil.copytree(ROOT / "src" / "uav_secrecy", dst, ignore=shutil.ignore_patterns("__pycache__"))
+    return dst
+
+
+def test_code_fingerprint_follows_the_solver_code(tmp_path):
+    root = _package_copy(tmp_path)
+    base = code_fingerprint(root)
+    assert base == code_fingerprint(root)  # deterministic
+    figures = root / "experiments" / "figures.py"
+    figures.write_text(figures.read_text() + "\n# a presentation-only edit\n")
+    assert code_fingerprint(root) == base  # drawing code does not run inside a case
+    solver = next(p for p in sorted(root.rglob("*.py"))  # e.g. mobile.py: any module a case runs
+                  if p.name not in ("__init__.py", "cli.py", "progress.py", "plotting.py")
+                  and p.relative_to(root).parts[0] not in ("experiments", "studies", "explore"))
+    solver.write_text(solver.read_text() + "\n# a solver edit\n")
+    changed = code_fingerprint(root)
+    assert changed != base
+    (root / "presets" / "paper.toml").write_text((root / "presets" / "paper.toml").read_text() + "\n")
+    assert code_fingerprint(root) != changed
+
+
+def test_case_key_depends_on_the_code(paper, monkeypatch):
+    case = Case.make("static", paper, mode="colluding", power_dbm=30.0)
+    key = case.key
+    monkeypatch.setattr(cases_mod, "_installed_fingerprint", lambda: "0" * 20)
+    other = case.key
+    monkeypatch.setattr(cases_mod, "_installed_fingerprint", lambda: "1" * 20)
+    assert len({key, other, case.key}) == 3
+
+
+def test_cache_stores_compute_time_and_no_cache_recomputes(paper, tmp_path):
+    cases = [Case.make("static", paper, mode=m, power_dbm=10.0) for m in MODES]
+    cache = CaseCache(tmp_path / "cache")
+    first = RunStats()
+    res1 = run_cases(cases, cache, stats=first)
+    assert first.computed == 2 and first.cached == 0 and first.compute_time_s > 0
+    stored = json.loads(cache.path(cases[0]).read_text())
+    assert stored["format"] == cases_mod.CACHE_FORMAT and stored["compute_time_s"] > 0
+    again = RunStats()
+    assert run_cases(cases, cache, stats=again) == res1
+    assert again.cached == 2 and again.computed == 0
+    assert again.compute_time_s == pytest.approx(first.compute_time_s) and again.compute_time_this_run_s == 0
+    fresh = RunStats()
+    run_cases(cases, CaseCache(tmp_path / "cache", read=False), stats=fresh)  # --no-cache
+    assert fresh.computed == 2 and fresh.cached == 0
+    # a damaged or old-format file is recomputed
+    cache.path(cases[1]).write_text(json.dumps(res1[cases[1]]))
+    mixed = RunStats()
+    run_cases(cases, cache, stats=mixed)
+    assert mixed.cached == 1 and mixed.computed == 1
+
+
+# --------------------------------------------------------------------------- #
+# the checks on hand-made data: each can fail
+# --------------------------------------------------------------------------- #
+def _region(codes, spacing=10.0, rate=1.0):
+    codes = np.asarray(codes)
+    ny, nx = codes.shape
+    return {"x_m": list(np.arange(nx) * spacing - 50.0), "y_m": list(np.arange(ny) * spacing + 100.0),
+            "region": codes.tolist(), "secrecy_rate_bps_hz": np.where(codes == 0, 0.0, rate).tolist()}
+
+
+def test_fig2_checks_see_the_interior_region(paper):
+    # rows are y = 100..400 m: near the eavesdroppers (y = 180) z_max, near the GRs (y = 300) z_min
+    rows = [[3] * 11] * 10 + [[2] * 11] * 5 + [[1] * 11] * 16
+    with_interior = {"non-colluding": _region(rows), "colluding": _region([[0] * 11] + rows[1:])}
+    rows_no = [[3] * 11] * 12 + [[1] * 11] * 19
+    without = {"non-colluding": _region(rows_no), "colluding": _region([[0] * 11] + rows_no[1:])}
+    good = {c.id: c for c in _fig2_checks(paper, with_interior)}
+    bad = {c.id: c for c in _fig2_checks(paper, without)}
+    assert good["2.3"].passed and not bad["2.3"].passed
+    assert "0 of" in bad["2.3"].measured
+    assert good["2.4"].passed and good["2.5"].passed
+    zero_nc = {"non-colluding": _region([[0] * 11] + rows[1:]), "colluding": _region(rows)}
+    flipped = {c.id: c for c in _fig2_checks(paper, zero_nc)}
+    assert not flipped["2.4"].passed and not flipped["2.5"].passed
+
+
+def _static(powers, far=True, gain=0.5):
+    out = {}
+    for m in MODES:
+        rows = []
+        for i, p in enumerate(powers):
+            y = 420.0 + 5 * i + (10.0 if (m == "colluding" and far) else 0.0)
+            rate = (2.0 if m == "non-colluding" else 1.5) + 0.01 * i
+            rows.append({"secrecy_rate_bps_hz": rate, "benchmark_secrecy_rate_bps_hz": rate / (1 + gain),
+                         "position_m": [0.0, y, 150.0]})
+        out[m] = rows
+    return out
+
+
+def test_static_checks(paper):
+    powers = (0.0, 10.0, 20.0, 30.0)
+    good = {c.id: c for c in _static_checks(paper, powers, _static(powers))}
+    assert all(good[i].passed for i in ("3.1", "3.2a", "3.2b", "3.3", "4.1", "4.2")), good
+    near = {c.id: c for c in _static_checks(paper, powers, _static(powers, far=False, gain=0.05))}
+    assert not near["3.2a"].passed and not near["3.2b"].passed
+    assert not near["4.1"].passed and "5.0 %" in near["4.1"].measured
+    high = _static(powers)
+    high["colluding"][2]["position_m"][2] = 170.0
+    assert not {c.id: c for c in _static_checks(paper, powers, high)}["3.1"].passed
+
+
+def _rates(durations, *, gap=0.2, similar=True):
+    rates = {}
+    for m in MODES:
+        base = {T: 1.0 + 0.01 * (T - durations[0]) for T in durations}
+        fhf = {T: base[T] for T in durations}
+        two_d = {T: fhf[T] * (1.0 + (0.005 if similar else 0.05) + 0.004 * (T - durations[0])) for T in durations}
+        rates[m] = {"proposed": {T: two_d[T] * (1 + gap) for T in durations}, "2d": two_d,
+                    "fhf-adaptive": fhf, "fhf-constant": {T: fhf[T] - 0.01 for T in durations}}
+    return rates
+
+
+def test_rate_checks(paper):
+    durations = (40.5, 50.0, 70.0, 100.0)
+    good = {c.id: c for c in _rate_checks(durations, _rates(durations))}
+    assert all(c.passed for c in good.values()), good
+    bad = {c.id: c for c in _rate_checks(durations, _rates(durations, gap=0.02, similar=False))}
+    assert not bad["9.2"].passed and not bad["9.4"].passed and bad["9.1"].passed
+    broken = _rates(durations)
+    broken["colluding"]["2d"][50.0] = 5.0
+    res = {c.id: c for c in _rate_checks(durations, broken)}
+    assert not res["9.5"].passed and "colluding T=50" in res["9.5"].measured
+    assert not res["9.1"].passed  # 2d falls after T = 50 s
+
+
+def test_thresholds_are_stated():
+    assert THRESHOLDS["significant"] == 0.10 and THRESHOLDS["similar"] == 0.02
 
 
 def test_plan_durations(paper):
@@ -96,3 +255,5 @@ def test_plan_durations(paper):
     assert len(full.rate_durations_s) >= 8
     assert np.all(np.diff(full.rate_durations_s) > 0)
     assert set(full.trajectory_durations_s) == {41.0, 42.0, 50.0}
+    assert full.bound_work > 0 and make_plan(paper, quick=True, method="reference").bound_work == 0
+    assert SCHEMES == ("proposed", "2d", "fhf-adaptive", "fhf-constant")

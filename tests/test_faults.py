@@ -284,14 +284,15 @@ def _interrupt_after(args: list[str], count_done, min_done: int, timeout: float)
             "exit_s": round(time.monotonic() - t_int, 2), "stderr": stderr.strip()[-600:], "stdout_bytes": len(stdout)}
 
 
-def interrupt_reproduce(out: Path, *, jobs: int = 2, min_done: int = 4, timeout: float = 240) -> dict[str, Any]:
-    """Start ``reproduce --quick``, SIGINT once ``min_done`` cases are cached, then rerun to completion."""
+def interrupt_reproduce(out: Path, *, jobs: int = 2, min_done: int = 4, timeout: float = 600) -> dict[str, Any]:
+    """Start ``reproduce --quick``, SIGINT once ``min_done`` cases are cached (an event, not a delay),
+    then rerun to completion. ``exit_s`` is the time from SIGINT to exit (reported, not asserted tightly)."""
     args = [*console_script(), "reproduce", "--quick", "--out", str(out), "--jobs", str(jobs), "--json"]
     obs: dict[str, Any] = {"command": "reproduce --quick --jobs %d" % jobs,
                            **_interrupt_after(args, lambda: _valid_cache_files(out / "cache")[0], min_done, timeout)}
     kept, damaged = _valid_cache_files(out / "cache")
     obs.update(kept=kept, damaged=damaged,
-               tmp_leftovers=sorted(p.name for p in (out / "cache").glob(".tmp-*")) if (out / "cache").is_dir() else [])
+               tmp_leftovers=sorted(p.name for p in (out / "cache").glob(".*.tmp")) if (out / "cache").is_dir() else [])
     res = subprocess.run(args, capture_output=True, text=True, env=_env(), timeout=timeout)
     obs["rerun_rc"] = res.returncode
     if res.returncode == 0:
@@ -386,9 +387,85 @@ def _check_interrupt(obs: dict[str, Any]) -> None:
 def test_ctrl_c_reproduce_keeps_finished_cases(tmp_path):
     obs = interrupt_reproduce(tmp_path / "repro")
     _check_interrupt(obs)
-    assert not obs["damaged"], obs
+    assert not obs["damaged"] and not obs["tmp_leftovers"], obs
     assert obs["rerun_cached"] >= obs["kept"] >= 4, obs
     assert obs["rerun_cached"] < obs["rerun_cases"] or obs["finished_before_sigint"], obs
+    if obs["rc"] == 130:  # says what was kept and how to resume, with the true count
+        cache = tmp_path / "repro" / "cache"
+        expected = (f"interrupted: {obs['kept']} of {obs['rerun_cases']} cases are cached in {cache}; "
+                    "rerun the same command to resume")
+        assert expected in obs["stderr"], obs["stderr"]
+
+
+HANG_MODULE = """
+import os, time
+
+def run(case):
+    if case.kind == "hang":  # a case that never finishes by itself
+        with open(os.path.join(os.environ["HANG_DIR"], "worker-%d.pid" % os.getpid()), "w") as fh:
+            fh.write(str(os.getpid()))
+        time.sleep(3600)
+    return {"kind": case.kind, "value": 1.0}
+"""
+
+HANG_SCRIPT = """
+import os, sys
+sys.path.insert(0, os.environ["HANG_DIR"])
+import hangkind
+from uav_secrecy import load_scenario
+from uav_secrecy.experiments.cases import Case, CaseCache, CasesInterrupted, run_cases
+
+sc = load_scenario("paper")
+cases = [Case.make("hang", sc, i=0), Case.make("quick", sc, i=1), Case.make("hang", sc, i=2)]
+try:
+    run_cases(cases, CaseCache(os.path.join(os.environ["HANG_DIR"], "cache")), jobs=2, runner=hangkind.run)
+except CasesInterrupted as exc:
+    print("interrupted", exc.cached, exc.total, flush=True)
+    sys.exit(130)
+"""
+
+
+def _pid_gone(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    try:  # a zombie (terminated, not yet reaped by init) counts as gone
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().split(") ")[-1].startswith("Z")
+    except OSError:
+        return True
+    return False
+
+
+def test_ctrl_c_terminates_running_cases(tmp_path):
+    """Issue #15 item 1: Ctrl-C must not wait for the running cases (here: cases that never end). The
+    parent exits soon after SIGINT, its workers are terminated, the finished case stays cached."""
+    (tmp_path / "hangkind.py").write_text(HANG_MODULE)
+    (tmp_path / "script.py").write_text(HANG_SCRIPT)
+    env = dict(_env(), HANG_DIR=str(tmp_path))
+    import sys
+
+    proc = subprocess.Popen([sys.executable, str(tmp_path / "script.py")], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env, start_new_session=True,
+                            preexec_fn=_default_sigint)
+    deadline = time.monotonic() + 300
+    # events: the quick case is cached and both hanging workers have started
+    while time.monotonic() < deadline and proc.poll() is None:
+        if _valid_cache_files(tmp_path / "cache")[0] >= 1 and len(list(tmp_path.glob("worker-*.pid"))) >= 1:
+            break
+        time.sleep(0.05)
+    assert proc.poll() is None, proc.communicate()
+    pids = [int(p.read_text()) for p in tmp_path.glob("worker-*.pid")]
+    _sigint_group(proc)
+    rc, out, err = _wait(proc, 60)  # generous: the fix exits within a second or two
+    assert rc == 130, (rc, out, err)
+    assert out.strip() == "interrupted 1 3", (out, err)
+    assert "Traceback" not in err, err
+    gone_by = time.monotonic() + 30
+    while time.monotonic() < gone_by and not all(_pid_gone(p) for p in pids):
+        time.sleep(0.1)
+    assert all(_pid_gone(p) for p in pids), pids
 
 
 def test_ctrl_c_sweep_keeps_finished_rows(tmp_path):

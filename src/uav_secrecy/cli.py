@@ -260,44 +260,84 @@ def evaluate(scenario: str, plan: Path, samples: int, seed: int, eavesdroppers: 
 
 
 @app.command()
-@click.option("--scenario", "scenario", default="paper", show_default=True, help=SCENARIO_HELP)
+@click.option("--preset", type=click.Choice(("paper", "paper-50db", "both")), default=None,
+              help="Reading(s) of the paper's link budget to reproduce, each into OUT/<name>/ with a side-by-side "
+                   "claims table in OUT/report.md  [default: both]")
+@click.option("--scenario", "scenario", default=None,
+              help="A custom scenario (TOML file or preset name) instead: one reading, written into OUT.")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("reproduction"),
               show_default=True, help="Output directory (figures, CSV, report.md/html, cache/).")
-@click.option("--quick", is_flag=True, help="Coarse smoke run (fewer points, coarser grids; < 60 s).")
+@click.option("--quick", is_flag=True,
+              help="Coarse smoke run (fewer points, coarser grids): 45 s for both readings on 2 idle cores here.")
 @click.option("--jobs", type=click.IntRange(1, 256), default=None, help="Worker processes [default: all cores].")
 @click.option("--method", default=None, help="Trajectory back end (default: fast when available).")
+@click.option("--no-cache", is_flag=True, help="Recompute every case (ignore OUT/cache; the fresh results replace it).")
 @click.option("--figures-dir", type=click.Path(file_okay=False, path_type=Path), default=None,
-              help="Also copy the PNG figures here (e.g. docs/figures for the README).")
+              help="Also copy the PNG figures here (e.g. docs/figures for the README); readings other than "
+                   "'paper' go to a subfolder named after them.")
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON summary instead of text.")
-def reproduce(scenario: str, out: Path, quick: bool, jobs: int | None, method: str | None,
-              figures_dir: Path | None, as_json: bool) -> None:
-    """Reproduce every figure of the paper (Figs 2-10): PNG/PDF/CSV each, report.md/html with checks."""
-    sc = load_scenario(scenario)
+def reproduce(preset: str | None, scenario: str | None, out: Path, quick: bool, jobs: int | None,
+              method: str | None, no_cache: bool, figures_dir: Path | None, as_json: bool) -> None:
+    """Reproduce every figure of the paper (Figs 2-10): PNG/PDF/CSV each, report.md/html with every claim checked."""
+    import shutil
+
     from .experiments import reproduce as run_reproduction
+    from .experiments import reproduce_readings
+    from .experiments.cases import CasesInterrupted
 
+    if preset is not None and scenario is not None:
+        raise ScenarioError("--preset", "cannot be combined with --scenario; give one of them")
+    sc = load_scenario(scenario) if scenario is not None else None
+    names = ("paper", "paper-50db") if preset in (None, "both") else (preset,)
     jobs = jobs or os.cpu_count() or 1
-    with _progress_bar("reproducing", enabled=not as_json) as advance:
-        report = run_reproduction(sc, out, quick=quick, jobs=jobs, method=method, progress=advance)
+    try:
+        with _progress_bar("reproducing", enabled=not as_json) as advance:
+            if sc is not None:
+                single = run_reproduction(sc, out, quick=quick, jobs=jobs, method=method, use_cache=not no_cache,
+                                          progress=advance)
+                readings, comparison = {single.name: single}, None
+            else:
+                comparison = reproduce_readings({n: n for n in names}, out, quick=quick, jobs=jobs, method=method,
+                                                use_cache=not no_cache, progress=advance)
+                readings = comparison.readings
+    except CasesInterrupted as exc:
+        click.echo(f"interrupted: {exc.cached} of {exc.total} cases are cached in {exc.directory}; "
+                   "rerun the same command to resume", err=True)
+        raise click.Abort() from None  # the CLI prints "error: interrupted" and exits 130
     if figures_dir is not None:
-        import shutil
-
-        figures_dir.mkdir(parents=True, exist_ok=True)
-        for fig in report.figures:
-            shutil.copyfile(report.out_dir / f"{fig.name}.png", figures_dir / f"{fig.name}.png")
+        for name, rep in readings.items():
+            target = figures_dir if (sc is not None or name == "paper") else figures_dir / name
+            target.mkdir(parents=True, exist_ok=True)
+            for fig in rep.figures:
+                shutil.copyfile(rep.out_dir / f"{fig.name}.png", target / f"{fig.name}.png")
+    first = next(iter(readings.values()))
+    top = comparison if comparison is not None else first
     summary = {
-        "out_dir": str(report.out_dir), "quick": quick, "method": report.plan.method, "jobs": jobs,
-        "wall_time_s": report.wall_time_s, "cases": report.cases_total, "cases_cached": report.cases_cached,
-        "checks": [{"claim": c.claim, "passed": c.passed, "detail": c.detail} for c in report.checks],
-        "all_passed": report.all_passed, "files": report.files,
+        "out_dir": str(out), "quick": quick, "method": first.plan.method, "jobs": jobs,
+        "wall_time_s": top.wall_time_s, "cases": top.cases_total, "cases_cached": top.cases_cached,
+        "compute_time_s": top.compute_time_s,
+        "readings": {name: rep.summary() for name, rep in readings.items()},
+        "conclusion": comparison.conclusion if comparison is not None else None,
+        "all_passed": all(rep.all_passed for rep in readings.values()),
     }
+    if sc is not None:  # one reading: its checks at the top level, as before
+        summary.update(checks=[c.to_dict() | {"detail": c.detail} for c in first.checks], files=first.files)
     if as_json:
         _echo_json(summary)
         return
-    click.echo(f"Reproduced {len(report.figures)} figures into {report.out_dir}/ in {report.wall_time_s:.1f} s "
-               f"({report.cases_total} cases, {report.cases_cached} cached, method {report.plan.method})")
-    for c in report.checks:
-        click.echo(f"  {'PASS' if c.passed else 'FAIL'}  {c.claim}: {c.detail}")
-    click.echo(f"  report: {report.out_dir / 'report.md'}, {report.out_dir / 'report.html'}")
+    click.echo(f"Reproduced {len(readings)} reading(s) ({', '.join(readings)}) into {out}/ in {top.wall_time_s:.1f} s: "
+               f"{top.cases_total} cases, {top.cases_cached} from cache, compute time of the cases "
+               f"{top.compute_time_s:.1f} s (method {first.plan.method})")
+    width = max(len(n) for n in readings)
+    click.echo("  " + "  ".join(n.ljust(max(width, 4)) for n in readings) + "  claim")
+    for i, c in enumerate(first.checks):
+        marks = "  ".join(("PASS" if rep.checks[i].passed else "FAIL").ljust(max(width, 4)) for rep in readings.values())
+        click.echo(f"  {marks}  {c.id} {c.figure}: {c.claim[:90]}{'...' if len(c.claim) > 90 else ''}")
+    click.echo("  claims holding: " + ", ".join(f"{n} {sum(c.passed for c in r.checks)}/{len(r.checks)}"
+                                                for n, r in readings.items()))
+    if comparison is not None and len(readings) > 1:
+        click.echo("  " + comparison.conclusion.split("Conclusion: ", 1)[-1])
+    click.echo(f"  report: {out / 'report.md'}, {out / 'report.html'}")
 
 
 class _progress_bar:

@@ -1,5 +1,8 @@
-"""The paper's Section V experiments: cases, figures (Figs. 2-10) and the checked report."""
+"""The paper's Section V experiments: cases, figures (Figs. 2-10), the checked claims and the report."""
 
-from .reproduce import Check, ReproductionPlan, ReproductionReport, make_plan, reproduce
+from .checks import Check
+from .reproduce import (READINGS, ComparisonReport, ReproductionPlan, ReproductionReport, make_plan, reproduce,
+                        reproduce_readings)
 
-__all__ = ["Check", "ReproductionPlan", "ReproductionReport", "make_plan", "reproduce"]
+__all__ = ["Check", "ComparisonReport", "READINGS", "ReproductionPlan", "ReproductionReport", "make_plan",
+           "reproduce", "reproduce_readings"]

@@ -26,14 +26,20 @@ SCHEME_LABELS = {
     "fhf-adaptive": "Fly-hover-fly, adaptive power",
     "fhf-constant": "Fly-hover-fly, constant power",
 }
-SCHEME_STYLE = {
-    "proposed": dict(color="C3", marker="o"),
-    "2d": dict(color="C0", marker="s"),
-    "fhf-adaptive": dict(color="C2", marker="^"),
-    "fhf-constant": dict(color="C7", marker="v"),
+SCHEME_STYLE = {  # distinct colour, marker and line style: coinciding curves stay distinguishable
+    "proposed": dict(color="C3", marker="o", ls="-"),
+    "2d": dict(color="C0", marker="s", ls="--"),
+    "fhf-adaptive": dict(color="C2", marker="^", ls="-", ms=4.5),
+    "fhf-constant": dict(color="k", marker="x", ls=":", ms=3.5),
 }
 MODE_LABELS = {"non-colluding": "non-colluding", "colluding": "colluding"}
 DURATION_STYLE = ["C0", "C1", "C3", "C4", "C5"]
+DURATION_LINES = ["-", "--", "-.", ":", (0, (5, 1, 1, 1))]
+
+
+def _legend_below(ax, ncol: int = 2, **kw):
+    """Legend under the axes (never on top of the data)."""
+    return ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=ncol, frameon=False, **kw)
 
 
 @dataclass
@@ -110,10 +116,10 @@ def fig2_region_map(out: Path, scenario: Scenario, region: dict[str, Any], mode:
     # region boundaries for legibility
     ax.contour(x, y, codes, levels=[0.5, 1.5, 2.5], colors="k", linewidths=0.4)
     draw_nodes(ax, scenario)
-    handles = [Patch(facecolor=REGION_COLOURS[i], edgecolor="k", linewidth=0.4, label=REGION_NAMES[i])
-               for i in (1, 2, 3, 0)]
+    handles = [Patch(facecolor=REGION_COLOURS[i], edgecolor="k", linewidth=0.4,
+                     label=f"{REGION_NAMES[i]} ({int((codes == i).sum())} cells)") for i in (1, 2, 3, 0)]
     node_handles, _ = ax.get_legend_handles_labels()
-    ax.legend(handles=handles + node_handles, loc="lower left", ncol=2)
+    _legend_below(ax, handles=handles + node_handles)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_title(f"Optimal altitude region, {MODE_LABELS[mode]} eavesdroppers")
@@ -147,7 +153,7 @@ def fig3_locations(out: Path, scenario: Scenario, static: dict[str, list[dict[st
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_title("Optimal horizontal location vs P")
-    ax.legend(loc="best")
+    _legend_below(ax)
     ax.set_aspect("equal", adjustable="datalim")
     files = _save(fig, out, name)
     files.append(_write_csv(out, name, ["mode", "power_dbm", "x_m", "y_m", "z_m", "secrecy_rate_bps_hz"], rows))
@@ -165,12 +171,12 @@ def fig4_rate_vs_power(out: Path, static: dict[str, list[dict[str, Any]]], power
         opt = [r["secrecy_rate_bps_hz"] for r in static[mode]]
         bench = [r["benchmark_secrecy_rate_bps_hz"] for r in static[mode]]
         ax.plot(powers, opt, "-o", color=colour, label=f"proposed, {mode}")
-        ax.plot(powers, bench, "--s", color=colour, mfc="white", label=f"SNR benchmark, {mode}")
+        ax.plot(powers, bench, "--s", color=colour, mfc="white", label=f"SNR-max. location, {mode}")
         cols[f"proposed_{mode}"] = opt
         cols[f"benchmark_{mode}"] = bench
     ax.set_xlabel("maximum transmit power P (dBm)")
     ax.set_ylabel("secrecy rate (bps/Hz)")
-    ax.legend(loc="center right")
+    _legend_below(ax)
     files = _save(fig, out, name)
     header = ["power_dbm"] + [k.replace("-", "_") for k in cols]
     files.append(_write_csv(out, name, header, zip(list(map(float, powers)), *cols.values())))
@@ -220,8 +226,9 @@ def fig78_altitude_power(out: Path, mobile: dict[float, dict[str, Any]], mode: s
         traj = np.asarray(res["trajectory_m"])
         t = np.arange(1, len(traj) + 1) * res["slot_s"]
         colour = DURATION_STYLE[i % len(DURATION_STYLE)]
-        ax1.plot(t, traj[:, 2], "-", color=colour, label=f"T = {T:g} s")
-        ax2.step(t, res["power_w"], where="mid", color=colour, label=f"T = {T:g} s")
+        ls = DURATION_LINES[i % len(DURATION_LINES)]
+        ax1.plot(t, traj[:, 2], ls=ls, color=colour, label=f"T = {T:g} s")
+        ax2.step(t, res["power_w"], where="mid", ls=ls, color=colour, label=f"T = {T:g} s")
         rows += [[float(T), float(tt), float(z), float(p)] for tt, z, p in zip(t, traj[:, 2], res["power_w"])]
     ax1.set_ylabel("altitude z (m)")
     ax2.set_ylabel("transmit power p (W)")
@@ -241,20 +248,34 @@ def fig910_rate_vs_duration(out: Path, rates: dict[str, dict[float, float]], mod
     fig, ax = plt.subplots(figsize=(COLUMN_WIDTH_IN, COLUMN_WIDTH_IN * 0.95))
     durations = sorted(next(iter(rates.values())))
     for scheme, series in rates.items():
-        ax.plot(durations, [series[T] for T in durations], "-", ms=3, label=SCHEME_LABELS[scheme],
-                **SCHEME_STYLE[scheme])
+        style = dict(ms=3) | SCHEME_STYLE[scheme]
+        if scheme == "fhf-adaptive":
+            style["mfc"] = "none"
+        ax.plot(durations, [series[T] for T in durations], label=SCHEME_LABELS[scheme], **style)
     header = ["duration_s"] + [s.replace("-", "_") for s in rates]
     columns = [[rates[s][T] for T in durations] for s in rates]
-    if bound:
-        ax.plot(durations, [bound[T] for T in durations], ":", color="k", label="upper bound")
+    if bound and all(bound.get(T) is not None for T in durations):
+        ax.plot(durations, [bound[T] for T in durations], "-", color="0.55", lw=0.8, label="certified upper bound")
         header.append("upper_bound")
         columns.append([bound[T] for T in durations])
     ax.set_xlabel("mission duration T (s)")
     ax.set_ylabel("average secrecy rate (bps/Hz)")
     ax.set_title(f"{mode.capitalize()} eavesdroppers")
-    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2, frameon=False)
+    _legend_below(ax, ncol=1)
+    note = ""
+    if "fhf-adaptive" in rates and "fhf-constant" in rates:
+        diff = max(abs(rates["fhf-adaptive"][T] - rates["fhf-constant"][T]) for T in durations)
+        span = max(max(s.values()) for s in rates.values()) - min(min(s.values()) for s in rates.values())
+        if diff < 0.01 * max(span, 1e-12):
+            note = (f" The two fly-hover-fly curves coincide (adaptive and constant power differ by at most "
+                    f"{diff:.1e} bps/Hz): open triangles = adaptive, crosses = constant.")
+            ax.annotate("fly-hover-fly: adaptive = constant\n(within %.0e bps/Hz)" % diff,
+                        (durations[-1], rates["fhf-constant"][durations[-1]]), textcoords="offset points",
+                        xytext=(-4, -14), ha="right", fontsize=5.8)
+        else:
+            note = f" Fly-hover-fly adaptive vs constant power: up to {diff:.4f} bps/Hz apart."
     files = _save(fig, out, name)
     files.append(_write_csv(out, name, header, zip(list(map(float, durations)), *columns)))
     return Figure(name, "Fig. 9" if mode == "non-colluding" else "Fig. 10",
-                  f"Average secrecy rate vs T for the four schemes ({mode}), T = {durations[0]:g}..{durations[-1]:g} s.",
-                  files)
+                  f"Average secrecy rate vs T for the four schemes ({mode}), T = {durations[0]:g}..{durations[-1]:g} s."
+                  + note, files)

@@ -1,9 +1,18 @@
 """Reproduce every figure of the paper's Section V with one call (``uav-secrecy reproduce``).
 
-Pipeline: build the independent :class:`~uav_secrecy.experiments.cases.Case` list for the plan,
-run the missing ones in a process pool (cached in ``<out>/cache``), draw Figs. 2-10 with their CSV
-data, check the paper's qualitative claims on the data (PASS/FAIL, never hidden), and write
-``report.md`` and ``report.html``.
+Pipeline: build the independent :class:`~uav_secrecy.experiments.cases.Case` list for each reading
+(scenario) and plan, run the missing ones in one process pool (cached in ``<out>/cache``), draw
+Figs. 2-10 with their CSV data, check every qualitative claim of Section V on the data
+(:mod:`~uav_secrecy.experiments.checks`, PASS/FAIL, never hidden), and write ``report.md`` and
+``report.html``.
+
+Two readings of the paper's link budget (it writes beta_0 = -30 dBm, sigma^2 = -80 dBm):
+
+* ``paper``: beta_0 is a gain of -30 dB, SNR at 1 m = 80 dB at 30 dBm;
+* ``paper-50db``: "-30 dBm" converted to watts (1e-6) and used as the gain (-60 dB), SNR 50 dB.
+
+:func:`reproduce_readings` runs several readings into ``<out>/<name>/`` each and writes a top-level
+report with the claims side by side and a conclusion; :func:`reproduce` runs one scenario into ``out``.
 """
 
 from __future__ import annotations
@@ -13,21 +22,35 @@ import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
 from ..bounds import WORK_PER_SECOND
+from ..fileio import atomic_write_text
 from ..mobile import SCHEMES
 from ..scenario import Scenario, load_scenario
-from .cases import Case, CaseCache, run_cases
+from .cases import Case, CaseCache, RunStats, run_cases
+from .checks import THRESHOLDS, Check, all_checks
 from .figures import (Figure, fig2_region_map, fig3_locations, fig4_rate_vs_power, fig56_trajectories,
                       fig78_altitude_power, fig910_rate_vs_duration)
 
-__all__ = ["Check", "ReproductionPlan", "ReproductionReport", "make_plan", "reproduce"]
+__all__ = ["Check", "ComparisonReport", "READINGS", "ReproductionPlan", "ReproductionReport", "make_plan",
+           "reproduce", "reproduce_readings"]
 
 MODES = ("non-colluding", "colluding")
-ZERO_RATE = 0  # region code of static.altitude_region_map
+
+#: the built-in readings of the paper's link budget, in report order, with a one-line description
+READINGS = {
+    "paper": "beta_0 = -30 dB (SNR 80 dB at 1 m and 30 dBm)",
+    "paper-50db": "beta_0 = -60 dB, i.e. '-30 dBm' taken as 1e-6 W (SNR 50 dB at 1 m and 30 dBm)",
+}
+
+#: deterministic budget of each certified bound, in seconds' worth of ``bounds.WORK_PER_SECOND`` cell
+#: operations (full plan): 6 s keeps both readings (40 bounds) within about 4 minutes on 2 cores. The quick
+#: plan computes no bound (0): a bound costs seconds even at the smallest budget.
+BOUND_SECONDS_FULL = 6.0
+BOUND_SECONDS_QUICK = 0.0
 
 
 @dataclass(frozen=True)
@@ -42,7 +65,7 @@ class ReproductionPlan:
     quick: bool
     #: deterministic budget of each certified bound, in predicted cell operations of the box DP
     #: (``bounds.WORK_PER_SECOND`` per second here); a wall-clock limit would make results load-dependent
-    bound_work: float = 15.0 * WORK_PER_SECOND
+    bound_work: float = BOUND_SECONDS_FULL * WORK_PER_SECOND
 
 
 def make_plan(scenario: Scenario, quick: bool = False, method: str | None = None) -> ReproductionPlan:
@@ -63,25 +86,19 @@ def make_plan(scenario: Scenario, quick: bool = False, method: str | None = None
         return ReproductionPlan(
             powers_dbm=(0.0, 10.0, 20.0, 30.0, 40.0), region_spacing_m=25.0,
             trajectory_durations_s=on_grid((41.0, 42.0, 50.0)),
-            rate_durations_s=on_grid((t_min, 50.0, 70.0, 100.0)), method=method, quick=True, bound_work=2.0 * WORK_PER_SECOND)
+            rate_durations_s=on_grid((t_min, 50.0, 70.0, 100.0)), method=method, quick=True,
+            bound_work=BOUND_SECONDS_QUICK * WORK_PER_SECOND)
     return ReproductionPlan(
         powers_dbm=tuple(float(p) for p in np.arange(0.0, 40.01, 2.5)), region_spacing_m=5.0,
         trajectory_durations_s=on_grid((41.0, 42.0, 50.0)),
         rate_durations_s=on_grid((t_min, 41.0, 42.0, 45.0, 50.0, 60.0, 70.0, 80.0, 90.0, 100.0)),
-        method=method, quick=False, bound_work=15.0 * WORK_PER_SECOND)
-
-
-@dataclass
-class Check:
-    """One qualitative claim of the paper, checked on the reproduced data."""
-
-    claim: str
-    passed: bool
-    detail: str
+        method=method, quick=False, bound_work=BOUND_SECONDS_FULL * WORK_PER_SECOND)
 
 
 @dataclass
 class ReproductionReport:
+    """One reading: its figures, checks, headline numbers and certified gaps."""
+
     out_dir: Path
     plan: ReproductionPlan
     figures: list[Figure]
@@ -92,10 +109,36 @@ class ReproductionReport:
     cases_cached: int
     files: list[str] = field(default_factory=list)
     gaps: list[dict[str, Any]] = field(default_factory=list)
+    name: str = "paper"
+    #: sum of the stored compute times of this reading's cases (worker seconds, cached ones included)
+    compute_time_s: float = 0.0
+    #: the largest difference between fly-hover-fly adaptive and constant power, per mode (bps/Hz)
+    fhf_power_difference: dict[str, float] = field(default_factory=dict)
 
     @property
     def all_passed(self) -> bool:
         return all(c.passed for c in self.checks)
+
+    def summary(self) -> dict[str, Any]:
+        return {"name": self.name, "out_dir": str(self.out_dir), "quick": self.plan.quick, "method": self.plan.method,
+                "cases": self.cases_total, "cases_cached": self.cases_cached, "compute_time_s": self.compute_time_s,
+                "checks": [c.to_dict() | {"detail": c.detail} for c in self.checks], "all_passed": self.all_passed,
+                "passed": sum(c.passed for c in self.checks), "gaps": self.gaps, "files": self.files}
+
+
+@dataclass
+class ComparisonReport:
+    """Several readings of the same reproduction, side by side (``reproduce_readings``)."""
+
+    out_dir: Path
+    readings: dict[str, ReproductionReport]
+    wall_time_s: float
+    cases_total: int
+    cases_cached: int
+    compute_time_s: float
+    compute_time_this_run_s: float
+    conclusion: str
+    files: list[str] = field(default_factory=list)
 
 
 # --------------------------------------------------------------------------- #
@@ -110,126 +153,21 @@ def _cases(scenario: Scenario, plan: ReproductionPlan) -> dict[str, dict]:
     return {"static": static, "region": region, "mobile": mobile}
 
 
-def _min_dist(point, nodes) -> float:
-    nodes = np.asarray(nodes, dtype=float)
-    if nodes.size == 0:
-        return math.inf
-    return float(np.min(np.linalg.norm(nodes - np.asarray(point[:2]), axis=1)))
-
-
-def _mean_dist(point, nodes) -> float:
-    nodes = np.asarray(nodes, dtype=float)
-    if nodes.size == 0:
-        return math.inf
-    return float(np.mean(np.linalg.norm(nodes - np.asarray(point[:2]), axis=1)))
+def _flat(cases: dict[str, dict]) -> list[Case]:
+    return ([c for cs in cases["static"].values() for c in cs] + list(cases["region"].values())
+            + list(cases["mobile"].values()))
 
 
 def _checks(scenario: Scenario, plan: ReproductionPlan, static: dict, region: dict, rates: dict,
             trajectories: dict) -> list[Check]:
-    tol = 1e-6
-    checks: list[Check] = []
-    # 1. scheme ordering at every T
-    bad = []
-    for m in MODES:
-        for T in plan.rate_durations_s:
-            vals = [rates[m][s][T] for s in SCHEMES]
-            if any(vals[i] < vals[i + 1] - tol for i in range(len(vals) - 1)):
-                bad.append(f"{m} T={T:g}: " + " / ".join(f"{v:.4f}" for v in vals))
-    checks.append(Check("3D proposed >= 2D >= FHF-adaptive >= FHF-constant at every T (Figs. 9-10)", not bad,
-                        "; ".join(bad) if bad else f"{len(MODES) * len(plan.rate_durations_s)} (mode, T) pairs ordered"))
-    # 2. non-colluding >= colluding
-    bad = [f"static P={p:g}" for p, a, b in zip(plan.powers_dbm, static["non-colluding"], static["colluding"])
-           if a["secrecy_rate_bps_hz"] < b["secrecy_rate_bps_hz"] - tol]
-    bad += [f"{s} T={T:g}" for s in SCHEMES for T in plan.rate_durations_s
-            if rates["non-colluding"][s][T] < rates["colluding"][s][T] - tol]
-    checks.append(Check("non-colluding secrecy rate >= colluding secrecy rate (Figs. 4, 9, 10)", not bad,
-                        ", ".join(bad) if bad else "holds for every P and every (scheme, T)"))
-    # 3. zero-rate region only for colluding
-    zeros = {m: int((np.asarray(region[m]["region"]) == ZERO_RATE).sum()) for m in MODES}
-    checks.append(Check("a zero-rate region exists only for colluding eavesdroppers (Fig. 2)",
-                        zeros["non-colluding"] == 0 and zeros["colluding"] > 0,
-                        f"zero-rate cells: non-colluding {zeros['non-colluding']}, colluding {zeros['colluding']}"))
-    # 4. z* = z_min in the Fig. 3/4 setup
-    zmin = scenario.uav.altitude_min_m
-    bad = [f"{m} P={p:g}: z={r['position_m'][2]:.2f}" for m in MODES
-           for p, r in zip(plan.powers_dbm, static[m]) if abs(r["position_m"][2] - zmin) > 1e-3]
-    checks.append(Check("optimal altitude z* = z_min in the Fig. 3/4 setup", not bad,
-                        ", ".join(bad) if bad else f"z* = {zmin:g} m for all {2 * len(plan.powers_dbm)} solves"))
-    # 5. colluding optimum farther from the eavesdroppers (as a group: mean distance to them)
-    eves = scenario.nodes.eavesdroppers
-    pairs = [(p, _mean_dist(a["position_m"], eves), _mean_dist(b["position_m"], eves),
-              _min_dist(a["position_m"], eves), _min_dist(b["position_m"], eves))
-             for p, a, b in zip(plan.powers_dbm, static["non-colluding"], static["colluding"])]
-    bad = [f"P={p:g}: {dn:.1f} vs {dc:.1f} m" for p, dn, dc, _, _ in pairs if dc < dn - 1e-3]
-    p, dn, dc, nn, nc = pairs[-1]
-    checks.append(Check("the colluding optimum is farther from the eavesdroppers (mean distance) than the "
-                        "non-colluding one (Fig. 3)", not bad,
-                        ", ".join(bad) if bad else
-                        f"at P={p:g} dBm mean distance {dn:.1f} m (non-colluding) vs {dc:.1f} m (colluding); "
-                        f"to the nearest eavesdropper {nn:.1f} vs {nc:.1f} m"))
-    # 6. optimum moves away from GRs and eavesdroppers as P grows
-    bad = []
-    for m in MODES:
-        d_gr = [_min_dist(r["position_m"], scenario.nodes.receivers) for r in static[m]]
-        d_ev = [_min_dist(r["position_m"], eves) for r in static[m]]
-        for name, d in (("GRs", d_gr), ("eavesdroppers", d_ev)):
-            if any(d[i + 1] < d[i] - 1e-2 for i in range(len(d) - 1)):
-                bad.append(f"{m}, distance to {name}: " + ", ".join(f"{v:.1f}" for v in d))
-    checks.append(Check("the optimal location moves away from GRs and eavesdroppers as P grows (Fig. 3)", not bad,
-                        "; ".join(bad) if bad else "distances to the nearest GR and eavesdropper are non-decreasing in P"))
-    # 7. colluding: zero power in some slots
-    silent = {T: int((np.asarray(r["power_w"]) <= 1e-9).sum()) for T, r in trajectories["colluding"].items()}
-    checks.append(Check("under colluding eavesdroppers the power is zero in some slots (Fig. 8)",
-                        all(v > 0 for v in silent.values()),
-                        ", ".join(f"T={T:g}: {v} silent slots" for T, v in sorted(silent.items()))))
-    # 8. rates grow with T
-    bad = []
-    for m in MODES:
-        for s in SCHEMES:
-            series = [rates[m][s][T] for T in plan.rate_durations_s]
-            if any(series[i + 1] < series[i] - tol for i in range(len(series) - 1)):
-                bad.append(f"{m} {s}: " + ", ".join(f"{v:.4f}" for v in series))
-    checks.append(Check("average secrecy rates grow with T for every scheme (Figs. 9-10)", not bad,
-                        "; ".join(bad) if bad else "non-decreasing for all 4 schemes in both modes"))
-    return checks
+    """Every claim of Section V on the reproduced data (see :mod:`~uav_secrecy.experiments.checks`)."""
+    return all_checks(scenario, plan.powers_dbm, plan.rate_durations_s, static, region, rates, trajectories)
 
 
-def reproduce(scenario: Scenario | str = "paper", out_dir: Path | str = "reproduction", *, quick: bool = False,
-              jobs: int = 1, method: str | None = None,
-              progress: Callable[[int, int, str], None] | None = None) -> ReproductionReport:
-    """Compute, draw and check Figs. 2-10.
-
-    Parameters
-    ----------
-    scenario : scenario or preset name (default ``"paper"``)
-    out_dir : output directory (created); ``cache/`` inside keeps finished cases
-    quick : coarse smoke run (fewer points, coarser grids)
-    jobs : worker processes
-    method : trajectory back end (default: ``fast`` when available)
-    progress : ``progress(done, total, label)`` after each finished case
-
-    Output
-    ------
-    ReproductionReport with the figures, the PASS/FAIL checks and the headline numbers.
-    """
-    t0 = time.perf_counter()
-    scenario = load_scenario(scenario)
-    out = Path(out_dir)
+def _reading(name: str, scenario: Scenario, plan: ReproductionPlan, cases: dict, results: dict, out: Path,
+             stats: RunStats) -> ReproductionReport:
+    """Figures and checks of one reading from its finished cases (the report is written by the caller)."""
     out.mkdir(parents=True, exist_ok=True)
-    plan = make_plan(scenario, quick=quick, method=method)
-    cases = _cases(scenario, plan)
-    flat = [c for cs in cases["static"].values() for c in cs] + list(cases["region"].values()) + \
-        list(cases["mobile"].values())
-    state = {"done": 0, "cached": 0}
-
-    def on_case(case: Case, cached: bool) -> None:
-        state["done"] += 1
-        state["cached"] += int(cached)
-        if progress:
-            progress(state["done"], len(flat), case.label)
-
-    results = run_cases(flat, CaseCache(out / "cache"), jobs=jobs, progress=on_case)
-
     static = {m: [results[c] for c in cases["static"][m]] for m in MODES}
     region = {m: results[cases["region"][m]] for m in MODES}
     rates = {m: {s: {T: results[cases["mobile"][(m, s, T)]]["average_secrecy_rate_bps_hz"]
@@ -238,7 +176,9 @@ def reproduce(scenario: Scenario | str = "paper", out_dir: Path | str = "reprodu
                     for m in MODES}
     bounds = {m: {T: results[cases["mobile"][(m, "proposed", T)]]["upper_bound_bps_hz"] for T in plan.rate_durations_s}
               for m in MODES}
-
+    fhf_diff = {m: max(abs(rates[m]["fhf-adaptive"][T] - rates[m]["fhf-constant"][T]) for T in plan.rate_durations_s)
+                for m in MODES}
+    tag = f" [{name}]"
     figures = [
         fig2_region_map(out, scenario, region["non-colluding"], "non-colluding", "fig2a"),
         fig2_region_map(out, scenario, region["colluding"], "colluding", "fig2b"),
@@ -251,16 +191,99 @@ def reproduce(scenario: Scenario | str = "paper", out_dir: Path | str = "reprodu
         fig910_rate_vs_duration(out, rates["non-colluding"], "non-colluding", "fig9", bound=bounds["non-colluding"]),
         fig910_rate_vs_duration(out, rates["colluding"], "colluding", "fig10", bound=bounds["colluding"]),
     ]
+    for fig in figures:
+        fig.title += tag
     checks = _checks(scenario, plan, static, region, rates, trajectories)
     headline = _headline(scenario, plan, static, rates)
     gaps = [{"mode": m, "duration_s": T, "proposed": rates[m]["proposed"][T], "upper_bound": bounds[m][T],
-             "gap": bounds[m][T] / rates[m]["proposed"][T] - 1.0} for m in MODES for T in plan.rate_durations_s]
-    report = ReproductionReport(out, plan, figures, checks, headline, time.perf_counter() - t0, len(flat),
-                                state["cached"], gaps=gaps)
-    report.files = [f for fig in figures for f in fig.files] + _write_reports(report, scenario)
+             "gap": bounds[m][T] / rates[m]["proposed"][T] - 1.0 if bounds[m][T] is not None else None}
+            for m in MODES for T in plan.rate_durations_s]
+    flat = _flat(cases)
+    return ReproductionReport(out, plan, figures, checks, headline, 0.0, len(flat),
+                              sum(c in stats.hits for c in flat), gaps=gaps, name=name,
+                              compute_time_s=float(sum(stats.times.get(c, 0.0) for c in flat)),
+                              fhf_power_difference=fhf_diff)
+
+
+def _run(items: list[tuple[str, Scenario, ReproductionPlan]], out: Path, jobs: int, use_cache: bool,
+         progress: Callable[[int, int, str], None] | None):
+    per = {name: _cases(sc, plan) for name, sc, plan in items}
+    flat = list(dict.fromkeys(c for cases in per.values() for c in _flat(cases)))
+    done = [0]
+
+    def on_case(case: Case, cached: bool) -> None:
+        done[0] += 1
+        if progress:
+            progress(done[0], len(flat), case.label)
+
+    stats = RunStats()
+    results = run_cases(flat, CaseCache(out / "cache", read=use_cache), jobs=jobs, progress=on_case, stats=stats)
+    return per, flat, results, stats
+
+
+def reproduce(scenario: Scenario | str = "paper", out_dir: Path | str = "reproduction", *, quick: bool = False,
+              jobs: int = 1, method: str | None = None, use_cache: bool = True,
+              progress: Callable[[int, int, str], None] | None = None) -> ReproductionReport:
+    """Compute, draw and check Figs. 2-10 for one scenario, written into ``out_dir``.
+
+    Parameters
+    ----------
+    scenario : scenario or preset name (default ``"paper"``)
+    out_dir : output directory (created); ``cache/`` inside keeps finished cases
+    quick : coarse smoke run (fewer points, coarser grids)
+    jobs : worker processes
+    method : trajectory back end (default: ``fast`` when available)
+    use_cache : False recomputes every case (and rewrites its cache file)
+    progress : ``progress(done, total, label)`` after each finished case
+
+    Output
+    ------
+    ReproductionReport with the figures, the PASS/FAIL checks and the headline numbers. Ctrl-C raises
+    :class:`~uav_secrecy.experiments.cases.CasesInterrupted` (finished cases stay cached).
+    """
+    t0 = time.perf_counter()
+    name = scenario if isinstance(scenario, str) else getattr(scenario, "name", "scenario")
+    scenario = load_scenario(scenario)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    plan = make_plan(scenario, quick=quick, method=method)
+    per, _, results, stats = _run([(name, scenario, plan)], out, jobs, use_cache, progress)
+    report = _reading(str(name), scenario, plan, per[name], results, out, stats)
+    report.wall_time_s = time.perf_counter() - t0
+    report.files = [f for fig in report.figures for f in fig.files] + _write_reports(report, scenario)
     return report
 
 
+def reproduce_readings(readings: Mapping[str, Scenario | str] | None = None, out_dir: Path | str = "reproduction",
+                       *, quick: bool = False, jobs: int = 1, method: str | None = None, use_cache: bool = True,
+                       progress: Callable[[int, int, str], None] | None = None) -> ComparisonReport:
+    """Reproduce several readings (default: the presets ``paper`` and ``paper-50db``) in one process pool.
+
+    Each reading's figures, CSV data and report go to ``<out>/<name>/``; the shared cache is
+    ``<out>/cache``; ``<out>/report.md`` and ``report.html`` hold the claims side by side, which claims
+    hold under which reading, and the conclusion.
+    """
+    t0 = time.perf_counter()
+    readings = dict(readings) if readings is not None else {n: n for n in READINGS}
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    items = []
+    for name, sc in readings.items():
+        scenario = load_scenario(sc)
+        items.append((name, scenario, make_plan(scenario, quick=quick, method=method)))
+    per, flat, results, stats = _run(items, out, jobs, use_cache, progress)
+    reports = {name: _reading(name, sc, plan, per[name], results, out / name, stats) for name, sc, plan in items}
+    wall = time.perf_counter() - t0
+    for (name, sc, _), rep in zip(items, reports.values()):
+        rep.wall_time_s = wall
+        rep.files = [f for fig in rep.figures for f in fig.files] + _write_reports(rep, sc)
+    comparison = ComparisonReport(out, reports, wall, len(flat), stats.cached, stats.compute_time_s,
+                                  stats.compute_time_this_run_s, _conclusion(reports))
+    comparison.files = _write_comparison(comparison)
+    return comparison
+
+
+# --------------------------------------------------------------------------- #
 def _headline(scenario: Scenario, plan: ReproductionPlan, static: dict, rates: dict) -> list[dict[str, Any]]:
     rows = []
     p_ref = scenario.uav.max_power_dbm
@@ -281,59 +304,197 @@ def _headline(scenario: Scenario, plan: ReproductionPlan, static: dict, rates: d
     return rows
 
 
+def _link_budget(scenario: Scenario) -> str:
+    ch = scenario.channel
+    snr = scenario.uav.max_power_dbm + ch.reference_gain_db - ch.noise_power_dbm
+    return (f"reference gain {ch.reference_gain_db:g} dB, noise {ch.noise_power_dbm:g} dBm: SNR at 1 m = {snr:g} dB "
+            f"at P = {scenario.uav.max_power_dbm:g} dBm")
+
+
+def _gap_range(report: ReproductionReport) -> str:
+    gaps = [g["gap"] for g in report.gaps if g["gap"] is not None]
+    if not gaps:
+        return "no bound"
+    return f"{100 * min(gaps):.2f}-{100 * max(gaps):.2f} % (median {100 * float(np.median(gaps)):.2f} %)"
+
+
+def _thresholds_text() -> str:
+    t = THRESHOLDS
+    return (f"Readings of the paper's vague words: 'significantly' / 'large' = at least {100 * t['significant']:g} % "
+            f"relative; 'similar' = within {100 * t['similar']:g} %; 'hover' = horizontal speed below "
+            f"{t['hover_speed']:g} V; 'straight' = deviation from the chord at most {100 * t['straight']:g} % of its "
+            f"length, 'arc' = at least {100 * t['arc']:g} %; 'at the maximum speed' = mean speed at least "
+            f"{t['max_speed']:g} V. Each check names its own measurement.")
+
+
 def _write_reports(report: ReproductionReport, scenario: Scenario) -> list[str]:
     plan = report.plan
     n_pass = sum(c.passed for c in report.checks)
+    esc_md = lambda s: str(s).replace("|", "\\|")  # noqa: E731
+    timing = (f"{report.cases_total} cases ({report.cases_cached} from cache); compute time of the cases "
+              f"{report.compute_time_s:.1f} s (sum of the stored case times, worker seconds); wall time of this run "
+              f"{report.wall_time_s:.1f} s")
     lines = [
-        "# Reproduction of Yao & Xu, Section V",
+        f"# Reproduction of Yao & Xu, Section V -- reading `{report.name}`",
         "",
-        f"Scenario `{scenario.name}`; {'quick' if plan.quick else 'full'} plan; trajectory method `{plan.method}`; "
-        f"{report.cases_total} cases ({report.cases_cached} from cache) in {report.wall_time_s:.1f} s.",
+        f"Scenario `{scenario.name}`: {_link_budget(scenario)}. {'Quick' if plan.quick else 'Full'} plan; trajectory "
+        f"method `{plan.method}`; {timing}.",
         "",
         f"## Checks of the paper's claims: {n_pass}/{len(report.checks)} PASS",
         "",
-        "| result | claim | detail |",
-        "|---|---|---|",
+        _thresholds_text(),
+        "",
+        "| id | figure | the paper says | measured quantity and threshold | measured | result |",
+        "|---|---|---|---|---|---|",
     ]
-    lines += [f"| {'PASS' if c.passed else 'FAIL'} | {c.claim} | {c.detail} |" for c in report.checks]
+    lines += [f"| {c.id} | {c.figure} | \"{esc_md(c.claim)}\" | {esc_md(c.reading)} | {esc_md(c.measured)} | "
+              f"**{'PASS' if c.passed else 'FAIL'}** |" for c in report.checks]
     lines += ["", "## Headline numbers", "", "| quantity | value | benchmark / columns |", "|---|---|---|"]
     lines += [f"| {r['quantity']} | {r['value']} | {r['benchmark']} |" for r in report.headline]
-    lines += ["", f"## Optimality gap of the proposed design (certified upper bound, deterministic budget of "
-                  f"{plan.bound_work:.2g} cell operations, about {plan.bound_work / WORK_PER_SECOND:.0f} s here, per bound)", "",
+    lines += ["", f"Fly-hover-fly, adaptive vs constant power: largest difference over T "
+                  + ", ".join(f"{m} {v:.4f} bps/Hz" for m, v in report.fhf_power_difference.items()) + "."]
+    lines += ["", (f"## Optimality gap of the proposed design (certified upper bound, deterministic budget of "
+                   f"{plan.bound_work:.2g} cell operations, about {plan.bound_work / WORK_PER_SECOND:.0f} s here, per bound)"
+                   if plan.bound_work > 0 else "## Optimality gap of the proposed design (no bound in the quick plan)"),
+              "", f"Gap range {_gap_range(report)}.", "",
               "| mode | T (s) | proposed (bps/Hz) | upper bound (bps/Hz) | gap |", "|---|---|---|---|---|"]
-    lines += [f"| {g['mode']} | {g['duration_s']:g} | {g['proposed']:.4f} | {g['upper_bound']:.4f} | "
-              f"{100 * g['gap']:.2f} % |" for g in report.gaps]
+    lines += [f"| {g['mode']} | {g['duration_s']:g} | {g['proposed']:.4f} | "
+              + (f"{g['upper_bound']:.4f} | {100 * g['gap']:.2f} % |" if g["gap"] is not None else "- | - |")
+              for g in report.gaps]
     lines += ["", "## Figures", ""]
     for fig in report.figures:
         lines += [f"### {fig.title} (`{fig.name}`)", "", fig.caption, "", f"![{fig.title}]({fig.name}.png)", "",
                   "Files: " + ", ".join(f"[{f}]({f})" for f in fig.files), ""]
-    md = "\n".join(lines) + "\n"
-    (report.out_dir / "report.md").write_text(md, encoding="utf-8")
+    atomic_write_text(report.out_dir / "report.md", "\n".join(lines) + "\n")
 
     esc = html.escape
-    rows = "".join(f"<tr class='{'pass' if c.passed else 'fail'}'><td>{'PASS' if c.passed else 'FAIL'}</td>"
-                   f"<td>{esc(c.claim)}</td><td>{esc(c.detail)}</td></tr>" for c in report.checks)
+    rows = "".join(f"<tr class='{'pass' if c.passed else 'fail'}'><td>{esc(c.id)}</td><td>{esc(c.figure)}</td>"
+                   f"<td>&ldquo;{esc(c.claim)}&rdquo;</td><td>{esc(c.reading)}</td><td>{esc(c.measured)}</td>"
+                   f"<td class='r'>{'PASS' if c.passed else 'FAIL'}</td></tr>" for c in report.checks)
     head = "".join(f"<tr><td>{esc(r['quantity'])}</td><td>{esc(r['value'])}</td><td>{esc(r['benchmark'])}</td></tr>"
                    for r in report.headline)
     figs = "".join(f"<figure><h3>{esc(f.title)}</h3><img src='{esc(f.name)}.png' alt='{esc(f.title)}'>"
                    f"<figcaption>{esc(f.caption)} " + " ".join(f"<a href='{esc(x)}'>{esc(x)}</a>" for x in f.files) +
                    "</figcaption></figure>" for f in report.figures)
     gap_rows = "".join(f"<tr><td>{esc(g['mode'])}</td><td>{g['duration_s']:g}</td><td>{g['proposed']:.4f}</td>"
-                       f"<td>{g['upper_bound']:.4f}</td><td>{100 * g['gap']:.2f} %</td></tr>" for g in report.gaps)
+                       + (f"<td>{g['upper_bound']:.4f}</td><td>{100 * g['gap']:.2f} %</td></tr>" if g["gap"] is not None
+                          else "<td>-</td><td>-</td></tr>") for g in report.gaps)
     page = f"""<!doctype html><html lang="en"><head><meta charset="utf-8">
-<title>Reproduction of Yao &amp; Xu, Section V</title>
-<style>body{{font-family:sans-serif;max-width:60em;margin:auto;padding:1em}}table{{border-collapse:collapse}}
-td,th{{border:1px solid #ccc;padding:.3em .5em;font-size:.9em}}tr.pass td:first-child{{color:#070;font-weight:bold}}
-tr.fail td:first-child{{color:#b00;font-weight:bold}}figure{{display:inline-block;width:28em;vertical-align:top;margin:.5em}}
-img{{width:100%}}</style></head><body>
-<h1>Reproduction of Yao &amp; Xu, Section V</h1>
-<p>Scenario <code>{esc(scenario.name)}</code>; {'quick' if plan.quick else 'full'} plan; method <code>{esc(plan.method)}</code>;
-{report.cases_total} cases ({report.cases_cached} from cache) in {report.wall_time_s:.1f} s.</p>
-<h2>Checks: {n_pass}/{len(report.checks)} PASS</h2><table><tr><th>result</th><th>claim</th><th>detail</th></tr>{rows}</table>
+<title>Reproduction of Yao &amp; Xu, Section V -- {esc(report.name)}</title>
+<style>{_CSS}</style></head><body>
+<h1>Reproduction of Yao &amp; Xu, Section V &ndash; reading <code>{esc(report.name)}</code></h1>
+<p>Scenario <code>{esc(scenario.name)}</code>: {esc(_link_budget(scenario))}. {'Quick' if plan.quick else 'Full'} plan;
+method <code>{esc(plan.method)}</code>; {esc(timing)}.</p>
+<h2>Checks: {n_pass}/{len(report.checks)} PASS</h2><p>{esc(_thresholds_text())}</p>
+<table><tr><th>id</th><th>figure</th><th>the paper says</th><th>measured quantity and threshold</th><th>measured</th>
+<th>result</th></tr>{rows}</table>
 <h2>Headline numbers</h2><table><tr><th>quantity</th><th>value</th><th>benchmark / columns</th></tr>{head}</table>
-<h2>Optimality gap of the proposed design</h2><table><tr><th>mode</th><th>T (s)</th><th>proposed</th>
-<th>upper bound</th><th>gap</th></tr>{gap_rows}</table>
+<h2>Optimality gap of the proposed design</h2><p>Gap range {esc(_gap_range(report))}.</p>
+<table><tr><th>mode</th><th>T (s)</th><th>proposed</th><th>upper bound</th><th>gap</th></tr>{gap_rows}</table>
 <h2>Figures</h2>{figs}</body></html>
 """
-    (report.out_dir / "report.html").write_text(page, encoding="utf-8")
+    atomic_write_text(report.out_dir / "report.html", page)
+    return ["report.md", "report.html"]
+
+
+_CSS = ("body{font-family:sans-serif;max-width:70em;margin:auto;padding:1em}table{border-collapse:collapse}"
+        "td,th{border:1px solid #ccc;padding:.3em .5em;font-size:.85em;vertical-align:top}"
+        "tr.pass td.r,td.pass{color:#070;font-weight:bold}tr.fail td.r,td.fail{color:#b00;font-weight:bold}"
+        "figure{display:inline-block;width:28em;vertical-align:top;margin:.5em}img{width:100%}")
+
+
+# --------------------------------------------------------------------------- #
+def _short(name: str) -> str:
+    return {"paper": "SNR 80 dB at 1 m", "paper-50db": "SNR 50 dB at 1 m"}.get(name, "custom scenario")
+
+
+def _conclusion(reports: Mapping[str, ReproductionReport]) -> str:
+    """One paragraph: which reading the paper's figures most likely used, from the claim table."""
+    names = list(reports)
+    n = {k: sum(c.passed for c in r.checks) for k, r in reports.items()}
+    total = len(next(iter(reports.values())).checks)
+    counts = "; ".join(f"`{k}` ({_short(k)}): {n[k]}/{total} claims hold" for k in names)
+    if len(names) < 2:
+        return counts + ". Run both readings (`--preset both`) to compare them."
+    ids = [c.id for c in reports[names[0]].checks]
+    passed = {k: {c.id: c.passed for c in r.checks} for k, r in reports.items()}
+    only = {k: [i for i in ids if passed[k][i] and not any(passed[o][i] for o in names if o != k)] for k in names}
+    none = [i for i in ids if not any(passed[k][i] for k in names)]
+    parts = [counts + "."]
+    for k in names:
+        if only[k]:
+            parts.append(f"Only under `{k}`: {', '.join(only[k])}.")
+    if none:
+        parts.append(f"Under neither: {', '.join(none)}.")
+    fhf = "; ".join(f"`{k}` " + ", ".join(f"{v:.4f}" for v in r.fhf_power_difference.values()) + " bps/Hz"
+                    for k, r in reports.items())
+    parts.append(f"Fly-hover-fly with adaptive vs constant power differ by at most: {fhf} (non-colluding, colluding); "
+                 "the paper plots them as two schemes.")
+    best = max(names, key=lambda k: (n[k], len(only[k])))
+    ties = [k for k in names if n[k] == n[best] and len(only[k]) == len(only[best])]
+    if len(ties) > 1:
+        parts.append("The checks do not separate the readings.")
+    else:
+        decisive = " (including the interior-altitude region of Fig. 2, claim 2.3)" if "2.3" in only[best] else ""
+        parts.append(f"Conclusion: the paper's figures most likely used the `{best}` reading: more of its claims hold "
+                     f"there{decisive}, and no claim holds only under the other reading."
+                     if not any(only[k] for k in names if k != best) else
+                     f"Conclusion: the `{best}` reading matches more of the paper's claims{decisive}, so the paper's "
+                     "figures most likely used it, but some claims hold only under the other reading (listed above).")
+    return " ".join(parts)
+
+
+def _write_comparison(comp: ComparisonReport) -> list[str]:
+    names = list(comp.readings)
+    first = comp.readings[names[0]]
+    esc_md = lambda s: str(s).replace("|", "\\|")  # noqa: E731
+    by_id = {k: {c.id: c for c in r.checks} for k, r in comp.readings.items()}
+    plan = first.plan
+    timing = (f"{comp.cases_total} cases ({comp.cases_cached} from cache) in {comp.wall_time_s:.1f} s of wall time; "
+              f"compute time of the cases {comp.compute_time_s:.1f} s (sum of the stored case times, worker seconds; "
+              f"{comp.compute_time_this_run_s:.1f} s of it in this run)")
+    head = " | ".join(f"`{k}`" for k in names)
+    lines = [
+        "# Reproduction of Yao & Xu, Section V: the claims under each reading of the link budget",
+        "",
+        "The paper writes beta_0 = -30 dBm and sigma^2 = -80 dBm. The readings compared here:",
+        "",
+    ]
+    lines += [f"* `{k}`: {READINGS.get(k, 'custom scenario')}; figures and data in [{k}/]({k}/report.md)"
+              for k in names]
+    lines += ["", f"{'Quick' if plan.quick else 'Full'} plan, method `{plan.method}`; {timing}.", "",
+              "## Conclusion", "", comp.conclusion, "",
+              "## Claims side by side", "", _thresholds_text(), "",
+              f"| id | figure | the paper says | {head} |", "|---|---|---|" + "---|" * len(names)]
+    for c in first.checks:
+        cells = " | ".join(f"**{'PASS' if by_id[k][c.id].passed else 'FAIL'}**: {esc_md(by_id[k][c.id].measured)}"
+                           for k in names)
+        lines.append(f"| {c.id} | {c.figure} | \"{esc_md(c.claim)}\" | {cells} |")
+    lines += ["", "| | " + head + " |", "|---|" + "---|" * len(names),
+              "| claims holding | " + " | ".join(f"{sum(c.passed for c in r.checks)}/{len(r.checks)}"
+                                                for r in comp.readings.values()) + " |",
+              "| certified gap of the proposed design | " + " | ".join(_gap_range(r) for r in comp.readings.values())
+              + " |", "", "The measured quantity and threshold of each check: "
+              + ", ".join(f"[{k}/report.md]({k}/report.md)" for k in names) + "."]
+    atomic_write_text(comp.out_dir / "report.md", "\n".join(lines) + "\n")
+
+    esc = html.escape
+    rows = ""
+    for c in first.checks:
+        cells = "".join(f"<td class='{'pass' if by_id[k][c.id].passed else 'fail'}'>"
+                        f"{'PASS' if by_id[k][c.id].passed else 'FAIL'}<br><small style='font-weight:normal;color:#333'>"
+                        f"{esc(by_id[k][c.id].measured)}</small></td>" for k in names)
+        rows += f"<tr><td>{esc(c.id)}</td><td>{esc(c.figure)}</td><td>&ldquo;{esc(c.claim)}&rdquo;</td>{cells}</tr>"
+    items = "".join(f"<li><code>{esc(k)}</code>: {esc(READINGS.get(k, 'custom scenario'))}; "
+                    f"<a href='{esc(k)}/report.html'>figures and data</a></li>" for k in names)
+    page = f"""<!doctype html><html lang="en"><head><meta charset="utf-8">
+<title>Reproduction of Yao &amp; Xu, Section V: two readings</title><style>{_CSS}</style></head><body>
+<h1>Reproduction of Yao &amp; Xu, Section V: the claims under each reading of the link budget</h1>
+<p>The paper writes beta_0 = -30 dBm and sigma^2 = -80 dBm. The readings compared here:</p><ul>{items}</ul>
+<p>{esc(timing)}.</p><h2>Conclusion</h2><p>{esc(comp.conclusion)}</p>
+<h2>Claims side by side</h2><p>{esc(_thresholds_text())}</p>
+<table><tr><th>id</th><th>figure</th><th>the paper says</th>{''.join(f'<th>{esc(k)}</th>' for k in names)}</tr>{rows}
+</table></body></html>
+"""
+    atomic_write_text(comp.out_dir / "report.html", page)
     return ["report.md", "report.html"]
