@@ -5,6 +5,7 @@ and the Monte Carlo evaluation."""
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -197,3 +198,28 @@ def test_cli_evaluate_and_uncertainty_options(tmp_path):
                       (("evaluate", "paper", str(tmp_path / "none.json")), "PLAN")):
         r = run_cli(*args)
         assert r.returncode == 2 and r.stderr.startswith(f"error: {key}") and "Traceback" not in r.stderr
+
+
+def test_study_specs_sweep_the_radii(tmp_path):
+    from uav_secrecy.studies import expand_cases, load_spec
+    from uav_secrecy.studies.runner import run_case
+
+    spec = load_spec(Path(__file__).resolve().parents[1] / "examples" / "study_uncertainty.toml")
+    cases = expand_cases(spec)
+    assert len(cases) == 12 and "nodes.eavesdropper_uncertainty_m" in spec.swept_keys
+    radii = sorted({dict(c.params)["nodes.eavesdropper_uncertainty_m"] for c in cases})
+    assert radii == [0.0, 25.0, 50.0]
+    rates = {}
+    for c in cases:
+        if c.scheme == "proposed" and c.mode == "colluding":
+            rec = run_case(c)
+            assert rec["status"] == "ok", rec.get("error")
+            rates[dict(c.params)["nodes.eavesdropper_uncertainty_m"]] = rec["average_secrecy_rate_bps_hz"]
+    assert rates[0.0] == pytest.approx(solve_mobile(load_scenario("paper"), mode="colluding").average_secrecy_rate_bps_hz)
+    assert rates[0.0] > rates[25.0] > rates[50.0]
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[study]\nbase = "paper"\n[grid]\n"nodes.eavesdropper_uncertainty_m" = [-5.0]\n')
+    from uav_secrecy import ScenarioError
+
+    with pytest.raises(ScenarioError, match="eavesdropper_uncertainty_m"):
+        load_spec(bad)
