@@ -71,8 +71,8 @@ def _print_summary(report) -> None:
               help="With --dask: how long to wait for the scheduler and its first worker.")
 @click.option("--retry-failed", is_flag=True, help="Rerun cases recorded as failed (finished ok cases are kept).")
 @click.option("--dry-run", is_flag=True, help="Validate the spec and count the cases; run nothing.")
-@click.option("--json", "as_json", is_flag=True, help="Print the report as JSON (no progress bar).")
-@click.option("--no-progress", is_flag=True, help="Do not draw the progress bar.")
+@click.option("--json", "as_json", is_flag=True, help="Print the report as JSON (no progress output).")
+@click.option("--no-progress", is_flag=True, help="No progress output (the bar on a terminal, the plain lines on stderr otherwise).")
 def sweep(spec: Path, store_path: Path | None, jobs: int | None, dask_address: str | None, dask_timeout: float,
           retry_failed: bool, dry_run: bool, as_json: bool, no_progress: bool) -> None:
     """Run every case of the study SPEC (TOML) into an SQLite store; reruns resume where it stopped."""
