@@ -9,8 +9,9 @@ from hypothesis import strategies as st
 
 from uav_secrecy import load_scenario
 from uav_secrecy.channel import channel_gain, gain_model
-from uav_secrecy.gains import (LoSGainModel, gain_from_sq, path_loss, path_loss_grad_scale, rect_sq_distance_range,
-                               sq_distance)
+from uav_secrecy import gains
+from uav_secrecy.gains import LoSGainModel
+from uav_secrecy.gains_jit import gain_from_sq, path_loss, path_loss_grad_scale, rect_sq_distance_range, sq_distance
 
 alphas = st.sampled_from([2.0, 2.5, 3.0, 3.7, 4.0])
 coords = st.floats(-500.0, 500.0, allow_nan=False)
@@ -79,3 +80,17 @@ def test_channel_uses_the_scenario_model():
     pos = np.array([[0.0, 434.9, 150.0], [10.0, 20.0, 200.0]])
     np.testing.assert_array_equal(channel_gain(pos, sc.nodes.receivers, m.alpha, m.rho),
                                   m.gain(pos, sc.nodes.receivers))
+
+
+@settings(max_examples=40, deadline=None)
+@given(dx=coords, dy=coords, z=alts, off=st.floats(-80.0, 80.0))
+def test_compiled_primitives_equal_their_python_definitions(dx, dy, z, off):
+    """gains_jit compiles the functions of gains: same results to the last bit or so."""
+    from uav_secrecy import gains_jit
+
+    for name, args in (("sq_distance", (dx, dy, z)), ("sq_distance_offset", (dx, dy, z, off)),
+                       ("offset_factor", (dx, dy, off)), ("smoothed_receiver_sq", (dx, dy, z, abs(off))),
+                       ("gain_from_sq", (1e11, dx * dx + z * z, 1.35)), ("path_loss", (dx * dx + z * z, 1.35)),
+                       ("path_loss_grad_scale", (dx * dx + z * z, 1.35)),
+                       ("rect_sq_distance_range", (dx, dy, 3.0, 4.0, z, off))):
+        np.testing.assert_allclose(getattr(gains_jit, name)(*args), getattr(gains, name)(*args), rtol=1e-13)

@@ -38,7 +38,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 __all__ = ["RECEIVER_SMOOTHING", "LoSGainModel", "effective_horizontal_sq", "gain_from_sq", "offset_factor",
            "smoothed_receiver_sq", "path_loss", "path_loss_grad_scale",
@@ -46,15 +45,14 @@ __all__ = ["RECEIVER_SMOOTHING", "LoSGainModel", "effective_horizontal_sq", "gai
 
 
 # --------------------------------------------------------------------------- #
-# compiled scalar primitives (inlined into the numba kernels of trajectory.fast_kernels and bounds)
+# scalar primitives: plain Python here (so that NumPy-only users such as ``static`` never load numba);
+# :mod:`uav_secrecy.gains_jit` compiles these very functions for the numba kernels (inlined)
 # --------------------------------------------------------------------------- #
-@njit(cache=True, inline="always")
 def sq_distance(dx, dy, z):
     """Squared UAV-node distance ``s = dx^2 + dy^2 + z^2`` (m^2 or length units^2)."""
     return dx * dx + dy * dy + z * z
 
 
-@njit(cache=True, inline="always")
 def sq_distance_offset(dx, dy, z, offset):
     """Effective squared distance with the horizontal distance moved by ``offset``: ``max(h + offset, 0)^2 + z^2``
     (``h = sqrt(dx^2 + dy^2)``). ``offset = +r``: the farthest point of a node's uncertainty disk of radius
@@ -67,7 +65,6 @@ def sq_distance_offset(dx, dy, z, offset):
     return h * h + z * z
 
 
-@njit(cache=True, inline="always")
 def offset_factor(dx, dy, offset):
     """``h_eff / h`` with ``h_eff = max(h + offset, 0)``: the gradient of :func:`sq_distance_offset` in the
     horizontal position is ``2 offset_factor * (dx, dy)`` (1 without an offset; 0 where the UAV is over an
@@ -86,7 +83,6 @@ def offset_factor(dx, dy, offset):
 RECEIVER_SMOOTHING = 1e-4
 
 
-@njit(cache=True, inline="always")
 def smoothed_receiver_sq(dx, dy, z, offset):
     """``(s, t, gx, gy)`` of the smoothed worst-case receiver distance ``s = (hh + r)^2 + z^2`` with
     ``hh = sqrt(h^2 + eps^2)`` (``eps`` = :data:`RECEIVER_SMOOTHING`), ``t = (hh + r) / hh`` and
@@ -97,7 +93,6 @@ def smoothed_receiver_sq(dx, dy, z, offset):
     return he * he + z * z, he / hh, dx / hh, dy / hh
 
 
-@njit(cache=True, inline="always")
 def gain_from_sq(rho, s, half):
     """Gain per watt ``rho s^(-half)``, ``half = alpha / 2`` (eqs. (1)-(2) over sigma^2)."""
     if half == 1.0:
@@ -105,7 +100,6 @@ def gain_from_sq(rho, s, half):
     return rho * math.exp(-half * math.log(s))
 
 
-@njit(cache=True, inline="always")
 def path_loss(s, half):
     """``s^half = d^alpha``: the paper's zeta_k / eta_j (the reciprocal gain up to rho)."""
     if half == 1.0:
@@ -113,7 +107,6 @@ def path_loss(s, half):
     return s ** half
 
 
-@njit(cache=True, inline="always")
 def path_loss_grad_scale(s, half):
     """``grad_(x, y, z) d^alpha = path_loss_grad_scale(s, half) * (x - w_x, y - w_y, z)`` (``= alpha s^(half-1)``)."""
     if half == 1.0:
@@ -121,7 +114,6 @@ def path_loss_grad_scale(s, half):
     return 2.0 * half * s ** (half - 1.0)
 
 
-@njit(cache=True, inline="always")
 def rect_sq_distance_range(cx, cy, hx, hy, wx, wy):
     """(nearest, farthest) squared *horizontal* distance from the rectangle of centre (cx, cy) and half-widths
     (hx, hy) to the node (wx, wy). With the altitude interval [z_lo, z_hi] the squared distance ``s`` of any

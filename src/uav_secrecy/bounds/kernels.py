@@ -15,9 +15,9 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from ..gains import gain_from_sq as _gain
-from ..gains import rect_sq_distance_range as _rect_dist2
-from ..gains import sq_distance
+from ..gains_jit import gain_from_sq as _gain
+from ..gains_jit import rect_sq_distance_range as _rect_dist2
+from ..gains_jit import sq_distance
 from ..power import slot_power
 
 LN2 = math.log(2.0)

@@ -12,7 +12,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ..gains import smoothed_receiver_sq, sq_distance
+from ..gains_jit import smoothed_receiver_sq, sq_distance
 from .fast_kernels import (BW, SFLOOR, _eplane, _point, cons_accum, cons_dir, constraint_mask, constraints,
                            primal_max_step)
 

@@ -27,7 +27,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ..gains import (gain_from_sq, offset_factor, path_loss, path_loss_grad_scale, smoothed_receiver_sq,
+from ..gains_jit import (gain_from_sq, offset_factor, path_loss, path_loss_grad_scale, smoothed_receiver_sq,
                      sq_distance, sq_distance_offset)
 
 BW = 5  # half-bandwidth of the Newton matrix with the (x, y, z, e) per-slot interleaving
