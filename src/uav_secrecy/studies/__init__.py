@@ -9,17 +9,36 @@ resume) -> :func:`export_store` (CSV/Parquet) and :func:`plot_study` (figures).
 
 Example
 -------
->>> from uav_secrecy.studies import load_spec, Store, run_study    # doctest: +SKIP
->>> spec = load_spec("examples/study_quick.toml")                   # doctest: +SKIP
->>> with Store("quick.sqlite") as store:                            # doctest: +SKIP
-...     report = run_study(spec, store, jobs=2)
+>>> import pathlib
+>>> from uav_secrecy.studies import expand_cases, load_spec
+>>> spec = load_spec(pathlib.Path(__file__).parents[3] / "examples" / "study_uncertainty.toml")
+>>> spec.num_cases, len(expand_cases(spec)), spec.swept_keys
+(12, 12, ['nodes.eavesdropper_uncertainty_m'])
 """
 
-from .export import export_store
-from .plots import matched_gains, plot_study
-from .runner import SweepReport, run_case, run_cases, run_study, summarize
-from .spec import StudyCase, StudySpec, TopologySpec, case_key, draw_topology, expand_cases, load_spec, parse_spec
-from .store import SCHEMA_VERSION, Store
+from importlib import import_module as _import_module
+
+#: public name -> submodule (imported on first use: the CLI registers the study commands without NumPy)
+_LAZY = {
+    "export_store": "export",
+    "matched_gains": "plots",
+    "plot_study": "plots",
+    "SweepReport": "runner",
+    "run_case": "runner",
+    "run_cases": "runner",
+    "run_study": "runner",
+    "summarize": "runner",
+    "StudyCase": "spec",
+    "StudySpec": "spec",
+    "TopologySpec": "spec",
+    "case_key": "spec",
+    "draw_topology": "spec",
+    "expand_cases": "spec",
+    "load_spec": "spec",
+    "parse_spec": "spec",
+    "SCHEMA_VERSION": "store",
+    "Store": "store",
+}
 
 __all__ = [
     "SCHEMA_VERSION",
@@ -41,3 +60,11 @@ __all__ = [
     "run_study",
     "summarize",
 ]
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        value = getattr(_import_module(f".{_LAZY[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'uav_secrecy.studies' has no attribute {name!r}")

@@ -15,7 +15,7 @@ from pathlib import Path
 import click
 
 from ..progress import ProgressReporter
-from ..scenario import ScenarioError
+from ..validation import ScenarioError
 
 __all__ = ["export", "main", "plot_study", "study_group", "sweep"]
 
