@@ -15,8 +15,8 @@ Example
 >>> from uav_secrecy import load_scenario
 >>> from uav_secrecy.trajectory import TrajectoryProblem
 >>> pr = TrajectoryProblem.from_scenario(load_scenario("paper"))
->>> x = global_initial_trajectory(pr, time_limit_s=3)       # doctest: +SKIP
->>> x.shape, pr.is_feasible(x)                              # doctest: +SKIP
+>>> x = global_initial_trajectory(pr, time_limit_s=2)
+>>> x.shape, pr.is_feasible(x)
 ((100, 3), True)
 """
 

@@ -35,9 +35,9 @@ Modules (each one concern; imports only point down, to ``power``, ``trajectory``
 Example
 -------
 >>> from uav_secrecy import load_scenario
->>> res = upper_bound(load_scenario("paper"), duration_s=41, time_limit_s=10)   # doctest: +SKIP
->>> res.upper_bound_bps_hz >= res.plan_rate_bps_hz
-True
+>>> res = upper_bound(load_scenario("paper"), duration_s=41, work_limit=5e7)   # deterministic budget
+>>> res.upper_bound_bps_hz >= res.plan_rate_bps_hz, res.status in (0, 1)
+(True, True)
 """
 
 from __future__ import annotations
