@@ -38,6 +38,7 @@ CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic"
 INSTALL_HINT = ("install it with `apt-get update && apt-get install -y chromium` (as root) and "
                 "`pip install playwright` (in the test extra); .ci/run does both")
 WAIT_MS = 120_000  # generous: the machine may be busy; the test waits for events, never for a clock
+CERTIFICATE_WAIT_MS = 300_000  # the bound runs at low priority: on a crowded machine it gets little CPU
 
 
 def _chromium_or_skip():
@@ -116,7 +117,7 @@ def shown_rate(pg) -> float:
 
 def wait_for_certificate(pg) -> None:
     try:
-        pg.wait_for_selector("#bound[data-state=ok]", timeout=WAIT_MS)
+        pg.wait_for_selector("#bound[data-state=ok]", timeout=CERTIFICATE_WAIT_MS)
     except Exception:
         state = pg.evaluate("({edit: window.explorer.edit, solveEdit: window.explorer.solveEdit, "
                             "boundState: window.explorer.boundState, boundEdit: window.explorer.boundEdit, "
@@ -203,6 +204,16 @@ def test_explorer_in_the_browser(page, artifacts, tmp_path):
     assert page_scenario(pg).mission.duration_s == 40.5 and pg.input_value("#duration") == "40.5"
     assert shown_rate(pg) == solve_mobile(page_scenario(pg)).average_secrecy_rate_bps_hz
 
+    # 4b. the robust design: eavesdropper uncertainty disks, the worst-case optimum and the nominal rate
+    set_field(pg, "#radius", "[10, 30]")
+    settle(pg)
+    sc = page_scenario(pg)
+    assert list(sc.nodes.eavesdropper_uncertainty_m) == [10.0, 30.0]
+    assert pg.locator("#disk-layer ellipse.eavesdroppers").count() == 2
+    robust = solve_mobile(sc)
+    assert shown_rate(pg) == robust.average_secrecy_rate_bps_hz
+    assert f"{robust.nominal_average_secrecy_rate_bps_hz:.4f} bps/Hz at the nominal" in pg.inner_text("#nominal-rate")
+
     # 5. download the scenario as TOML; it loads with load_scenario and the CLI
     with pg.expect_download() as dl:
         pg.click("#dl-toml")
@@ -216,6 +227,9 @@ def test_explorer_in_the_browser(page, artifacts, tmp_path):
     assert plan["average_secrecy_rate_bps_hz"] == solve_mobile(page_scenario(pg)).average_secrecy_rate_bps_hz
 
     # 6. latency: edit -> plan and numbers on screen, and edit -> heat map (recorded by the page)
+    set_field(pg, "#radius", "0")  # back to the paper's model
+    settle(pg)
+    assert pg.locator("#disk-layer ellipse").count() == 0
     edits = []
     for k in range(6):
         set_field(pg, "#duration", str(45 + k))

@@ -19,7 +19,7 @@ RESPAWN_IDLE_S = 0.25  # after a cancel, start the replacement worker once edits
 
 def _worker_main(conn) -> None:  # pragma: no cover - runs in the child process
     try:
-        os.nice(10)  # the live solves in the server come first
+        os.nice(5)  # the live solves in the server come first (weight 1/3 of a normal process)
     except OSError:
         pass
     from .service import bound_payload

@@ -8,7 +8,7 @@ import threading
 
 import click
 
-from ..scenario import ScenarioError, load_scenario
+from ..validation import ScenarioError  # light: the CLI starts without NumPy (library modules load in the command)
 
 
 def _bind(host: str, port: int) -> socket.socket:
@@ -49,6 +49,8 @@ def explore(scenario: str, port: int, host: str, no_browser: bool) -> None:
 
     SCENARIO is a TOML file or a preset name (default: paper); it needs a [mission] table.
     """
+    from ..scenario import load_scenario
+
     sc = load_scenario(scenario)
     if sc.mission is None:
         raise ScenarioError("mission", "the scenario has no [mission] table; add one to explore a mobile flight")

@@ -226,10 +226,13 @@ def create_app(scenario: Scenario, *, bound_seconds: float = service.BOUND_SECON
                         headers=_attachment(f"{req.scenario.name}-{req.scheme}-{req.which}.png"))
 
     def _warm_up() -> None:
-        try:
-            service.solve_payload(service.parse_request({"scenario": initial["scenario"], "name": initial["name"]}))
-        except ScenarioError:
-            pass
+        """Load the compiled kernels (nominal and robust) before the first edit needs them."""
+        for overrides in ({}, {"nodes.eavesdropper_uncertainty_m": 1.0}):
+            try:
+                service.solve_payload(service.parse_request(
+                    {"scenario": initial["scenario"], "name": initial["name"], "overrides": overrides}))
+            except ScenarioError:
+                pass
 
     @asynccontextmanager
     async def lifespan(app: Starlette):

@@ -29,7 +29,8 @@ MAX_NODES = 50               # per kind (receivers, eavesdroppers)
 HEATMAP_CELLS = 100          # live heat map: about 100 x 100 locations (the Fig. 2 map is 401 x 401)
 HEATMAP_CELLS_RANGE = (10, 200)
 BOUND_SECONDS = 2.5          # deterministic budget of the live certificate, in bounds.WORK_PER_SECOND units
-_OVERRIDE_KEYS = ("nodes.eavesdropper_mode", "mission.duration_s", "mission.average_power_dbm", "mission.slot_s")
+_OVERRIDE_KEYS = ("nodes.eavesdropper_mode", "nodes.eavesdropper_uncertainty_m", "mission.duration_s",
+                  "mission.average_power_dbm", "mission.slot_s")
 _REQUEST_KEYS = {"client", "edit", "scenario", "overrides", "scheme", "extent", "cells", "name", "which"}
 _MAX_EXTENT_M = 1e6
 
@@ -140,9 +141,11 @@ def view_extent(scenario: Scenario, margin: float = 0.12) -> list[float]:
 def initial_state(scenario: Scenario) -> dict[str, Any]:
     """What the page starts from: the scenario (TOML schema), its name, the view, the limits."""
     m = scenario.mission
+    data = scenario.to_dict()
+    radius = data["nodes"].pop("eavesdropper_uncertainty_m", 0.0)  # a control of the page, sent as an override
     return {
         "name": scenario.name if scenario.name.replace("-", "").replace("_", "").isalnum() else "explorer",
-        "scenario": scenario.to_dict(),
+        "scenario": data,
         "scheme": "proposed",
         "schemes": list(SCHEMES),
         "extent": view_extent(scenario),
@@ -151,6 +154,8 @@ def initial_state(scenario: Scenario) -> dict[str, Any]:
         "bound_seconds": BOUND_SECONDS,
         "controls": {
             "nodes.eavesdropper_mode": scenario.nodes.eavesdropper_mode,
+            # the robust design's radius (one number for all, or one per eavesdropper); 0: the paper's model
+            "nodes.eavesdropper_uncertainty_m": radius,
             "mission.duration_s": m.duration_s,
             "mission.average_power_dbm": m.average_power_dbm,
             "mission.slot_s": m.slot_s,
@@ -312,6 +317,12 @@ def _top_view_figure(req: Request, res):
     lc.set_clim(0.0, max(float(power.max()), 1e-12))
     ax.add_collection(lc)
     fig.colorbar(lc, ax=ax, label="transmit power (W)")
+    for kind, nodes, radii, colour in (
+            ("eavesdropper", sc.nodes.eavesdroppers, sc.nodes.eavesdropper_uncertainty_m, "tab:red"),
+            ("receiver", sc.nodes.receivers, sc.nodes.receiver_uncertainty_m, "tab:blue")):
+        for (x, y), r in zip(nodes, np.broadcast_to(np.asarray(radii, dtype=float), (len(nodes),))):
+            if r > 0:  # the robust design's uncertainty disk
+                ax.add_patch(plt.Circle((x, y), r, facecolor=colour, alpha=0.2, edgecolor=colour, ls="--"))
     draw_nodes(ax, sc, start_end=True, scale=1.6)
     ax.scatter([st.position_m[0]], [st.position_m[1]], marker="*", s=220, color="white", edgecolor="k", zorder=7,
                label=f"quasi-stationary optimum ({st.secrecy_rate_bps_hz:.3f} bps/Hz)")

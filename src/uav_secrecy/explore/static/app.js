@@ -5,6 +5,8 @@
 const SVGNS = "http://www.w3.org/2000/svg";
 const MAP_W = 640, MAP_H = 640;
 const BOUND_DEBOUNCE_MS = 400;
+const FIELDS = [["duration", "mission.duration_s"], ["power", "mission.average_power_dbm"], ["slot", "mission.slot_s"],
+                ["radius", "nodes.eavesdropper_uncertainty_m"]];
 
 // Everything the page knows; exposed as window.explorer for the browser test.
 const E = {
@@ -38,10 +40,17 @@ function el(tag, attrs, parent) {
 }
 function clear(node) { while (node.firstChild) node.removeChild(node.firstChild); }
 function fmt(v, d) { return (v === null || v === undefined || !isFinite(v)) ? "–" : Number(v).toFixed(d); }
-function parseMaybe(text) {
+const NUMBER_RE = /^[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$/;
+function parseMaybe(text) {   // a number, a list of numbers "[10, 20]", or the text as typed (the server says why not)
   const t = String(text).trim();
-  return /^[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$/.test(t) ? Number(t) : t;
+  if (NUMBER_RE.test(t)) return Number(t);
+  if (/^\[.*\]$/.test(t)) {
+    const items = t.slice(1, -1).split(",").map(x => x.trim());
+    if (items.every(x => NUMBER_RE.test(x))) return items.map(Number);
+  }
+  return t;
 }
+function showValue(v) { return Array.isArray(v) ? `[${v.join(", ")}]` : String(v); }
 function px(x) { const [x0, x1] = E.extent; return (x - x0) / (x1 - x0) * MAP_W; }
 function py(y) { const [, , y0, y1] = E.extent; return MAP_H - (y - y0) / (y1 - y0) * MAP_H; }
 function world(evt) {
@@ -227,7 +236,7 @@ function renderMessage() {
       m.appendChild(b);
     }
   }
-  for (const [id, key] of [["duration", "mission.duration_s"], ["power", "mission.average_power_dbm"], ["slot", "mission.slot_s"]]) {
+  for (const [id, key] of FIELDS) {
     const bad = E.error && E.error.edit === E.edit && E.error.message.startsWith(key + ":");
     document.getElementById(id).classList.toggle("invalid", !!bad);
   }
@@ -317,21 +326,41 @@ function renderStatic() {
   document.getElementById("static-opt").dataset.edit = String(E.heatEdit);
 }
 
-// Extension point for the robust design (eavesdropper location uncertainty; not landed yet): when the
-// scenario carries per-eavesdropper radii, draw each uncertainty disk here. Today's schema has none.
-function eavesdropperDisks(scenario) {
-  const radii = scenario.nodes.eavesdropper_uncertainty_m;   // future key of the robust design
-  if (!Array.isArray(radii)) return [];
-  return scenario.nodes.eavesdroppers.map((e, i) => ({x: e[0], y: e[1], r: Number(radii[i]) || 0}));
+// Uncertainty disks of the robust design: each node lies somewhere in a disk of the given radius and the
+// plan is optimised for the worst case. The eavesdroppers' radius is a control of the page (one number for
+// all, or one per eavesdropper); receivers' radii come from the scenario file.
+function radiiList(value, count) {
+  if (Array.isArray(value)) return value.map(v => Number(v) || 0);
+  const r = Number(value) || 0;
+  return Array(count).fill(r);
+}
+function uncertaintyDisks() {
+  const n = E.scenario.nodes, out = [];
+  const re = radiiList(E.controls["nodes.eavesdropper_uncertainty_m"], n.eavesdroppers.length);
+  n.eavesdroppers.forEach((p, i) => { if (re[i] > 0) out.push({kind: "eavesdroppers", x: p[0], y: p[1], r: re[i]}); });
+  const rr = radiiList(n.receiver_uncertainty_m, n.receivers.length);
+  n.receivers.forEach((p, i) => { if (rr[i] > 0) out.push({kind: "receivers", x: p[0], y: p[1], r: rr[i]}); });
+  return out;
 }
 
 function renderDisks() {
   const g = mapLayer("disk-layer");
   clear(g);
-  for (const d of eavesdropperDisks(E.scenario)) {
+  for (const d of uncertaintyDisks()) {
+    const c = d.kind === "eavesdroppers" ? "#d62728" : "#1f77b4";
     el("ellipse", {cx: px(d.x), cy: py(d.y), rx: Math.abs(px(d.x + d.r) - px(d.x)), ry: Math.abs(py(d.y + d.r) - py(d.y)),
-                   fill: "#d62728", "fill-opacity": 0.12, stroke: "#d62728", "stroke-dasharray": "4 3"}, g);
+                   fill: c, "fill-opacity": 0.15, stroke: c, "stroke-dasharray": "4 3", class: `disk ${d.kind}`}, g);
   }
+}
+
+// Per-node radius lists follow the nodes when one is added or removed.
+function radiiFollow(kind, op, index) {
+  const holder = kind === "eavesdroppers" ? E.controls : E.scenario.nodes;
+  const key = kind === "eavesdroppers" ? "nodes.eavesdropper_uncertainty_m" : "receiver_uncertainty_m";
+  const v = holder[key];
+  if (!Array.isArray(v)) return;
+  if (op === "add") v.push(v.length ? v[v.length - 1] : 0); else v.splice(index, 1);
+  if (kind === "eavesdroppers") syncControls();
 }
 
 function nodeShape(kind, x, y, g) {
@@ -425,10 +454,14 @@ function renderNumbers() {
   const tb = document.querySelector("#rates tbody");
   clear(tb);
   if (!s || s.status !== "ok") {
+    document.getElementById("nominal-rate").textContent = "";
     avg.textContent = s && s.status === "infeasible" ? "infeasible" : "–";
     avg.dataset.value = ""; avg.dataset.edit = String(E.solveEdit);
     return;
   }
+  const nominal = s.plan.nominal_average_secrecy_rate_bps_hz;
+  document.getElementById("nominal-rate").textContent = (nominal === undefined || nominal === null) ? "" :
+    ` worst case over the uncertainty disks; ${fmt(nominal, 4)} bps/Hz at the nominal positions`;
   avg.textContent = fmt(s.plan.average_secrecy_rate_bps_hz, 4);
   avg.dataset.value = String(s.plan.average_secrecy_rate_bps_hz);
   avg.dataset.edit = String(E.solveEdit);
@@ -549,6 +582,7 @@ function onMapPointerDown(evt) {
   } else if (E.tool.startsWith("add-") && !target) {
     const kind = E.tool.slice(4);
     s.nodes[kind].push(world(evt));
+    radiiFollow(kind, "add");
     edited();
   }
 }
@@ -563,6 +597,7 @@ function removeNode(kind, index) {
     renderMessage(); return;
   }
   s.nodes[kind].splice(index, 1);
+  radiiFollow(kind, "remove", index);
   edited();
 }
 function onPointerMove(evt) {
@@ -593,6 +628,7 @@ function syncControls() {
   document.getElementById("duration").value = E.controls["mission.duration_s"];
   document.getElementById("power").value = E.controls["mission.average_power_dbm"];
   document.getElementById("slot").value = E.controls["mission.slot_s"];
+  document.getElementById("radius").value = showValue(E.controls["nodes.eavesdropper_uncertainty_m"]);
 }
 
 function bindControls() {
@@ -601,11 +637,11 @@ function bindControls() {
   for (const s of E.initial.schemes) { const o = document.createElement("option"); o.value = s; o.textContent = s; sel.appendChild(o); }
   document.getElementById("mode").onchange = (e) => { E.controls["nodes.eavesdropper_mode"] = e.target.value; edited(); };
   sel.onchange = (e) => { E.scheme = e.target.value; edited(); };
-  for (const [id, key] of [["duration", "mission.duration_s"], ["power", "mission.average_power_dbm"], ["slot", "mission.slot_s"]]) {
+  for (const [id, key] of FIELDS) {
     const inp = document.getElementById(id);
     const apply = () => {
       const v = parseMaybe(inp.value);
-      if (v === E.controls[key]) return;
+      if (JSON.stringify(v) === JSON.stringify(E.controls[key])) return;
       E.controls[key] = v; edited();
     };
     inp.addEventListener("change", apply);
@@ -637,7 +673,7 @@ function renderAll() { renderGrid(); renderHeat(); renderStatic(); render(); }
 function start(init) {
   E.name = init.name;
   E.scenario = JSON.parse(JSON.stringify(init.scenario));
-  E.controls = Object.assign({}, init.controls);
+  E.controls = JSON.parse(JSON.stringify(init.controls));
   E.scheme = init.scheme;
   E.extent = init.extent.slice();
   E.cells = init.cells;
