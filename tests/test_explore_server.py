@@ -131,6 +131,21 @@ def test_solve_payload_is_solve_mobile(paper):
     assert set(out["plan"]) == set(ref)
 
 
+def test_robust_control(paper):
+    body = base_body(paper, overrides={"nodes.eavesdropper_uncertainty_m": [10, 30]})
+    out = service.solve_payload(service.parse_request(body))
+    robust = paper.with_overrides({"nodes.eavesdropper_uncertainty_m": [10, 30]})
+    ref = solve_mobile(robust)
+    assert out["plan"]["average_secrecy_rate_bps_hz"] == ref.average_secrecy_rate_bps_hz
+    assert out["plan"]["nominal_average_secrecy_rate_bps_hz"] > ref.average_secrecy_rate_bps_hz
+    with pytest.raises(ScenarioError) as err:  # one radius per eavesdropper, or one for all
+        service.parse_request(base_body(paper, overrides={"nodes.eavesdropper_uncertainty_m": [10]}))
+    assert str(err.value).startswith("nodes.eavesdropper_uncertainty_m: has 1 entries but there are 2 eavesdroppers")
+    init = service.initial_state(robust)  # the radius travels as a control, not inside the scenario
+    assert init["controls"]["nodes.eavesdropper_uncertainty_m"] == [10.0, 30.0]
+    assert "eavesdropper_uncertainty_m" not in init["scenario"]["nodes"]
+
+
 def test_infeasible_duration_names_the_shortest(paper):
     out = service.solve_payload(service.parse_request(base_body(paper, overrides={"mission.duration_s": 20})))
     assert out["status"] == "infeasible" and "plan" not in out
