@@ -31,6 +31,7 @@ from conftest import console_script, run_cli
 from uav_secrecy import load_scenario
 from uav_secrecy.mobile import solve_mobile
 from uav_secrecy.scenario import Scenario
+from uav_secrecy.static import solve_static
 
 CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
@@ -213,6 +214,9 @@ def test_explorer_in_the_browser(page, artifacts, tmp_path):
     robust = solve_mobile(sc)
     assert shown_rate(pg) == robust.average_secrecy_rate_bps_hz
     assert f"{robust.nominal_average_secrecy_rate_bps_hz:.4f} bps/Hz at the nominal" in pg.inner_text("#nominal-rate")
+    static = solve_static(sc)  # the heat map and the quasi-stationary optimum follow the radius too
+    assert pg.inner_text("#static-text").startswith(f"{static.secrecy_rate_bps_hz:.4f} bps/Hz")
+    assert pg.get_attribute("#static-opt", "data-edit") == str(pg.evaluate("window.explorer.edit"))
 
     # 5. download the scenario as TOML; it loads with load_scenario and the CLI
     with pg.expect_download() as dl:

@@ -102,7 +102,8 @@ function channel(path, wanted, onResult) {
 }
 function heatKeyNow() {
   const s = E.scenario;
-  return JSON.stringify([s.channel, s.nodes, s.uav, E.controls["nodes.eavesdropper_mode"], E.extent, E.cells]);
+  return JSON.stringify([s.channel, s.nodes, s.uav, E.controls["nodes.eavesdropper_mode"],
+                         E.controls["nodes.eavesdropper_uncertainty_m"], E.extent, E.cells]);
 }
 
 const kickSolve = channel("/api/solve", () => true, (edit, res, sentAt) => {
@@ -349,7 +350,8 @@ function renderDisks() {
   for (const d of uncertaintyDisks()) {
     const c = d.kind === "eavesdroppers" ? "#d62728" : "#1f77b4";
     el("ellipse", {cx: px(d.x), cy: py(d.y), rx: Math.abs(px(d.x + d.r) - px(d.x)), ry: Math.abs(py(d.y + d.r) - py(d.y)),
-                   fill: c, "fill-opacity": 0.15, stroke: c, "stroke-dasharray": "4 3", class: `disk ${d.kind}`}, g);
+                   fill: "#fff", "fill-opacity": 0.35, stroke: c, "stroke-width": 1.5, "stroke-dasharray": "4 3",
+                   class: `disk ${d.kind}`}, g);
   }
 }
 
@@ -391,6 +393,7 @@ function nodeList() {
 function renderNodes() {
   if (!E.scenario) return;
   renderDisks();
+  renderLegend();
   const g = mapLayer("node-layer");
   clear(g);
   for (const n of nodeList()) {
@@ -439,6 +442,7 @@ function renderLegend() {
   add('<span class="sw" style="background:#fff;border:1px solid #000;border-radius:50%"></span>start ' +
       '<span class="sw" style="background:#000"></span>end');
   add('☆ quasi-stationary optimum');
+  if (uncertaintyDisks().length) add('<span class="sw" style="border:1.5px dashed #d62728;border-radius:50%"></span>location uncertainty (worst case)');
   const grad = (stops) => `linear-gradient(to right, ${stops.map(rgb).join(",")})`;
   if (E.heat) add(`heat map: secrecy rate at optimal altitude, 0 <span class="sw" style="width:5em;background:${grad(VIRIDIS)}"></span> ` +
                   `${fmt(E.heat.rate_max_bps_hz, 2)} bps/Hz (P = ${E.heat.power_dbm} dBm)`);
