@@ -20,6 +20,7 @@ import math
 import numpy as np
 
 from .scenario import Scenario, ScenarioError
+from .static import optimal_altitude
 from .trajectory import LENGTH_UNIT_M, TrajectoryProblem
 from .trajectory.feasibility import restore_feasibility, straight_line
 
@@ -27,6 +28,7 @@ __all__ = [
     "MissionInfeasibleError",
     "check_feasibility",
     "fly_hover_fly",
+    "hover_candidates",
     "hover_point",
     "restore_feasibility",
     "shortest_feasible_duration",
@@ -166,6 +168,40 @@ def check_feasibility(target: Scenario | TrajectoryProblem, *, fixed_altitude_m:
 # --------------------------------------------------------------------------- #
 # Fly-hover-fly
 # --------------------------------------------------------------------------- #
+def hover_candidates(scenario: Scenario, mode: str | None = None, *, count: int = 4, spacing_m: float = 20.0,
+                     separation_m: float = 60.0) -> list[np.ndarray]:
+    """Hover points for a multi-start: the best local maxima of the quasi-stationary rate map.
+
+    The optimal secrecy rate at the optimal altitude (P1-i.2 at the average power ``P_ave``,
+    :func:`uav_secrecy.static.optimal_altitude`) is evaluated on a ``spacing_m`` grid over the nodes and the
+    mission end points padded by 150 m; its interior local maxima (8-neighbourhood) with a positive rate, best first and
+    at least ``separation_m`` apart, are returned (at most ``count``, horizontal positions in m). A hover point
+    near a peak of the quasi-stationary rate is where a long mission wants to spend its time.
+    """
+    m = scenario.mission
+    if m is None:
+        raise ScenarioError("mission", "the scenario has no [mission] table; add one to plan a mobile flight")
+    pts = np.vstack([scenario.nodes.receivers, scenario.nodes.eavesdroppers, [m.start_m[:2], m.end_m[:2]]])
+    lo, hi = pts.min(axis=0) - 150.0, pts.max(axis=0) + 150.0
+    xs = np.arange(lo[0], hi[0] + spacing_m, spacing_m)
+    ys = np.arange(lo[1], hi[1] + spacing_m, spacing_m)
+    grid = np.stack(np.meshgrid(xs, ys, indexing="xy"), axis=-1)
+    _, rate = optimal_altitude(scenario, grid, m.average_power_w, mode)
+    pad = np.pad(rate, 1, constant_values=np.inf)   # interior peaks only (a border cell is a slope, not a peak)
+    neighbours = np.max([pad[1 + dy:1 + dy + rate.shape[0], 1 + dx:1 + dx + rate.shape[1]]
+                         for dy in (-1, 0, 1) for dx in (-1, 0, 1) if dx or dy], axis=0)
+    peaks = np.argwhere((rate >= neighbours) & (rate > 0))
+    order = np.argsort(-rate[peaks[:, 0], peaks[:, 1]], kind="stable")
+    out: list[np.ndarray] = []
+    for i in order:
+        p = grid[peaks[i, 0], peaks[i, 1]]
+        if all(float(np.hypot(*(p - q))) > separation_m for q in out):
+            out.append(p.copy())
+        if len(out) >= count:
+            break
+    return out
+
+
 def hover_point(receivers: np.ndarray) -> np.ndarray:
     """The GR nearest the GRs' centroid (Remark 1's "most central" GR); ties -> lowest index."""
     receivers = np.asarray(receivers, dtype=float).reshape(-1, 2)

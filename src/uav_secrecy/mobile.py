@@ -36,7 +36,7 @@ import numpy as np
 
 from .channel import secrecy_rate
 from .global_init import global_initial_trajectory
-from .initial import check_feasibility, fly_hover_fly, hover_point
+from .initial import check_feasibility, fly_hover_fly, hover_candidates, hover_point
 from .power import constant_power, optimal_power
 from .results import ROBUST_FIELD, ResultBase, save_figure
 from .scenario import Scenario, ScenarioError, load_scenario
@@ -442,6 +442,34 @@ def _finish_bound(result: MobileResult, bound: bool, time_limit_s: float, work_l
     return result
 
 
+def _solve_multistart(scenario, scheme, mode, kwargs, bound, bound_time_limit_s, bound_work_limit,
+                      t0) -> MobileResult:
+    """``init="multistart"``: the AO from fly-hover-fly and from fly-hover-fly to every peak of the
+    quasi-stationary rate map (:func:`uav_secrecy.initial.hover_candidates`); the best plan is kept, so it is
+    never worse than ``init="fhf"``."""
+    best = solve_mobile(scenario, scheme, mode, None, init="fhf", **kwargs)
+    if scheme in TRAJECTORY_SCHEMES:
+        problem = TrajectoryProblem.from_scenario(scenario, mode=mode,
+                                                  fixed_altitude_m=best.fixed_altitude_m)
+        solves, starts = best.conic_solves, 1
+        fhf_hover = hover_point(scenario.nodes.receivers)
+        for hover in hover_candidates(scenario, mode):
+            if float(np.hypot(*(hover - fhf_hover))) < 1.0:
+                continue   # the fly-hover-fly start itself
+            start = fly_hover_fly(problem, hover=hover / LENGTH_UNIT_M) * LENGTH_UNIT_M
+            other = solve_mobile(scenario, scheme, mode, None, init=start, **kwargs)
+            solves += other.conic_solves
+            starts += 1
+            if other.average_secrecy_rate_bps_hz > best.average_secrecy_rate_bps_hz:
+                best = other
+        best.conic_solves = solves
+        best.message += (f" (multistart: best of {starts} fly-hover-fly starts, "
+                         f"{'the paper' if best.init == 'fhf' else 'a rate-map peak'}'s hover point)")
+        best.init = "multistart" if best.init == "custom" else best.init
+    best.solve_time_s = best.wall_time_s = time.perf_counter() - t0
+    return _finish_bound(best, bound, bound_time_limit_s, bound_work_limit, t0)
+
+
 def _solve_best(scenario, scheme, mode, kwargs, bound, bound_time_limit_s, bound_work_limit, t0) -> MobileResult:
     """``init="best"``: solve from fly-hover-fly and (for the trajectory schemes) from the global start."""
     best = solve_mobile(scenario, scheme, mode, None, init="fhf", **kwargs)
@@ -500,10 +528,11 @@ def solve_mobile(scenario: Scenario | str | Path, scheme: str = "proposed", mode
     check_integer("max_iterations", max_iterations, minimum=0)
     scenario, fixed = _prepare(scenario, scheme, mode, duration_s, method, fixed_altitude_m)
     mode = scenario.nodes.eavesdropper_mode
-    if isinstance(init, str) and init == "best":
+    if isinstance(init, str) and init in ("best", "multistart"):
         kwargs = dict(method=method, fixed_altitude_m=fixed_altitude_m, tol=tol, max_iterations=max_iterations,
                       solver=solver)
-        return _solve_best(scenario, scheme, mode, kwargs, bound, bound_time_limit_s, bound_work_limit, t0)
+        driver = _solve_best if init == "best" else _solve_multistart
+        return driver(scenario, scheme, mode, kwargs, bound, bound_time_limit_s, bound_work_limit, t0)
     problem = TrajectoryProblem.from_scenario(scenario, mode=mode, fixed_altitude_m=fixed)
     traj, init_name = _initial_trajectory(problem, scheme, init, fixed)
     out = _SCHEME_STEPS[scheme](problem, traj, method=method, solver=solver, tol=tol, max_iterations=max_iterations)

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 __all__ = [
     "DEFAULT_2D_ALTITUDE_M",
+    "DEFAULT_INIT",
     "DEFAULT_METHOD",
     "EAVESDROPPER_MODES",
     "INIT_CHOICES",
@@ -42,8 +43,11 @@ SCHEME_LABELS: dict[str, str] = {
     "fhf-constant": "Fly-hover-fly, constant power",
 }
 
-#: Initial trajectories of the AO: fly-hover-fly (Remark 1), global DP search, the better of both.
-INIT_CHOICES: tuple[str, ...] = ("fhf", "global", "best")
+#: Initial trajectories of the AO: ``multistart`` (fly-hover-fly plus fly-hover-fly to each peak of the
+#: quasi-stationary rate map, the best plan kept), ``fhf`` (Remark 1, the paper's start), ``global``
+#: (the DP start), ``best`` (the better of fhf and global).
+INIT_CHOICES: tuple[str, ...] = ("multistart", "fhf", "global", "best")
+DEFAULT_INIT = "multistart"
 
 #: SCA back ends shipped with the package (``solve_mobile(method=...)``, ``--method``).
 METHODS: tuple[str, ...] = ("fast", "reference")
