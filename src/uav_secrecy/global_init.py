@@ -22,19 +22,16 @@ Example
 
 from __future__ import annotations
 
-import time
 
 import numpy as np
 
-from .bounds import dual_dp, plan_rate
+from .bounds import WORK_PER_SECOND, dual_dp, plan_rate
 from .initial import check_feasibility, fly_hover_fly
 from .scenario import Scenario, load_scenario
 from .trajectory import TrajectoryProblem
+from .vocabulary import INIT_CHOICES
 
 __all__ = ["global_initial_trajectory", "INIT_CHOICES"]
-
-#: values of ``solve_mobile(init=...)`` / ``--init``: fly-hover-fly, global search, better of both.
-INIT_CHOICES = ("fhf", "global", "best")
 
 
 def global_initial_trajectory(target: TrajectoryProblem | Scenario | str, mode: str | None = None, *,
@@ -46,7 +43,9 @@ def global_initial_trajectory(target: TrajectoryProblem | Scenario | str, mode: 
     ----------
     target : TrajectoryProblem, or a Scenario / preset name (then ``mode`` and ``fixed_altitude_m``
         build the problem; ``fixed_altitude_m`` given = the 2D scheme).
-    time_limit_s : budget of the DP refinement per round (s).
+    time_limit_s : budget of the DP refinement (s), converted to a deterministic work budget
+        (``bounds.WORK_PER_SECOND`` cell operations per second), so the same input always gives the same
+        start, whatever the machine's load; the second round gets what the first left (at least a quarter).
     tolerance : stop refining when the DP's own certified gap is below this.
     rounds : multiplier updates (1 = keep the fly-hover-fly multiplier).
 
@@ -59,14 +58,16 @@ def global_initial_trajectory(target: TrajectoryProblem | Scenario | str, mode: 
     else:
         problem = TrajectoryProblem.from_scenario(load_scenario(target), mode=mode, fixed_altitude_m=fixed_altitude_m)
     check_feasibility(problem)
-    t0 = time.perf_counter()
     fhf = fly_hover_fly(problem)
     _, _, nu = plan_rate(problem, fhf)
     best, best_rate = None, -np.inf
+    total = float(time_limit_s) * WORK_PER_SECOND
+    used = 0.0
     for r in range(max(1, int(rounds))):
-        budget = time_limit_s if r == 0 else max(time_limit_s - (time.perf_counter() - t0), 0.25 * time_limit_s)
+        budget = total if r == 0 else max(total - used, 0.25 * total)
         # the plan is what matters here, not the bound: spend the budget on finer one-step levels, no chains
-        res = dual_dp(problem, nu, (), tolerance=tolerance, time_limit_s=budget, chains=False)
+        res = dual_dp(problem, nu, (), tolerance=tolerance, work_limit=budget, chains=False)
+        used += sum(float(level.get("work", 0.0)) for level in res.levels)
         if res.plan is not None and res.plan_rate > best_rate:
             best, best_rate = res.plan, res.plan_rate
         if res.plan is None or abs(res.plan_multiplier - nu) <= 1e-3 * max(nu, 1e-300):

@@ -89,6 +89,10 @@ def slot_power(a: float, b: float, nu: float, peak_power_w: float) -> float:
     if not (c > 1.0):
         return 0.0
     disc = (a - b) * (a - b) + 4.0 * a * b * c
+    if not (disc < math.inf):
+        # nu so small that c (or 4abc) overflows: the root is then at least sqrt(c / (ab)), far above any
+        # peak power (nu -> 0+ is the nu = 0 case, p = P_peak)
+        return peak_power_w
     p = 2.0 * (c - 1.0) / ((a + b) + math.sqrt(max(disc, 0.0)))
     if p > peak_power_w:
         p = peak_power_w
