@@ -268,7 +268,8 @@ def evaluate(scenario: str, plan: Path, samples: int, seed: int, eavesdroppers: 
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("reproduction"),
               show_default=True, help="Output directory (figures, CSV, report.md/html, cache/).")
 @click.option("--quick", is_flag=True,
-              help="Coarse smoke run (fewer points, coarser grids): 45 s for both readings on 2 idle cores here.")
+              help="Coarse smoke run (fewer points, coarser grids, no certified bounds); both readings took 19 s "
+                   "on this project's 2-core machine (load average 4).")
 @click.option("--jobs", type=click.IntRange(1, 256), default=None, help="Worker processes [default: all cores].")
 @click.option("--method", default=None, help="Trajectory back end (default: fast when available).")
 @click.option("--no-cache", is_flag=True, help="Recompute every case (ignore OUT/cache; the fresh results replace it).")

@@ -146,8 +146,9 @@ def fig3_locations(out: Path, scenario: Scenario, static: dict[str, list[dict[st
         pos = np.array([r["position_m"] for r in static[mode]])
         ax.plot(pos[:, 0], pos[:, 1], "-", color=colour, marker=marker, label=f"optimum, {mode}")
         for p, (xx, yy, _) in zip(powers, pos):
-            if p in (min(powers), max(powers)):
-                ax.annotate(f"{p:g} dBm", (xx, yy), textcoords="offset points", xytext=(4, 3), fontsize=6)
+            if p in (min(powers), max(powers)):  # lowest power below its marker, highest above
+                ax.annotate(f"{p:g} dBm", (xx, yy), textcoords="offset points",
+                            xytext=(5, -9) if p == min(powers) else (5, 4), fontsize=6)
         rows += [[mode, float(p), float(r["position_m"][0]), float(r["position_m"][1]), float(r["position_m"][2]),
                   float(r["secrecy_rate_bps_hz"])] for p, r in zip(powers, static[mode])]
     ax.set_xlabel("x (m)")
@@ -261,19 +262,19 @@ def fig910_rate_vs_duration(out: Path, rates: dict[str, dict[float, float]], mod
     ax.set_xlabel("mission duration T (s)")
     ax.set_ylabel("average secrecy rate (bps/Hz)")
     ax.set_title(f"{mode.capitalize()} eavesdroppers")
-    _legend_below(ax, ncol=1)
     note = ""
+    handles, labels = ax.get_legend_handles_labels()
     if "fhf-adaptive" in rates and "fhf-constant" in rates:
         diff = max(abs(rates["fhf-adaptive"][T] - rates["fhf-constant"][T]) for T in durations)
         span = max(max(s.values()) for s in rates.values()) - min(min(s.values()) for s in rates.values())
         if diff < 0.01 * max(span, 1e-12):
             note = (f" The two fly-hover-fly curves coincide (adaptive and constant power differ by at most "
                     f"{diff:.1e} bps/Hz): open triangles = adaptive, crosses = constant.")
-            ax.annotate("fly-hover-fly: adaptive = constant\n(within %.0e bps/Hz)" % diff,
-                        (durations[-1], rates["fhf-constant"][durations[-1]]), textcoords="offset points",
-                        xytext=(-4, -14), ha="right", fontsize=5.8)
+            i = labels.index(SCHEME_LABELS["fhf-constant"])
+            labels[i] += f" (= adaptive within {diff:.0e} bps/Hz)"
         else:
             note = f" Fly-hover-fly adaptive vs constant power: up to {diff:.4f} bps/Hz apart."
+    _legend_below(ax, ncol=1, handles=handles, labels=labels)
     files = _save(fig, out, name)
     files.append(_write_csv(out, name, header, zip(list(map(float, durations)), *columns)))
     return Figure(name, "Fig. 9" if mode == "non-colluding" else "Fig. 10",

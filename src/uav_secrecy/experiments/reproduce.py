@@ -47,9 +47,9 @@ READINGS = {
 }
 
 #: deterministic budget of each certified bound, in seconds' worth of ``bounds.WORK_PER_SECOND`` cell
-#: operations (full plan): 6 s keeps both readings (40 bounds) within about 4 minutes on 2 cores. The quick
+#: operations (full plan): 5 s aims at both readings (40 bounds) within 4 minutes on 2 idle cores. The quick
 #: plan computes no bound (0): a bound costs seconds even at the smallest budget.
-BOUND_SECONDS_FULL = 6.0
+BOUND_SECONDS_FULL = 5.0
 BOUND_SECONDS_QUICK = 0.0
 
 
