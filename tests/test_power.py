@@ -169,3 +169,26 @@ def test_power_allocation_success_is_status_zero():
     assert [r.status for r in (active, footnote, useless)] == [0, 1, 2]
     assert [r.success for r in (active, footnote, useless)] == [True, False, False]
     assert power_for_multiplier(np.array([[4.0, 1.0]]), np.array([1.0]), 0.05, 3.0).shape == (1, 2)
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), n=st.integers(2, 300), p_ave=st.floats(0.05, 2.0), ratio=st.floats(1.0, 8.0))
+def test_compiled_bisection_matches_scipy_brentq(seed, n, p_ave, ratio):
+    """The power step's compiled bisection on log nu finds the multiplier SciPy's brentq finds."""
+    from scipy.optimize import brentq
+
+    from uav_secrecy.power import _total_power
+
+    rng = np.random.default_rng(seed)
+    a = 10 ** rng.uniform(2, 9, n)
+    b = a * rng.uniform(0.0, 1.5, n)
+    alloc = optimal_power(a, b, p_ave, ratio * p_ave)
+    if alloc.status != 0:
+        return
+    useful = a > b
+    budget = n * p_ave
+    f = lambda x: _total_power(a[useful], b[useful], np.exp(x), ratio * p_ave) - budget  # noqa: E731
+    ref = brentq(f, np.log(alloc.multiplier) - 5.0, np.log(alloc.multiplier) + 5.0, xtol=1e-14,
+                 rtol=4 * np.finfo(float).eps)
+    assert np.log(alloc.multiplier) == pytest.approx(ref, abs=1e-12)
+    assert alloc.power_w.mean() == pytest.approx(p_ave, rel=1e-9)

@@ -10,8 +10,9 @@ is solved exactly: ``p_n = 0`` where ``a_n <= b_n``; on the useful slots the KKT
 
     p_n(nu) = min(P_peak, [(-a-b+sqrt((a-b)^2 + 4ab(a-b)/(nu ln2))) / (2ab)]^+)      (28)
 
-(water-filling ``[1/(nu ln2) - 1/a]^+`` when ``b = 0``), with the multiplier ``nu`` found by a
-bracketed root search (Brent on ``log nu``) of ``(1/N) sum_n p_n(nu) = P_ave``. If all useful slots
+(water-filling ``[1/(nu ln2) - 1/a]^+`` when ``b = 0``), with the multiplier ``nu`` found by the paper's bisection
+(on ``log nu``, compiled) of ``(1/N) sum_n p_n(nu) = P_ave``; SciPy's ``brentq`` cross-checks it in the
+tests (it is not imported here: loading ``scipy.optimize`` costs 0.3 s of every CLI start). If all useful slots
 at ``P_peak`` already fit in the budget (the footnote case), ``nu = 0`` and ``p_n = P_peak`` there.
 
 Example
@@ -29,7 +30,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
-from scipy.optimize import brentq
 
 from .results import ResultBase
 
@@ -194,7 +194,7 @@ def optimal_power(a: np.ndarray, b: np.ndarray, average_power_w: float, peak_pow
             break
         log_hi += step
         step *= 2.0
-    log_nu = brentq(excess, log_lo, log_hi, xtol=1e-14, rtol=4 * np.finfo(float).eps, maxiter=500)
+    log_nu = _bisect_log_multiplier(au, bu, p_peak, budget, log_lo, log_hi)
     nu = math.exp(log_nu)
     pu = power_for_multiplier(au, bu, nu, p_peak)
     total = pu.sum()
@@ -203,6 +203,25 @@ def optimal_power(a: np.ndarray, b: np.ndarray, average_power_w: float, peak_pow
     p = np.zeros(n)
     p[useful] = pu
     return PowerAllocation(p, nu, 0, f"average-power constraint active, nu = {nu:.6g}, {count} useful slot(s)")
+
+
+@njit(cache=True)
+def _bisect_log_multiplier(a: np.ndarray, b: np.ndarray, peak_power_w: float, budget: float, log_lo: float,
+                           log_hi: float) -> float:
+    """The paper's bisection on the multiplier (after eq. (28)), compiled, in ``log nu``: the total power
+    ``sum_n p_n(nu)`` decreases in ``nu``; ``[log_lo, log_hi]`` brackets ``total = budget``. Stops at the
+    resolution of the doubles (an interval of ``1e-14 + 4 eps |log nu|``), the accuracy SciPy's ``brentq``
+    is asked for in the tests that cross-check it (:mod:`tests.test_power`)."""
+    lo, hi = log_lo, log_hi
+    for _ in range(2000):
+        mid = 0.5 * (lo + hi)
+        if hi - lo <= 1e-14 + 8.881784197001252e-16 * abs(mid):
+            break
+        if _total_power(a, b, math.exp(mid), peak_power_w) - budget > 0.0:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
 
 
 def constant_power(num_slots: int, average_power_w: float) -> np.ndarray:
