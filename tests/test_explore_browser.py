@@ -101,7 +101,7 @@ def page(explorer_url):
 def settle(pg) -> int:
     """Wait until the plan, the numbers and the heat map on screen belong to the newest edit."""
     pg.wait_for_function("() => { const E = window.explorer; return E && E.edit > 0 && E.solveEdit === E.edit"
-                         " && E.heatKey !== null && E.heatEdit === E.edit; }", timeout=WAIT_MS)
+                         " && E.heatKey === heatKeyNow() && E.statKey === staticKeyNow(); }", timeout=WAIT_MS)
     return pg.evaluate("window.explorer.edit")
 
 
@@ -243,12 +243,15 @@ def test_explorer_in_the_browser(page, artifacts, tmp_path):
     entries = {e["edit"]: e for e in pg.evaluate("window.explorer.latency")}
     latency = {k: e["ms"] for k, e in entries.items()}
     heat = {e["edit"]: e["ms"] for e in pg.evaluate("window.explorer.heatLatency")}
+    static = {e["edit"]: e["ms"] for e in pg.evaluate("window.explorer.staticLatency")}
     plan_ms = [latency[e] for e in edits if e in latency]
     heat_ms = [heat[e] for e in edits if e in heat]
-    assert len(plan_ms) == len(edits) and len(heat_ms) >= 6
+    static_ms = [static[e] for e in edits if e in static]
+    assert len(plan_ms) == len(edits) and len(heat_ms) >= 6 and len(static_ms) >= 6
     report = {"plan_ms": plan_ms, "heat_ms": heat_ms,
               "plan_median_ms": statistics.median(plan_ms), "plan_max_ms": max(plan_ms),
-              "heat_median_ms": statistics.median(heat_ms), "heat_max_ms": max(heat_ms),
+              "heat_median_ms": statistics.median(heat_ms), "heat_max_ms": max(heat_ms), "static_ms": static_ms,
+              "static_median_ms": statistics.median(static_ms), "static_max_ms": max(static_ms),
               "plan_breakdown": [entries[e] for e in edits if e in entries]}
     (artifacts / "latency.json").write_text(json.dumps(report, indent=2) + "\n")
     print(f"\nexplorer latency (ms): {json.dumps({k: v for k, v in report.items() if k != 'plan_breakdown'})}"

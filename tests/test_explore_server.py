@@ -161,8 +161,9 @@ def test_heatmap_payload(paper):
     assert rate.shape == (len(out["y_m"]), len(out["x_m"])) == (41, 41)
     assert np.all(rate >= 0) and out["rate_max_bps_hz"] == pytest.approx(rate.max(), abs=1e-5)
     st = solve_static(paper)
-    assert out["static"]["secrecy_rate_bps_hz"] == st.secrecy_rate_bps_hz
-    assert out["static"]["position_m"] == pytest.approx(list(st.position_m))
+    opt = service.static_payload(req)["static"]
+    assert opt["secrecy_rate_bps_hz"] == st.secrecy_rate_bps_hz
+    assert opt["position_m"] == pytest.approx(list(st.position_m))
     assert rate.max() <= st.secrecy_rate_bps_hz + 1e-4  # the optimum is the best location
 
 
@@ -235,7 +236,7 @@ def test_stale_edits_are_skipped(live, paper):
     body["edit"] = 50
     assert live.post("/api/solve", body)[1]["status"] == "ok"
     body["edit"] = 49
-    for path in ("/api/solve", "/api/heatmap", "/api/bound"):
+    for path in ("/api/solve", "/api/heatmap", "/api/static", "/api/bound"):
         status, out = live.post(path, body)
         assert status == 200 and out == {"edit": 49, "status": "stale"}
 
@@ -243,6 +244,8 @@ def test_stale_edits_are_skipped(live, paper):
 def test_heatmap_and_bound_endpoints(live, paper):
     status, out = live.post("/api/heatmap", fresh(base_body(paper, cells=20)))
     assert status == 200 and np.array(out["rate_bps_hz"]).ndim == 2
+    status, out = live.post("/api/static", fresh(base_body(paper)))
+    assert status == 200 and out["static"]["secrecy_rate_bps_hz"] == solve_static(paper).secrecy_rate_bps_hz
     status, out = live.post("/api/bound", fresh(base_body(paper)))
     assert status == 200 and out["status"] == "ok"
     assert out["upper_bound_bps_hz"] >= out["plan_rate_bps_hz"] * (1 - 1e-9)
@@ -339,7 +342,8 @@ def test_help_does_not_import_the_web_framework():
 # --------------------------------------------------------------------------- #
 # Fuzz: random and malformed payloads to every endpoint
 # --------------------------------------------------------------------------- #
-ENDPOINTS = ["/api/solve", "/api/heatmap", "/api/bound", "/api/scenario.toml", "/api/plan.json", "/api/figure.png"]
+ENDPOINTS = ["/api/solve", "/api/heatmap", "/api/static", "/api/bound", "/api/scenario.toml", "/api/plan.json",
+             "/api/figure.png"]
 json_values = st.recursive(
     st.none() | st.booleans() | st.integers(-10 ** 20, 10 ** 20) | st.floats(allow_nan=False) | st.text(max_size=20),
     lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=12), inner, max_size=4),
@@ -411,7 +415,7 @@ def test_fuzz_random_json(live, paper, path, value):
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 @given(data=st.data())
 def test_fuzz_mutated_requests(live, paper, data):
-    path = data.draw(st.sampled_from(ENDPOINTS[:3] + ENDPOINTS[3:5]))
+    path = data.draw(st.sampled_from(ENDPOINTS[:6]))  # the figure (matplotlib, ~1 s) has its own cases
     body = data.draw(mutated_bodies(base_body(paper, client="fuzz", extent=[-600.0, 600.0, -300.0, 900.0], cells=20)))
     if isinstance(body, dict) and body.get("client") == "fuzz":
         body["client"] = f"fuzz{next(_EDIT)}"  # a new page each time: never skipped as stale

@@ -7,7 +7,8 @@ download takes the same body as a ``state`` query parameter):
 ``GET /``                  the page (``static/index.html``; ``/static/*`` its script and style)
 ``GET /api/initial``       the starting scenario, controls and view
 ``POST /api/solve``        plan of the chosen scheme + the four schemes' rates (or infeasibility)
-``POST /api/heatmap``      secrecy rate at the optimal altitude on the view + quasi-stationary optimum
+``POST /api/heatmap``      secrecy rate at the optimal altitude on the view
+``POST /api/static``       the quasi-stationary optimum (``solve_static``)
 ``POST /api/bound``        the certificate (background process, newest request wins)
 ``GET|POST /api/scenario.toml``, ``/api/plan.json``, ``/api/figure.png``   downloads
 =========================  ==================================================================
@@ -184,6 +185,12 @@ def create_app(scenario: Scenario, *, bound_seconds: float = service.BOUND_SECON
             return JSONResponse({"edit": req.edit, "status": "stale"})
         return JSONResponse(await _in(heat_pool, _unless_stale(service.heatmap_payload, req)))
 
+    async def api_static(request: HttpRequest) -> Response:
+        req = await _parse(request)
+        if not edits.see(req.client, req.edit):
+            return JSONResponse({"edit": req.edit, "status": "stale"})
+        return JSONResponse(await _in(heat_pool, _unless_stale(service.static_payload, req)))
+
     async def api_bound(request: HttpRequest) -> Response:
         req = await _parse(request)
         if not edits.see(req.client, req.edit):
@@ -256,6 +263,7 @@ def create_app(scenario: Scenario, *, bound_seconds: float = service.BOUND_SECON
         Route("/favicon.ico", _no_icon, methods=["GET"]),
         Route("/api/solve", _guard(api_solve), methods=["POST"]),
         Route("/api/heatmap", _guard(api_heatmap), methods=["POST"]),
+        Route("/api/static", _guard(api_static), methods=["POST"]),
         Route("/api/bound", _guard(api_bound), methods=["POST"]),
         Route("/api/scenario.toml", _guard(dl_toml), methods=["GET", "POST"]),
         Route("/api/plan.json", _guard(dl_plan), methods=["GET", "POST"]),

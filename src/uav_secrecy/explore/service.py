@@ -19,7 +19,7 @@ from ..scenario import Scenario, ScenarioError
 __all__ = [
     "BOUND_SECONDS", "FIXED_ALTITUDE_M", "HEATMAP_CELLS", "MAX_NODES", "MAX_SLOTS", "SCHEMES", "Request",
     "bound_payload", "figure_png", "heatmap_payload", "initial_state", "parse_request", "plan_json",
-    "solve_payload", "view_extent",
+    "solve_payload", "static_payload", "view_extent",
 ]
 
 SCHEMES = ("proposed", "2d", "fhf-adaptive", "fhf-constant")
@@ -211,16 +211,14 @@ def solve_payload(req: Request) -> dict[str, Any]:
 
 def heatmap_payload(req: Request) -> dict[str, Any]:
     """Secrecy rate at the optimal altitude on a ``cells`` x ``cells`` grid over the view (P1-I.2 /
-    P1-II.2 at ``uav.max_power_dbm``) and the quasi-stationary optimum (P1-I / P1-II)."""
-    from ..static import altitude_region_map, solve_static
+    P1-II.2 at ``uav.max_power_dbm``; the worst case over the uncertainty disks when there are any)."""
+    from ..static import altitude_region_map
 
     t0 = time.perf_counter()
     sc = req.scenario
     extent = req.extent or tuple(view_extent(sc))
     span = max(extent[1] - extent[0], extent[3] - extent[2])
-    spacing = span / req.cells
-    amap = altitude_region_map(sc, extent_m=extent, spacing_m=spacing)
-    st = solve_static(sc)
+    amap = altitude_region_map(sc, extent_m=extent, spacing_m=span / req.cells)
     rate = np.asarray(amap.secrecy_rate_bps_hz, dtype=float)
     return to_jsonable({
         "edit": req.edit,
@@ -230,9 +228,21 @@ def heatmap_payload(req: Request) -> dict[str, Any]:
         "y_m": np.round(amap.y_m, 3),
         "rate_bps_hz": np.round(rate, 5),
         "rate_max_bps_hz": float(rate.max()) if rate.size else 0.0,
+        "heatmap_ms": 1000 * (time.perf_counter() - t0),
+    })
+
+
+def static_payload(req: Request) -> dict[str, Any]:
+    """The optimal quasi-stationary placement (P1-I / P1-II, :func:`solve_static`, certified)."""
+    from ..static import solve_static
+
+    t0 = time.perf_counter()
+    st = solve_static(req.scenario)
+    return to_jsonable({
+        "edit": req.edit, "mode": st.eavesdropper_mode, "power_dbm": req.scenario.uav.max_power_dbm,
         "static": {"position_m": st.position_m, "secrecy_rate_bps_hz": st.secrecy_rate_bps_hz,
                    "power_w": st.power_w, "benchmark_secrecy_rate_bps_hz": st.benchmark_secrecy_rate_bps_hz},
-        "heatmap_ms": 1000 * (time.perf_counter() - t0),
+        "static_ms": 1000 * (time.perf_counter() - t0),
     })
 
 

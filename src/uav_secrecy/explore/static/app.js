@@ -14,7 +14,8 @@ const E = {
   edit: 0,
   editTime: {},          // edit id -> performance.now() when the edit happened
   latency: [],           // [{edit, ms}] edit -> plan and numbers on screen
-  heatLatency: [],       // [{edit, ms}] edit -> heat map and quasi-stationary optimum on screen
+  heatLatency: [],       // [{edit, ms}] edit -> heat map on screen
+  staticLatency: [],     // [{edit, ms}] edit -> quasi-stationary optimum on screen
   boundLatency: [],      // [{edit, ms}] edit -> certificate on screen
   initial: null,
   name: "explorer",
@@ -26,6 +27,7 @@ const E = {
   tool: "move",
   solve: null, solveEdit: -1,   // last answer of /api/solve that matched an edit
   heat: null, heatKey: null, heatEdit: -1,
+  stat: null, statKey: null,    // quasi-stationary optimum (/api/static) and the inputs it belongs to
   bound: null, boundEdit: -1, boundState: "none",
   error: null,           // {edit, message} of a refused edit
 };
@@ -100,6 +102,11 @@ function channel(path, wanted, onResult) {
       .finally(() => { inflight = false; if (E.edit !== edit) kick(); });
   };
 }
+function staticKeyNow() {   // what the quasi-stationary optimum depends on
+  const s = E.scenario;
+  return JSON.stringify([s.channel, s.nodes, s.uav, E.controls["nodes.eavesdropper_mode"],
+                         E.controls["nodes.eavesdropper_uncertainty_m"]]);
+}
 function heatKeyNow() {
   const s = E.scenario;
   return JSON.stringify([s.channel, s.nodes, s.uav, E.controls["nodes.eavesdropper_mode"],
@@ -117,7 +124,7 @@ const kickSolve = channel("/api/solve", () => true, (edit, res, sentAt) => {
   }
   render();
   // the heat map runs after the plan: the plan (~20 ms of solving) never waits behind it
-  if (!E.error && heatKeyNow() !== E.heatKey) kickHeat(); else if (!E.error) { E.heatEdit = edit; markStale(); }
+  if (!E.error && heatKeyNow() !== E.heatKey) kickHeat(); else if (!E.error) { E.heatEdit = edit; markStale(); kickStatic(); }
   if (E.solve && E.solve.status === "ok") {
     const t0 = E.editTime[edit], answered = performance.now(), server = E.solve.solve_ms;
     requestAnimationFrame(() => {
@@ -137,10 +144,19 @@ const kickHeat = channel("/api/heatmap", () => heatKeyNow() !== E.heatKey, (edit
   if (!res.ok) return;  // the solve channel reports the same error
   E.heat = res.j; E.heatKey = heatKeyNow(); E.heatEdit = edit;
   renderHeat();
-  renderStatic();
   markStale();
   const t0 = E.editTime[edit];
   requestAnimationFrame(() => { if (t0 !== undefined) E.heatLatency.push({edit, ms: performance.now() - t0}); });
+  kickStatic();   // the certified placement search comes after the map
+});
+
+const kickStatic = channel("/api/static", () => staticKeyNow() !== E.statKey, (edit, res) => {
+  if (edit !== E.edit || res.j.status === "stale" || !res.ok) return;
+  E.stat = res.j; E.statKey = staticKeyNow();
+  renderStatic(edit);
+  markStale();
+  const t0 = E.editTime[edit];
+  requestAnimationFrame(() => { if (t0 !== undefined) E.staticLatency.push({edit, ms: performance.now() - t0}); });
 });
 
 let boundTimer = null;
@@ -187,10 +203,10 @@ function markStale() {
     const n = document.getElementById(id);
     if (n) n.classList.toggle("stale", !planCurrent);
   }
-  const heatCurrent = E.heatKey === heatKeyNow();
-  for (const id of ["heat-layer", "static-layer", "static-opt"]) {
+  const heatCurrent = E.heatKey === heatKeyNow(), staticCurrent = E.statKey === staticKeyNow();
+  for (const [id, current] of [["heat-layer", heatCurrent], ["static-layer", staticCurrent], ["static-opt", staticCurrent]]) {
     const n = document.getElementById(id);
-    if (n) n.classList.toggle("stale", !heatCurrent);
+    if (n) n.classList.toggle("stale", !current);
   }
   renderNodes();
   setStatus();
@@ -307,10 +323,10 @@ function renderHeat() {
   renderLegend();
 }
 
-function renderStatic() {
+function renderStatic(edit) {
   const g = mapLayer("static-layer");
   clear(g);
-  const h = E.heat;
+  const h = E.stat;
   if (!h) return;
   const [x, y] = h.static.position_m;
   const cx = px(x), cy = py(y), r = 11, pts = [];
@@ -324,7 +340,7 @@ function renderStatic() {
   const t = document.getElementById("static-text");
   t.textContent = `${fmt(s.secrecy_rate_bps_hz, 4)} bps/Hz at (${fmt(s.position_m[0], 1)}, ${fmt(s.position_m[1], 1)}, ` +
                   `${fmt(s.position_m[2], 1)}) m, p = ${fmt(s.power_w, 3)} W (P = ${h.power_dbm} dBm, ${h.mode})`;
-  document.getElementById("static-opt").dataset.edit = String(E.heatEdit);
+  if (edit !== undefined) document.getElementById("static-opt").dataset.edit = String(edit);
 }
 
 // Uncertainty disks of the robust design: each node lies somewhere in a disk of the given radius and the
@@ -681,7 +697,7 @@ function start(init) {
   E.scheme = init.scheme;
   E.extent = init.extent.slice();
   E.cells = init.cells;
-  E.heat = null; E.heatKey = null; E.solve = null; E.error = null;
+  E.heat = null; E.heatKey = null; E.stat = null; E.statKey = null; E.solve = null; E.error = null;
   document.getElementById("scenario-name").textContent = `scenario '${init.name}'`;
   syncControls();
   initMap();
