@@ -23,8 +23,8 @@ Example
 2.484
 """
 
-from importlib import import_module as _import_module
 
+from .lazy import lazy_attributes
 from .validation import ScenarioError
 from .vocabulary import EAVESDROPPER_MODES, PRESETS, SCHEMES
 
@@ -46,12 +46,7 @@ _LAZY = {
 __all__ = ["EAVESDROPPER_MODES", "PRESETS", "SCHEMES", "ScenarioError", "__version__", *_LAZY]
 
 
-def __getattr__(name: str):
-    if name in _LAZY:
-        value = getattr(_import_module(f".{_LAZY[name]}", __name__), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'uav_secrecy' has no attribute {name!r}")
+__getattr__ = lazy_attributes(__name__, _LAZY, globals())
 
 
 def __dir__() -> list[str]:

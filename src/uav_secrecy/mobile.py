@@ -34,6 +34,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from .bounds import relative_gap, upper_bound
 from .channel import secrecy_rate
 from .global_init import global_initial_trajectory
 from .initial import check_feasibility, fly_hover_fly, hover_candidates, hover_point
@@ -46,6 +47,7 @@ from .vocabulary import DEFAULT_2D_ALTITUDE_M, EAVESDROPPER_MODES, INIT_CHOICES,
 
 __all__ = [
     "SCHEMES",
+    "ao_polisher",
     "available_methods",
     "MobileResult",
     "register_method",
@@ -542,16 +544,16 @@ def solve_mobile(scenario: Scenario | str | Path, scheme: str = "proposed", mode
 
 def _attach_bound(result: MobileResult, time_limit_s: float, work_limit: float | None = None) -> None:
     """Fill ``upper_bound_bps_hz`` and ``gap`` from :func:`uav_secrecy.bounds.upper_bound`."""
-    from .bounds import relative_gap, upper_bound
-
     ub = upper_bound(result.scenario, mode=result.eavesdropper_mode, scheme=result.scheme,
-                     fixed_altitude_m=result.fixed_altitude_m if result.fixed_altitude_m is not None else 200.0,
+                     fixed_altitude_m=result.fixed_altitude_m if result.fixed_altitude_m is not None
+                     else DEFAULT_2D_ALTITUDE_M,
                      plans=[result.trajectory_m], polish=None, time_limit_s=time_limit_s, work_limit=work_limit)
     result.upper_bound_bps_hz = float(ub.upper_bound_bps_hz)
     result.gap = float(relative_gap(ub.upper_bound_bps_hz, result.average_secrecy_rate_bps_hz))
 
 
-def ao_polisher(scenario: Scenario | str | Path, scheme: str = "proposed", fixed_altitude_m: float = 200.0,
+def ao_polisher(scenario: Scenario | str | Path, scheme: str = "proposed",
+                fixed_altitude_m: float = DEFAULT_2D_ALTITUDE_M,
                 duration_s: float | None = None, *, max_iterations: int = 30,
                 tol: float = 1e-4) -> Callable[[TrajectoryProblem, np.ndarray], np.ndarray | None]:
     """Incumbent polisher for :func:`uav_secrecy.bounds.upper_bound` (``polish=``): AO/SCA refinement.

@@ -18,6 +18,8 @@ from ..initial import check_feasibility, fly_hover_fly
 from ..results import ResultBase
 from ..scenario import Scenario, ScenarioError, load_scenario
 from ..trajectory import LENGTH_UNIT_M, TrajectoryProblem
+from ..validation import check_choice
+from ..vocabulary import DEFAULT_2D_ALTITUDE_M, EAVESDROPPER_MODES, SCHEMES
 from .dp import dual_dp
 from .incumbents import plan_rate
 
@@ -120,12 +122,10 @@ def _problem_for(scenario: Scenario, mode, duration_s, scheme, fixed_altitude_m)
         sc = sc.with_overrides({"mission.duration_s": float(duration_s)})
     if sc.mission is None:
         raise ScenarioError("mission", "the scenario has no [mission] table; add one to bound a mobile flight")
-    schemes = ("proposed", "2d", "fhf-adaptive", "fhf-constant")
-    if scheme not in schemes:
-        raise ScenarioError("scheme", f"unknown scheme {scheme!r}; use one of {', '.join(schemes)}")
+    check_choice("scheme", scheme, SCHEMES)
+    if mode is not None:
+        check_choice("mode", mode, EAVESDROPPER_MODES)
     problem = TrajectoryProblem.from_scenario(sc, mode=mode, fixed_altitude_m=fixed_altitude_m if scheme == "2d" else None)
-    if problem.mode not in ("non-colluding", "colluding"):
-        raise ScenarioError("mode", f"unknown eavesdropper mode {problem.mode!r}; use 'non-colluding' or 'colluding'")
     check_feasibility(problem)
     return sc, problem
 
@@ -164,7 +164,7 @@ def _polished(problem: TrajectoryProblem, polish: Polisher, trajectory: np.ndarr
 
 
 def upper_bound(scenario: Scenario | str, mode: str | None = None, duration_s: float | None = None, *,
-                scheme: str = "proposed", fixed_altitude_m: float = 200.0, tolerance: float = 0.01,
+                scheme: str = "proposed", fixed_altitude_m: float = DEFAULT_2D_ALTITUDE_M, tolerance: float = 0.01,
                 time_limit_s: float = 30.0, plans: Sequence[np.ndarray] = (), polish: Polisher | None = None,
                 multiplier: float | None = None, work_limit: float | None = None) -> BoundResult:
     """Provable upper bound on the average secrecy rate of the mobile problem.

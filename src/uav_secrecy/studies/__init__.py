@@ -16,7 +16,8 @@ Example
 (12, 12, ['nodes.eavesdropper_uncertainty_m'])
 """
 
-from importlib import import_module as _import_module
+
+from ..lazy import lazy_attributes
 
 #: public name -> submodule (imported on first use: the CLI registers the study commands without NumPy)
 _LAZY = {
@@ -62,9 +63,4 @@ __all__ = [
 ]
 
 
-def __getattr__(name: str):
-    if name in _LAZY:
-        value = getattr(_import_module(f".{_LAZY[name]}", __name__), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'uav_secrecy.studies' has no attribute {name!r}")
+__getattr__ = lazy_attributes(__name__, _LAZY, globals())

@@ -62,7 +62,9 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from .. import __version__
-from ..scenario import EAVESDROPPER_MODES, PRESETS, Scenario, ScenarioError, load_scenario
+from ..scenario import Scenario, ScenarioError, load_scenario
+from ..vocabulary import EAVESDROPPER_MODES, METHODS, PRESETS
+from ..vocabulary import SCHEMES as _SCHEMES
 from ..scenario import finite_number as _finite_number
 
 __all__ = [
@@ -78,9 +80,9 @@ __all__ = [
     "parse_spec",
 ]
 
-SCHEMES: tuple[str, ...] = ("proposed", "2d", "fhf-adaptive", "fhf-constant")
+SCHEMES: tuple[str, ...] = _SCHEMES
 DEFAULT_SOLVER = "uav_secrecy.mobile:solve_mobile"
-KNOWN_METHODS: tuple[str, ...] = ("reference", "fast")
+KNOWN_METHODS: tuple[str, ...] = METHODS
 MAX_CASES = 1_000_000
 
 _STUDY_KEYS = {"name", "base", "schemes", "modes", "methods", "solver", "check_feasibility", "description"}

@@ -39,49 +39,36 @@ def _obj_slot(n, X, Xc, apw, lc, Ec, G, Wr, beta, emode, want_hess, g, h):
         v1 = y - Wr[k, 1]
         v2 = z
         off = Wr[k, 2]
-        if off == 0.0:
+        if off == 0.0:  # exact node: D = |v|^2, grad D = 2 v, horizontal Hessian 2 I (t = 1, g = 0)
             D = sq_distance(v0, v1, v2)
+            t = 1.0
+            gx = 0.0
+            gy = 0.0
         else:  # smoothed worst case over the receiver's disk: grad D = 2 (t v0, t v1, z), see gains
             D, t, gx, gy = smoothed_receiver_sq(v0, v1, v2, off)
-            u0 = t * v0
-            u1 = t * v1
+        u0 = t * v0
+        u1 = t * v1
         c = lc[n, k]
         Db1 = 1.0 if quad else D ** (beta - 1.0)
         val += c * Db1 * D
         s1 = 2.0 * c * beta * Db1
-        if off != 0.0:
-            g[0] += s1 * u0
-            g[1] += s1 * u1
-            g[2] += s1 * v2
-            if want_hess:
-                h[0, 0] += s1 * (t + (1.0 - t) * gx * gx)
-                h[1, 1] += s1 * (t + (1.0 - t) * gy * gy)
-                h[0, 1] += s1 * (1.0 - t) * gx * gy
-                h[2, 2] += s1
-                if not quad:
-                    s2 = 4.0 * c * beta * (beta - 1.0) * Db1 / D
-                    h[0, 0] += s2 * u0 * u0
-                    h[1, 1] += s2 * u1 * u1
-                    h[2, 2] += s2 * v2 * v2
-                    h[0, 1] += s2 * u0 * u1
-                    h[0, 2] += s2 * u0 * v2
-                    h[1, 2] += s2 * u1 * v2
-            continue
-        g[0] += s1 * v0
-        g[1] += s1 * v1
+        g[0] += s1 * u0
+        g[1] += s1 * u1
         g[2] += s1 * v2
         if want_hess:
-            h[0, 0] += s1
-            h[1, 1] += s1
+            # horizontal Hessian of D / 2: t I + (1 - t) g g^T (the identity for an exact node)
+            h[0, 0] += s1 * (t + (1.0 - t) * gx * gx)
+            h[1, 1] += s1 * (t + (1.0 - t) * gy * gy)
+            h[0, 1] += s1 * (1.0 - t) * gx * gy
             h[2, 2] += s1
             if not quad:
                 s2 = 4.0 * c * beta * (beta - 1.0) * Db1 / D
-                h[0, 0] += s2 * v0 * v0
-                h[1, 1] += s2 * v1 * v1
+                h[0, 0] += s2 * u0 * u0
+                h[1, 1] += s2 * u1 * u1
                 h[2, 2] += s2 * v2 * v2
-                h[0, 1] += s2 * v0 * v1
-                h[0, 2] += s2 * v0 * v2
-                h[1, 2] += s2 * v1 * v2
+                h[0, 1] += s2 * u0 * u1
+                h[0, 2] += s2 * u0 * v2
+                h[1, 2] += s2 * u1 * v2
     a = apw[n]
     if emode == 1:
         e = X[n, 3]
