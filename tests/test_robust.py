@@ -223,3 +223,15 @@ def test_study_specs_sweep_the_radii(tmp_path):
 
     with pytest.raises(ScenarioError, match="eavesdropper_uncertainty_m"):
         load_spec(bad)
+
+
+def test_reproduction_extension_section(tmp_path, paper):
+    from uav_secrecy.experiments.robustness import robustness_section
+
+    sec = robustness_section(paper, tmp_path, quick=True)
+    assert [c.passed for c in sec.checks] == [True] * 7, [c.measured for c in sec.checks if not c.passed]
+    for fig in sec.figures:
+        for f in fig.files:
+            assert (tmp_path / f).stat().st_size > 0
+    for mode, v in sec.rates.items():
+        assert all(a >= b - 1e-9 for a, b in zip(v["robust"], v["nominal_at_worst_case"]))

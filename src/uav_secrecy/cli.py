@@ -338,6 +338,11 @@ def reproduce(preset: str | None, scenario: str | None, out: Path, quick: bool, 
                                                 for n, r in readings.items()))
     if comparison is not None and len(readings) > 1:
         click.echo("  " + comparison.conclusion.split("Conclusion: ", 1)[-1])
+    for name, rep in readings.items():
+        if rep.extension is not None:
+            ext = rep.extension.checks
+            click.echo(f"  extension beyond the paper (robust design, {name}): {sum(c.passed for c in ext)}/{len(ext)} "
+                       "checks PASS" + "".join(f"; FAIL {c.id}: {c.measured}" for c in ext if not c.passed))
     click.echo(f"  report: {out / 'report.md'}, {out / 'report.html'}")
 
 

@@ -32,6 +32,7 @@ from ..mobile import SCHEMES
 from ..scenario import Scenario, load_scenario
 from .cases import Case, CaseCache, RunStats, run_cases
 from .checks import THRESHOLDS, Check, all_checks
+from .robustness import RobustnessSection, robustness_section
 from .figures import (Figure, fig2_region_map, fig3_locations, fig4_rate_vs_power, fig56_trajectories,
                       fig78_altitude_power, fig910_rate_vs_duration)
 
@@ -114,6 +115,8 @@ class ReproductionReport:
     compute_time_s: float = 0.0
     #: the largest difference between fly-hover-fly adaptive and constant power, per mode (bps/Hz)
     fhf_power_difference: dict[str, float] = field(default_factory=dict)
+    #: the robust-design extension (issue #14), on the preset reading only; its checks are not paper claims
+    extension: RobustnessSection | None = None
 
     @property
     def all_passed(self) -> bool:
@@ -123,7 +126,8 @@ class ReproductionReport:
         return {"name": self.name, "out_dir": str(self.out_dir), "quick": self.plan.quick, "method": self.plan.method,
                 "cases": self.cases_total, "cases_cached": self.cases_cached, "compute_time_s": self.compute_time_s,
                 "checks": [c.to_dict() | {"detail": c.detail} for c in self.checks], "all_passed": self.all_passed,
-                "passed": sum(c.passed for c in self.checks), "gaps": self.gaps, "files": self.files}
+                "passed": sum(c.passed for c in self.checks), "gaps": self.gaps, "files": self.files,
+                "extension_checks": [] if self.extension is None else [c.to_dict() for c in self.extension.checks]}
 
 
 @dataclass
@@ -199,10 +203,13 @@ def _reading(name: str, scenario: Scenario, plan: ReproductionPlan, cases: dict,
              "gap": bounds[m][T] / rates[m]["proposed"][T] - 1.0 if bounds[m][T] is not None else None}
             for m in MODES for T in plan.rate_durations_s]
     flat = _flat(cases)
+    extension = None
+    if scenario.to_dict() == load_scenario("paper").to_dict():   # the extension is defined on the preset
+        extension = robustness_section(scenario, out, quick=plan.quick)
     return ReproductionReport(out, plan, figures, checks, headline, 0.0, len(flat),
                               sum(c in stats.hits for c in flat), gaps=gaps, name=name,
                               compute_time_s=float(sum(stats.times.get(c, 0.0) for c in flat)),
-                              fhf_power_difference=fhf_diff)
+                              fhf_power_difference=fhf_diff, extension=extension)
 
 
 def _run(items: list[tuple[str, Scenario, ReproductionPlan]], out: Path, jobs: int, use_cache: bool,
@@ -365,6 +372,7 @@ def _write_reports(report: ReproductionReport, scenario: Scenario) -> list[str]:
     for fig in report.figures:
         lines += [f"### {fig.title} (`{fig.name}`)", "", fig.caption, "", f"![{fig.title}]({fig.name}.png)", "",
                   "Files: " + ", ".join(f"[{f}]({f})" for f in fig.files), ""]
+    lines += _extension_md(report.extension, esc_md)
     atomic_write_text(report.out_dir / "report.md", "\n".join(lines) + "\n")
 
     esc = html.escape
@@ -391,10 +399,53 @@ method <code>{esc(plan.method)}</code>; {esc(timing)}.</p>
 <h2>Headline numbers</h2><table><tr><th>quantity</th><th>value</th><th>benchmark / columns</th></tr>{head}</table>
 <h2>Optimality gap of the proposed design</h2><p>Gap range {esc(_gap_range(report))}.</p>
 <table><tr><th>mode</th><th>T (s)</th><th>proposed</th><th>upper bound</th><th>gap</th></tr>{gap_rows}</table>
-<h2>Figures</h2>{figs}</body></html>
+<h2>Figures</h2>{figs}{_extension_html(report.extension)}</body></html>
 """
     atomic_write_text(report.out_dir / "report.html", page)
-    return ["report.md", "report.html"]
+    return ["report.md", "report.html"] + ([f for fig in report.extension.figures for f in fig.files]
+                                           if report.extension is not None else [])
+
+
+_EXTENSION_INTRO = (
+    "Beyond the paper (its footnote 1): each eavesdropper may be anywhere within r of its listed position. "
+    "The robust design maximises the exact worst case, taken per slot (a guarantee even against eavesdroppers "
+    "that move inside their disks); the Monte Carlo samples placements fixed over the mission, which shows how "
+    "conservative that guarantee is for eavesdroppers that stay put. Preset, T = 50 s, proposed scheme.")
+
+
+def _extension_md(ext: RobustnessSection | None, esc_md) -> list[str]:
+    if ext is None:
+        return []
+    n = sum(c.passed for c in ext.checks)
+    lines = ["## Extension: robust design under location uncertainty", "", _EXTENSION_INTRO, "",
+             f"Checks: {n}/{len(ext.checks)} PASS", "", "| id | the extension claims | measured quantity and threshold | "
+             "measured | result |", "|---|---|---|---|---|"]
+    lines += [f"| {c.id} | {esc_md(c.claim)} | {esc_md(c.reading)} | {esc_md(c.measured)} | "
+              f"**{'PASS' if c.passed else 'FAIL'}** |" for c in ext.checks]
+    lines += ["", "| r (m) | " + " | ".join(f"{m}: robust / nominal at worst case" for m in ext.rates) + " |",
+              "|---|" + "---|" * len(ext.rates)]
+    for i, r in enumerate(ext.radii_m):
+        lines.append(f"| {r:g} | " + " | ".join(f"{v['robust'][i]:.4f} / {v['nominal_at_worst_case'][i]:.4f}"
+                                                for v in ext.rates.values()) + " |")
+    lines.append("")
+    for fig in ext.figures:
+        lines += [f"### {fig.title} (`{fig.name}`)", "", fig.caption, "", f"![{fig.title}]({fig.name}.png)", "",
+                  "Files: " + ", ".join(f"[{f}]({f})" for f in fig.files), ""]
+    return lines
+
+
+def _extension_html(ext: RobustnessSection | None) -> str:
+    if ext is None:
+        return ""
+    esc = html.escape
+    rows = "".join(f"<tr class='{'pass' if c.passed else 'fail'}'><td>{esc(c.id)}</td><td>{esc(c.claim)}</td>"
+                   f"<td>{esc(c.reading)}</td><td>{esc(c.measured)}</td><td class='r'>{'PASS' if c.passed else 'FAIL'}"
+                   "</td></tr>" for c in ext.checks)
+    figs = "".join(f"<figure><h3>{esc(f.title)}</h3><img src='{esc(f.name)}.png' alt='{esc(f.title)}'>"
+                   f"<figcaption>{esc(f.caption)}</figcaption></figure>" for f in ext.figures)
+    return (f"<h2>Extension: robust design under location uncertainty</h2><p>{esc(_EXTENSION_INTRO)}</p>"
+            f"<table><tr><th>id</th><th>claim</th><th>measured quantity and threshold</th><th>measured</th>"
+            f"<th>result</th></tr>{rows}</table>{figs}")
 
 
 _CSS = ("body{font-family:sans-serif;max-width:70em;margin:auto;padding:1em}table{border-collapse:collapse}"
