@@ -309,7 +309,7 @@ def reproduce(preset: str | None, scenario: str | None, out: Path, quick: bool, 
         for name, rep in readings.items():
             target = figures_dir if (sc is not None or name == "paper") else figures_dir / name
             target.mkdir(parents=True, exist_ok=True)
-            for fig in rep.figures:
+            for fig in rep.figures + (rep.extension.figures if rep.extension is not None else []):
                 shutil.copyfile(rep.out_dir / f"{fig.name}.png", target / f"{fig.name}.png")
     first = next(iter(readings.values()))
     top = comparison if comparison is not None else first
