@@ -183,6 +183,13 @@ def test_explorer_in_the_browser(page, artifacts, tmp_path):
     pg.dblclick('.node.eavesdroppers[data-index="2"]')
     settle(pg)
     assert len(page_scenario(pg).nodes.eavesdroppers) == 2
+    edit = pg.evaluate("window.explorer.edit")
+    pg.check('input[name="tool"][value="remove"]')
+    pg.click(".node.start")  # refused: the start can be dragged, not removed; the plan stays current
+    assert pg.get_attribute("#message", "data-kind") == "notice"
+    assert pg.inner_text("#message").startswith("error: mission.start_m: the start point cannot be removed")
+    assert pg.evaluate("window.explorer.edit") == edit and pg.locator("#traj-layer.stale").count() == 0
+    pg.check('input[name="tool"][value="move"]')
     pg.select_option("#mode", "colluding")
     settle(pg)
     assert page_scenario(pg).nodes.eavesdropper_mode == "colluding"

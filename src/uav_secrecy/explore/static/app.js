@@ -242,6 +242,9 @@ function renderMessage() {
   if (E.error && E.error.edit === E.edit) {
     m.hidden = false; m.dataset.kind = "error";
     m.textContent = "error: " + E.error.message;
+  } else if (E.notice && E.notice.edit === E.edit) {   // a refused gesture; the plan stays valid
+    m.hidden = false; m.dataset.kind = "notice";
+    m.textContent = "error: " + E.notice.message;
   } else if (E.solve && E.solve.status === "infeasible" && E.solveEdit === E.edit) {
     m.hidden = false; m.dataset.kind = "infeasible";
     m.appendChild(document.createTextNode("error: " + E.solve.message));
@@ -609,11 +612,11 @@ function onMapPointerDown(evt) {
 function removeNode(kind, index) {
   const s = E.scenario;
   if (kind !== "receivers" && kind !== "eavesdroppers") {
-    E.error = {edit: E.edit, message: `mission.${kind}_m: the ${kind} point cannot be removed; drag it instead`};
+    E.notice = {edit: E.edit, message: `mission.${kind}_m: the ${kind} point cannot be removed; drag it instead`};
     renderMessage(); return;
   }
   if (kind === "receivers" && s.nodes.receivers.length <= 1) {
-    E.error = {edit: E.edit, message: "nodes.receivers: the last receiver cannot be removed; add another one first"};
+    E.notice = {edit: E.edit, message: "nodes.receivers: the last receiver cannot be removed; add another one first"};
     renderMessage(); return;
   }
   s.nodes[kind].splice(index, 1);
@@ -624,7 +627,6 @@ function onPointerMove(evt) {
   if (!drag || evt.pointerId !== drag.id) return;
   const [x, y] = world(evt);
   const s = E.scenario;
-  lastDown = null;                           // a drag is not half of a double click
   if (drag.kind === "start" || drag.kind === "end") {
     const key = drag.kind === "start" ? "start_m" : "end_m";
     if (s.mission[key][0] === x && s.mission[key][1] === y) return;
@@ -634,6 +636,7 @@ function onPointerMove(evt) {
     if (p[0] === x && p[1] === y) return;
     s.nodes[drag.kind][drag.index] = [x, y];
   }
+  lastDown = null;                           // a drag is not half of a double click
   edited();
 }
 function onPointerUp(evt) {
