@@ -145,7 +145,7 @@ def run_case(T, slot, mode, methods, repeats, ref_repeats, casadi_limit, tol=1e-
             row["casadi"] = {"time_s": t, "objective": obj, "success": ok, "message": msg}
         else:
             reps = repeats if method == "fast" else ref_repeats
-            t, res = _timed(lambda: solve_mobile(sc, mode=mode, method=method, tol=tol), reps)
+            t, res = _timed(lambda: solve_mobile(sc, mode=mode, method=method, tol=tol, init="fhf"), reps)
             row[method] = {"time_s": t, "objective": res.average_secrecy_rate_bps_hz, "success": res.status == 0,
                            "iterations": res.iterations, "message": res.message}
     return row
@@ -171,7 +171,7 @@ def time_breakdown(sc, mode, repeats, tol):
     for _ in range(repeats):
         steps.clear()
         iters.clear()
-        res = solve_mobile(sc, mode=mode, method="fast-counted", tol=tol)
+        res = solve_mobile(sc, mode=mode, method="fast-counted", tol=tol, init="fhf")
         runs.append((res.wall_time_s, sum(steps), sum(iters), len(steps), res.iterations))
     runs.sort()
     total, sca, its, nsteps, ao = runs[len(runs) // 2]

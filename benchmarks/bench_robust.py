@@ -18,7 +18,7 @@ from uav_secrecy.mobile import solve_mobile
 
 def _time(sc, mode) -> tuple[float, float]:
     t0 = time.perf_counter()
-    res = solve_mobile(sc, mode=mode)
+    res = solve_mobile(sc, mode=mode, init="fhf")
     return time.perf_counter() - t0, res.average_secrecy_rate_bps_hz
 
 

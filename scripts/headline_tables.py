@@ -35,10 +35,10 @@ def main() -> None:
             cells = []
             for s in SCHEMES:
                 t0 = time.perf_counter()
-                r = solve_mobile(sc, scheme=s, mode=m, duration_s=T)
+                r = solve_mobile(sc, scheme=s, mode=m, duration_s=T, init="fhf")
                 cells.append(f"{r.average_secrecy_rate_bps_hz:.4f} ({1e3 * (time.perf_counter() - t0):.0f} ms)")
             t0 = time.perf_counter()
-            ref = solve_mobile(sc, scheme="proposed", mode=m, duration_s=T, method="reference")
+            ref = solve_mobile(sc, scheme="proposed", mode=m, duration_s=T, method="reference", init="fhf")
             cells.append(f"{ref.average_secrecy_rate_bps_hz:.4f} ({time.perf_counter() - t0:.2f} s)")
             print(f"| {T:g} | {m} | " + " | ".join(cells) + " |")
 

@@ -108,7 +108,7 @@ def run_case(key: str):
 
     sc, mode, T, label = case_scenario(key)
     t0 = time.perf_counter()
-    fhf = solve_mobile(sc, "proposed")
+    fhf = solve_mobile(sc, "proposed", init="fhf")
     t1 = time.perf_counter()
     pr = TrajectoryProblem.from_scenario(sc)
     x0 = global_initial_trajectory(pr, time_limit_s=6.0)

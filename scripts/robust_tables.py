@@ -34,7 +34,8 @@ def main() -> None:
     for mode in ("non-colluding", "colluding"):
         for r in (25.0, 50.0):
             sc = paper.with_overrides({"nodes.eavesdropper_uncertainty_m": r})
-            for name, plan in (("robust", solve_mobile(sc, mode=mode)), ("nominal", solve_mobile(paper, mode=mode))):
+            for name, plan in (("robust", solve_mobile(sc, mode=mode, init="fhf")),
+                               ("nominal", solve_mobile(paper, mode=mode, init="fhf"))):
                 ev = evaluate_plan(sc, plan, samples=2000, seed=0, mode=mode)
                 mc = ev.monte_carlo
                 print(f"| {mode} | {r:g} | {name} | {ev.worst_case_average_secrecy_rate_bps_hz:.4f} | "

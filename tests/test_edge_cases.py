@@ -67,7 +67,7 @@ def check_mobile(res, scenario):
 def solve_all(scenario, schemes=("proposed", "fhf-adaptive"), **kw):
     out = {}
     for s in schemes:
-        res = solve_mobile(scenario, s, method="reference", max_iterations=kw.get("max_iterations", 8))
+        res = solve_mobile(scenario, s, method="reference", max_iterations=kw.get("max_iterations", 8), init="fhf")
         check_mobile(res, scenario)
         out[s] = res
     if "proposed" in out and "fhf-adaptive" in out:  # AO starts from fly-hover-fly: never worse
@@ -187,7 +187,7 @@ def _same(a, b, atol=1e-9):
 
 def test_repeated_solves_are_identical():
     sc = _scenario()
-    runs = [solve_mobile(sc, "proposed", method="reference", max_iterations=4) for _ in range(2)]
+    runs = [solve_mobile(sc, "proposed", method="reference", max_iterations=4, init="fhf") for _ in range(2)]
     assert _same(runs[0].trajectory_m, runs[1].trajectory_m) and _same(runs[0].power_w, runs[1].power_w)
     assert abs(runs[0].average_secrecy_rate_bps_hz - runs[1].average_secrecy_rate_bps_hz) <= 1e-9
     st = [solve_static(sc) for _ in range(2)]

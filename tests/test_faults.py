@@ -110,7 +110,7 @@ def backend_fault_case(kind: str, seed: int) -> dict[str, Any]:
     sc = load_scenario("paper")
     obs: dict[str, Any] = {"kind": kind, "seed": seed, "step": at}
     try:
-        res = solve_mobile(sc, "proposed", duration_s=DURATION, method=name, max_iterations=MAX_IT)
+        res = solve_mobile(sc, "proposed", duration_s=DURATION, method=name, max_iterations=MAX_IT, init="fhf")
     except Exception as exc:  # noqa: BLE001
         obs.update(outcome="raised", detail=f"{type(exc).__name__}: {exc}")
         return obs
@@ -186,7 +186,7 @@ def solver_fault_case(monkeypatch, kind: str, seed: int) -> dict[str, Any]:
     register_method(name, counting_step)
     obs: dict[str, Any] = {"kind": kind, "seed": seed, "step": at}
     try:
-        res = solve_mobile(load_scenario("paper"), "proposed", duration_s=DURATION, method=name,
+        res = solve_mobile(load_scenario("paper"), "proposed", duration_s=DURATION, method=name, init="fhf",
                            max_iterations=MAX_IT)
     except Exception as exc:  # noqa: BLE001
         obs.update(outcome="raised", detail=f"{type(exc).__name__}: {exc}")

@@ -253,7 +253,7 @@ def test_failures_mid_run_keep_last_feasible_iterate(paper, behaviour, status):
     register_method(name, _fake_method(behaviour))
     try:
         assert name in available_methods()
-        res = solve_mobile(sc, "proposed", method=name)
+        res = solve_mobile(sc, "proposed", method=name, init="fhf")
     finally:
         from uav_secrecy import mobile
         mobile._METHODS.pop(name, None)
@@ -267,7 +267,7 @@ def test_failures_mid_run_keep_last_feasible_iterate(paper, behaviour, status):
 
 
 def test_iteration_limit(paper):
-    res = solve_mobile(paper, "proposed", duration_s=41.0, max_iterations=1, tol=0.0)
+    res = solve_mobile(paper, "proposed", duration_s=41.0, max_iterations=1, tol=0.0, init="fhf")
     assert res.status == 1 and res.iterations == 1 and "iteration limit" in res.message
     assert isinstance(res, MobileResult)
 

@@ -16,8 +16,8 @@ import click
 # Only the standard library, click and the two vocabulary modules at start-up: `uav-secrecy --help` must not
 # pay for NumPy, numba or SciPy. Every command imports the library modules it runs (heavy dependencies).
 from .validation import ScenarioError
-from .vocabulary import DEFAULT_2D_ALTITUDE_M, DEFAULT_METHOD, EAVESDROPPER_MODES, INIT_CHOICES, METHODS, PRESETS, \
-    SCHEMES
+from .vocabulary import DEFAULT_2D_ALTITUDE_M, DEFAULT_INIT, DEFAULT_METHOD, EAVESDROPPER_MODES, INIT_CHOICES, \
+    METHODS, PRESETS, SCHEMES
 
 EXIT_BAD_INPUT = 2
 MODES = EAVESDROPPER_MODES
@@ -138,8 +138,10 @@ def static(scenario: str, eavesdroppers: str | None, power_dbm: float | None, ea
               help="Trajectory back end: fast (banded interior point) or reference (paper's CVXPY model).")
 @click.option("--altitude-m", type=float, default=DEFAULT_2D_ALTITUDE_M, show_default=True,
               help="Fixed altitude of the 2d scheme (m).")
-@click.option("--init", type=click.Choice(INITS), default="fhf", show_default=True,
-              help="Initial trajectory: fly-hover-fly, global DP search, or the better of both.")
+@click.option("--init", type=click.Choice(INITS), default=DEFAULT_INIT, show_default=True,
+              help="Initial trajectory: multistart (fly-hover-fly and fly-hover-fly to each peak of the "
+                   "quasi-stationary rate map, best kept), fhf (the paper's start), global (DP search), best "
+                   "(the better of fhf and global).")
 @click.option("--bound/--no-bound", default=True, show_default=True,
               help="Certify the plan with an upper bound and report the gap.")
 @click.option("--bound-time", type=click.FloatRange(0.1, 3600), default=30.0, show_default=True,

@@ -2,7 +2,8 @@
 
 Schemes (Section V)
 -------------------
-``"proposed"``      alternating optimisation (AO) from the fly-hover-fly start: exact power step
+``"proposed"``      alternating optimisation (AO), by default from several fly-hover-fly starts
+                    (``init="multistart"``; ``init="fhf"`` is the paper's single start): exact power step
                     (eq. (28)), then one SCA trajectory step (P2-I.7.m / P2-II.6.m), repeated until
                     the average secrecy rate improves by less than ``tol``.
 ``"2d"``            the same with the altitude fixed (``fixed_altitude_m``, default 200 m).
@@ -43,7 +44,8 @@ from .results import ROBUST_FIELD, ResultBase, save_figure
 from .scenario import Scenario, ScenarioError, load_scenario
 from .trajectory import LENGTH_UNIT_M, SCAStep, TrajectoryProblem
 from .validation import check_choice, check_integer, check_number
-from .vocabulary import DEFAULT_2D_ALTITUDE_M, EAVESDROPPER_MODES, INIT_CHOICES, SCHEMES, TRAJECTORY_SCHEMES
+from .vocabulary import (DEFAULT_2D_ALTITUDE_M, DEFAULT_INIT, EAVESDROPPER_MODES, INIT_CHOICES, SCHEMES,
+                         TRAJECTORY_SCHEMES)
 
 __all__ = [
     "SCHEMES",
@@ -489,7 +491,7 @@ def _solve_best(scenario, scheme, mode, kwargs, bound, bound_time_limit_s, bound
 def solve_mobile(scenario: Scenario | str | Path, scheme: str = "proposed", mode: str | None = None,
                  duration_s: float | None = None, *, method: str = "fast",
                  fixed_altitude_m: float = DEFAULT_2D_ALTITUDE_M, tol: float = 1e-5, max_iterations: int = 200,
-                 solver: str = "CLARABEL", init: str | np.ndarray | None = "fhf", bound: bool = False,
+                 solver: str = "CLARABEL", init: str | np.ndarray | None = DEFAULT_INIT, bound: bool = False,
                  bound_time_limit_s: float = 30.0, bound_work_limit: float | None = None) -> MobileResult:
     """Plan the mobile mission (P2-I / P2-II) with one of :data:`SCHEMES`.
 
@@ -505,10 +507,11 @@ def solve_mobile(scenario: Scenario | str | Path, scheme: str = "proposed", mode
     tol : AO stops when an iteration improves the average secrecy rate by less than this (bps/Hz).
     max_iterations : AO iteration limit.
     solver : CVXPY solver name for the SCA steps (``reference`` method).
-    init : ``"fhf"`` (fly-hover-fly, Remark 1; also ``None``), ``"global"`` (dynamic-programming start,
-        :func:`uav_secrecy.global_init.global_initial_trajectory`), ``"best"`` (solve from both, keep
-        the better; never worse than ``"fhf"``) or a feasible ``(N, 3)`` trajectory in m.
-        Only the ``proposed`` and ``2d`` schemes use it.
+    init : ``"multistart"`` (default: the AO from fly-hover-fly and from fly-hover-fly to every peak of the
+        quasi-stationary rate map, the best plan kept; never worse than ``"fhf"``), ``"fhf"`` (the paper's
+        fly-hover-fly start, Remark 1; also ``None``), ``"global"`` (dynamic-programming start,
+        :func:`uav_secrecy.global_init.global_initial_trajectory`), ``"best"`` (solve from fhf and global, keep
+        the better) or a feasible ``(N, 3)`` trajectory in m. Only the ``proposed`` and ``2d`` schemes use it.
     bound : also compute the certified upper bound and the gap (costs up to ``bound_time_limit_s``).
     bound_work_limit : deterministic budget of the bound instead of the time limit (see
         :func:`uav_secrecy.bounds.upper_bound`); use it where results must be reproducible.

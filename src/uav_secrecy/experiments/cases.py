@@ -119,8 +119,9 @@ def run_case(case: Case) -> dict[str, Any]:
         from ..mobile import solve_mobile
 
         bound_work = float(p.get("bound_work", 0.0))
+        # the paper's algorithm: the AO from the fly-hover-fly start of Remark 1 (not the package's multistart)
         return solve_mobile(scenario, scheme=p["scheme"], mode=p["mode"], duration_s=p["duration_s"],
-                            method=p.get("method", "reference"), bound=bound_work > 0,
+                            method=p.get("method", "reference"), init="fhf", bound=bound_work > 0,
                             bound_work_limit=bound_work if bound_work > 0 else None).to_dict()
     raise ValueError(f"unknown case kind {case.kind!r}")
 
