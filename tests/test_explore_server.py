@@ -296,7 +296,10 @@ def test_bound_runner_cancel_ends_the_running_job(paper):
         runner.cancel()
         worker.join(60)
         assert not worker.is_alive() and result["r"] is None
-        old.join(30)
+        for _ in range(1200):  # the runner's reaper thread joins it; poll rather than join a second time
+            if not old.is_alive():
+                break
+            time.sleep(0.05)
         assert not old.is_alive() and runner.active_process is not old
         again = runner.run({**job, "edit": 3, "seconds": 0.05})  # the fresh worker answers
         assert again["status"] == "ok" and again["edit"] == 3
