@@ -125,6 +125,48 @@ class StaticResult(ResultBase):
 
 
 
+def _search_horizontal(scenario: Scenario, pw: float, mode: str, tol: float, counter: _Counter):
+    """(P1-i.1): the certified 2D search over the horizontal location. Returns ``(q, gap, box, status, message)``:
+    a first achievable rate from probe points, the disc-union region that provably contains every optimum,
+    the branch and bound over it and the grid zoom of the best surviving cells (``.search``)."""
+    f = _rstar_func(scenario, pw, mode, counter)
+    zmin = scenario.uav.altitude_min_m
+    c = 0.5 * scenario.channel.path_loss_exponent
+    rho_p = pw * scenario.channel.snr_per_watt_at_1m
+    w = scenario.nodes.receivers
+    k = w.shape[0]
+
+    # 1. an achievable rate R0
+    probes = _probe_points(scenario)
+    vals = f(probes)
+    if vals.max() <= 0:
+        far = _far_probe_points(scenario)
+        probes = np.concatenate([probes, far])
+        vals = np.concatenate([vals, f(far)])
+    i0 = _pick(probes, vals)
+    r0 = float(vals[i0])
+    if r0 <= 0:
+        return probes[i0], float("nan"), None, 1, (
+            "no horizontal location with a positive secrecy rate was found (GRs, node box and rings up to 8192x "
+            "the node spread searched); the optimum is p = 0, R = 0")
+    # 2. region provably containing every optimum: union of discs of radius r_max around the GRs
+    r2 = (k * rho_p / math.expm1(r0 * _LN2)) ** (1.0 / c) - zmin ** 2
+    r_max = math.sqrt(max(r2, 0.0)) + 1e-6
+    lo, hi = w.min(axis=0) - r_max, w.max(axis=0) + r_max
+    box = [lo.tolist(), hi.tolist()]
+    # 3. branch and bound, then the zoom
+    bb = _branch_and_bound(f, lo, hi, _rate_cell_bound(scenario, pw, mode), min(1.0, zmin / 20.0), incumbent=r0)
+    if bb["best_pt"] is None or bb["best"] < r0:
+        bb["best_pt"], bb["best"] = probes[i0], r0
+    q, v, ncand = _refine(f, bb, tol)
+    gap = max(0.0, float(bb["ub"].max()) - v) if bb["ub"].size else 0.0
+    # "optimal" only when the certified gap is below the 4 decimals the CLI prints
+    search = f"{bb['centers'].shape[0]} cells of {bb['h']:.3g} m survived, {ncand} refined"
+    message = (f"optimal (certified gap {gap:.2e} bps/Hz; {search})" if gap < _PRINTED_BPS else
+               f"certified within {gap:.2e} bps/Hz of the optimum ({search})")
+    return q, gap, box, 0, message
+
+
 def solve_static(scenario: Scenario | str | Path, mode: str | None = None, power_dbm: float | None = None, *,
                  tol_m: float = 1e-2) -> StaticResult:
     """Optimal 3D placement and power of a quasi-stationary UAV, problems (P1-I) and (P1-II).
@@ -173,48 +215,8 @@ def solve_static(scenario: Scenario | str | Path, mode: str | None = None, power
     tol = _check_tol(tol_m)
     pw = float(dbm_to_watt(pdbm))
     counter = _Counter()
-    f = _rstar_func(scenario, pw, mode, counter)
+    q, gap, box, status, message = _search_horizontal(scenario, pw, mode, tol, counter)
     zmin = scenario.uav.altitude_min_m
-    c = 0.5 * scenario.channel.path_loss_exponent
-    rho_p = pw * scenario.channel.snr_per_watt_at_1m
-    w = scenario.nodes.receivers
-    k = w.shape[0]
-
-    # 1. an achievable rate R0
-    probes = _probe_points(scenario)
-    vals = f(probes)
-    if vals.max() <= 0:
-        far = _far_probe_points(scenario)
-        probes = np.concatenate([probes, far])
-        vals = np.concatenate([vals, f(far)])
-    i0 = _pick(probes, vals)
-    r0 = float(vals[i0])
-
-    gap = 0.0
-    box = None
-    if r0 <= 0:
-        q = probes[i0]
-        status, message = 1, ("no horizontal location with a positive secrecy rate was found (GRs, node box and "
-                              "rings up to 8192x the node spread searched); the optimum is p = 0, R = 0")
-        gap = float("nan")
-    else:
-        # 2. region provably containing every optimum: union of discs of radius r_max around the GRs
-        r2 = (k * rho_p / math.expm1(r0 * _LN2)) ** (1.0 / c) - zmin ** 2
-        r_max = math.sqrt(max(r2, 0.0)) + 1e-6
-        lo, hi = w.min(axis=0) - r_max, w.max(axis=0) + r_max
-        box = [lo.tolist(), hi.tolist()]
-
-        upper = _rate_cell_bound(scenario, pw, mode)
-        h_stop = min(1.0, zmin / 20.0)
-        bb = _branch_and_bound(f, lo, hi, upper, h_stop, incumbent=r0)
-        if bb["best_pt"] is None or bb["best"] < r0:
-            bb["best_pt"], bb["best"] = probes[i0], r0
-        q, v, ncand = _refine(f, bb, tol)
-        gap = max(0.0, float(bb["ub"].max()) - v) if bb["ub"].size else 0.0
-        # "optimal" only when the certified gap is below the 4 decimals the CLI prints
-        search = f"{bb['centers'].shape[0]} cells of {bb['h']:.3g} m survived, {ncand} refined"
-        status, message = 0, (f"optimal (certified gap {gap:.2e} bps/Hz; {search})" if gap < _PRINTED_BPS else
-                              f"certified within {gap:.2e} bps/Hz of the optimum ({search})")
 
     z_star, rb = optimal_altitude(scenario, q[None], pw, mode)
     pos = np.array([q[0], q[1], float(z_star[0])])
