@@ -304,6 +304,37 @@ def parse_spec(data: Mapping[str, Any], *, base_dir: str | Path = ".", default_n
     name = st.get("name", default_name)
     if not isinstance(name, str) or not name.strip():
         raise ScenarioError("study.name", f"expected a non-empty string, got {name!r:.40}")
+    base_label, base = _parse_base(st, base_dir)
+
+    schemes = _str_list(st.get("schemes"), "study.schemes", SCHEMES, SCHEMES)
+    modes = _str_list(st.get("modes"), "study.modes", EAVESDROPPER_MODES, (base.eavesdropper_mode,))
+    methods = _str_list(st.get("methods"), "study.methods", None, ("reference",))
+    for m in methods:
+        if not m.replace("-", "").replace("_", "").isalnum():
+            raise ScenarioError("study.methods", f"invalid method name {m!r}; use e.g. 'reference' or 'fast'")
+    solver = _parse_solver(st, methods)
+    check = st.get("check_feasibility", True)
+    if not isinstance(check, bool):
+        raise ScenarioError("study.check_feasibility", f"expected true or false, got {check!r:.40}")
+
+    solver_options = _parse_solver_options(data.get("solver", {}), solver)
+
+    grid = _parse_grid(data, base)
+
+    topologies = _parse_topologies(data["topologies"]) if "topologies" in data else None
+
+    spec = StudySpec(name=name.strip(), base=base, base_label=base_label, schemes=schemes, modes=modes,
+                     methods=methods, grid=tuple(grid), topologies=topologies, solver=solver,
+                     solver_options=tuple(sorted(solver_options.items())), check_feasibility=check,
+                     source=source, raw=dict(data))
+    if spec.num_cases > MAX_CASES:
+        raise ScenarioError("grid", f"the spec expands to {spec.num_cases} cases (max {MAX_CASES}); shrink the grids")
+    expand_cases(spec)  # validates every grid point and topology now, before any work
+    return spec
+
+
+def _parse_base(st: Mapping[str, Any], base_dir: str | Path) -> tuple[str, Scenario]:
+    """``study.base``: a preset name or a scenario file (relative to the spec), with a [mission] table."""
     base_label = st.get("base", "paper")
     if not isinstance(base_label, str) or not base_label:
         raise ScenarioError("study.base", f"expected a preset name ({', '.join(PRESETS)}) or a scenario file path")
@@ -320,13 +351,11 @@ def parse_spec(data: Mapping[str, Any], *, base_dir: str | Path = ".", default_n
     if base.mission is None:
         raise ScenarioError("study.base", f"scenario '{base_label}' has no [mission] table; studies solve the mobile "
                                           "problem, add a [mission] table")
+    return base_label, base
 
-    schemes = _str_list(st.get("schemes"), "study.schemes", SCHEMES, SCHEMES)
-    modes = _str_list(st.get("modes"), "study.modes", EAVESDROPPER_MODES, (base.eavesdropper_mode,))
-    methods = _str_list(st.get("methods"), "study.methods", None, ("reference",))
-    for m in methods:
-        if not m.replace("-", "").replace("_", "").isalnum():
-            raise ScenarioError("study.methods", f"invalid method name {m!r}; use e.g. 'reference' or 'fast'")
+
+def _parse_solver(st: Mapping[str, Any], methods: Sequence[str]) -> str:
+    """``study.solver`` (``module:function``, importable) and the availability of the methods it will run."""
     solver = st.get("solver", DEFAULT_SOLVER)
     if not isinstance(solver, str) or solver.count(":") != 1 or not all(solver.split(":")):
         raise ScenarioError("study.solver", f"expected 'module:function', got {solver!r:.60}")
@@ -351,13 +380,13 @@ def parse_spec(data: Mapping[str, Any], *, base_dir: str | Path = ".", default_n
                 if m not in known:
                     raise ScenarioError("study.methods", f"method {m!r} is not available; use one of "
                                                          f"{', '.join(known)}")
-    check = st.get("check_feasibility", True)
-    if not isinstance(check, bool):
-        raise ScenarioError("study.check_feasibility", f"expected true or false, got {check!r:.40}")
+    return solver
 
-    # [solver]
+
+def _parse_solver_options(table: Mapping[str, Any], solver: str) -> dict[str, Any]:
+    """``[solver]``: keyword arguments of ``solve_mobile`` (any keys for a custom solver)."""
     solver_options: dict[str, Any] = {}
-    for key, value in data.get("solver", {}).items():
+    for key, value in table.items():
         if key not in _SOLVER_KEYS and solver == DEFAULT_SOLVER:
             raise ScenarioError(f"solver.{key}", _unknown(key, sorted(_SOLVER_KEYS)))
         if isinstance(value, (dict, list)) and key in _SOLVER_KEYS:
@@ -366,8 +395,11 @@ def parse_spec(data: Mapping[str, Any], *, base_dir: str | Path = ".", default_n
     if "fixed_altitude_m" in solver_options:
         solver_options["fixed_altitude_m"] = _float(solver_options["fixed_altitude_m"], "solver.fixed_altitude_m",
                                                     0.0, 1e7)
+    return solver_options
 
-    # [grid]
+
+def _parse_grid(data: Mapping[str, Any], base: Scenario) -> list[tuple[str, tuple[Any, ...]]]:
+    """``[grid]``: dotted scenario keys, each with a non-empty list of distinct values valid for the base."""
     grid: list[tuple[str, tuple[Any, ...]]] = []
     for key, values in data.get("grid", {}).items():
         gkey = f"grid.\"{key}\""
@@ -391,17 +423,7 @@ def parse_spec(data: Mapping[str, Any], *, base_dir: str | Path = ".", default_n
         except ScenarioError as exc:
             raise ScenarioError(gkey, str(exc)) from None
         grid.append((key, tuple(values)))
-
-    topologies = _parse_topologies(data["topologies"]) if "topologies" in data else None
-
-    spec = StudySpec(name=name.strip(), base=base, base_label=base_label, schemes=schemes, modes=modes,
-                     methods=methods, grid=tuple(grid), topologies=topologies, solver=solver,
-                     solver_options=tuple(sorted(solver_options.items())), check_feasibility=check,
-                     source=source, raw=dict(data))
-    if spec.num_cases > MAX_CASES:
-        raise ScenarioError("grid", f"the spec expands to {spec.num_cases} cases (max {MAX_CASES}); shrink the grids")
-    expand_cases(spec)  # validates every grid point and topology now, before any work
-    return spec
+    return grid
 
 
 def _parse_topologies(tp: Mapping[str, Any]) -> TopologySpec:
