@@ -40,7 +40,8 @@ from .channel import secrecy_rate
 from .global_init import global_initial_trajectory
 from .initial import check_feasibility, fly_hover_fly, hover_candidates, hover_point
 from .power import constant_power, optimal_power
-from .results import ROBUST_FIELD, ResultBase, save_figure
+from .plotting import plot_mobile_result
+from .results import ROBUST_FIELD, ResultBase
 from .scenario import Scenario, ScenarioError, load_scenario
 from .trajectory import LENGTH_UNIT_M, SCAStep, TrajectoryProblem
 from .validation import check_choice, check_integer, check_number
@@ -211,46 +212,7 @@ class MobileResult(ResultBase):
         ------
         matplotlib.figure.Figure (every result's ``plot()`` returns its figure).
         """
-        import matplotlib.pyplot as plt  # lazy: heavy and optional for solving
-
-        from .plotting import draw_nodes
-
-        if ax is None:
-            fig, axes = plt.subplots(2, 2, figsize=(11, 8), constrained_layout=True)
-        else:
-            axes = np.asarray(ax)
-            fig = axes.flat[0].figure
-        ax_xy, ax_z, ax_p, ax_r = np.asarray(axes).ravel()[:4]
-        full = self.full_trajectory_m()
-        t_full = np.arange(self.slots + 2) * self.slot_s
-        label = f"{self.scheme} ({self.eavesdropper_mode})"
-        ax_xy.plot(full[:, 0], full[:, 1], "-", color="C0", lw=1.2, label="trajectory")
-        ax_xy.plot(self.trajectory_m[:, 0], self.trajectory_m[:, 1], ".", color="C0", ms=3)
-        if self.scenario is not None:
-            draw_nodes(ax_xy, self.scenario, start_end=True, start_m=self.start_m, end_m=self.end_m, scale=1.6)
-        ax_xy.set_xlabel("x (m)")
-        ax_xy.set_ylabel("y (m)")
-        ax_xy.set_aspect("equal", adjustable="datalim")
-        ax_xy.set_title(f"{label}: {self.average_secrecy_rate_bps_hz:.4f} bps/Hz")
-        ax_xy.legend(loc="best", fontsize=8)
-
-        ax_z.plot(t_full, full[:, 2], "-", color="C1")
-        ax_z.set_xlabel("time (s)")
-        ax_z.set_ylabel("altitude z (m)")
-        if self.scenario is not None:
-            ax_z.axhline(self.scenario.uav.altitude_min_m, color="0.6", ls=":", lw=1)
-            ax_z.axhline(self.scenario.uav.altitude_max_m, color="0.6", ls=":", lw=1)
-
-        ax_p.step(self.time_s, self.power_w, where="mid", color="C4")
-        ax_p.set_xlabel("time (s)")
-        ax_p.set_ylabel("transmit power (W)")
-
-        ax_r.step(self.time_s, self.secrecy_rate_bps_hz, where="mid", color="C5")
-        ax_r.axhline(self.average_secrecy_rate_bps_hz, color="0.4", ls="--", lw=1, label="average")
-        ax_r.set_xlabel("time (s)")
-        ax_r.set_ylabel("secrecy rate (bps/Hz)")
-        ax_r.legend(loc="best", fontsize=8)
-        return save_figure(fig, save)
+        return plot_mobile_result(self, ax, save=save)
 
 
 # --------------------------------------------------------------------------- #

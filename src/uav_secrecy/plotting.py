@@ -6,9 +6,10 @@ from typing import Sequence
 
 import numpy as np
 
+from .results import save_figure
 from .scenario import Scenario
 
-__all__ = ["draw_nodes"]
+__all__ = ["draw_nodes", "plot_mobile_result"]
 
 
 def draw_nodes(ax, scenario: Scenario, *, start_end: bool = False, start_m: Sequence[float] | None = None,
@@ -33,3 +34,47 @@ def draw_nodes(ax, scenario: Scenario, *, start_end: bool = False, start_m: Sequ
         ax.scatter([s[0]], [s[1]], marker="o", s=30 * s2, facecolor="white", edgecolor="k", linewidths=1.0, zorder=6,
                    label="start")
         ax.scatter([t[0]], [t[1]], marker="s", s=30 * s2, facecolor="k", edgecolor="k", zorder=6, label="end")
+
+
+def plot_mobile_result(result, ax=None, *, save=None):
+    """The 2x2 figure of a mobile plan (``MobileResult.plot``): horizontal trajectory with the nodes, start and
+    end, altitude, power and per-slot secrecy rate versus time. ``ax``: optional 2x2 array of axes; ``save``:
+    optional file name. Returns the figure."""
+    import matplotlib.pyplot as plt  # lazy: heavy and optional for solving
+
+    if ax is None:
+        fig, axes = plt.subplots(2, 2, figsize=(11, 8), constrained_layout=True)
+    else:
+        axes = np.asarray(ax)
+        fig = axes.flat[0].figure
+    ax_xy, ax_z, ax_p, ax_r = np.asarray(axes).ravel()[:4]
+    full = result.full_trajectory_m()
+    t_full = np.arange(result.slots + 2) * result.slot_s
+    label = f"{result.scheme} ({result.eavesdropper_mode})"
+    ax_xy.plot(full[:, 0], full[:, 1], "-", color="C0", lw=1.2, label="trajectory")
+    ax_xy.plot(result.trajectory_m[:, 0], result.trajectory_m[:, 1], ".", color="C0", ms=3)
+    if result.scenario is not None:
+        draw_nodes(ax_xy, result.scenario, start_end=True, start_m=result.start_m, end_m=result.end_m, scale=1.6)
+    ax_xy.set_xlabel("x (m)")
+    ax_xy.set_ylabel("y (m)")
+    ax_xy.set_aspect("equal", adjustable="datalim")
+    ax_xy.set_title(f"{label}: {result.average_secrecy_rate_bps_hz:.4f} bps/Hz")
+    ax_xy.legend(loc="best", fontsize=8)
+
+    ax_z.plot(t_full, full[:, 2], "-", color="C1")
+    ax_z.set_xlabel("time (s)")
+    ax_z.set_ylabel("altitude z (m)")
+    if result.scenario is not None:
+        ax_z.axhline(result.scenario.uav.altitude_min_m, color="0.6", ls=":", lw=1)
+        ax_z.axhline(result.scenario.uav.altitude_max_m, color="0.6", ls=":", lw=1)
+
+    ax_p.step(result.time_s, result.power_w, where="mid", color="C4")
+    ax_p.set_xlabel("time (s)")
+    ax_p.set_ylabel("transmit power (W)")
+
+    ax_r.step(result.time_s, result.secrecy_rate_bps_hz, where="mid", color="C5")
+    ax_r.axhline(result.average_secrecy_rate_bps_hz, color="0.4", ls="--", lw=1, label="average")
+    ax_r.set_xlabel("time (s)")
+    ax_r.set_ylabel("secrecy rate (bps/Hz)")
+    ax_r.legend(loc="best", fontsize=8)
+    return save_figure(fig, save)
