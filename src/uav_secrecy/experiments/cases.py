@@ -27,6 +27,7 @@ from typing import Any, Callable, Iterable
 
 from .. import __version__
 from ..fileio import atomic_write_text
+from ..pools import terminate_pool, watch_parent
 from ..scenario import Scenario
 
 __all__ = ["Case", "CaseCache", "CasesInterrupted", "RunStats", "code_fingerprint", "run_case", "run_cases"]
@@ -201,29 +202,7 @@ def _worker_init(parent_pid: int, deathsig: bool) -> None:
     """Pool initializer: Ctrl-C is handled by the parent alone (which terminates the workers), and a
     worker exits when the parent dies."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    from ..studies.runner import watch_parent
-
     watch_parent(parent_pid, 0.5, deathsig)
-
-
-def _terminate(pool: ProcessPoolExecutor, grace_s: float = 5.0) -> None:
-    """Cancel the queued cases and end the running ones now (SIGTERM, then SIGKILL after ``grace_s``)."""
-    procs = list((getattr(pool, "_processes", None) or {}).values())
-    pool.shutdown(wait=False, cancel_futures=True)
-    for proc in procs:
-        try:
-            proc.terminate()
-        except Exception:  # pragma: no cover - already gone
-            pass
-    deadline = time.monotonic() + grace_s
-    for proc in procs:
-        try:
-            proc.join(max(0.0, deadline - time.monotonic()))
-            if proc.is_alive():
-                proc.kill()
-                proc.join(1.0)
-        except Exception:  # pragma: no cover
-            pass
 
 
 def run_cases(cases: Iterable[Case], cache: CaseCache, *, jobs: int = 1,
@@ -290,10 +269,10 @@ def run_cases(cases: Iterable[Case], cache: CaseCache, *, jobs: int = 1,
                 case = pending.pop(fut)
                 finish(case, *fut.result())
     except KeyboardInterrupt as exc:
-        _terminate(pool)
+        terminate_pool(pool)
         raise CasesInterrupted(stats.cached + stats.computed, stats.total, cache.directory) from exc
     except BaseException:
-        _terminate(pool)
+        terminate_pool(pool)
         raise
     pool.shutdown(wait=True)
     return results

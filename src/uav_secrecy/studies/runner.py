@@ -15,18 +15,18 @@ import os
 import re
 import socket
 import statistics
-import sys
 import time
 import traceback
 from collections import defaultdict
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
-from typing import Any, Callable, Iterable, Mapping
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
 from .. import __version__
+from ..pools import terminate_pool, watch_parent
 from ..scenario import ScenarioError
 from .spec import StudyCase, StudySpec, expand_cases
 from .store import ARRAY_COLUMNS, Store
@@ -161,61 +161,6 @@ def run_cases(cases: list[StudyCase], store: Store, *, jobs: int | None = None, 
     return report
 
 
-_PR_SET_PDEATHSIG = 1
-
-
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # exists, owned by someone else (the pid was reused)
-        return False
-    except OSError:  # pragma: no cover - unknown: assume alive
-        return True
-    return True
-
-
-def watch_parent(parent_pid: int, poll_s: float = 0.5, deathsig: bool = True) -> None:
-    """Make this (worker) process exit when ``parent_pid`` is gone; use as a pool ``initializer``.
-
-    A worker of a process pool blocks on its task queue, so when the sweep's main process is killed
-    (``kill -9 PID``, ``kill -TERM PID``) it would stay idle forever, reparented to init. Here:
-
-    * on Linux, ``prctl(PR_SET_PDEATHSIG, SIGTERM)`` asks the kernel to send SIGTERM the moment the
-      parent dies (only when ``deathsig``: the signal follows the parent *thread* that started the
-      worker, so the pool must be created and used from the main thread);
-    * everywhere, a daemon thread polls ``os.getppid()`` every ``poll_s`` seconds and calls
-      ``os._exit`` once the parent changed (reparenting) or ``parent_pid`` no longer exists.
-
-    Workers never write to the store (the parent is its only writer), so exiting at any point is safe.
-    """
-    import threading
-
-    ppid0 = os.getppid()
-    if deathsig and sys.platform.startswith("linux"):
-        try:
-            import ctypes
-            import signal
-
-            libc = ctypes.CDLL(None, use_errno=True)
-            libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
-        except Exception:  # noqa: BLE001 - the polling thread below still works
-            pass
-
-    def gone() -> bool:
-        return os.getppid() != ppid0 or (parent_pid != ppid0 and not _pid_alive(parent_pid))
-
-    if gone():  # the parent died before prctl took effect
-        os._exit(1)
-
-    def poll() -> None:
-        while True:
-            time.sleep(poll_s)
-            if gone():
-                os._exit(1)
-
-    threading.Thread(target=poll, name="watch-parent", daemon=True).start()
 
 
 def _new_pool(jobs: int) -> ProcessPoolExecutor:
@@ -260,19 +205,9 @@ def _run_pool(cases: list[StudyCase], jobs: int, finish: Callable[[Mapping[str, 
                 pool.shutdown(wait=False, cancel_futures=True)
                 pool = _new_pool(jobs)
     except BaseException:
-        _kill_pool(pool)
+        terminate_pool(pool, grace_s=0.0)
         raise
     pool.shutdown(wait=True)
-
-
-def _kill_pool(pool: ProcessPoolExecutor) -> None:
-    procs = list((getattr(pool, "_processes", None) or {}).values())
-    pool.shutdown(wait=False, cancel_futures=True)
-    for proc in procs:
-        try:
-            proc.terminate()
-        except Exception:  # pragma: no cover - already gone
-            pass
 
 
 DASK_FORMS = "tcp://HOST:PORT or local[:N]"
