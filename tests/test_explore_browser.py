@@ -29,9 +29,15 @@ import pytest
 from conftest import console_script, run_cli
 
 from uav_secrecy import load_scenario
-from uav_secrecy.mobile import solve_mobile
+from uav_secrecy.mobile import solve_mobile as _solve_mobile
+from uav_secrecy.explore.service import LIVE_INIT
 from uav_secrecy.scenario import Scenario
 from uav_secrecy.static import solve_static
+
+
+def solve_mobile(scenario, **kwargs):
+    """``solve_mobile`` as the explorer calls it (the paper's fly-hover-fly start, ``service.LIVE_INIT``)."""
+    return _solve_mobile(scenario, init=LIVE_INIT, **kwargs)
 
 CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",

@@ -25,9 +25,15 @@ from conftest import run_cli
 from uav_secrecy import load_scenario
 from uav_secrecy.cli import main as cli_main
 from uav_secrecy.explore import service
-from uav_secrecy.mobile import solve_mobile
+from uav_secrecy.mobile import solve_mobile as _solve_mobile
+from uav_secrecy.explore.service import LIVE_INIT
 from uav_secrecy.scenario import Scenario, ScenarioError
 from uav_secrecy.static import solve_static
+
+
+def solve_mobile(scenario, **kwargs):
+    """``solve_mobile`` as the explorer calls it (the paper's fly-hover-fly start, ``service.LIVE_INIT``)."""
+    return _solve_mobile(scenario, init=LIVE_INIT, **kwargs)
 
 uvicorn = pytest.importorskip("uvicorn", reason="pip install uvicorn starlette (the explorer's dependencies)")
 

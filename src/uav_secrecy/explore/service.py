@@ -17,13 +17,17 @@ from ..results import to_jsonable
 from ..scenario import Scenario, ScenarioError
 
 __all__ = [
-    "BOUND_SECONDS", "FIXED_ALTITUDE_M", "HEATMAP_CELLS", "MAX_NODES", "MAX_SLOTS", "SCHEMES", "Request",
+    "BOUND_SECONDS", "FIXED_ALTITUDE_M", "HEATMAP_CELLS", "LIVE_INIT", "MAX_NODES", "MAX_SLOTS", "SCHEMES", "Request",
     "bound_payload", "figure_png", "heatmap_payload", "initial_state", "parse_request", "plan_json",
     "solve_payload", "static_payload", "view_extent",
 ]
 
 SCHEMES = ("proposed", "2d", "fhf-adaptive", "fhf-constant")
 FIXED_ALTITUDE_M = 200.0     # altitude of the 2d scheme (the CLI's default --altitude-m)
+#: initial trajectory of the live solves: the paper's fly-hover-fly start (Remark 1), ~20 ms on the preset.
+#: The library's default, "multistart" (issue #16), is never worse but 4-5x slower, too slow for the
+#: 300 ms edit-to-screen target; the certificate's gap says how far the shown plan can be from the best.
+LIVE_INIT = "fhf"
 MAX_SLOTS = 2000             # interactive limit: the solve must stay well under a second
 MAX_NODES = 50               # per kind (receivers, eavesdroppers)
 HEATMAP_CELLS = 100          # live heat map: about 100 x 100 locations (the Fig. 2 map is 401 x 401)
@@ -166,7 +170,7 @@ def initial_state(scenario: Scenario) -> dict[str, Any]:
 def _mobile(scenario: Scenario, scheme: str):
     from ..mobile import solve_mobile
 
-    return solve_mobile(scenario, scheme=scheme, fixed_altitude_m=FIXED_ALTITUDE_M)
+    return solve_mobile(scenario, scheme=scheme, fixed_altitude_m=FIXED_ALTITUDE_M, init=LIVE_INIT)
 
 
 def solve_payload(req: Request) -> dict[str, Any]:
