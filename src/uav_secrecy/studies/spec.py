@@ -16,6 +16,7 @@ Format
     [solver]                       # optional keyword arguments of solve_mobile (part of the case key)
     fixed_altitude_m = 200.0       # altitude of the "2d" scheme
     # max_iterations = 200, tol = 1e-4, solver = "CLARABEL"
+    # init = "fhf"                 # the AO's start (default "multistart"; "fhf" is the paper's)
 
     [grid]                         # optional; cartesian product over any dotted scenario key
     "mission.duration_s" = [40.0, 50.0, 60.0]
@@ -63,7 +64,8 @@ import numpy as np
 
 from .. import __version__
 from ..scenario import Scenario, ScenarioError, load_scenario
-from ..vocabulary import EAVESDROPPER_MODES, METHODS, PRESETS
+from ..validation import check_choice
+from ..vocabulary import EAVESDROPPER_MODES, INIT_CHOICES, METHODS, PRESETS
 from ..vocabulary import SCHEMES as _SCHEMES
 from ..scenario import finite_number as _finite_number
 
@@ -89,7 +91,7 @@ _STUDY_KEYS = {"name", "base", "schemes", "modes", "methods", "solver", "check_f
 _TOPOLOGY_KEYS = {"count", "seed", "region_m", "receivers", "eavesdroppers", "min_separation_m",
                   "min_receiver_separation_m", "min_eavesdropper_separation_m", "min_receiver_eavesdropper_m",
                   "max_attempts"}
-_SOLVER_KEYS = {"fixed_altitude_m", "max_iterations", "tol", "solver"}
+_SOLVER_KEYS = {"fixed_altitude_m", "max_iterations", "tol", "solver", "init"}
 _TABLES = {"study", "grid", "topologies", "solver", "meta"}
 _HEX_PACKING = math.pi / (2.0 * math.sqrt(3.0))  # densest packing of equal discs in the plane
 
@@ -392,6 +394,8 @@ def _parse_solver_options(table: Mapping[str, Any], solver: str) -> dict[str, An
         if isinstance(value, (dict, list)) and key in _SOLVER_KEYS:
             raise ScenarioError(f"solver.{key}", f"expected a scalar, got {value!r:.40}")
         solver_options[key] = value
+    if "init" in solver_options:   # the AO's start: multistart (default), fhf (the paper's), global, best
+        solver_options["init"] = check_choice("solver.init", solver_options["init"], INIT_CHOICES)
     if "fixed_altitude_m" in solver_options:
         solver_options["fixed_altitude_m"] = _float(solver_options["fixed_altitude_m"], "solver.fixed_altitude_m",
                                                     0.0, 1e7)
