@@ -15,6 +15,7 @@ import numpy as np
 
 from ..results import to_jsonable
 from ..scenario import Scenario, ScenarioError
+from ..vocabulary import DEFAULT_2D_ALTITUDE_M, SCHEMES
 
 __all__ = [
     "BOUND_SECONDS", "FIXED_ALTITUDE_M", "HEATMAP_CELLS", "LIVE_INIT", "MAX_NODES", "MAX_SLOTS", "SCHEMES", "Request",
@@ -22,8 +23,7 @@ __all__ = [
     "solve_payload", "static_payload", "view_extent",
 ]
 
-SCHEMES = ("proposed", "2d", "fhf-adaptive", "fhf-constant")
-FIXED_ALTITUDE_M = 200.0     # altitude of the 2d scheme (the CLI's default --altitude-m)
+FIXED_ALTITUDE_M = DEFAULT_2D_ALTITUDE_M     # altitude of the 2d scheme (the CLI's default --altitude-m)
 #: initial trajectory of the live solves: the paper's fly-hover-fly start (Remark 1), ~20 ms on the preset.
 #: The library's default, "multistart" (issue #16), is never worse but about 4x slower, too slow for the
 #: 300 ms edit-to-screen target; the certificate's gap says how far the shown plan can be from the best.
