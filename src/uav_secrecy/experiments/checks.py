@@ -18,11 +18,11 @@ from typing import Any, Sequence
 import numpy as np
 
 from ..scenario import Scenario
+from ..vocabulary import EAVESDROPPER_MODES, SCHEMES
 
 __all__ = ["Check", "all_checks", "THRESHOLDS"]
 
-MODES = ("non-colluding", "colluding")
-SCHEMES = ("proposed", "2d", "fhf-adaptive", "fhf-constant")
+MODES = EAVESDROPPER_MODES
 ZERO, LOW, INTERIOR, HIGH = 0, 1, 2, 3  # region codes of static.altitude_region_map
 
 #: the readings of the paper's vague words, and the other thresholds (all stated in the report)

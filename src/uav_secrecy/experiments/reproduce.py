@@ -28,8 +28,8 @@ import numpy as np
 
 from ..bounds import WORK_PER_SECOND
 from ..fileio import atomic_write_text
-from ..mobile import SCHEMES
 from ..scenario import Scenario, load_scenario
+from ..vocabulary import EAVESDROPPER_MODES, SCHEMES
 from .cases import Case, CaseCache, RunStats, run_cases
 from .checks import THRESHOLDS, Check, all_checks
 from .robustness import RobustnessSection, robustness_section
@@ -39,7 +39,7 @@ from .figures import (Figure, fig2_region_map, fig3_locations, fig4_rate_vs_powe
 __all__ = ["Check", "ComparisonReport", "READINGS", "ReproductionPlan", "ReproductionReport", "make_plan",
            "reproduce", "reproduce_readings"]
 
-MODES = ("non-colluding", "colluding")
+MODES = EAVESDROPPER_MODES
 
 #: the built-in readings of the paper's link budget, in report order, with a one-line description
 READINGS = {
