@@ -138,8 +138,9 @@ class MobileResult(ResultBase):
     fixed_altitude_m : altitude of the 2D scheme (None otherwise); tol : AO tolerance (bps/Hz).
     hover_point_m : the fly-hover-fly hover point (x, y) (m).
     average_power_w : mean transmit power (W).
-    init : the initial trajectory used: ``"fhf"`` (Remark 1), ``"global"`` (DP start of
-        :mod:`uav_secrecy.global_init`) or ``"custom"``; with ``init="best"`` the better of the first two.
+    init : the start the returned plan came from: ``"fhf"`` (Remark 1), ``"multistart"`` (a fly-hover-fly start
+        to a peak of the quasi-stationary rate map won), ``"global"`` (DP start of :mod:`uav_secrecy.global_init`)
+        or ``"custom"``; with ``init="best"`` the better of fhf and global.
     upper_bound_bps_hz : certified upper bound on the optimal average secrecy rate
         (:func:`uav_secrecy.bounds.upper_bound`), when requested with ``bound=True``; else None.
     gap : relative gap ``(upper_bound - average) / average`` (None without a bound).
@@ -210,7 +211,7 @@ class MobileResult(ResultBase):
 
         Output
         ------
-        matplotlib.figure.Figure (every result's ``plot()`` returns its figure).
+        matplotlib.figure.Figure (a multi-panel result returns its Figure; :mod:`uav_secrecy.results`).
         """
         return plot_mobile_result(self, ax, save=save)
 
