@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import shutil
+import sqlite3
 import subprocess
 import sys
 from pathlib import Path
@@ -31,6 +32,18 @@ def run_cli(*args: str, cwd: Path | None = None, timeout: float = 300) -> subpro
     env.pop("UAV_SECRECY_DEBUG", None)
     return subprocess.run([*console_script(), *args], capture_output=True, text=True, cwd=cwd, timeout=timeout,
                           env=env)
+
+
+def store_rows(path: Path) -> int:
+    """Rows in a study store's ``cases`` table, read-only (0 while it does not exist or is locked)."""
+    try:
+        con = sqlite3.connect(f"file:{path}?mode=ro", uri=True, timeout=5)
+        try:
+            return int(con.execute("SELECT COUNT(*) FROM cases").fetchone()[0])
+        finally:
+            con.close()
+    except sqlite3.Error:
+        return 0
 
 
 @pytest.fixture(scope="session")

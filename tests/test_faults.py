@@ -19,7 +19,6 @@ import math
 import os
 import random
 import signal
-import sqlite3
 import subprocess
 import time
 from pathlib import Path
@@ -29,7 +28,7 @@ import cvxpy as cp
 import numpy as np
 import pytest
 
-from conftest import ROOT, console_script
+from conftest import console_script, store_rows
 
 from uav_secrecy import load_scenario
 from uav_secrecy.initial import fly_hover_fly
@@ -303,19 +302,6 @@ def interrupt_reproduce(out: Path, *, jobs: int = 2, min_done: int = 4, timeout:
     return obs
 
 
-def _store_rows(path: Path) -> int:
-    if not path.exists():
-        return 0
-    try:
-        con = sqlite3.connect(f"file:{path}?mode=ro", uri=True, timeout=5)
-        try:
-            return int(con.execute("SELECT COUNT(*) FROM cases").fetchone()[0])
-        finally:
-            con.close()
-    except sqlite3.Error:
-        return 0
-
-
 SMALL_SPEC = """
 [study]
 name = "interrupt"
@@ -352,7 +338,7 @@ def interrupt_sweep(tmp: Path, *, jobs: int = 2, min_done: int = 3, timeout: flo
     store = tmp / "interrupt.sqlite"
     args = [*console_script(), "sweep", str(spec), "--store", str(store), "--jobs", str(jobs), "--no-progress"]
     obs: dict[str, Any] = {"command": "sweep (%s) --jobs %d" % (spec.name, jobs),
-                           **_interrupt_after(args, lambda: _store_rows(store), min_done, timeout)}
+                           **_interrupt_after(args, lambda: store_rows(store), min_done, timeout)}
     bad_rows = []
     with Store(store, create=False) as st:
         rows = list(st.rows(arrays=True))
@@ -367,7 +353,7 @@ def interrupt_sweep(tmp: Path, *, jobs: int = 2, min_done: int = 3, timeout: flo
         rep = json.loads(res.stdout)
         obs.update(rerun_total=rep["total"], rerun_skipped=rep["skipped"], rerun_ran=rep["ran"],
                    rerun_ok=rep["ok"])
-        obs["final_rows"] = _store_rows(store)
+        obs["final_rows"] = store_rows(store)
     else:
         obs["rerun_stderr"] = res.stderr.strip()[-600:]
     return obs

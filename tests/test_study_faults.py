@@ -26,7 +26,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from conftest import console_script
+from conftest import console_script, store_rows
 from test_studies import sub_env, write_spec
 
 from uav_secrecy import ScenarioError
@@ -137,17 +137,6 @@ def _children(pid: int) -> list[int]:
     return out
 
 
-def _rows(db: Path) -> int:
-    try:
-        con = sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=5)
-        try:
-            return int(con.execute("SELECT COUNT(*) FROM cases").fetchone()[0])
-        finally:
-            con.close()
-    except sqlite3.Error:
-        return 0
-
-
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc to watch the process tree")
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM])
 def test_pool_workers_exit_when_the_main_process_is_killed(tmp_path, sig):
@@ -162,7 +151,7 @@ def test_pool_workers_exit_when_the_main_process_is_killed(tmp_path, sig):
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline and proc.poll() is None:
             workers = _children(proc.pid)
-            if len(workers) >= 2 and _rows(db) >= 2:
+            if len(workers) >= 2 and store_rows(db) >= 2:
                 break
             time.sleep(0.1)
         assert len(workers) >= 2 and proc.poll() is None, (workers, proc.poll())
@@ -404,7 +393,7 @@ def measure_orphan_exit(trials: int = 3) -> list[float | None]:
                                      str(db), "--jobs", "2", "--no-progress"], env=sub_env(UAV_FAKE_DELAY="0.3"),
                                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
             deadline = time.monotonic() + 120
-            while (len(_children(proc.pid)) < 2 or _rows(db) < 2) and time.monotonic() < deadline:
+            while (len(_children(proc.pid)) < 2 or store_rows(db) < 2) and time.monotonic() < deadline:
                 time.sleep(0.02)
             workers = _children(proc.pid)
             os.kill(proc.pid, signal.SIGKILL)
