@@ -81,6 +81,41 @@ def _effective(n2, f2, off):
     return hn * hn, hf * hf
 
 
+@njit(cache=True, inline="always")
+def _summed_gains(cx, cy, cz, hx, hy, zlo2, zhi2, nodes, alpha, rho, half):
+    """Sums over ``nodes`` for a box: the largest and smallest gain on it (nearest / farthest effective
+    distance), the gain at the centre ``(cx, cy, cz)`` and its gradient, and the smallest squared distance.
+
+    Output: ``(g_hi, g_lo, g_c, dg_dx, dg_dy, dg_dz, d2_min)``; grad g = -alpha g (x - w) / s.
+    """
+    g_hi = 0.0
+    g_lo = 0.0
+    g_c = 0.0
+    gx = 0.0
+    gy = 0.0
+    gz = 0.0
+    d2_min = np.inf
+    for k in range(nodes.shape[0]):
+        n2, f2 = _rect_dist2(cx, cy, hx, hy, nodes[k, 0], nodes[k, 1])
+        n2, f2 = _effective(n2, f2, _node_offset(nodes, k))
+        sn = n2 + zlo2
+        sf = f2 + zhi2
+        g_hi += _gain(rho, sn, half)
+        g_lo += _gain(rho, sf, half)
+        if sn < d2_min:
+            d2_min = sn
+        ex = cx - nodes[k, 0]
+        ey = cy - nodes[k, 1]
+        sc = sq_distance(ex, ey, cz)
+        g = _gain(rho, sc, half)
+        g_c += g
+        t = -alpha * g / sc
+        gx += t * ex
+        gy += t * ey
+        gz += t * cz
+    return g_hi, g_lo, g_c, gx, gy, gz, d2_min
+
+
 @njit(cache=True)
 def cell_bound_rect(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu, pmax):
     """:func:`cell_bound` for a box of half-widths (hx, hy, hz).
@@ -104,63 +139,16 @@ def cell_bound_rect(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu
     for j in range(J):
         if _node_offset(eav, j) != 0.0:
             robust = True
-    a_hi = 0.0
-    a_lo = 0.0
-    a_c = 0.0
-    gax = 0.0
-    gay = 0.0
-    gaz = 0.0
-    dminr2 = np.inf
-    for k in range(K):
-        n2, f2 = _rect_dist2(cx, cy, hx, hy, recv[k, 0], recv[k, 1])
-        n2, f2 = _effective(n2, f2, _node_offset(recv, k))
-        sn = n2 + zlo2
-        sf = f2 + zhi2
-        a_hi += _gain(rho, sn, half)
-        a_lo += _gain(rho, sf, half)
-        if sn < dminr2:
-            dminr2 = sn
-        ex = cx - recv[k, 0]
-        ey = cy - recv[k, 1]
-        sc = sq_distance(ex, ey, cz)
-        g = _gain(rho, sc, half)
-        a_c += g
-        # grad g = -alpha g (x - w)/s
-        t = -alpha * g / sc
-        gax += t * ex
-        gay += t * ey
-        gaz += t * cz
+    a_hi, a_lo, a_c, gax, gay, gaz, dminr2 = _summed_gains(cx, cy, cz, hx, hy, zlo2, zhi2, recv, alpha, rho, half)
     if J == 0:
         return phi(a_hi, 0.0, nu, pmax) + (1e-12 if robust else 0.0)
-    b_lo = 0.0
-    b_hi = 0.0
-    b_c = 0.0
-    gbx = 0.0
-    gby = 0.0
-    gbz = 0.0
-    dmine2 = np.inf
-    jstar = 0
     if colluding:
-        for j in range(J):
-            n2, f2 = _rect_dist2(cx, cy, hx, hy, eav[j, 0], eav[j, 1])
-            n2, f2 = _effective(n2, f2, _node_offset(eav, j))
-            sn = n2 + zlo2
-            sf = f2 + zhi2
-            b_hi += _gain(rho, sn, half)
-            b_lo += _gain(rho, sf, half)
-            if sn < dmine2:
-                dmine2 = sn
-            ex = cx - eav[j, 0]
-            ey = cy - eav[j, 1]
-            sc = sq_distance(ex, ey, cz)
-            g = _gain(rho, sc, half)
-            b_c += g
-            t = -alpha * g / sc
-            gbx += t * ex
-            gby += t * ey
-            gbz += t * cz
+        b_hi, b_lo, b_c, gbx, gby, gbz, dmine2 = _summed_gains(cx, cy, cz, hx, hy, zlo2, zhi2, eav, alpha, rho, half)
         mb = alpha + alpha * alpha
     else:
+        b_lo = 0.0
+        b_hi = 0.0
+        jstar = 0
         best = -1.0
         for j in range(J):
             n2, f2 = _rect_dist2(cx, cy, hx, hy, eav[j, 0], eav[j, 1])
