@@ -197,6 +197,22 @@ def cell_bound_rect(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu
     return v + 1e-12 * (1.0 + v)
 
 
+@njit(cache=True, inline="always")
+def _slot_radii(n, n_slots, vstep):
+    """Horizontal reach of slot ``n`` from the start and to the end (``vstep`` = V_max * delta_t),
+    widened by a relative and absolute 1e-12 so rounding never removes a reachable box."""
+    eps = 1e-12
+    return (n + 1) * vstep * (1.0 + eps) + eps, (n_slots - n) * vstep * (1.0 + eps) + eps
+
+
+@njit(cache=True, inline="always")
+def _box_reachable(cx, cy, hx, start, end, r_s, r_e):
+    """Whether the square box (centre, half-width ``hx``) meets both reach disks of its slot."""
+    n2s, _ = _box_dist2(cx, cy, hx, start[0], start[1])
+    n2e, _ = _box_dist2(cx, cy, hx, end[0], end[1])
+    return not (n2s > r_s * r_s or n2e > r_e * r_e)
+
+
 @njit(cache=True, parallel=True)
 def slot_masks_and_rewards(win, offs, active, gx0, gy0, gz0, h, hz, fixed_z, start, end, vstep, n_slots,
                            zlo_n, zhi_n, recv, eav, colluding, alpha, rho, nu, pmax, lens, rew):
@@ -204,11 +220,9 @@ def slot_masks_and_rewards(win, offs, active, gx0, gy0, gz0, h, hz, fixed_z, sta
     the box clipped to the slot's horizontal reachable bounding box ``lens[n] = (x0, x1, y0, y1)`` and to its
     exact altitude interval ``[zlo_n[n], zhi_n[n]]``."""
     hx = 0.5 * h
-    eps = 1e-12
     for n in prange(n_slots):
         ix0, iy0, iz0, nx, ny, nz = win[n, 0], win[n, 1], win[n, 2], win[n, 3], win[n, 4], win[n, 5]
-        r_s = (n + 1) * vstep * (1.0 + eps) + eps
-        r_e = (n_slots - n) * vstep * (1.0 + eps) + eps
+        r_s, r_e = _slot_radii(n, n_slots, vstep)
         o = offs[n]
         for k in range(nz):
             if fixed_z:
@@ -237,9 +251,7 @@ def slot_masks_and_rewards(win, offs, active, gx0, gy0, gz0, h, hz, fixed_z, sta
                         rew[idx] = NEG
                         continue
                     cx = gx0 + (ix0 + i + 0.5) * h
-                    n2s, _ = _box_dist2(cx, cy, hx, start[0], start[1])
-                    n2e, _ = _box_dist2(cx, cy, hx, end[0], end[1])
-                    if n2s > r_s * r_s or n2e > r_e * r_e:
+                    if not _box_reachable(cx, cy, hx, start, end, r_s, r_e):
                         active[idx] = False
                         rew[idx] = NEG
                         continue
@@ -260,11 +272,9 @@ def slot_masks_and_rewards(win, offs, active, gx0, gy0, gz0, h, hz, fixed_z, sta
 def slot_masks(win, offs, active, gx0, gy0, gz0, h, hz, fixed_z, start, end, vstep, n_slots, zlo_n, zhi_n):
     """Clear ``active`` where the box misses the exact reachable set of its slot."""
     hx = 0.5 * h
-    eps = 1e-12
     for n in range(n_slots):
         ix0, iy0, iz0, nx, ny, nz = win[n, 0], win[n, 1], win[n, 2], win[n, 3], win[n, 4], win[n, 5]
-        r_s = (n + 1) * vstep * (1.0 + eps) + eps
-        r_e = (n_slots - n) * vstep * (1.0 + eps) + eps
+        r_s, r_e = _slot_radii(n, n_slots, vstep)
         o = offs[n]
         for k in range(nz):
             if fixed_z:
@@ -282,9 +292,7 @@ def slot_masks(win, offs, active, gx0, gy0, gz0, h, hz, fixed_z, start, end, vst
                         active[idx] = False
                         continue
                     cx = gx0 + (ix0 + i + 0.5) * h
-                    n2s, _ = _box_dist2(cx, cy, hx, start[0], start[1])
-                    n2e, _ = _box_dist2(cx, cy, hx, end[0], end[1])
-                    if n2s > r_s * r_s or n2e > r_e * r_e:
+                    if not _box_reachable(cx, cy, hx, start, end, r_s, r_e):
                         active[idx] = False
 
 
