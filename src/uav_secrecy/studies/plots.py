@@ -22,6 +22,7 @@ from typing import Any, Iterable, Mapping, Sequence
 import numpy as np
 
 from ..scenario import EAVESDROPPER_MODES, ScenarioError
+from ..validation import did_you_mean
 
 __all__ = ["matched_gains", "plot_gain_cdf", "plot_rate_cdf", "plot_rate_vs", "plot_study", "x_value"]
 
@@ -206,10 +207,7 @@ def plot_study(store: Any, out_dir: str | Path, *, study: str | None = None, key
         allowed = set(_all_dotted_keys()) | set(TOPOLOGY_KEYS)
         for k in keys:
             if k not in allowed:
-                import difflib
-
-                close = difflib.get_close_matches(k, sorted(allowed), n=1)
-                hint = f"did you mean '{close[0]}'?" if close else "use a swept key such as mission.duration_s"
+                hint = did_you_mean(k, sorted(allowed)) or "use a swept key such as mission.duration_s"
                 raise ScenarioError("--x", f"unknown key {k!r}; {hint}")
     files: list[Path] = []
     for name, fn in (("gain_cdf", plot_gain_cdf), ("rate_cdf", plot_rate_cdf)):

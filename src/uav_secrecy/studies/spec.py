@@ -50,7 +50,6 @@ grid point, impossible separations, too-short missions) raise :class:`ScenarioEr
 
 from __future__ import annotations
 
-import difflib
 import hashlib
 import itertools
 import json
@@ -64,8 +63,8 @@ import numpy as np
 
 from .. import __version__
 from ..scenario import Scenario, ScenarioError, load_scenario
-from ..validation import check_choice
-from ..vocabulary import EAVESDROPPER_MODES, INIT_CHOICES, METHODS, PRESETS
+from ..validation import check_choice, did_you_mean
+from ..vocabulary import DEFAULT_2D_ALTITUDE_M, EAVESDROPPER_MODES, INIT_CHOICES, METHODS, PRESETS
 from ..vocabulary import SCHEMES as _SCHEMES
 from ..scenario import finite_number as _finite_number
 
@@ -238,8 +237,7 @@ def load_spec(path: str | Path) -> StudySpec:
 
 
 def _unknown(key: str, allowed: Sequence[str], what: str = "key") -> str:
-    close = difflib.get_close_matches(key, list(allowed), n=1)
-    hint = f"did you mean '{close[0]}'?" if close else f"allowed: {', '.join(sorted(allowed))}"
+    hint = did_you_mean(key, allowed) or f"allowed: {', '.join(sorted(allowed))}"
     return f"unknown {what}; {hint}"
 
 
@@ -534,7 +532,7 @@ def expand_cases(spec: StudySpec) -> list[StudyCase]:
     grid_keys = [k for k, _ in spec.grid]
     grid_points = list(itertools.product(*[v for _, v in spec.grid])) if spec.grid else [()]
     options = dict(spec.solver_options)
-    fixed_alt = options.get("fixed_altitude_m", 200.0)
+    fixed_alt = options.get("fixed_altitude_m", DEFAULT_2D_ALTITUDE_M)
     feas_cache: dict[tuple[str, bool], None] = {}
     cases: list[StudyCase] = []
     seen: set[str] = set()
