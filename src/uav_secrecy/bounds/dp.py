@@ -399,8 +399,6 @@ def _rewards(grid: Grid, level: Level) -> np.ndarray:
     win, offs, active = level.win, level.offs, level.active
     total = level.total
     rew = np.empty(total)
-    slot_masks(win, offs, active, grid.gx0, grid.gy0, grid.gz0, level.h, level.hz, grid.fixed, grid.start,
-               grid.end, pr.max_step, grid.n_slots, grid.zlo, grid.zhi)
     bx0, by0, bz0 = (int(v) for v in win[:, :3].min(axis=0))
     bx1, by1, bz1 = (int(v) for v in (win[:, :3] + win[:, 3:]).max(axis=0))
     bnx, bny, bnz = bx1 - bx0, by1 - by0, bz1 - bz0
@@ -408,12 +406,14 @@ def _rewards(grid: Grid, level: Level) -> np.ndarray:
     lens = grid.lens
     thin = bool(np.mean(np.minimum(lens[:, 1] - lens[:, 0], lens[:, 3] - lens[:, 2]) < 4 * level.h) > 0.5)
     if not thin and bnx * bny * bnz <= max(4 * total, 1_000_000):
+        slot_masks(win, offs, active, grid.gx0, grid.gy0, grid.gz0, level.h, level.hz, grid.fixed, grid.start,
+                   grid.end, pr.max_step, grid.n_slots, grid.zlo, grid.zhi)
         u = union_mask(win, offs, active, bx0, by0, bz0, bnx, bny, bnz)
         vals = box_rewards(u, bx0, by0, bz0, bnx, bny, bnz, grid.gx0, grid.gy0, grid.gz0, level.h, level.hz,
                            grid.fixed, float(pr.z_max), grid.recv, grid.eav, grid.colluding, pr.alpha, pr.rho,
                            grid.nu, grid.pmax)
         gather(win, offs, active, vals, bx0, by0, bz0, bnx, bny, rew)
-    else:
+    else:  # masks and rewards in one pass
         slot_masks_and_rewards(win, offs, active, grid.gx0, grid.gy0, grid.gz0, level.h, level.hz, grid.fixed,
                                grid.start, grid.end, pr.max_step, grid.n_slots, grid.zlo, grid.zhi, grid.recv,
                                grid.eav, grid.colluding, pr.alpha, pr.rho, grid.nu, grid.pmax, lens, rew)
