@@ -2,9 +2,12 @@
 `--help` <= 0.3 s, `import uav_secrecy.mobile` without CVXPY).
 
 Each command runs as a fresh process ``--repeats`` times after one warm-up (warm disk and numba caches);
-the median wall time is printed. With ``--old-src DIR`` (the ``src`` folder of another checkout, e.g.
-``git worktree add /tmp/old <commit>``) every command also runs against that code, alternating with the
-current one, and the table shows both medians and the median of the paired ratios.
+the median wall time is printed. The mobile solve runs with the ahead-of-time compiled kernels
+(``python -m uav_secrecy.aot``, which ``make`` runs; the last lines say whether they are current) and, as a
+second row, with ``UAV_SECRECY_AOT=0`` (numba's JIT from its cache). With ``--old-src DIR`` (the ``src``
+folder of another checkout, e.g. ``git worktree add /tmp/old <commit>``) every command also runs against
+that code, alternating with the current one, and the table shows both medians and the median of the
+paired ratios.
 
     .venv/bin/python benchmarks/bench_startup.py [--repeats 5] [--old-src /tmp/old/src]
 """
@@ -20,16 +23,19 @@ import time
 from pathlib import Path
 
 SRC = Path(__file__).resolve().parents[1] / "src"
+MOBILE = ["-m", "uav_secrecy.cli", "mobile", "paper", "--no-bound", "--json"]
+#: (label, python arguments, extra environment)
 COMMANDS = [
-    ("uav-secrecy --help", ["-m", "uav_secrecy.cli", "--help"]),
-    ("uav-secrecy mobile paper --no-bound --json", ["-m", "uav_secrecy.cli", "mobile", "paper", "--no-bound", "--json"]),
-    ("uav-secrecy static paper --json", ["-m", "uav_secrecy.cli", "static", "paper", "--json"]),
-    ("python -c 'import uav_secrecy.mobile'", ["-c", "import uav_secrecy.mobile"]),
+    ("uav-secrecy --help", ["-m", "uav_secrecy.cli", "--help"], {}),
+    ("uav-secrecy mobile paper --no-bound --json", MOBILE, {}),
+    ("  the same with UAV_SECRECY_AOT=0 (numba JIT)", MOBILE, {"UAV_SECRECY_AOT": "0"}),
+    ("uav-secrecy static paper --json", ["-m", "uav_secrecy.cli", "static", "paper", "--json"], {}),
+    ("python -c 'import uav_secrecy.mobile'", ["-c", "import uav_secrecy.mobile"], {}),
 ]
 
 
-def _run(src: Path, args: list[str]) -> float:
-    env = dict(os.environ, PYTHONPATH=str(src), MPLBACKEND="Agg")
+def _run(src: Path, args: list[str], extra: dict[str, str]) -> float:
+    env = dict(os.environ, PYTHONPATH=str(src), MPLBACKEND="Agg", **extra)
     t0 = time.perf_counter()
     subprocess.run([sys.executable, *args], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=True)
     return time.perf_counter() - t0
@@ -42,6 +48,13 @@ def _imports_cvxpy(src: Path) -> bool:
     return out == "True"
 
 
+def _compiled_current(src: Path) -> str:
+    env = dict(os.environ, PYTHONPATH=str(src))
+    code = ("try:\n    from uav_secrecy.aot import compiled_module\n    print(compiled_module() is not None)\n"
+            "except ImportError:\n    print('n/a')")
+    return subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True).stdout.strip()
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeats", type=int, default=5)
@@ -51,20 +64,21 @@ def main() -> None:
     print(f"median process wall time of {args.repeats} runs (after a warm-up), s")
     head = f"{'command':45s} {'current':>8s}" + (f" {'old':>8s} {'old/current':>11s}" if args.old_src else "")
     print(head)
-    for label, cmd in COMMANDS:
+    for label, cmd, extra in COMMANDS:
         times: dict[str, list[float]] = {name: [] for name, _ in srcs}
         for name, src in srcs:
-            _run(src, cmd)   # warm-up: disk cache, numba cache
+            _run(src, cmd, extra)   # warm-up: disk cache, numba cache
         for _ in range(args.repeats):
             for name, src in srcs:   # alternating, so that drift of the machine's speed cancels in the ratio
-                times[name].append(_run(src, cmd))
+                times[name].append(_run(src, cmd, extra))
         row = f"{label:45s} {statistics.median(times['current']):8.2f}"
         if args.old_src:
             ratio = statistics.median(o / c for o, c in zip(times["old"], times["current"]))
             row += f" {statistics.median(times['old']):8.2f} {ratio:11.2f}"
         print(row)
     for name, src in srcs:
-        print(f"{name}: import uav_secrecy.mobile imports CVXPY: {_imports_cvxpy(src)}")
+        print(f"{name}: import uav_secrecy.mobile imports CVXPY: {_imports_cvxpy(src)}; "
+              f"compiled kernels current: {_compiled_current(src)}")
 
 
 if __name__ == "__main__":

@@ -177,7 +177,7 @@ def test_compiled_bisection_matches_scipy_brentq(seed, n, p_ave, ratio):
     """The power step's compiled bisection on log nu finds the multiplier SciPy's brentq finds."""
     from scipy.optimize import brentq
 
-    from uav_secrecy.power import _total_power
+    from uav_secrecy.power_kernels import _total_power
 
     rng = np.random.default_rng(seed)
     a = 10 ** rng.uniform(2, 9, n)

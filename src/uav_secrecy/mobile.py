@@ -35,9 +35,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from .bounds import relative_gap, upper_bound
 from .channel import secrecy_rate
-from .global_init import global_initial_trajectory
 from .initial import check_feasibility, fly_hover_fly, hover_candidates, hover_point
 from .power import constant_power, optimal_power
 from .plotting import plot_mobile_result
@@ -247,6 +245,7 @@ def _initial_trajectory(problem: TrajectoryProblem, scheme: str, init: Any, fixe
         return fly_hover_fly(problem), "fhf"
     if isinstance(init, str):
         check_choice("init", init, INIT_CHOICES)  # "best" is resolved by the caller
+        from .global_init import global_initial_trajectory  # the box DP: numba, imported only when used
         return (global_initial_trajectory(problem) if scheme in TRAJECTORY_SCHEMES else fly_hover_fly(problem)), \
             "global"
     traj = np.array(init, dtype=float) / LENGTH_UNIT_M
@@ -510,6 +509,7 @@ def solve_mobile(scenario: Scenario | str | Path, scheme: str = "proposed", mode
 
 def _attach_bound(result: MobileResult, time_limit_s: float, work_limit: float | None = None) -> None:
     """Fill ``upper_bound_bps_hz`` and ``gap`` from :func:`uav_secrecy.bounds.upper_bound`."""
+    from .bounds import relative_gap, upper_bound  # the certificate's kernels: numba, imported only when used
     ub = upper_bound(result.scenario, mode=result.eavesdropper_mode, scheme=result.scheme,
                      fixed_altitude_m=result.fixed_altitude_m if result.fixed_altitude_m is not None
                      else DEFAULT_2D_ALTITUDE_M,

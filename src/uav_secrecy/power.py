@@ -29,13 +29,23 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
+from .aot import kernels
 from .results import ResultBase
 
 __all__ = ["PowerAllocation", "constant_power", "optimal_power", "power_for_multiplier", "slot_power"]
 
 _LN2 = math.log(2.0)
+#: the compiled kernels (ahead-of-time copies when built, else numba's): ``slot_power`` lives there
+_kernels = kernels("uav_secrecy.power_kernels")
+
+
+def __getattr__(name: str):
+    # eq. (28) per slot, compiled: imported lazily so that importing this module does not import numba
+    if name == "slot_power":
+        from .power_kernels import slot_power
+        return slot_power
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 @dataclass
@@ -71,45 +81,9 @@ class PowerAllocation(ResultBase):
         return self.power_w > 0
 
 
-@njit(cache=True, fastmath=False)
-def slot_power(a: float, b: float, nu: float, peak_power_w: float) -> float:
-    """Eq. (28) for one slot: the maximiser over ``0 <= p <= P_peak`` of ``log2(1+ap) - log2(1+bp) - nu p``.
-
-    Zero when ``a <= b`` (or ``P_peak <= 0``); ``P_peak`` when ``nu <= 0``; otherwise the positive root of
-    ``(1+ap)(1+bp) = c``, ``c = (a-b)/(nu ln 2)``, in the cancellation-free form
-    ``p = 2(c-1) / ((a+b) + sqrt((a-b)^2 + 4abc))`` (zero when ``c <= 1``), clipped to ``[0, P_peak]``.
-    This is the one implementation of eq. (28): :func:`power_for_multiplier`, the root search of
-    :func:`optimal_power` and the certificate's per-slot reward (``uav_secrecy.bounds.phi``) all call it.
-    """
-    if not (a > b) or not (peak_power_w > 0.0):
-        return 0.0
-    if nu <= 0.0:
-        return peak_power_w
-    c = (a - b) / (nu * _LN2)
-    if not (c > 1.0):
-        return 0.0
-    disc = (a - b) * (a - b) + 4.0 * a * b * c
-    if not (disc < math.inf):
-        # nu so small that c (or 4abc) overflows: the root is then at least sqrt(c / (ab)), far above any
-        # peak power (nu -> 0+ is the nu = 0 case, p = P_peak)
-        return peak_power_w
-    p = 2.0 * (c - 1.0) / ((a + b) + math.sqrt(max(disc, 0.0)))
-    if p > peak_power_w:
-        p = peak_power_w
-    if p < 0.0:
-        p = 0.0
-    return p
-
-
-@njit(cache=True)
-def _slot_powers(a: np.ndarray, b: np.ndarray, nu: float, peak_power_w: float, out: np.ndarray) -> None:
-    for i in range(a.shape[0]):
-        out[i] = slot_power(a[i], b[i], nu, peak_power_w)
-
-
 def power_for_multiplier(a: np.ndarray, b: np.ndarray, nu: float, peak_power_w: float) -> np.ndarray:
-    """Eq. (28) for a given multiplier ``nu > 0`` (vectorised over broadcast ``a``, ``b``): :func:`slot_power`
-    per element. Slots with ``a <= b`` get zero; ``nu <= 0`` gives ``P_peak`` on the useful slots.
+    """Eq. (28) for a given multiplier ``nu > 0`` (vectorised over broadcast ``a``, ``b``):
+    :func:`~uav_secrecy.power_kernels.slot_power` per element. Slots with ``a <= b`` get zero; ``nu <= 0`` gives ``P_peak`` on the useful slots.
 
     Evaluated in the cancellation-free form ``p = 2(c-1) / ((a+b) + sqrt((a-b)^2 + 4abc))`` with
     ``c = (a-b)/(nu ln 2)``: the positive root of ``(1+ap)(1+bp) = c``, algebraically equal to (28).
@@ -119,18 +93,8 @@ def power_for_multiplier(a: np.ndarray, b: np.ndarray, nu: float, peak_power_w: 
     a = np.ascontiguousarray(a).reshape(-1)
     b = np.ascontiguousarray(b).reshape(-1)
     out = np.empty(a.shape[0])
-    _slot_powers(a, b, float(nu), float(peak_power_w), out)
+    _kernels._slot_powers(a, b, float(nu), float(peak_power_w), out)
     return out.reshape(shape)
-
-
-@njit(cache=True)
-def _total_power(a: np.ndarray, b: np.ndarray, nu: float, peak_power_w: float) -> float:
-    """``sum_n p_n(nu)`` of :func:`slot_power`, compiled: the root search evaluates it ~15 times per power
-    step, where NumPy's per-call overhead dominated."""
-    total = 0.0
-    for i in range(a.shape[0]):
-        total += slot_power(a[i], b[i], nu, peak_power_w)
-    return total
 
 
 def optimal_power(a: np.ndarray, b: np.ndarray, average_power_w: float, peak_power_w: float) -> PowerAllocation:
@@ -175,7 +139,7 @@ def optimal_power(a: np.ndarray, b: np.ndarray, average_power_w: float, peak_pow
     diff = au - bu
 
     def excess(log_nu: float) -> float:
-        return _total_power(au, bu, math.exp(log_nu), p_peak) - budget
+        return _kernels._total_power(au, bu, math.exp(log_nu), p_peak) - budget
 
     # nu_hi: every useful slot has c <= 1 -> p = 0 -> excess = -budget < 0.
     # nu_lo: every useful slot has p >= P_peak -> excess = count*P_peak - budget > 0.
@@ -194,7 +158,7 @@ def optimal_power(a: np.ndarray, b: np.ndarray, average_power_w: float, peak_pow
             break
         log_hi += step
         step *= 2.0
-    log_nu = _bisect_log_multiplier(au, bu, p_peak, budget, log_lo, log_hi)
+    log_nu = _kernels._bisect_log_multiplier(au, bu, p_peak, budget, log_lo, log_hi)
     nu = math.exp(log_nu)
     pu = power_for_multiplier(au, bu, nu, p_peak)
     total = pu.sum()
@@ -203,25 +167,6 @@ def optimal_power(a: np.ndarray, b: np.ndarray, average_power_w: float, peak_pow
     p = np.zeros(n)
     p[useful] = pu
     return PowerAllocation(p, nu, 0, f"average-power constraint active, nu = {nu:.6g}, {count} useful slot(s)")
-
-
-@njit(cache=True)
-def _bisect_log_multiplier(a: np.ndarray, b: np.ndarray, peak_power_w: float, budget: float, log_lo: float,
-                           log_hi: float) -> float:
-    """The paper's bisection on the multiplier (after eq. (28)), compiled, in ``log nu``: the total power
-    ``sum_n p_n(nu)`` decreases in ``nu``; ``[log_lo, log_hi]`` brackets ``total = budget``. Stops at the
-    resolution of the doubles (an interval of ``1e-14 + 4 eps |log nu|``), the accuracy SciPy's ``brentq``
-    is asked for in the tests that cross-check it (:mod:`tests.test_power`)."""
-    lo, hi = log_lo, log_hi
-    for _ in range(2000):
-        mid = 0.5 * (lo + hi)
-        if hi - lo <= 1e-14 + 8.881784197001252e-16 * abs(mid):
-            break
-        if _total_power(a, b, math.exp(mid), peak_power_w) - budget > 0.0:
-            lo = mid
-        else:
-            hi = mid
-    return 0.5 * (lo + hi)
 
 
 def constant_power(num_slots: int, average_power_w: float) -> np.ndarray:

@@ -21,7 +21,7 @@ the two values is the level's bound. See ``docs/bounds.md``.
 
 Modules (each one concern; imports only point down, to ``power``, ``trajectory``, ``initial``, ``scenario``):
 
-* :mod:`.kernels` -- compiled (numba) kernels: ``phi`` (eq. (28) via :func:`uav_secrecy.power.slot_power`),
+* :mod:`.kernels` -- compiled (numba) kernels: ``phi`` (eq. (28) via :func:`uav_secrecy.power_kernels.slot_power`),
   the per-box reward bounds, slot masks, union/gather of box rewards, the dilation and the DP pass;
 * :mod:`.geometry` -- reachable sets (altitude intervals, horizontal bounding boxes), the box move rule, the
   altitude grid and the slot windows;

@@ -18,7 +18,7 @@ from numba import njit, prange
 from ..gains_jit import gain_from_sq as _gain
 from ..gains_jit import rect_sq_distance_range as _rect_dist2
 from ..gains_jit import sq_distance
-from ..power import slot_power
+from ..power_kernels import slot_power
 
 LN2 = math.log(2.0)
 NEG = -np.inf
@@ -29,7 +29,7 @@ PAR_CELLS = 20_000   # windows at least this large are dilated in parallel (numb
 def phi(a, b, nu, pmax):
     """``max_{0<=p<=pmax} log2(1+ap) - log2(1+bp) - nu p`` with ``[.]^+``: the per-slot Lagrangian reward.
 
-    The maximiser is eq. (28) (:func:`uav_secrecy.power.slot_power`, ``P_peak`` when ``nu <= 0``); the value
+    The maximiser is eq. (28) (:func:`uav_secrecy.power_kernels.slot_power`, ``P_peak`` when ``nu <= 0``); the value
     is clipped at zero (a slot may always transmit nothing)."""
     p = slot_power(a, b, nu, pmax)
     if p <= 0.0:

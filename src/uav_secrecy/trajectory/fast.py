@@ -56,9 +56,12 @@ import time
 
 import numpy as np
 
+from ..aot import kernels
 from . import SCAStep, TrajectoryProblem
-from . import fast_ipm as _ipm
-from . import fast_kernels as _k
+
+# the compiled kernels (ahead-of-time copies when built, else numba's: numba is then imported on first use)
+_ipm = kernels("uav_secrecy.trajectory.fast_ipm")
+_k = kernels("uav_secrecy.trajectory.fast_kernels")
 
 __all__ = ["sca_step", "surrogate_value", "warmup", "TOL_GAP", "TOL_DUAL"]
 
