@@ -17,8 +17,8 @@ from hypothesis import strategies as st
 from uav_secrecy import load_scenario
 from uav_secrecy.bounds import (BoundResult, _dilate, _dilate_par, _offsets, _widths, altitude_box_base,
                                 altitude_intervals, altitude_moves, cell_bound, cell_bound_rect, chain_bound, dp_pass,
-                                dual_dp, lagrangian_value, lens_bboxes, phi, phi_vec, plan_rate, relative_gap,
-                                upper_bound)
+                                dual_dp, lagrangian_value, lens_bboxes, phi, phi_vec, plan_rate, point_value,
+                                refined_bound_rect, relative_gap, upper_bound)
 from uav_secrecy.global_init import global_initial_trajectory
 from uav_secrecy.initial import fly_hover_fly, shortest_feasible_duration, straight_line
 from uav_secrecy.scenario import ScenarioError
@@ -112,6 +112,74 @@ def test_rectangular_box_reward_dominates_every_point(mode):
         if hw[0] == hw[1]:
             assert ub == pytest.approx(cell_bound(c[0], c[1], c[2], hw[0], hw[2], recv, eav, mode == "colluding",
                                                   alpha, rho, nu, 4.0), rel=1e-12, abs=1e-12)
+
+
+def _worst_case_phi(pts, recv, eav, colluding, alpha, rho, nu):
+    """phi_nu at points with the worst-case gains of nodes rows ``(x, y, offset)`` (NumPy, independent)."""
+    def gains(nodes):
+        h = np.hypot(pts[:, None, 0] - nodes[None, :, 0], pts[:, None, 1] - nodes[None, :, 1])
+        h = np.maximum(h + nodes[None, :, 2], 0.0)
+        return rho * (h ** 2 + pts[:, None, 2] ** 2) ** (-alpha / 2)
+    a = gains(recv).sum(axis=1)
+    if eav.shape[0] == 0:
+        b = np.zeros(len(pts))
+    else:
+        g = gains(eav)
+        b = g.sum(axis=1) if colluding else g.max(axis=1)
+    return phi_vec(a, b, nu, 4.0)
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_refined_box_reward_dominates_every_point_and_tightens(mode):
+    """refined_bound_rect (branch and bound over the box) >= phi_nu at every sampled point, also for boxes
+    as large as a coarse level's (up to 200 m in scaled units), flat boxes and uncertain nodes; never above
+    the plain bound (beyond rounding); and much tighter than it on large boxes."""
+    rng = np.random.default_rng(52 if mode == "colluding" else 53)
+    colluding = mode == "colluding"
+    tighter = 0
+    for trial in range(80):
+        alpha, recv, eav, rho, nu, c = _random_box_setting(rng)
+        robust = trial % 4 == 3
+        recv = np.column_stack([recv, rng.uniform(0, 0.3, len(recv)) if robust else np.zeros(len(recv))])
+        eav = np.column_stack([eav, -rng.uniform(0, 0.3, len(eav)) if robust else np.zeros(len(eav))])
+        hw = 10 ** rng.uniform(-2, 0, 3)
+        hw[2] = min(hw[2], c[2] - 0.2)
+        hw[int(rng.integers(0, 3))] *= float(rng.choice([0.0, 1.0]))
+        eps, depth = float(rng.choice([1e-3, 1e-2])), int(rng.integers(1, 5))
+        ub = refined_bound_rect(c[0], c[1], c[2], hw[0], hw[1], hw[2], recv, eav, colluding, alpha, rho, nu, 4.0,
+                                eps, depth)
+        plain = cell_bound_rect(c[0], c[1], c[2], hw[0], hw[1], hw[2], recv, eav, colluding, alpha, rho, nu, 4.0)
+        pts = c + rng.uniform(-1, 1, (3000, 3)) * hw
+        pts[:8] = c + np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * hw
+        vals = _worst_case_phi(pts, recv, eav, colluding, alpha, rho, nu)
+        assert ub >= vals.max(), (trial, ub, vals.max())
+        assert ub <= plain * (1 + 1e-12) + 1e-12, (trial, ub, plain)
+        # the point value is phi at the point (a lower bound of the maximum)
+        assert point_value(c[0], c[1], c[2], recv, eav, colluding, alpha, rho, nu, 4.0) == pytest.approx(
+            _worst_case_phi(c[None, :], recv, eav, colluding, alpha, rho, nu)[0], rel=1e-9, abs=1e-12)
+        tighter += ub < plain - 1e-3
+    assert tighter >= 10, tighter
+
+
+def test_pruning_target_keeps_the_bound_above_every_feasible_plan(paper):
+    """With a large tolerance, boxes below the target are pruned (more than at the plan's Lagrangian), and the
+    reported bound, at least the pruning floor, stays above the Lagrangian of random feasible trajectories."""
+    rng = np.random.default_rng(77)
+    for trial in range(3):
+        sc = random_scenario(paper, rng, k=int(rng.integers(1, 4)), j=int(rng.integers(1, 3)),
+                             alpha=float(rng.uniform(2, 4)), mode=MODES[trial % 2], extra=int(rng.integers(2, 10)))
+        pr = TrajectoryProblem.from_scenario(sc)
+        _, _, nu = plan_rate(pr, fly_hover_fly(pr))
+        plain = dual_dp(pr, nu, [fly_hover_fly(pr)], tolerance=0.0, work_limit=2e7, max_levels=5)
+        pruned = dual_dp(pr, nu, [fly_hover_fly(pr)], tolerance=0.3, work_limit=2e7, max_levels=5, prune_target=1.0)
+        bound = pruned.bound(pr)
+        assert pruned.prune_floor >= pruned.lagrangian_lower
+        assert sum(lv["boxes"] for lv in pruned.levels) <= sum(lv["boxes"] for lv in plain.levels) or \
+            len(pruned.levels) != len(plain.levels)
+        for _ in range(30):
+            x = _random_feasible(pr, rng)
+            assert bound >= lagrangian_value(pr, x, nu) / pr.num_slots + nu * pr.average_power_w - 1e-9
+        assert bound >= plain.levels[-1]["plan_bps_hz"] - 1e-9
 
 
 def test_lens_bounding_boxes_contain_every_feasible_position(paper):

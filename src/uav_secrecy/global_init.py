@@ -66,7 +66,7 @@ def global_initial_trajectory(target: TrajectoryProblem | Scenario | str, mode: 
     for r in range(max(1, int(rounds))):
         budget = total if r == 0 else max(total - used, 0.25 * total)
         # the plan is what matters here, not the bound: spend the budget on finer one-step levels, no chains
-        res = dual_dp(problem, nu, (), tolerance=tolerance, work_limit=budget, chains=False)
+        res = dual_dp(problem, nu, (), tolerance=tolerance, work_limit=budget, chains=False, prune_target=0.0)
         used += sum(float(level.get("work", 0.0)) for level in res.levels)
         if res.plan is not None and res.plan_rate > best_rate:
             best, best_rate = res.plan, res.plan_rate

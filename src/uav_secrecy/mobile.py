@@ -521,15 +521,17 @@ def _attach_bound(result: MobileResult, time_limit_s: float, work_limit: float |
 def ao_polisher(scenario: Scenario | str | Path, scheme: str = "proposed",
                 fixed_altitude_m: float = DEFAULT_2D_ALTITUDE_M,
                 duration_s: float | None = None, *, max_iterations: int = 30,
-                tol: float = 1e-4) -> Callable[[TrajectoryProblem, np.ndarray], np.ndarray | None]:
+                tol: float = 1e-4, multistart: bool = True) -> Callable[[TrajectoryProblem, np.ndarray], np.ndarray | None]:
     """Incumbent polisher for :func:`uav_secrecy.bounds.upper_bound` (``polish=``): AO/SCA refinement.
 
     Returns ``polish(problem, trajectory) -> trajectory | None`` (scaled units, ``LENGTH_UNIT_M``), which runs
     :func:`solve_mobile` from ``trajectory`` (``init=``, at most ``max_iterations`` AO iterations, ``tol``) on
     ``scenario`` with ``duration_s`` applied -- give the same ``scenario``, ``scheme``, ``fixed_altitude_m``
-    and ``duration_s`` as to ``upper_bound``; the eavesdropper mode is the bound problem's. The ``"2d"``
-    scheme is polished at its fixed altitude, every other scheme by the proposed (3D) solver. Returns None
-    when the solve fails or its plan is infeasible (polishing is optional).
+    and ``duration_s`` as to ``upper_bound``; the eavesdropper mode is the bound problem's. With
+    ``multistart`` it also solves from the default multi-start (``init="multistart"``, tens of ms) and returns
+    the better plan. The ``"2d"`` scheme is polished at its fixed altitude, every other scheme by the
+    proposed (3D) solver. Returns None when every solve fails or gives an infeasible plan (polishing is
+    optional).
 
     Raises
     ------
@@ -546,14 +548,18 @@ def ao_polisher(scenario: Scenario | str | Path, scheme: str = "proposed",
         if slots != problem.num_slots:
             raise ScenarioError("duration_s", f"the polisher's scenario has {slots} slots, the bound's problem "
                                               f"{problem.num_slots}; give ao_polisher the bound's duration_s")
-        try:
-            res = solve_mobile(sc, scheme=ao_scheme, mode=problem.mode, fixed_altitude_m=fixed_altitude_m,
-                               init=np.asarray(trajectory, dtype=float) * LENGTH_UNIT_M,
-                               max_iterations=max_iterations, tol=tol)
-        except Exception:  # noqa: BLE001 - polishing is optional
-            return None
-        out = np.asarray(res.trajectory_m, dtype=float) / LENGTH_UNIT_M
-        return out if problem.is_feasible(out) else None
+        starts: list[Any] = [np.asarray(trajectory, dtype=float) * LENGTH_UNIT_M] + (["multistart"] if multistart else [])
+        best, best_rate = None, -np.inf
+        for init in starts:
+            try:
+                res = solve_mobile(sc, scheme=ao_scheme, mode=problem.mode, fixed_altitude_m=fixed_altitude_m,
+                                   init=init, max_iterations=max_iterations, tol=tol)
+            except Exception:  # noqa: BLE001 - polishing is optional
+                continue
+            out = np.asarray(res.trajectory_m, dtype=float) / LENGTH_UNIT_M
+            if problem.is_feasible(out) and res.average_secrecy_rate_bps_hz > best_rate:
+                best, best_rate = out, res.average_secrecy_rate_bps_hz
+        return best
 
     return polish
 

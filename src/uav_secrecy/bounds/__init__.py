@@ -44,14 +44,14 @@ from __future__ import annotations
 
 from .api import TOLERANCE_STATEMENT, WORK_PER_SECOND, BoundResult, Polisher, _problem_for, relative_gap, upper_bound
 from .chains import chain_bound
-from .dp import (CHAIN_CANDIDATES, CHAIN_COST, CHAIN_MIN_GAIN, CHAIN_PRUNE, CHAIN_SELECT_CELLS, MAX_CELLS, Z_WEIGHT,
-                 Budget, ChainChoice, DualDPResult, Grid, Level, LevelStats, dual_dp)
+from .dp import (CHAIN_CANDIDATES, CHAIN_COST, CHAIN_MIN_GAIN, CHAIN_PRUNE, CHAIN_SELECT_CELLS, MAX_CELLS, PRUNE_TARGET,
+                 REWARD_DEPTH, REWARD_EPS, Z_WEIGHT, Budget, ChainChoice, DualDPResult, Grid, Level, LevelStats, dual_dp)
 from .geometry import (_offsets, _widths, _windows_from_bounds, altitude_box_base, altitude_intervals, altitude_moves,
                        altitude_windows, disc_bboxes, lens_bboxes)
 from .incumbents import Incumbents, lagrangian_value, plan_rate
 from .kernels import (LN2, NEG, PAR_CELLS, _box_dist2, _dilate, _dilate_layer, _dilate_par, _gain, _rect_dist2,
-                      box_rewards, cell_bound, cell_bound_rect, dp_pass, gather, phi, phi_vec, slot_masks,
-                      slot_masks_and_rewards, union_mask)
+                      box_rewards, cell_bound, cell_bound_rect, dp_pass, gather, phi, phi_vec, point_value,
+                      refined_bound_rect, slot_masks, slot_masks_and_rewards, union_mask)
 from .projection import project as _project
 
 __all__ = ["BoundResult", "upper_bound", "dual_dp", "DualDPResult", "lagrangian_value", "plan_rate", "Polisher",

@@ -36,14 +36,18 @@ Polisher = Callable[[TrajectoryProblem, np.ndarray], Optional[np.ndarray]]
 #: the 20 preset bounds, ``benchmarks/bench_bound.py``: 2.6e8-3.4e8 between runs); converts a time budget into
 #: a deterministic ``work_limit``.
 WORK_PER_SECOND = 2.5e8
+#: work of the quick coarse pass whose DP maximiser the polisher starts from (when no plans are given): the
+#: tight box rewards make a coarse level enough to find the globally best region (about 0.1 s)
+PREPASS_WORK = 2.5e7
 
 TOLERANCE_STATEMENT = (
     "rigorous: weak duality (average-power constraint dualised at the reported multiplier) plus a box "
     "relaxation of the trajectory (exact per-slot reachable sets, horizontal moves allowed between boxes "
     "containing points within the speed limit, exact altitude moves, per-box rewards that upper-bound phi_nu "
-    "over the box by interval and second-order Taylor bounds, the smaller of the one-step box DP and the "
-    "k-step chain DP over residue classes of slots, pruning only below the Lagrangian value of a feasible "
-    "plan); the only "
+    "over the box by interval and second-order Taylor bounds, taken as the largest bound over a partition of "
+    "the box where those are loose, the smaller of the one-step box DP and the k-step chain DP over residue "
+    "classes of slots, pruning only below a floor that the bound includes: the Lagrangian value of a feasible "
+    "plan or, if larger, the value at 80 % of the tolerance above the best plan); the only "
     "approximation is floating point, covered by a 1e-12 relative slack per box. The bound is not an estimate: "
     "its distance to the best plan found (gap) is the certified optimality gap of that plan.")
 
@@ -203,8 +207,9 @@ def upper_bound(scenario: Scenario | str, mode: str | None = None, duration_s: f
     nu = rates[best][2] if multiplier is None else float(multiplier)
     if polish is not None and not plans:
         # quick coarse pass for a global plan, then polish it: a strong incumbent and multiplier
-        pre = dual_dp(problem, nu, incumbents, tolerance=max(tolerance, 0.03), time_limit_s=0.15 * time_limit_s,
-                      work_limit=None if work_limit is None else 0.15 * work_limit, chains=False)
+        pre = dual_dp(problem, nu, incumbents, tolerance=max(tolerance, 0.03),
+                      time_limit_s=min(0.15 * time_limit_s, PREPASS_WORK / WORK_PER_SECOND),
+                      work_limit=None if work_limit is None else min(0.15 * work_limit, PREPASS_WORK), chains=False)
         cand = _polished(problem, polish, pre.plan)
         if cand is not None:
             incumbents.append(cand)

@@ -21,7 +21,7 @@ from ..trajectory import LENGTH_UNIT_M, TrajectoryProblem
 from .chains import chain_bound
 from .geometry import (_offsets, _widths, _windows_from_bounds, altitude_box_base, altitude_intervals,
                        altitude_moves, altitude_windows, disc_bboxes, lens_bboxes)
-from .incumbents import Incumbents
+from .incumbents import Incumbents, lagrangian_value
 from .kernels import box_rewards, dp_pass, gather, slot_masks, slot_masks_and_rewards, union_mask
 from .projection import project
 
@@ -38,6 +38,15 @@ CHAIN_SELECT_CELLS = 3_000_000   # levels with at most this many window cells re
 CHAIN_COST = 1.0                 # predicted cost of the chain pass relative to the one-step DP (two passes)
 CHAIN_PRUNE = False              # prune with the chains' through values too (a second pass; prunes little)
 CHAIN_MIN_GAIN = 0.1             # below this share of the one-step gap the chains are dropped (see dual_dp)
+#: box rewards are tightened by splitting a box while its bound exceeds its best point value by more than
+#: REWARD_EPS bits, at most REWARD_DEPTH times (``kernels.refined_bound_rect``; depth 0: the plain bound)
+REWARD_EPS = 2e-3
+REWARD_DEPTH = 3
+#: splits on levels whose boxes inherit their parent's reward (every level after the first)
+REWARD_DEPTH_INHERITED = 1
+#: pruning target as a share of the tolerance: boxes through which no path reaches the Lagrangian value of a
+#: plan ``PRUNE_TARGET * tolerance`` above the best plan are dropped; the bound is then at least that value
+PRUNE_TARGET = 0.8
 
 
 @dataclass(frozen=True)
@@ -99,6 +108,7 @@ class Level:
     win: np.ndarray      # (N, 6) int64
     offs: np.ndarray     # (N + 1,) int64
     active: np.ndarray   # flat bool
+    inherited: np.ndarray | None = None   # flat: the parent box's reward (a bound over every child box too)
 
     @classmethod
     def first(cls, grid: Grid, base_cells: int) -> "Level":
@@ -129,8 +139,9 @@ class Level:
         z = grid.gz0 if grid.fixed else grid.gz0 + (iz0 + kk + 0.5) * self.hz
         return grid.gx0 + (ix0 + ii + 0.5) * self.h, grid.gy0 + (iy0 + jj + 0.5) * self.h, z
 
-    def crop(self, keep: np.ndarray) -> list[tuple[int, int, int, np.ndarray]]:
-        """Per slot the bounding sub-window of the ``keep`` cells: ``(ix0, iy0, iz0, mask (nz, ny, nx))``."""
+    def crop(self, keep: np.ndarray, values: np.ndarray | None = None) -> list[tuple]:
+        """Per slot the bounding sub-window of the ``keep`` cells: ``(ix0, iy0, iz0, mask (nz, ny, nx))``, and
+        the same sub-window of ``values`` (per-cell, e.g. the rewards) as a fifth entry when given."""
         subs = []
         for s in range(self.win.shape[0]):
             o0, o1 = int(self.offs[s]), int(self.offs[s + 1])
@@ -142,20 +153,29 @@ class Level:
             k_a, k_b = ks.min(), ks.max() + 1
             j_a, j_b = js.min(), js.max() + 1
             i_a, i_b = is_.min(), is_.max() + 1
-            subs.append((ix0 + i_a, iy0 + j_a, iz0 + k_a, m[k_a:k_b, j_a:j_b, i_a:i_b]))
+            sub = (ix0 + i_a, iy0 + j_a, iz0 + k_a, m[k_a:k_b, j_a:j_b, i_a:i_b])
+            if values is not None:
+                sub += (values[o0:o1].reshape(nz, ny, nx)[k_a:k_b, j_a:j_b, i_a:i_b],)
+            subs.append(sub)
         return subs
 
-    def refined(self, subs: list[tuple[int, int, int, np.ndarray]], fac_xy: int, fac_z: int,
-                fixed: bool) -> "Level":
-        """The next level: every kept box split ``fac_xy`` times horizontally, ``fac_z`` times in altitude."""
+    def refined(self, subs: list[tuple], fac_xy: int, fac_z: int, fixed: bool) -> "Level":
+        """The next level: every kept box split ``fac_xy`` times horizontally, ``fac_z`` times in altitude
+        (with :meth:`crop`'s values: each child inherits its parent's value, :attr:`inherited`)."""
         new_win = np.zeros_like(self.win)
-        masks = []
-        for s, (gx, gy, gz, sub) in enumerate(subs):
-            sub = np.repeat(np.repeat(np.repeat(sub, fac_z, axis=0), fac_xy, axis=1), fac_xy, axis=2)
+        masks, values = [], []
+
+        def split(a):
+            return np.repeat(np.repeat(np.repeat(a, fac_z, axis=0), fac_xy, axis=1), fac_xy, axis=2)
+
+        for s, (gx, gy, gz, sub, *vals) in enumerate(subs):
+            sub = split(sub)
             new_win[s] = [fac_xy * gx, fac_xy * gy, fac_z * gz, sub.shape[2], sub.shape[1], sub.shape[0]]
             masks.append(sub.ravel())
+            if vals:
+                values.append(split(vals[0]).ravel())
         return Level(self.h / fac_xy, self.hz / fac_z if not fixed else 0.0, new_win, _offsets(new_win),
-                     np.concatenate(masks))
+                     np.concatenate(masks), np.concatenate(values) if values else None)
 
 
 @dataclass
@@ -308,19 +328,21 @@ class DualDPResult:
     cell_height_m: float
     status: int = 0
     message: str = ""
+    prune_floor: float = -math.inf  # largest pruning threshold used (paths through pruned boxes are below it)
 
     @property
     def success(self) -> bool:
         return self.status == 0
 
     def bound(self, problem: TrajectoryProblem) -> float:
-        return max(self.dp_value, self.lagrangian_lower) / problem.num_slots + self.nu * problem.average_power_w
+        top = max(self.dp_value, self.lagrangian_lower, self.prune_floor)
+        return top / problem.num_slots + self.nu * problem.average_power_w
 
 
 def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] = (), *, tolerance: float = 0.01,
             time_limit_s: float = 30.0, base_cells: int = 24, max_levels: int = 12,
             max_cells: int | None = None, z_weight: float | None = None, verbose: bool = False,
-            work_limit: float | None = None, chains: bool = True) -> DualDPResult:
+            work_limit: float | None = None, chains: bool = True, prune_target: float | None = None) -> DualDPResult:
     """Coarse-to-fine dual DP at a fixed multiplier ``nu`` (scaled units).
 
     ``plans`` are feasible trajectories (scaled) used for pruning and as incumbents. Refinement stops
@@ -330,7 +352,8 @@ def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] =
     ``WORK_PER_SECOND``) the budget is deterministic -- the same input gives the same bound on any
     machine and under any load -- and ``time_limit_s`` is ignored. ``z_weight`` scales the altitude box
     ratio when choosing what to refine (None: :data:`Z_WEIGHT`). ``chains`` adds the chain relaxation
-    (:func:`~uav_secrecy.bounds.chains.chain_bound`) to every level.
+    (:func:`~uav_secrecy.bounds.chains.chain_bound`) to every level. ``prune_target`` (None:
+    :data:`PRUNE_TARGET`) times ``tolerance`` is the gap above the best plan below which boxes are pruned.
     """
     t0 = time.perf_counter()
     grid = Grid.build(problem, nu)
@@ -343,6 +366,8 @@ def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] =
     z_weight = Z_WEIGHT if z_weight is None else z_weight
     stats: list[LevelStats] = []
     dp_value = math.inf
+    floor = -math.inf   # largest pruning threshold used so far
+    target = (PRUNE_TARGET if prune_target is None else float(prune_target)) * tolerance
     path = None
     status, message = 1, f"level limit ({max_levels} levels) reached before any level"
     for lev in range(max_levels):
@@ -350,8 +375,10 @@ def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] =
         out = _solve_level(grid, level, chain, incumbents.lagrangian)
         dp_value = min(dp_value, out.value)   # every level is a valid bound; keep the best
         path = _maximiser_path(grid, level, out.through)
-        incumbents.consider(project(problem, path))
-        stats.append(_level_stats(grid, lev, level, out, incumbents, dp_value, chain, time.perf_counter() - tl))
+        if _worth_projecting(problem, path, incumbents):
+            incumbents.consider(project(problem, path))
+        stats.append(_level_stats(grid, lev, level, out, incumbents, dp_value, floor, chain,
+                                  time.perf_counter() - tl))
         if verbose:
             print(stats[-1].as_dict())
         gap = stats[-1].gap
@@ -361,7 +388,8 @@ def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] =
         status, message = 1, f"level limit ({max_levels} levels) reached at certified gap {gap:.2%}"
         if lev == max_levels - 1:
             break
-        nxt, limit = _refine(grid, level, out, incumbents, chain, budget, stats[-1], lev, z_weight)
+        floor = max(floor, _prune_threshold(grid, incumbents, target))
+        nxt, limit = _refine(grid, level, out, floor, chain, budget, stats[-1], lev, z_weight)
         if nxt is None:
             message = f"{limit} ran out at certified gap {gap:.2%} > tolerance {tolerance:.2%}"
             if verbose:
@@ -372,7 +400,7 @@ def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] =
                         plan=incumbents.plan, plan_rate=incumbents.rate, plan_power_w=incumbents.power_w,
                         plan_multiplier=incumbents.multiplier, levels=[s.as_dict() for s in stats],
                         cell_m=level.h * LENGTH_UNIT_M, cell_height_m=level.hz * LENGTH_UNIT_M,
-                        status=status, message=message)
+                        status=status, message=message, prune_floor=floor)
 
 
 @dataclass
@@ -399,6 +427,7 @@ def _rewards(grid: Grid, level: Level) -> np.ndarray:
     win, offs, active = level.win, level.offs, level.active
     total = level.total
     rew = np.empty(total)
+    depth = REWARD_DEPTH if level.inherited is None else REWARD_DEPTH_INHERITED
     bx0, by0, bz0 = (int(v) for v in win[:, :3].min(axis=0))
     bx1, by1, bz1 = (int(v) for v in (win[:, :3] + win[:, 3:]).max(axis=0))
     bnx, bny, bnz = bx1 - bx0, by1 - by0, bz1 - bz0
@@ -411,12 +440,13 @@ def _rewards(grid: Grid, level: Level) -> np.ndarray:
         u = union_mask(win, offs, active, bx0, by0, bz0, bnx, bny, bnz)
         vals = box_rewards(u, bx0, by0, bz0, bnx, bny, bnz, grid.gx0, grid.gy0, grid.gz0, level.h, level.hz,
                            grid.fixed, float(pr.z_max), grid.recv, grid.eav, grid.colluding, pr.alpha, pr.rho,
-                           grid.nu, grid.pmax)
+                           grid.nu, grid.pmax, REWARD_EPS, depth)
         gather(win, offs, active, vals, bx0, by0, bz0, bnx, bny, rew)
     else:  # masks and rewards in one pass
         slot_masks_and_rewards(win, offs, active, grid.gx0, grid.gy0, grid.gz0, level.h, level.hz, grid.fixed,
                                grid.start, grid.end, pr.max_step, grid.n_slots, grid.zlo, grid.zhi, grid.recv,
-                               grid.eav, grid.colluding, pr.alpha, pr.rho, grid.nu, grid.pmax, lens, rew)
+                               grid.eav, grid.colluding, pr.alpha, pr.rho, grid.nu, grid.pmax, lens, rew, REWARD_EPS,
+                               depth)
     return rew
 
 
@@ -426,6 +456,9 @@ def _solve_level(grid: Grid, level: Level, chain: ChainChoice, lagrangian: float
     win, offs, active = level.win, level.offs, level.active
     total = level.total
     rew = _rewards(grid, level)
+    if level.inherited is not None:
+        # a child box lies in its parent, in the same slot: the parent's reward bounds it too
+        np.minimum(rew, level.inherited, out=rew)
     W, du, dd = grid.moves(level.h, level.hz)
     t_rew = time.perf_counter() - tl
     tmp = np.empty(int((win[:, 3] * win[:, 4] * win[:, 5]).max()))
@@ -454,6 +487,15 @@ def _solve_level(grid: Grid, level: Level, chain: ChainChoice, lagrangian: float
     return _LevelDP(rew, through, W, du, dd, dp1_value, value, chained, chain_thr, t_rew, t_dp, t_chain)
 
 
+def _worth_projecting(problem: TrajectoryProblem, path: np.ndarray, inc: Incumbents) -> bool:
+    """Whether the DP maximiser (box centres, nearly feasible) has a Lagrangian value above the best plan's:
+    only then can its projection (a least-squares SOCP, CVXPY) be a better incumbent; this saves the solve,
+    and CVXPY's import, when a strong plan is already known."""
+    if inc.plan is None or not math.isfinite(inc.lagrangian):
+        return True
+    return lagrangian_value(problem, path, inc.nu) > inc.lagrangian + 1e-9 * (1.0 + abs(inc.lagrangian))
+
+
 def _maximiser_path(grid: Grid, level: Level, through: np.ndarray) -> np.ndarray:
     """``(N, 3)`` centres of the best box per slot (scaled)."""
     path = np.empty((grid.n_slots, 3))
@@ -464,11 +506,11 @@ def _maximiser_path(grid: Grid, level: Level, through: np.ndarray) -> np.ndarray
 
 
 def _level_stats(grid: Grid, lev: int, level: Level, out: _LevelDP, inc: Incumbents, dp_value: float,
-                 chain: ChainChoice, dt: float) -> LevelStats:
+                 floor: float, chain: ChainChoice, dt: float) -> LevelStats:
     pr = grid.problem
     n = grid.n_slots
     to_rate = grid.nu * pr.average_power_w
-    bound = max(dp_value, inc.lagrangian) / n + to_rate
+    bound = max(dp_value, inc.lagrangian, floor) / n + to_rate
     gap = (bound - inc.rate) / inc.rate if inc.rate > 0 else math.inf
     chained = out.chained
     return LevelStats(
@@ -496,16 +538,25 @@ def _refinement_options(grid: Grid, level: Level, z_weight: float) -> list[tuple
     return options
 
 
-def _refine(grid: Grid, level: Level, out: _LevelDP, inc: Incumbents, chain: ChainChoice, budget: Budget,
+def _prune_threshold(grid: Grid, inc: Incumbents, target: float) -> float:
+    """Path value below which boxes are pruned: the best plan's Lagrangian value, or the path value whose
+    bound is ``target`` above the best plan's rate if that is larger (the bound is then at least that)."""
+    n = grid.n_slots
+    at_target = n * ((1.0 + target) * inc.rate - grid.nu * grid.problem.average_power_w)
+    return max(inc.lagrangian, at_target) if inc.rate > 0 and target > 0 else inc.lagrangian
+
+
+def _refine(grid: Grid, level: Level, out: _LevelDP, floor: float, chain: ChainChoice, budget: Budget,
             rec: LevelStats, lev: int, z_weight: float) -> tuple[Level | None, str]:
-    """Prune the boxes no path through which beats the best Lagrangian value (exact), then the next level
-    if the budget allows one (``rec`` gets ``work`` and, when stopped, ``stopped``); else None and the limit."""
-    thr = inc.lagrangian - 1e-9 * (1.0 + abs(inc.lagrangian))
+    """Prune the boxes no path through which reaches ``floor`` (exact: every path through them is below it),
+    then the next level if the budget allows one (``rec`` gets ``work`` and, when stopped, ``stopped``); else
+    None and the limit."""
+    thr = floor - 1e-9 * (1.0 + abs(floor))
     surv = level.active & (out.through >= thr)
     if out.chain_thr is not None:
         surv &= out.chain_thr >= thr
     options = _refinement_options(grid, level, z_weight)
-    subs = level.crop(surv)
+    subs = level.crop(surv, out.rew)
     kept = sum(int(sb[3].size) for sb in subs)
     base_now = Budget.base_cost(level.total, len(out.W), out.du + out.dd)
     rec.work = float(budget.charge(level.total, len(out.W), out.du, out.dd, out.chained))

@@ -141,7 +141,8 @@ def cell_bound_rect(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu
             robust = True
     a_hi, a_lo, a_c, gax, gay, gaz, dminr2 = _summed_gains(cx, cy, cz, hx, hy, zlo2, zhi2, recv, alpha, rho, half)
     if J == 0:
-        return phi(a_hi, 0.0, nu, pmax) + (1e-12 if robust else 0.0)
+        v0 = phi(a_hi, 0.0, nu, pmax)
+        return v0 + 1e-12 * (1.0 + v0)
     if colluding:
         b_hi, b_lo, b_c, gbx, gby, gbz, dmine2 = _summed_gains(cx, cy, cz, hx, hy, zlo2, zhi2, eav, alpha, rho, half)
         mb = alpha + alpha * alpha
@@ -197,6 +198,143 @@ def cell_bound_rect(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu
     return v + 1e-12 * (1.0 + v)
 
 
+@njit(cache=True)
+def point_value(x, y, z, recv, eav, colluding, alpha, rho, nu, pmax):
+    """``phi_nu(a, b)`` at the point ``(x, y, z)``: the reward of a UAV there (a lower bound of a box's
+    maximum when the point is in the box). Uncertainty offsets are taken as in the interval bound."""
+    half = 0.5 * alpha
+    a = 0.0
+    for k in range(recv.shape[0]):
+        h2, _ = _effective(sq_distance(x - recv[k, 0], y - recv[k, 1], 0.0), 0.0, _node_offset(recv, k))
+        a += _gain(rho, h2 + z * z, half)
+    b = 0.0
+    for j in range(eav.shape[0]):
+        h2, _ = _effective(sq_distance(x - eav[j, 0], y - eav[j, 1], 0.0), 0.0, _node_offset(eav, j))
+        g = _gain(rho, h2 + z * z, half)
+        if colluding:
+            b += g
+        elif g > b:
+            b = g
+    return phi(a, b, nu, pmax)
+
+
+@njit(cache=True)
+def _ascent_value(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu, pmax):
+    """The best of :func:`point_value` at the box centre and at the box corner the gradient of
+    ``log a - log b`` at the centre points to (``b``: the sum, or the strongest eavesdropper there): a cheap
+    lower bound of the box maximum, close to it where the reward is nearly linear over the box."""
+    half = 0.5 * alpha
+    a = 0.0
+    ax = 0.0
+    ay = 0.0
+    az = 0.0
+    for k in range(recv.shape[0]):
+        ex = cx - recv[k, 0]
+        ey = cy - recv[k, 1]
+        sc = sq_distance(ex, ey, cz)
+        g = _gain(rho, sc, half)
+        a += g
+        t = -alpha * g / sc
+        ax += t * ex
+        ay += t * ey
+        az += t * cz
+    b = 0.0
+    bx = 0.0
+    by = 0.0
+    bz = 0.0
+    for j in range(eav.shape[0]):
+        ex = cx - eav[j, 0]
+        ey = cy - eav[j, 1]
+        sc = sq_distance(ex, ey, cz)
+        g = _gain(rho, sc, half)
+        t = -alpha * g / sc
+        if colluding:
+            b += g
+            bx += t * ex
+            by += t * ey
+            bz += t * cz
+        elif g > b:
+            b = g
+            bx = t * ex
+            by = t * ey
+            bz = t * cz
+    lx = ax / a - (bx / b if b > 0.0 else 0.0)
+    ly = ay / a - (by / b if b > 0.0 else 0.0)
+    lz = az / a - (bz / b if b > 0.0 else 0.0)
+    x = cx + (hx if lx > 0.0 else -hx)
+    y = cy + (hy if ly > 0.0 else -hy)
+    z = cz + (hz if lz > 0.0 else -hz)
+    v0 = point_value(cx, cy, cz, recv, eav, colluding, alpha, rho, nu, pmax)
+    v1 = point_value(x, y, z, recv, eav, colluding, alpha, rho, nu, pmax)
+    return v0 if v0 > v1 else v1
+
+
+@njit(cache=True)
+def refined_bound_rect(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu, pmax, eps, max_depth):
+    """Upper bound of phi_nu over a box, tightened by splitting it where :func:`cell_bound_rect` is loose.
+
+    Branch and bound on the box alone: a box whose bound exceeds the best point value found so far
+    (:func:`_ascent_value` of the boxes seen, a lower bound of the maximum) by more than ``eps`` (bits) is
+    split in two along every side of positive width, down to ``max_depth`` splits. The result is the largest
+    bound of the leaves, which partition the box: ``>=`` the maximum over the box (each leaf bound is),
+    ``<=`` the unsplit bound up to rounding, and within ``eps`` of the maximum where no leaf stopped at
+    ``max_depth``.
+    """
+    ub = cell_bound_rect(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu, pmax)
+    if max_depth <= 0:
+        return ub
+    lo = _ascent_value(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu, pmax)
+    if ub <= lo + eps:
+        return ub
+    cap = 8 * max_depth + 8
+    stack = np.empty((cap, 8))
+    stack[0, 0] = cx
+    stack[0, 1] = cy
+    stack[0, 2] = cz
+    stack[0, 3] = hx
+    stack[0, 4] = hy
+    stack[0, 5] = hz
+    stack[0, 6] = 0.0
+    stack[0, 7] = ub
+    top = 1
+    result = -np.inf
+    while top > 0:
+        top -= 1
+        b = stack[top, 7]
+        depth = int(stack[top, 6])
+        if b <= lo + eps or depth >= max_depth:
+            if b > result:
+                result = b
+            continue
+        bx, by, bz = stack[top, 0], stack[top, 1], stack[top, 2]
+        wx, wy, wz = stack[top, 3], stack[top, 4], stack[top, 5]
+        nxs = 2 if wx > 0.0 else 1
+        nys = 2 if wy > 0.0 else 1
+        nzs = 2 if wz > 0.0 else 1
+        qx = 0.5 * wx if nxs == 2 else wx
+        qy = 0.5 * wy if nys == 2 else wy
+        qz = 0.5 * wz if nzs == 2 else wz
+        for i in range(nxs):
+            for j in range(nys):
+                for k in range(nzs):
+                    x = bx + (i - 0.5) * wx if nxs == 2 else bx
+                    y = by + (j - 0.5) * wy if nys == 2 else by
+                    z = bz + (k - 0.5) * wz if nzs == 2 else bz
+                    v = _ascent_value(x, y, z, qx, qy, qz, recv, eav, colluding, alpha, rho, nu, pmax)
+                    if v > lo:
+                        lo = v
+                    stack[top, 0] = x
+                    stack[top, 1] = y
+                    stack[top, 2] = z
+                    stack[top, 3] = qx
+                    stack[top, 4] = qy
+                    stack[top, 5] = qz
+                    stack[top, 6] = depth + 1.0
+                    stack[top, 7] = cell_bound_rect(x, y, z, qx, qy, qz, recv, eav, colluding, alpha, rho, nu, pmax)
+                    top += 1
+    return result
+
+
 @njit(cache=True, inline="always")
 def _slot_radii(n, n_slots, vstep):
     """Horizontal reach of slot ``n`` from the start and to the end (``vstep`` = V_max * delta_t),
@@ -215,10 +353,10 @@ def _box_reachable(cx, cy, hx, start, end, r_s, r_e):
 
 @njit(cache=True, parallel=True)
 def slot_masks_and_rewards(win, offs, active, gx0, gy0, gz0, h, hz, fixed_z, start, end, vstep, n_slots,
-                           zlo_n, zhi_n, recv, eav, colluding, alpha, rho, nu, pmax, lens, rew):
+                           zlo_n, zhi_n, recv, eav, colluding, alpha, rho, nu, pmax, lens, rew, eps, depth):
     """Clear ``active`` where the cell cannot meet the exact per-slot reachable set; fill rewards, each over
     the box clipped to the slot's horizontal reachable bounding box ``lens[n] = (x0, x1, y0, y1)`` and to its
-    exact altitude interval ``[zlo_n[n], zhi_n[n]]``."""
+    exact altitude interval ``[zlo_n[n], zhi_n[n]]`` (tightened as in :func:`box_rewards`)."""
     hx = 0.5 * h
     for n in prange(n_slots):
         ix0, iy0, iz0, nx, ny, nz = win[n, 0], win[n, 1], win[n, 2], win[n, 3], win[n, 4], win[n, 5]
@@ -264,8 +402,9 @@ def slot_masks_and_rewards(win, offs, active, gx0, gy0, gz0, h, hz, fixed_z, sta
                         x0 = x1 = 0.5 * (x0 + x1)
                     if y1 < y0:
                         y0 = y1 = 0.5 * (y0 + y1)
-                    rew[idx] = cell_bound_rect(0.5 * (x0 + x1), 0.5 * (y0 + y1), cz, 0.5 * (x1 - x0), 0.5 * (y1 - y0),
-                                               hzc, recv, eav, colluding, alpha, rho, nu, pmax)
+                    rew[idx] = refined_bound_rect(0.5 * (x0 + x1), 0.5 * (y0 + y1), cz, 0.5 * (x1 - x0),
+                                                  0.5 * (y1 - y0), hzc, recv, eav, colluding, alpha, rho, nu, pmax,
+                                                  eps, depth)
 
 
 @njit(cache=True)
@@ -313,8 +452,9 @@ def union_mask(win, offs, active, bx0, by0, bz0, bnx, bny, bnz):
 
 @njit(cache=True, parallel=True)
 def box_rewards(u, bx0, by0, bz0, bnx, bny, bnz, gx0, gy0, gz0, h, hz, fixed_z, ztop, recv, eav, colluding,
-                alpha, rho, nu, pmax):
-    """Reward bound of every box of the union window (altitude clipped to ``[gz0, ztop]``)."""
+                alpha, rho, nu, pmax, eps, depth):
+    """Reward bound of every box of the union window (altitude clipped to ``[gz0, ztop]``), tightened by
+    :func:`refined_bound_rect` (``eps`` bits, ``depth`` splits; ``depth = 0``: :func:`cell_bound`)."""
     out = np.full(u.shape[0], NEG)
     hx = 0.5 * h
     for kj in prange(bnz * bny):
@@ -335,7 +475,8 @@ def box_rewards(u, bx0, by0, bz0, bnx, bny, bnz, gx0, gy0, gz0, h, hz, fixed_z, 
         for i in range(bnx):
             if u[base + i]:
                 cx = gx0 + (bx0 + i + 0.5) * h
-                out[base + i] = cell_bound(cx, cy, cz, hx, hzz, recv, eav, colluding, alpha, rho, nu, pmax)
+                out[base + i] = refined_bound_rect(cx, cy, cz, hx, hx, hzz, recv, eav, colluding, alpha, rho, nu, pmax,
+                                                   eps, depth)
     return out
 
 
