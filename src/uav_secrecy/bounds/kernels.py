@@ -277,8 +277,8 @@ def refined_bound_rect(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho,
     (:func:`_ascent_value` of the boxes seen, a lower bound of the maximum) by more than ``eps`` (bits) is
     split in two along every side of positive width, down to ``max_depth`` splits. The result is the largest
     bound of the leaves, which partition the box: ``>=`` the maximum over the box (each leaf bound is),
-    ``<=`` the unsplit bound up to rounding, and within ``eps`` of the maximum where no leaf stopped at
-    ``max_depth``.
+    and within ``eps`` of the maximum where no leaf stopped at ``max_depth``; the smaller of that and the
+    unsplit bound is returned (both are bounds over the box).
     """
     ub = cell_bound_rect(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu, pmax)
     if max_depth <= 0:
@@ -332,7 +332,8 @@ def refined_bound_rect(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho,
                     stack[top, 6] = depth + 1.0
                     stack[top, 7] = cell_bound_rect(x, y, z, qx, qy, qz, recv, eav, colluding, alpha, rho, nu, pmax)
                     top += 1
-    return result
+    # a leaf's second-order bound, taken about its own centre, can exceed the whole box's: both are bounds
+    return result if result < ub else ub
 
 
 @njit(cache=True, inline="always")
