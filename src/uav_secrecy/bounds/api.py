@@ -187,9 +187,9 @@ def upper_bound(scenario: Scenario | str, mode: str | None = None, duration_s: f
     plans : feasible trajectories ``(N, 3)`` in m (e.g. solver results) used as incumbents and to
         choose the multiplier; the bound never depends on them for validity.
     polish : None (or False) for no polishing, or a :data:`Polisher` ``polish(problem, trajectory)``: used
-        when no ``plans`` are given, after a quick coarse DP pass (15 % of the budget), on that pass's plan
-        to get a strong incumbent (more pruning) and its multiplier. The AO polisher is
-        :func:`uav_secrecy.mobile.ao_polisher`.
+        when no ``plans`` are given, after a quick coarse DP pass (:data:`PREPASS_WORK`, at most 15 % of the
+        budget), on that pass's plan to get a strong incumbent (more pruning) and its multiplier. The AO
+        polisher is :func:`uav_secrecy.mobile.ao_polisher`.
     multiplier : fixed ``nu`` (1/W); default: the power multiplier of the best incumbent.
 
     Output
