@@ -2,7 +2,7 @@
 
 The functions are *defined* once, in :mod:`uav_secrecy.gains` (as plain Python, so that NumPy-only users
 such as the quasi-stationary solver never load numba); this module compiles those same functions with
-``njit(inline="always")`` for ``trajectory.fast_kernels``, ``trajectory.fast_ipm`` and ``bounds.kernels``,
+``njit(inline="always")`` for ``trajectory.fast_kernels``, ``trajectory.fast_ipm`` and ``bounds.rewards``,
 which inline them into their loops.
 
 Example

@@ -2,7 +2,7 @@
 
 :func:`slot_power` is the one implementation of eq. (28); :mod:`uav_secrecy.power` calls the array kernels
 below (through :mod:`uav_secrecy.aot`, which serves their ahead-of-time compiled copies when they are built,
-so that a solve does not start numba), and the certificate's reward ``uav_secrecy.bounds.kernels.phi``
+so that a solve does not start numba), and the certificate's reward ``uav_secrecy.bounds.rewards.phi``
 inlines :func:`slot_power`.
 """
 

@@ -21,8 +21,10 @@ the two values is the level's bound. See ``docs/bounds.md``.
 
 Modules (each one concern; imports only point down, to ``power``, ``trajectory``, ``initial``, ``scenario``):
 
-* :mod:`.kernels` -- compiled (numba) kernels: ``phi`` (eq. (28) via :func:`uav_secrecy.power_kernels.slot_power`),
-  the per-box reward bounds, slot masks, union/gather of box rewards, the dilation and the DP pass;
+* :mod:`.rewards` -- compiled (numba) per-box rewards: ``phi`` (eq. (28) via
+  :func:`uav_secrecy.power_kernels.slot_power`), the interval / second-order box bounds and their branch and bound;
+* :mod:`.kernels` -- compiled (numba) level kernels: slot masks, union/gather of box rewards, the dilation and
+  the DP pass;
 * :mod:`.geometry` -- reachable sets (altitude intervals, horizontal bounding boxes), the box move rule, the
   altitude grid and the slot windows;
 * :mod:`.chains` -- the chain relaxation; :mod:`.projection` -- box path -> feasible plan (CVXPY, lazy);
@@ -49,10 +51,11 @@ from .dp import (CHAIN_CANDIDATES, CHAIN_COST, CHAIN_MIN_GAIN, CHAIN_PRUNE, CHAI
 from .geometry import (_offsets, _widths, _windows_from_bounds, altitude_box_base, altitude_intervals, altitude_moves,
                        altitude_windows, disc_bboxes, lens_bboxes)
 from .incumbents import Incumbents, lagrangian_value, plan_rate
-from .kernels import (LN2, NEG, PAR_CELLS, _box_dist2, _dilate, _dilate_layer, _dilate_par, _gain, _rect_dist2,
-                      box_rewards, cell_bound, cell_bound_rect, dp_pass, gather, phi, phi_vec, point_value,
-                      refined_bound_rect, slot_masks, slot_masks_and_rewards, union_mask)
+from .kernels import (NEG, PAR_CELLS, _box_dist2, _dilate, _dilate_layer, _dilate_par, box_rewards, dp_pass, gather,
+                      slot_masks, slot_masks_and_rewards, union_mask)
 from .projection import project as _project
+from .rewards import (LN2, _gain, _rect_dist2, cell_bound, cell_bound_rect, phi, phi_vec, point_value,
+                      refined_bound_rect)
 
 __all__ = ["BoundResult", "upper_bound", "dual_dp", "DualDPResult", "lagrangian_value", "plan_rate", "Polisher",
            "relative_gap", "WORK_PER_SECOND", "TOLERANCE_STATEMENT"]

@@ -12,7 +12,7 @@ import numpy as np
 
 from ..power import optimal_power
 from ..trajectory import TrajectoryProblem
-from .kernels import phi_vec
+from .rewards import phi_vec
 
 __all__ = ["Incumbents", "lagrangian_value", "plan_rate"]
 

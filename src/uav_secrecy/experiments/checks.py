@@ -294,14 +294,22 @@ def _chord_deviation(pts: np.ndarray) -> tuple[float, float]:
 
 def _trajectory_checks(scenario: Scenario, trajectories: dict[str, dict[float, dict[str, Any]]],
                        static_ref: dict[str, dict[str, Any] | None]) -> list[Check]:
-    t = THRESHOLDS
+    """Claims 5.1-8.1 (Figs. 5-8) from the plans of both modes at every duration."""
     v = scenario.mission.max_speed_mps
     eves, grs = scenario.nodes.eavesdroppers, scenario.nodes.receivers
     paths = {m: {T: _path(r, v) for T, r in trajectories[m].items()} for m in MODES}
     durations = sorted(trajectories[MODES[0]])
-    t_long, short = durations[-1], durations[:-1]
-    checks = []
+    return (_hover_checks(paths, durations, static_ref) + _final_leg_checks(paths, durations, v, eves)
+            + _short_mission_checks(paths, durations, v) + _altitude_power_checks(paths, durations, eves, grs)
+            + _short_altitude_checks(paths, durations, v) + _silence_checks(paths, durations, eves))
 
+
+def _hover_checks(paths: dict[str, dict[float, Any]], durations: list[float],
+                  static_ref: dict[str, dict[str, Any] | None]) -> list[Check]:
+    """Claim 5.1: a long hover at the longest duration."""
+    t = THRESHOLDS
+    checks = []
+    t_long = durations[-1]
     ok, parts = True, []
     for m in MODES:
         p = paths[m][t_long]
@@ -318,6 +326,14 @@ def _trajectory_checks(scenario: Scenario, trajectories: dict[str, dict[float, d
         "longest duration",
         f"T = {t_long:g} s: longest stay at one point (consecutive slots with horizontal speed < "
         f"{t['hover_speed']:g} V); PASS if >= {t['hover_min_s']:g} s in both modes", "; ".join(parts), ok))
+    return checks
+
+def _final_leg_checks(paths: dict[str, dict[float, Any]], durations: list[float],
+                      v: float, eves: np.ndarray) -> list[Check]:
+    """Claims 5.2 and 6.1: the leg from the hover to the final location (straight vs arc)."""
+    t = THRESHOLDS
+    checks = []
+    t_long = durations[-1]
 
     def final_leg(m: str):
         p = paths[m][t_long]
@@ -360,7 +376,14 @@ def _trajectory_checks(scenario: Scenario, trajectories: dict[str, dict[float, d
             f"deviation {dev:.1f} m over {length:.0f} m ({_pct(dev / length)}; non-colluding {_pct(nc_rel)}); "
             f"closest approach to an eavesdropper {d_path:.1f} m (straight line: {d_chord:.1f} m)",
             dev / length >= t["arc"] and dev / length > nc_rel and d_path > d_chord + 1e-6))
+    return checks
 
+def _short_mission_checks(paths: dict[str, dict[float, Any]], durations: list[float],
+                          v: float) -> list[Check]:
+    """Claim 5.3: short missions fly at full speed towards the hover point without reaching it."""
+    t = THRESHOLDS
+    checks = []
+    t_long, short = durations[-1], durations[:-1]
     ok, parts = True, []
     for m in MODES:
         ref = paths[m][t_long].hover_point
@@ -379,7 +402,13 @@ def _trajectory_checks(scenario: Scenario, trajectories: dict[str, dict[float, d
         f"T = {', '.join(f'{T:g}' for T in short)} s: mean horizontal speed >= {t['max_speed']:g} V, no hover, "
         f"closest approach to the T = {t_long:g} s hover point > {t['reach_m']:g} m and not farther for larger T",
         "; ".join(parts), ok))
+    return checks
 
+def _altitude_power_checks(paths: dict[str, dict[float, Any]], durations: list[float],
+                           eves: np.ndarray, grs: np.ndarray) -> list[Check]:
+    """Claims 7.1 and 7.2: higher and quieter near the eavesdroppers."""
+    t = THRESHOLDS
+    checks = []
     ok_z, ok_p, parts_z, parts_p = True, True, [], []
     for m in MODES:
         for T in durations:
@@ -405,7 +434,13 @@ def _trajectory_checks(scenario: Scenario, trajectories: dict[str, dict[float, d
         "7.2", "Figs. 7-8", "when UAV is closer to the eavesdroppers than the GRs, it ... decreases the transmit power",
         "mean power over the slots nearer to a GR vs over the slots nearer to an eavesdropper; PASS if the latter "
         "is lower for every T in both modes", "; ".join(parts_p), ok_p))
+    return checks
 
+def _short_altitude_checks(paths: dict[str, dict[float, Any]], durations: list[float],
+                           v: float) -> list[Check]:
+    """Claim 7.3: the shortest mission still adjusts its altitude."""
+    t = THRESHOLDS
+    checks = []
     t_short = durations[0]
     ok, parts = True, []
     for m in MODES:
@@ -419,7 +454,13 @@ def _trajectory_checks(scenario: Scenario, trajectories: dict[str, dict[float, d
         "UAV to adjust its horizontal trajectory, but it still can adjust its altitude",
         f"T = {t_short:g} s: mean horizontal speed >= {t['max_speed']:g} V and altitude range >= "
         f"{t['altitude_range_m']:g} m in both modes", "; ".join(parts), ok))
+    return checks
 
+def _silence_checks(paths: dict[str, dict[float, Any]], durations: list[float],
+                    eves: np.ndarray) -> list[Check]:
+    """Claims 7.4 and 8.1: positive power (non-colluding), silent slots near the eavesdroppers (colluding)."""
+    t = THRESHOLDS
+    checks = []
     pmin = {T: float(paths["non-colluding"][T].power.min()) for T in durations}
     checks.append(Check(
         "7.4", "Fig. 7", "under non-colluding eavesdroppers, the UAV always has positive transmit power (thus positive "
@@ -447,7 +488,6 @@ def _trajectory_checks(scenario: Scenario, trajectories: dict[str, dict[float, d
         "PASS if every T has silent slots and they are nearer to the eavesdroppers than the other slots",
         "; ".join(parts), ok))
     return checks
-
 
 # --------------------------------------------------------------------------- #
 # Figs. 9-10: average secrecy rate vs T

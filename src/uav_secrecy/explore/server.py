@@ -133,77 +133,76 @@ async def _no_icon(request: HttpRequest) -> Response:
     return Response(status_code=204)
 
 
-def create_app(scenario: Scenario, *, bound_seconds: float = service.BOUND_SECONDS,
-               bound_process: bool = True) -> Starlette:
-    """The explorer application for ``scenario`` (the page's starting point).
+class _Explorer:
+    """State and request handlers of one explorer application (see :func:`create_app`)."""
 
-    ``bound_seconds``: deterministic budget of each certificate; ``bound_process=False`` computes it in a
-    thread instead of the cancellable worker process (tests)."""
-    initial = service.initial_state(scenario)
-    edits = _Edits()
-    solve_pool = ThreadPoolExecutor(1, thread_name_prefix="explore-solve")
-    heat_pool = ThreadPoolExecutor(1, thread_name_prefix="explore-heat")
-    misc_pool = ThreadPoolExecutor(1, thread_name_prefix="explore-misc")  # downloads; matplotlib is not thread-safe
-    state: dict[str, Any] = {"runner": None, "bound_client": None}
+    def __init__(self, scenario: Scenario, bound_seconds: float, bound_process: bool) -> None:
+        self.initial = service.initial_state(scenario)
+        self.bound_seconds = bound_seconds
+        self.bound_process = bound_process
+        self.edits = _Edits()
+        self.solve_pool = ThreadPoolExecutor(1, thread_name_prefix="explore-solve")
+        self.heat_pool = ThreadPoolExecutor(1, thread_name_prefix="explore-heat")
+        # downloads; matplotlib is not thread-safe
+        self.misc_pool = ThreadPoolExecutor(1, thread_name_prefix="explore-misc")
+        self.runner: Any = None
+        self.bound_client: Any = None
 
+    @staticmethod
     async def _in(pool: ThreadPoolExecutor, fn: Callable, *args):
         return await asyncio.get_running_loop().run_in_executor(pool, fn, *args)
 
-    def _unless_stale(fn: Callable, req: service.Request) -> Callable[[], dict]:
+    def _unless_stale(self, fn: Callable, req: service.Request) -> Callable[[], dict]:
         def job() -> dict:
-            if edits.is_stale(req.client, req.edit):  # a newer edit arrived while this one queued
+            if self.edits.is_stale(req.client, req.edit):  # a newer edit arrived while this one queued
                 return {"edit": req.edit, "status": "stale"}
             return fn(req)
         return job
 
+    @staticmethod
     async def _parse(request: HttpRequest) -> service.Request:
         return service.parse_request(await _read_body(request))
 
     # -- pages -------------------------------------------------------------- #
-    async def index(request: HttpRequest) -> Response:
+    async def index(self, request: HttpRequest) -> Response:
         html = resources.files("uav_secrecy.explore").joinpath("static/index.html").read_text(encoding="utf-8")
         return Response(html, media_type="text/html; charset=utf-8", headers={"Cache-Control": "no-store"})
 
-    async def api_initial(request: HttpRequest) -> Response:
-        return JSONResponse(initial)
+    async def api_initial(self, request: HttpRequest) -> Response:
+        return JSONResponse(self.initial)
 
     # -- live API ----------------------------------------------------------- #
-    async def api_solve(request: HttpRequest) -> Response:
-        req = await _parse(request)
-        if not edits.see(req.client, req.edit):
+    async def api_solve(self, request: HttpRequest) -> Response:
+        req = await self._parse(request)
+        if not self.edits.see(req.client, req.edit):
             return JSONResponse({"edit": req.edit, "status": "stale"})
-        runner = state["runner"]
-        if runner is not None:
-            runner.touch()
-            if state["bound_client"] == req.client:
-                runner.cancel()  # the running certificate is for an older edit of this page
-        return JSONResponse(await _in(solve_pool, _unless_stale(service.solve_payload, req)))
+        if self.runner is not None:
+            self.runner.touch()
+            if self.bound_client == req.client:
+                self.runner.cancel()  # the running certificate is for an older edit of this page
+        return JSONResponse(await self._in(self.solve_pool, self._unless_stale(service.solve_payload, req)))
 
-    async def api_heatmap(request: HttpRequest) -> Response:
-        req = await _parse(request)
-        if not edits.see(req.client, req.edit):
-            return JSONResponse({"edit": req.edit, "status": "stale"})
-        return JSONResponse(await _in(heat_pool, _unless_stale(service.heatmap_payload, req)))
+    def _on_heat_pool(self, payload: Callable) -> Callable:
+        """Handler that computes ``payload(req)`` on the heat-map pool, unless the edit is stale."""
+        async def handler(request: HttpRequest) -> Response:
+            req = await self._parse(request)
+            if not self.edits.see(req.client, req.edit):
+                return JSONResponse({"edit": req.edit, "status": "stale"})
+            return JSONResponse(await self._in(self.heat_pool, self._unless_stale(payload, req)))
+        return handler
 
-    async def api_static(request: HttpRequest) -> Response:
-        req = await _parse(request)
-        if not edits.see(req.client, req.edit):
-            return JSONResponse({"edit": req.edit, "status": "stale"})
-        return JSONResponse(await _in(heat_pool, _unless_stale(service.static_payload, req)))
-
-    async def api_bound(request: HttpRequest) -> Response:
-        req = await _parse(request)
-        if not edits.see(req.client, req.edit):
+    async def api_bound(self, request: HttpRequest) -> Response:
+        req = await self._parse(request)
+        if not self.edits.see(req.client, req.edit):
             return JSONResponse({"edit": req.edit, "status": "stale"})
         job = {"scenario_dict": req.scenario.to_dict(), "name": req.scenario.name, "scheme": req.scheme,
-               "edit": req.edit, "seconds": bound_seconds}
-        runner = state["runner"]
-        if runner is None:
-            result = await _in(misc_pool, lambda: service.bound_payload(**job))
+               "edit": req.edit, "seconds": self.bound_seconds}
+        if self.runner is None:
+            result = await self._in(self.misc_pool, lambda: service.bound_payload(**job))
         else:
-            state["bound_client"] = req.client
-            result = await asyncio.get_running_loop().run_in_executor(None, runner.run, job)
-        if result is None or edits.is_stale(req.client, req.edit):
+            self.bound_client = req.client
+            result = await asyncio.get_running_loop().run_in_executor(None, self.runner.run, job)
+        if result is None or self.edits.is_stale(req.client, req.edit):
             return JSONResponse({"edit": req.edit, "status": "stale"})
         if result.get("status") == "error":
             return _error(400, result["error"])
@@ -212,62 +211,74 @@ def create_app(scenario: Scenario, *, bound_seconds: float = service.BOUND_SECON
         return JSONResponse(result)
 
     # -- downloads ---------------------------------------------------------- #
+    @staticmethod
     def _attachment(filename: str) -> dict[str, str]:
         return {"Content-Disposition": f'attachment; filename="{filename}"', "Cache-Control": "no-store"}
 
-    async def dl_toml(request: HttpRequest) -> Response:
-        req = await _parse(request)
+    async def dl_toml(self, request: HttpRequest) -> Response:
+        req = await self._parse(request)
         return Response(req.scenario.to_toml(), media_type="application/toml; charset=utf-8",
-                        headers=_attachment(f"{req.scenario.name}.toml"))
+                        headers=self._attachment(f"{req.scenario.name}.toml"))
 
-    async def dl_plan(request: HttpRequest) -> Response:
-        req = await _parse(request)
-        text = await _in(misc_pool, service.plan_json, req)
+    async def dl_plan(self, request: HttpRequest) -> Response:
+        req = await self._parse(request)
+        text = await self._in(self.misc_pool, service.plan_json, req)
         return Response(text, media_type="application/json",
-                        headers=_attachment(f"{req.scenario.name}-{req.scheme}-plan.json"))
+                        headers=self._attachment(f"{req.scenario.name}-{req.scheme}-plan.json"))
 
-    async def dl_figure(request: HttpRequest) -> Response:
-        req = await _parse(request)
-        png = await _in(misc_pool, service.figure_png, req)
+    async def dl_figure(self, request: HttpRequest) -> Response:
+        req = await self._parse(request)
+        png = await self._in(self.misc_pool, service.figure_png, req)
         return Response(png, media_type="image/png",
-                        headers=_attachment(f"{req.scenario.name}-{req.scheme}-{req.which}.png"))
+                        headers=self._attachment(f"{req.scenario.name}-{req.scheme}-{req.which}.png"))
 
-    def _warm_up() -> None:
+    # -- life cycle --------------------------------------------------------- #
+    def _warm_up(self) -> None:
         """Load the compiled kernels (nominal and robust) before the first edit needs them."""
         for overrides in ({}, {"nodes.eavesdropper_uncertainty_m": 1.0}):
             try:
                 service.solve_payload(service.parse_request(
-                    {"scenario": initial["scenario"], "name": initial["name"], "overrides": overrides}))
+                    {"scenario": self.initial["scenario"], "name": self.initial["name"], "overrides": overrides}))
             except ScenarioError:
                 pass
 
     @asynccontextmanager
-    async def lifespan(app: Starlette):
-        if bound_process:
+    async def lifespan(self, app: Starlette):
+        if self.bound_process:
             from .bound_worker import BoundRunner
 
-            state["runner"] = BoundRunner()
-        solve_pool.submit(_warm_up)  # numba caches load on the first solve
+            self.runner = BoundRunner()
+        self.solve_pool.submit(self._warm_up)  # numba caches load on the first solve
         try:
             yield
         finally:
-            if state["runner"] is not None:
-                state["runner"].close()
-            for pool in (solve_pool, heat_pool, misc_pool):
+            if self.runner is not None:
+                self.runner.close()
+            for pool in (self.solve_pool, self.heat_pool, self.misc_pool):
                 pool.shutdown(wait=False, cancel_futures=True)
 
-    static_dir = resources.files("uav_secrecy.explore").joinpath("static")
-    routes = [
-        Route("/", _guard(index), methods=["GET"]),
-        Route("/api/initial", _guard(api_initial), methods=["GET"]),
-        Route("/favicon.ico", _no_icon, methods=["GET"]),
-        Route("/api/solve", _guard(api_solve), methods=["POST"]),
-        Route("/api/heatmap", _guard(api_heatmap), methods=["POST"]),
-        Route("/api/static", _guard(api_static), methods=["POST"]),
-        Route("/api/bound", _guard(api_bound), methods=["POST"]),
-        Route("/api/scenario.toml", _guard(dl_toml), methods=["GET", "POST"]),
-        Route("/api/plan.json", _guard(dl_plan), methods=["GET", "POST"]),
-        Route("/api/figure.png", _guard(dl_figure), methods=["GET", "POST"]),
-        Mount("/static", app=StaticFiles(directory=str(static_dir)), name="static"),
-    ]
-    return Starlette(routes=routes, lifespan=lifespan)
+    def routes(self) -> list:
+        static_dir = resources.files("uav_secrecy.explore").joinpath("static")
+        return [
+            Route("/", _guard(self.index), methods=["GET"]),
+            Route("/api/initial", _guard(self.api_initial), methods=["GET"]),
+            Route("/favicon.ico", _no_icon, methods=["GET"]),
+            Route("/api/solve", _guard(self.api_solve), methods=["POST"]),
+            Route("/api/heatmap", _guard(self._on_heat_pool(service.heatmap_payload)), methods=["POST"]),
+            Route("/api/static", _guard(self._on_heat_pool(service.static_payload)), methods=["POST"]),
+            Route("/api/bound", _guard(self.api_bound), methods=["POST"]),
+            Route("/api/scenario.toml", _guard(self.dl_toml), methods=["GET", "POST"]),
+            Route("/api/plan.json", _guard(self.dl_plan), methods=["GET", "POST"]),
+            Route("/api/figure.png", _guard(self.dl_figure), methods=["GET", "POST"]),
+            Mount("/static", app=StaticFiles(directory=str(static_dir)), name="static"),
+        ]
+
+
+def create_app(scenario: Scenario, *, bound_seconds: float = service.BOUND_SECONDS,
+               bound_process: bool = True) -> Starlette:
+    """The explorer application for ``scenario`` (the page's starting point).
+
+    ``bound_seconds``: deterministic budget of each certificate; ``bound_process=False`` computes it in a
+    thread instead of the cancellable worker process (tests)."""
+    explorer = _Explorer(scenario, bound_seconds, bound_process)
+    return Starlette(routes=explorer.routes(), lifespan=explorer.lifespan)

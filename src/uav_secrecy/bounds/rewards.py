@@ -1,0 +1,324 @@
+"""Per-box reward bounds of the certificate (numba): ``phi`` (the per-slot Lagrangian reward) and its upper
+bounds over a box (the interval and second-order bounds of ``cell_bound_rect``, tightened by branch and bound
+in ``refined_bound_rect``), with the point values that decide the splits. :mod:`uav_secrecy.bounds.kernels`
+applies them to every box of a level; ``docs/bounds.md`` has the soundness argument.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ..gains_jit import gain_from_sq as _gain
+from ..gains_jit import rect_sq_distance_range as _rect_dist2
+from ..gains_jit import sq_distance
+from ..power_kernels import slot_power
+
+LN2 = math.log(2.0)
+
+
+@njit(cache=True, fastmath=False)
+def phi(a, b, nu, pmax):
+    """``max_{0<=p<=pmax} log2(1+ap) - log2(1+bp) - nu p`` with ``[.]^+``: the per-slot Lagrangian reward.
+
+    The maximiser is eq. (28) (:func:`uav_secrecy.power_kernels.slot_power`, ``P_peak`` when ``nu <= 0``); the value
+    is clipped at zero (a slot may always transmit nothing)."""
+    p = slot_power(a, b, nu, pmax)
+    if p <= 0.0:
+        return 0.0
+    v = (math.log1p(a * p) - math.log1p(b * p)) / LN2 - nu * p
+    return v if v > 0.0 else 0.0
+
+
+@njit(cache=True)
+def phi_vec(a, b, nu, pmax):
+    out = np.empty(a.shape[0])
+    for i in range(a.shape[0]):
+        out[i] = phi(a[i], b[i], nu, pmax)
+    return out
+
+
+@njit(cache=True)
+def cell_bound(cx, cy, cz, hx, hz, recv, eav, colluding, alpha, rho, nu, pmax):
+    """Rigorous upper bound of phi_nu(a(x), b(x)) over the box centre (cx,cy,cz), half-widths (hx,hx,hz).
+
+    min of (B1) the interval bound phi(a_hi, b_lo) and (B2) the log-ratio bound
+    l_hi + [phi(a_lo, b_hi) - log2(a_lo/b_hi)] with l_hi from a second-order Taylor bound of
+    log2 a - log2 b~ over the box (b~ = g_j* for non-colluding, the sum for colluding).
+    """
+    return cell_bound_rect(cx, cy, cz, hx, hx, hz, recv, eav, colluding, alpha, rho, nu, pmax)
+
+
+@njit(cache=True, inline="always")
+def _node_offset(nodes, i):
+    """Worst-case distance offset of node ``i`` (rows ``(x, y[, offset])``; 0 without the third column)."""
+    return nodes[i, 2] if nodes.shape[1] > 2 else 0.0
+
+
+@njit(cache=True, inline="always")
+def _effective(n2, f2, off):
+    """Nearest / farthest squared horizontal distance of a box to a node moved by its uncertainty offset."""
+    if off == 0.0:
+        return n2, f2
+    hn = math.sqrt(n2) + off
+    hf = math.sqrt(f2) + off
+    hn = hn if hn > 0.0 else 0.0
+    hf = hf if hf > 0.0 else 0.0
+    return hn * hn, hf * hf
+
+
+@njit(cache=True, inline="always")
+def _summed_gains(cx, cy, cz, hx, hy, zlo2, zhi2, nodes, alpha, rho, half):
+    """Sums over ``nodes`` for a box: the largest and smallest gain on it (nearest / farthest effective
+    distance), the gain at the centre ``(cx, cy, cz)`` and its gradient, and the smallest squared distance.
+
+    Output: ``(g_hi, g_lo, g_c, dg_dx, dg_dy, dg_dz, d2_min)``; grad g = -alpha g (x - w) / s.
+    """
+    g_hi = 0.0
+    g_lo = 0.0
+    g_c = 0.0
+    gx = 0.0
+    gy = 0.0
+    gz = 0.0
+    d2_min = np.inf
+    for k in range(nodes.shape[0]):
+        n2, f2 = _rect_dist2(cx, cy, hx, hy, nodes[k, 0], nodes[k, 1])
+        n2, f2 = _effective(n2, f2, _node_offset(nodes, k))
+        sn = n2 + zlo2
+        sf = f2 + zhi2
+        g_hi += _gain(rho, sn, half)
+        g_lo += _gain(rho, sf, half)
+        if sn < d2_min:
+            d2_min = sn
+        ex = cx - nodes[k, 0]
+        ey = cy - nodes[k, 1]
+        sc = sq_distance(ex, ey, cz)
+        g = _gain(rho, sc, half)
+        g_c += g
+        t = -alpha * g / sc
+        gx += t * ex
+        gy += t * ey
+        gz += t * cz
+    return g_hi, g_lo, g_c, gx, gy, gz, d2_min
+
+
+@njit(cache=True)
+def cell_bound_rect(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu, pmax):
+    """:func:`cell_bound` for a box of half-widths (hx, hy, hz).
+
+    Node rows may carry a third column, the worst-case distance offset over the node's uncertainty disk
+    (:func:`uav_secrecy.gains.sq_distance_offset`): the interval bound (B1) then uses the effective
+    nearest / farthest distances, which is sound because the worst-case gains are monotone in them; the
+    second-order bound (B2) assumes the Euclidean distance and is not used (robust problems get B1 alone).
+    """
+    half = 0.5 * alpha
+    zlo = cz - hz
+    zhi = cz + hz
+    zlo2 = zlo * zlo
+    zhi2 = zhi * zhi
+    K = recv.shape[0]
+    J = eav.shape[0]
+    robust = False
+    for k in range(K):
+        if _node_offset(recv, k) != 0.0:
+            robust = True
+    for j in range(J):
+        if _node_offset(eav, j) != 0.0:
+            robust = True
+    a_hi, a_lo, a_c, gax, gay, gaz, dminr2 = _summed_gains(cx, cy, cz, hx, hy, zlo2, zhi2, recv, alpha, rho, half)
+    if J == 0:
+        v0 = phi(a_hi, 0.0, nu, pmax)
+        return v0 + 1e-12 * (1.0 + v0)
+    if colluding:
+        b_hi, b_lo, b_c, gbx, gby, gbz, dmine2 = _summed_gains(cx, cy, cz, hx, hy, zlo2, zhi2, eav, alpha, rho, half)
+        mb = alpha + alpha * alpha
+    else:
+        b_lo = 0.0
+        b_hi = 0.0
+        jstar = 0
+        best = -1.0
+        for j in range(J):
+            n2, f2 = _rect_dist2(cx, cy, hx, hy, eav[j, 0], eav[j, 1])
+            n2, f2 = _effective(n2, f2, _node_offset(eav, j))
+            sn = n2 + zlo2
+            sf = f2 + zhi2
+            gh = _gain(rho, sn, half)
+            gl = _gain(rho, sf, half)
+            if gh > b_hi:
+                b_hi = gh
+            if gl > b_lo:
+                b_lo = gl
+            ex = cx - eav[j, 0]
+            ey = cy - eav[j, 1]
+            sc = sq_distance(ex, ey, cz)
+            g = _gain(rho, sc, half)
+            if g > best:
+                best = g
+                jstar = j
+        ex = cx - eav[jstar, 0]
+        ey = cy - eav[jstar, 1]
+        sc = sq_distance(ex, ey, cz)
+        b_c = _gain(rho, sc, half)
+        t = -alpha * b_c / sc
+        gbx = t * ex
+        gby = t * ey
+        gbz = t * cz
+        n2, f2 = _rect_dist2(cx, cy, hx, hy, eav[jstar, 0], eav[jstar, 1])
+        dmine2 = n2 + zlo2
+        mb = alpha
+    b1 = phi(a_hi, b_lo, nu, pmax)
+    if robust:
+        return b1 + 1e-12 * (1.0 + b1)
+    # B2: log-ratio with second-order remainder (Hessian norms: (alpha+alpha^2)/d^2 for log of a sum,
+    # alpha/d^2 for log of one gain), in bits.
+    lx = (gax / a_c - gbx / b_c) / LN2
+    ly = (gay / a_c - gby / b_c) / LN2
+    lz = (gaz / a_c - gbz / b_c) / LN2
+    hess = ((alpha + alpha * alpha) / dminr2 + mb / dmine2) / LN2
+    r2 = hx * hx + hy * hy + hz * hz
+    l_hi = (math.log(a_c) - math.log(b_c)) / LN2 + abs(lx) * hx + abs(ly) * hy + abs(lz) * hz + 0.5 * hess * r2
+    b2 = l_hi + phi(a_lo, b_hi, nu, pmax) - (math.log(a_lo) - math.log(b_hi)) / LN2
+    v = b1 if b1 < b2 else b2
+    if v < 0.0:
+        v = 0.0
+    return v + 1e-12 * (1.0 + v)
+
+
+@njit(cache=True)
+def point_value(x, y, z, recv, eav, colluding, alpha, rho, nu, pmax):
+    """``phi_nu(a, b)`` at the point ``(x, y, z)``: the reward of a UAV there (a lower bound of a box's
+    maximum when the point is in the box). Uncertainty offsets are taken as in the interval bound."""
+    half = 0.5 * alpha
+    a = 0.0
+    for k in range(recv.shape[0]):
+        h2, _ = _effective(sq_distance(x - recv[k, 0], y - recv[k, 1], 0.0), 0.0, _node_offset(recv, k))
+        a += _gain(rho, h2 + z * z, half)
+    b = 0.0
+    for j in range(eav.shape[0]):
+        h2, _ = _effective(sq_distance(x - eav[j, 0], y - eav[j, 1], 0.0), 0.0, _node_offset(eav, j))
+        g = _gain(rho, h2 + z * z, half)
+        if colluding:
+            b += g
+        elif g > b:
+            b = g
+    return phi(a, b, nu, pmax)
+
+
+@njit(cache=True)
+def _ascent_value(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu, pmax):
+    """The best of :func:`point_value` at the box centre and at the box corner the gradient of
+    ``log a - log b`` at the centre points to (``b``: the sum, or the strongest eavesdropper there): a cheap
+    lower bound of the box maximum, close to it where the reward is nearly linear over the box."""
+    half = 0.5 * alpha
+    a = 0.0
+    ax = 0.0
+    ay = 0.0
+    az = 0.0
+    for k in range(recv.shape[0]):
+        ex = cx - recv[k, 0]
+        ey = cy - recv[k, 1]
+        sc = sq_distance(ex, ey, cz)
+        g = _gain(rho, sc, half)
+        a += g
+        t = -alpha * g / sc
+        ax += t * ex
+        ay += t * ey
+        az += t * cz
+    b = 0.0
+    bx = 0.0
+    by = 0.0
+    bz = 0.0
+    for j in range(eav.shape[0]):
+        ex = cx - eav[j, 0]
+        ey = cy - eav[j, 1]
+        sc = sq_distance(ex, ey, cz)
+        g = _gain(rho, sc, half)
+        t = -alpha * g / sc
+        if colluding:
+            b += g
+            bx += t * ex
+            by += t * ey
+            bz += t * cz
+        elif g > b:
+            b = g
+            bx = t * ex
+            by = t * ey
+            bz = t * cz
+    lx = ax / a - (bx / b if b > 0.0 else 0.0)
+    ly = ay / a - (by / b if b > 0.0 else 0.0)
+    lz = az / a - (bz / b if b > 0.0 else 0.0)
+    x = cx + (hx if lx > 0.0 else -hx)
+    y = cy + (hy if ly > 0.0 else -hy)
+    z = cz + (hz if lz > 0.0 else -hz)
+    v0 = point_value(cx, cy, cz, recv, eav, colluding, alpha, rho, nu, pmax)
+    v1 = point_value(x, y, z, recv, eav, colluding, alpha, rho, nu, pmax)
+    return v0 if v0 > v1 else v1
+
+
+@njit(cache=True)
+def refined_bound_rect(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu, pmax, eps, max_depth):
+    """Upper bound of phi_nu over a box, tightened by splitting it where :func:`cell_bound_rect` is loose.
+
+    Branch and bound on the box alone: a box whose bound exceeds the best point value found so far
+    (:func:`_ascent_value` of the boxes seen, a lower bound of the maximum) by more than ``eps`` (bits) is
+    split in two along every side of positive width, down to ``max_depth`` splits. The result is the largest
+    bound of the leaves, which partition the box: ``>=`` the maximum over the box (each leaf bound is),
+    and within ``eps`` of the maximum where no leaf stopped at ``max_depth``; the smaller of that and the
+    unsplit bound is returned (both are bounds over the box).
+    """
+    ub = cell_bound_rect(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu, pmax)
+    if max_depth <= 0:
+        return ub
+    lo = _ascent_value(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu, pmax)
+    if ub <= lo + eps:
+        return ub
+    cap = 8 * max_depth + 8
+    stack = np.empty((cap, 8))
+    stack[0, 0] = cx
+    stack[0, 1] = cy
+    stack[0, 2] = cz
+    stack[0, 3] = hx
+    stack[0, 4] = hy
+    stack[0, 5] = hz
+    stack[0, 6] = 0.0
+    stack[0, 7] = ub
+    top = 1
+    result = -np.inf
+    while top > 0:
+        top -= 1
+        b = stack[top, 7]
+        depth = int(stack[top, 6])
+        if b <= lo + eps or depth >= max_depth:
+            if b > result:
+                result = b
+            continue
+        bx, by, bz = stack[top, 0], stack[top, 1], stack[top, 2]
+        wx, wy, wz = stack[top, 3], stack[top, 4], stack[top, 5]
+        nxs = 2 if wx > 0.0 else 1
+        nys = 2 if wy > 0.0 else 1
+        nzs = 2 if wz > 0.0 else 1
+        qx = 0.5 * wx if nxs == 2 else wx
+        qy = 0.5 * wy if nys == 2 else wy
+        qz = 0.5 * wz if nzs == 2 else wz
+        for i in range(nxs):
+            for j in range(nys):
+                for k in range(nzs):
+                    x = bx + (i - 0.5) * wx if nxs == 2 else bx
+                    y = by + (j - 0.5) * wy if nys == 2 else by
+                    z = bz + (k - 0.5) * wz if nzs == 2 else bz
+                    v = _ascent_value(x, y, z, qx, qy, qz, recv, eav, colluding, alpha, rho, nu, pmax)
+                    if v > lo:
+                        lo = v
+                    stack[top, 0] = x
+                    stack[top, 1] = y
+                    stack[top, 2] = z
+                    stack[top, 3] = qx
+                    stack[top, 4] = qy
+                    stack[top, 5] = qz
+                    stack[top, 6] = depth + 1.0
+                    stack[top, 7] = cell_bound_rect(x, y, z, qx, qy, qz, recv, eav, colluding, alpha, rho, nu, pmax)
+                    top += 1
+    # a leaf's second-order bound, taken about its own centre, can exceed the whole box's: both are bounds
+    return result if result < ub else ub
