@@ -548,7 +548,9 @@ def ao_polisher(scenario: Scenario | str | Path, scheme: str = "proposed",
         if slots != problem.num_slots:
             raise ScenarioError("duration_s", f"the polisher's scenario has {slots} slots, the bound's problem "
                                               f"{problem.num_slots}; give ao_polisher the bound's duration_s")
-        starts: list[Any] = [np.asarray(trajectory, dtype=float) * LENGTH_UNIT_M] + (["multistart"] if multistart else [])
+        starts: list[Any] = [np.asarray(trajectory, dtype=float) * LENGTH_UNIT_M]
+        if multistart:
+            starts.append("multistart")
         best, best_rate = None, -np.inf
         for init in starts:
             try:

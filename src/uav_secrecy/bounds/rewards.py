@@ -70,6 +70,18 @@ def _effective(n2, f2, off):
 
 
 @njit(cache=True, inline="always")
+def _centre_gain(cx, cy, cz, nodes, k, alpha, rho, half):
+    """Gain of node ``k`` at the point ``(cx, cy, cz)`` and its gradient there: ``(g, dg_dx, dg_dy, dg_dz)``,
+    grad g = -alpha g (x - w) / s (Euclidean distance, no uncertainty offset)."""
+    ex = cx - nodes[k, 0]
+    ey = cy - nodes[k, 1]
+    sc = sq_distance(ex, ey, cz)
+    g = _gain(rho, sc, half)
+    t = -alpha * g / sc
+    return g, t * ex, t * ey, t * cz
+
+
+@njit(cache=True, inline="always")
 def _summed_gains(cx, cy, cz, hx, hy, zlo2, zhi2, nodes, alpha, rho, half):
     """Sums over ``nodes`` for a box: the largest and smallest gain on it (nearest / farthest effective
     distance), the gain at the centre ``(cx, cy, cz)`` and its gradient, and the smallest squared distance.
@@ -92,15 +104,11 @@ def _summed_gains(cx, cy, cz, hx, hy, zlo2, zhi2, nodes, alpha, rho, half):
         g_lo += _gain(rho, sf, half)
         if sn < d2_min:
             d2_min = sn
-        ex = cx - nodes[k, 0]
-        ey = cy - nodes[k, 1]
-        sc = sq_distance(ex, ey, cz)
-        g = _gain(rho, sc, half)
+        g, dx, dy, dz = _centre_gain(cx, cy, cz, nodes, k, alpha, rho, half)
         g_c += g
-        t = -alpha * g / sc
-        gx += t * ex
-        gy += t * ey
-        gz += t * cz
+        gx += dx
+        gy += dy
+        gz += dz
     return g_hi, g_lo, g_c, gx, gy, gz, d2_min
 
 
@@ -157,14 +165,7 @@ def cell_bound_rect(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu
             if g > best:
                 best = g
                 jstar = j
-        ex = cx - eav[jstar, 0]
-        ey = cy - eav[jstar, 1]
-        sc = sq_distance(ex, ey, cz)
-        b_c = _gain(rho, sc, half)
-        t = -alpha * b_c / sc
-        gbx = t * ex
-        gby = t * ey
-        gbz = t * cz
+        b_c, gbx, gby, gbz = _centre_gain(cx, cy, cz, eav, jstar, alpha, rho, half)
         n2, f2 = _rect_dist2(cx, cy, hx, hy, eav[jstar, 0], eav[jstar, 1])
         dmine2 = n2 + zlo2
         mb = alpha
@@ -217,35 +218,24 @@ def _ascent_value(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu, 
     ay = 0.0
     az = 0.0
     for k in range(recv.shape[0]):
-        ex = cx - recv[k, 0]
-        ey = cy - recv[k, 1]
-        sc = sq_distance(ex, ey, cz)
-        g = _gain(rho, sc, half)
+        g, dx, dy, dz = _centre_gain(cx, cy, cz, recv, k, alpha, rho, half)
         a += g
-        t = -alpha * g / sc
-        ax += t * ex
-        ay += t * ey
-        az += t * cz
+        ax += dx
+        ay += dy
+        az += dz
     b = 0.0
     bx = 0.0
     by = 0.0
     bz = 0.0
     for j in range(eav.shape[0]):
-        ex = cx - eav[j, 0]
-        ey = cy - eav[j, 1]
-        sc = sq_distance(ex, ey, cz)
-        g = _gain(rho, sc, half)
-        t = -alpha * g / sc
+        g, dx, dy, dz = _centre_gain(cx, cy, cz, eav, j, alpha, rho, half)
         if colluding:
             b += g
-            bx += t * ex
-            by += t * ey
-            bz += t * cz
+            bx += dx
+            by += dy
+            bz += dz
         elif g > b:
-            b = g
-            bx = t * ex
-            by = t * ey
-            bz = t * cz
+            b, bx, by, bz = g, dx, dy, dz
     lx = ax / a - (bx / b if b > 0.0 else 0.0)
     ly = ay / a - (by / b if b > 0.0 else 0.0)
     lz = az / a - (bz / b if b > 0.0 else 0.0)
