@@ -573,13 +573,12 @@ def test_bound_result_status_and_message(paper):
     d = short.to_dict()
     assert d["status"] == 1 and d["message"] == short.message
     assert {"upper_bound_bps_hz", "plan_rate_bps_hz", "gap", "levels", "chain_steps", "tolerance_statement"} <= set(d)
-    # the per-level records keep their keys and order; 'work' on every level that predicted a refinement
+    # the per-level records keep their keys and order; 'work' (the operations charged) on every level
     keys = ["level", "cell_m", "cell_height_m", "boxes", "window_cells", "bound_bps_hz", "dp_bound_bps_hz",
             "dp_path_value", "chain_path_value", "chain_steps", "chain_bound_bps_hz", "plan_bps_hz", "gap",
             "time_s", "t_rew", "t_dp", "t_chain"]
-    for lv in done.levels[:-1]:
+    for lv in done.levels:
         assert list(lv) == keys + ["work"]
-    assert list(done.levels[-1]) == keys
     assert list(short.levels[-1]) == keys + ["work", "stopped"]
     pr = TrajectoryProblem.from_scenario(sc)
     res = dual_dp(pr, plan_rate(pr, fly_hover_fly(pr))[2], [fly_hover_fly(pr)], tolerance=0.0, max_levels=2)

@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -36,8 +36,11 @@ Z_WEIGHT = 0.25
 CHAIN_CANDIDATES = (4, 8, 16, 32)
 CHAIN_SELECT_CELLS = 3_000_000   # levels with at most this many window cells re-select the chain length
 CHAIN_COST = 1.0                 # predicted cost of the chain pass relative to the one-step DP (two passes)
+FWD_SHARE = 0.7                  # share of the one-step DP's cost in the rewards and the forward pass
 CHAIN_PRUNE = False              # prune with the chains' through values too (a second pass; prunes little)
 CHAIN_MIN_GAIN = 0.1             # below this share of the one-step gap the chains are dropped (see dual_dp)
+CHAIN_ALWAYS_CELLS = 3_000_000     # levels up to this many window cells always run the chains
+CHAIN_HOPE = 1.5                 # larger levels that go on run them if they may certify this many tolerances
 #: box rewards are tightened by splitting a box while its bound exceeds its best point value by more than
 #: REWARD_EPS bits, at most REWARD_DEPTH times (``kernels.refined_bound_rect``; depth 0: the plain bound)
 REWARD_EPS = 2e-3
@@ -181,8 +184,8 @@ class Level:
 @dataclass
 class LevelStats:
     """Figures of one level; :meth:`as_dict` gives the ``DualDPResult.levels`` / ``BoundResult.levels`` dict
-    (``work`` only on levels that went on to predict a refinement, ``stopped`` on the level that the budget
-    stopped)."""
+    (``work``: the predicted operations charged for the level, :class:`Budget`; ``stopped`` on the level
+    that the budget stopped)."""
 
     level: int
     cell_m: float
@@ -223,6 +226,19 @@ class ChainChoice:
         self.use = bool(self.candidates)
         self.k: int | None = None
         self.value = math.inf
+        self.ratio: float | None = None   # chain excess / one-step excess over the plan, last level with both
+
+    def worth(self, level: Level, dp1_value: float, lagrangian: float,
+              certifies: Callable[[float, float], bool]) -> bool:
+        """Whether to run the chains on this level before knowing whether it is the last. They only bound
+        (pruning uses the one-step through values), so on a level that goes on they pay only if they
+        may certify: always on small levels (they keep the length choice and :attr:`ratio` current), else
+        when the last ratio predicts a gap within :data:`CHAIN_HOPE` times the tolerance."""
+        if not self.use:
+            return False
+        if self.ratio is None or level.total <= CHAIN_ALWAYS_CELLS or not math.isfinite(lagrangian):
+            return True
+        return certifies(lagrangian + self.ratio * (dp1_value - lagrangian), CHAIN_HOPE)
 
     def evaluate(self, grid: Grid, level: Level, rew: np.ndarray) -> np.ndarray | None:
         """Chain bound of this level (sets :attr:`value`, :attr:`k`); per-box through values with CHAIN_PRUNE."""
@@ -241,6 +257,11 @@ class ChainChoice:
         self.value, thr = chain_bound(*args, self.k, **kw, through=CHAIN_PRUNE)
         return thr
 
+    def record(self, dp1_value: float, lagrangian: float) -> None:
+        """Keep the ratio of the chain's excess over the plan's Lagrangian value to the one-step DP's."""
+        if math.isfinite(lagrangian) and dp1_value > lagrangian:
+            self.ratio = max(self.value - lagrangian, 0.0) / (dp1_value - lagrangian)
+
     def review(self, level: Level, vstep: float, dp1_value: float, lagrangian: float) -> None:
         """On boxes no larger than a step, a chain relaxation that gains under CHAIN_MIN_GAIN of the one-step
         gap is not worth its cost (missions that mostly hover): drop it for the finer levels."""
@@ -253,10 +274,14 @@ class Budget:
     """Time / work budget of the refinement and the cost model that predicts the next level.
 
     A level of ``cells`` window cells with move widths ``W`` and altitude moves ``du``, ``dd`` costs about
-    ``cells * (3 len(W) + du + dd + 1)`` cell operations for the one-step DP, times ``1 + CHAIN_COST`` with
-    chains. With ``work_limit`` the predicted operations are summed and compared with it (deterministic);
-    otherwise the predicted time (per-operation rates measured on the level just done) must fit in
-    ``time_limit_s`` with a 1.3 safety factor (the first refinement is always allowed).
+    ``base = cells * (3 len(W) + du + dd + 1)`` cell operations for the rewards and the one-step DP, plus
+    ``CHAIN_COST * base`` with chains. Of the one-step part, :data:`FWD_SHARE` is the rewards and the forward
+    pass, which give the level's bound; the rest is the backward pass, needed only to prune and refine
+    further. So a level is started when its *forward* part is predicted to fit (it may be the last), and its
+    backward pass runs only when, after it, the cheapest next level's forward part is predicted to fit too.
+    With ``work_limit`` the predicted operations are summed and compared with it (deterministic); otherwise
+    the predicted time (per-operation rates measured on the level just done) must fit in ``time_limit_s``
+    with a 1.3 safety factor (the first refinement is always allowed).
     """
 
     t0: float
@@ -265,42 +290,55 @@ class Budget:
     max_cells: int
     work_done: float = 0.0
 
-    def charge(self, cells: int, n_widths: int, du: int, dd: int, chained: bool) -> float:
-        """Add the cost of a finished level; returns it."""
-        cost = self.base_cost(cells, n_widths, du + dd) * (1.0 + (CHAIN_COST if chained else 0.0))
-        self.work_done += cost
-        return cost
+    def charge(self, units: float) -> float:
+        """Add the predicted operations of work just done; returns them."""
+        self.work_done += units
+        return units
 
     @staticmethod
     def base_cost(cells: int, n_widths: int, z_moves: int) -> int:
         return cells * (3 * n_widths + z_moves + 1)
 
-    def choose(self, lev: int, options: list[tuple[int, int]], cells: list[int], n_widths: list[int],
-               z_moves: list[int], rate: float, chain_rate: float, chains: bool) -> tuple[int | None, str, str]:
-        """First option (index) predicted to fit, or None with why none does (the level's ``stopped`` text)
-        and which limit stopped it (for :attr:`DualDPResult.message`)."""
+    @staticmethod
+    def forward_units(base: float, chains: bool) -> float:
+        return base * (FWD_SHARE + (CHAIN_COST if chains else 0.0))
+
+    def fits(self, lev: int, units: float, seconds: float) -> bool:
+        """Whether ``units`` more predicted operations (``seconds`` predicted time) fit in the budget."""
+        if self.work_limit is not None:
+            return self.work_done + units <= self.work_limit
+        return lev == 0 or time.perf_counter() - self.t0 + 1.3 * seconds <= self.time_limit_s
+
+    def limit_text(self) -> tuple[str, str]:
+        """The budget's state for a level's ``stopped`` text, and its name for the message."""
+        if self.work_limit is not None:
+            return (f"work {self.work_done:.3g} of {self.work_limit:.3g}",
+                    f"work budget ({self.work_done:.3g} of {self.work_limit:.3g} cell operations)")
         elapsed = time.perf_counter() - self.t0
+        return (f"elapsed {elapsed:.1f} s, limit {self.time_limit_s:g} s",
+                f"time limit ({elapsed:.1f} s elapsed of {self.time_limit_s:g} s)")
+
+    def choose(self, lev: int, options: list[tuple[int, int]], cells: list[int], n_widths: list[int],
+               z_moves: list[int], rates: tuple[float, float, float], chains: bool,
+               extra: tuple[float, float] = (0.0, 0.0)) -> tuple[int | None, str, str]:
+        """First option (index) whose forward part is predicted to fit after ``extra`` (units, seconds) of
+        other work, or None with why none does (the level's ``stopped`` text) and which limit stopped it
+        (for :attr:`DualDPResult.message`). ``rates``: seconds per window cell of the rewards and per
+        predicted operation of the forward pass and of the chains (:func:`_rates`)."""
+        rew_rate, rate, chain_rate = rates
         msgs = []
         by_budget = False
         for i, (fxy, fz) in enumerate(options):
             base_next = self.base_cost(cells[i], n_widths[i], z_moves[i])
-            cost_next = base_next * (1.0 + (CHAIN_COST if chains else 0.0))
-            t_next = base_next * (rate + (CHAIN_COST * chain_rate if chains else 0.0))
-            if self.work_limit is not None:
-                over = self.work_done + cost_next > self.work_limit
-            else:
-                over = lev > 0 and elapsed + 1.3 * t_next > self.time_limit_s
+            units = self.forward_units(base_next, chains)
+            t_next = cells[i] * rew_rate + base_next * (FWD_SHARE * rate + (CHAIN_COST * chain_rate if chains else 0.0))
+            over = not self.fits(lev, units + extra[0], t_next + extra[1])
             if cells[i] > self.max_cells or over:
                 by_budget = by_budget or over
-                msgs.append(f"next level x{fxy}/z{fz}: {cells[i]} cells, predicted {t_next:.1f} s")
+                msgs.append(f"next level x{fxy}/z{fz}: {cells[i]} cells, predicted {t_next + extra[1]:.1f} s")
                 continue
             return i, "", ""
-        if self.work_limit is not None:
-            limit = f"work {self.work_done:.3g} of {self.work_limit:.3g}"
-            name = f"work budget ({self.work_done:.3g} of {self.work_limit:.3g} cell operations)"
-        else:
-            limit = f"elapsed {elapsed:.1f} s, limit {self.time_limit_s:g} s"
-            name = f"time limit ({elapsed:.1f} s elapsed of {self.time_limit_s:g} s)"
+        limit, name = self.limit_text()
         if not by_budget:
             name = f"cell limit ({self.max_cells} window cells)"
         return None, "; ".join(msgs) + f" ({limit})", name
@@ -370,15 +408,46 @@ def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] =
     target = (PRUNE_TARGET if prune_target is None else float(prune_target)) * tolerance
     path = None
     status, message = 1, f"level limit ({max_levels} levels) reached before any level"
+    keep_ratio = 1.0    # kept window cells per active box at the last pruning (predicts the next level's size)
+    n = problem.num_slots
+    to_rate = nu * problem.average_power_w
+
+    def certifies(value: float, share: float = 1.0) -> bool:
+        """Whether a level value ``value`` gives a certified gap within ``share`` times the tolerance."""
+        bound = max(min(dp_value, value), incumbents.lagrangian, floor) / n + to_rate
+        return incumbents.rate > 0 and bound - incumbents.rate <= share * tolerance * incumbents.rate
+
     for lev in range(max_levels):
         tl = time.perf_counter()
-        out = _solve_level(grid, level, chain, incumbents.lagrangian)
+        out = _solve_forward(grid, level, chain, incumbents.lagrangian, certifies)
         dp_value = min(dp_value, out.value)   # every level is a valid bound; keep the best
-        path = _maximiser_path(grid, level, out.through)
-        if _worth_projecting(problem, path, incumbents):
-            incumbents.consider(project(problem, path))
+        base_now = Budget.base_cost(level.total, len(out.W), out.du + out.dd)
+        work = budget.charge(Budget.forward_units(base_now, out.chained))
+        last = lev == max_levels - 1
+        go_on = not certifies(dp_value) and not last
+        stopped, limit = None, ""
+        if go_on:
+            # the backward pass only pays if a next level can follow it
+            # optimistic (half the last pruning's share): a wasted backward pass costs far less than a lost level
+            kept = 0.5 * keep_ratio * float(level.active.sum())
+            options, cells, n_widths, z_moves = _next_levels(grid, level, out, kept, z_weight)
+            bwd = (base_now * (1.0 - FWD_SHARE), out.t_fwd)
+            nxt_opt, stopped, limit = budget.choose(lev, options, cells, n_widths, z_moves,
+                                                    _rates(out, level, base_now), chain.use, extra=bwd)
+            go_on = nxt_opt is not None
+        if not go_on and chain.use and not out.chained and not certifies(dp_value):
+            # the last level: its bound is the answer, so the chains run after all
+            _solve_chains(grid, level, chain, out, incumbents.lagrangian)
+            dp_value = min(dp_value, out.value)
+        if go_on or path is None:
+            _solve_backward(level, out)
+            work += budget.charge(base_now * (1.0 - FWD_SHARE))
+            path = _maximiser_path(grid, level, out.through)
+            if _worth_projecting(problem, path, incumbents):
+                incumbents.consider(project(problem, path))
         stats.append(_level_stats(grid, lev, level, out, incumbents, dp_value, floor, chain,
                                   time.perf_counter() - tl))
+        stats[-1].work = float(work)
         if verbose:
             print(stats[-1].as_dict())
         gap = stats[-1].gap
@@ -386,10 +455,14 @@ def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] =
         if gap <= tolerance:
             break
         status, message = 1, f"level limit ({max_levels} levels) reached at certified gap {gap:.2%}"
-        if lev == max_levels - 1:
+        if last:
+            break
+        if not go_on:
+            stats[-1].stopped = stopped
+            message = f"{limit} ran out at certified gap {gap:.2%} > tolerance {tolerance:.2%}"
             break
         floor = max(floor, _prune_threshold(grid, incumbents, target))
-        nxt, limit = _refine(grid, level, out, floor, chain, budget, stats[-1], lev, z_weight)
+        nxt, limit, keep_ratio = _refine(grid, level, out, floor, chain, budget, stats[-1], lev, z_weight, base_now)
         if nxt is None:
             message = f"{limit} ran out at certified gap {gap:.2%} > tolerance {tolerance:.2%}"
             if verbose:
@@ -405,10 +478,11 @@ def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] =
 
 @dataclass
 class _LevelDP:
-    """What one level's dynamic programmes produced."""
+    """What one level's dynamic programmes produced. The forward part (rewards, the one-step forward pass,
+    the chains) always runs; the backward pass and the through values only when the refinement goes on."""
 
     rew: np.ndarray            # per-box reward bounds (flat)
-    through: np.ndarray        # best one-step path value through each box (-inf where inactive)
+    fwd: np.ndarray            # best one-step prefix value ending in each box (-inf where inactive)
     W: np.ndarray              # horizontal move widths
     du: int                    # altitude box moves up / down per slot
     dd: int
@@ -417,8 +491,14 @@ class _LevelDP:
     chained: bool              # the chain relaxation ran on this level
     chain_thr: np.ndarray | None
     t_rew: float
-    t_dp: float
+    t_fwd: float               # one-step forward pass
     t_chain: float
+    t_bwd: float = 0.0         # one-step backward pass (0 when it did not run)
+    through: np.ndarray | None = None   # best one-step path value through each box (after the backward pass)
+
+    @property
+    def t_dp(self) -> float:
+        return self.t_fwd + self.t_bwd
 
 
 def _rewards(grid: Grid, level: Level) -> np.ndarray:
@@ -450,8 +530,10 @@ def _rewards(grid: Grid, level: Level) -> np.ndarray:
     return rew
 
 
-def _solve_level(grid: Grid, level: Level, chain: ChainChoice, lagrangian: float) -> _LevelDP:
-    """Rewards, the one-step box DP (backward and forward) and, if still in use, the chain relaxation."""
+def _solve_forward(grid: Grid, level: Level, chain: ChainChoice, lagrangian: float,
+                   certifies: Callable[..., bool]) -> _LevelDP:
+    """Rewards, the one-step forward pass and, if the one-step value does not already certify the tolerance
+    (``certifies(value)``) and :meth:`ChainChoice.worth` says so, the chain relaxation: the level's bound."""
     tl = time.perf_counter()
     win, offs, active = level.win, level.offs, level.active
     total = level.total
@@ -462,29 +544,43 @@ def _solve_level(grid: Grid, level: Level, chain: ChainChoice, lagrangian: float
     W, du, dd = grid.moves(level.h, level.hz)
     t_rew = time.perf_counter() - tl
     tmp = np.empty(int((win[:, 3] * win[:, 4] * win[:, 5]).max()))
-    bwd = np.empty(total)
-    dp_pass(win, offs, active, rew, W, du, dd, False, bwd, tmp)
     fwd = np.empty(total)
     dp_pass(win, offs, active, rew, W, du, dd, True, fwd, tmp)
     n = grid.n_slots
     value = float(np.max(fwd[int(offs[n - 1]):int(offs[n])])) if total else -math.inf
     dp1_value = value
-    chain_thr = None
-    chained = chain.use
-    t_chain = 0.0
-    if chained:
-        tc0 = time.perf_counter()
-        chain_thr = chain.evaluate(grid, level, rew)
-        value = min(value, chain.value)
-        t_chain = time.perf_counter() - tc0
-        chain.review(level, grid.problem.max_step, dp1_value, lagrangian)
+    t_fwd = time.perf_counter() - tl - t_rew
     if not math.isfinite(value):
         raise ScenarioError("mission.duration_s", "no box path connects start and end; the mission is infeasible")
-    t_dp = time.perf_counter() - tl - t_rew
-    through = fwd  # in place: forward + backward - reward (inactive stays -inf)
+    out = _LevelDP(rew, fwd, W, du, dd, dp1_value, value, False, None, t_rew, t_fwd, 0.0)
+    if not certifies(value) and chain.worth(level, value, lagrangian, certifies):
+        _solve_chains(grid, level, chain, out, lagrangian)
+    return out
+
+
+def _solve_chains(grid: Grid, level: Level, chain: ChainChoice, out: _LevelDP, lagrangian: float) -> None:
+    """The chain relaxation of a level: lowers ``out.value`` to the chain value if smaller."""
+    tc0 = time.perf_counter()
+    out.chain_thr = chain.evaluate(grid, level, out.rew)
+    out.value = min(out.value, chain.value)
+    out.chained = True
+    chain.record(out.dp1_value, lagrangian)
+    chain.review(level, grid.problem.max_step, out.dp1_value, lagrangian)
+    out.t_chain = time.perf_counter() - tc0
+
+
+def _solve_backward(level: Level, out: _LevelDP) -> None:
+    """The one-step backward pass: fills ``out.through`` (forward + backward - reward; -inf where inactive)."""
+    tb = time.perf_counter()
+    win = level.win
+    tmp = np.empty(int((win[:, 3] * win[:, 4] * win[:, 5]).max()))
+    bwd = np.empty(level.total)
+    dp_pass(win, level.offs, level.active, out.rew, out.W, out.du, out.dd, False, bwd, tmp)
+    through = out.fwd  # in place: the forward values are not needed any more
     through += bwd
-    np.subtract(through, rew, out=through, where=active)
-    return _LevelDP(rew, through, W, du, dd, dp1_value, value, chained, chain_thr, t_rew, t_dp, t_chain)
+    np.subtract(through, out.rew, out=through, where=level.active)
+    out.through = through
+    out.t_bwd = time.perf_counter() - tb
 
 
 def _worth_projecting(problem: TrajectoryProblem, path: np.ndarray, inc: Incumbents) -> bool:
@@ -519,7 +615,7 @@ def _level_stats(grid: Grid, lev: int, level: Level, out: _LevelDP, inc: Incumbe
         dp_bound_bps_hz=max(out.dp1_value, inc.lagrangian) / n + to_rate, dp_path_value=out.dp1_value,
         chain_path_value=chain.value if chained else None, chain_steps=chain.k if chained else None,
         chain_bound_bps_hz=(max(chain.value, inc.lagrangian) / n + to_rate) if chained else None,
-        plan_bps_hz=inc.rate, gap=gap, time_s=dt, t_rew=out.t_rew, t_dp=out.t_dp - out.t_chain,
+        plan_bps_hz=inc.rate, gap=gap, time_s=dt, t_rew=out.t_rew, t_dp=out.t_dp,
         t_chain=out.t_chain)
 
 
@@ -546,30 +642,44 @@ def _prune_threshold(grid: Grid, inc: Incumbents, target: float) -> float:
     return max(inc.lagrangian, at_target) if inc.rate > 0 and target > 0 else inc.lagrangian
 
 
+def _rates(out: _LevelDP, level: Level, base_now: int) -> tuple[float, float, float]:
+    """Seconds per window cell of the rewards, per predicted operation of the forward pass and per
+    predicted operation of the chains, measured on the level just done (separately: the rewards' cost does
+    not grow with the move widths, and dropping the chains must not distort the prediction)."""
+    rew_rate = out.t_rew / max(level.total, 1)
+    rate = out.t_fwd / max(base_now * FWD_SHARE, 1)
+    chain_rate = out.t_chain / max(base_now * CHAIN_COST, 1) if out.chained else rate
+    return rew_rate, rate, chain_rate
+
+
+def _next_levels(grid: Grid, level: Level, out: _LevelDP, kept: float,
+                 z_weight: float) -> tuple[list[tuple[int, int]], list[int], list[int], list[int]]:
+    """Refinement options of ``level`` (best first) with the next level's window cells when ``kept`` cells
+    survive the pruning, its move widths and altitude moves."""
+    options = _refinement_options(grid, level, z_weight)
+    vstep = grid.problem.max_step
+    cells = [int(kept * fxy * fxy * fz) for fxy, fz in options]
+    n_widths = [len(_widths(vstep / (level.h / fxy))) for fxy, _ in options]
+    z_moves = [0 if grid.fixed else 2 * fz * out.du for _, fz in options]
+    return options, cells, n_widths, z_moves
+
+
 def _refine(grid: Grid, level: Level, out: _LevelDP, floor: float, chain: ChainChoice, budget: Budget,
-            rec: LevelStats, lev: int, z_weight: float) -> tuple[Level | None, str]:
+            rec: LevelStats, lev: int, z_weight: float, base_now: int) -> tuple[Level | None, str, float]:
     """Prune the boxes no path through which reaches ``floor`` (exact: every path through them is below it),
-    then the next level if the budget allows one (``rec`` gets ``work`` and, when stopped, ``stopped``); else
-    None and the limit."""
+    then the next level if the budget allows one (``rec`` gets ``stopped`` when not); else None and the
+    limit. Also returns the kept window cells per active box (the next prediction's ratio)."""
     thr = floor - 1e-9 * (1.0 + abs(floor))
     surv = level.active & (out.through >= thr)
     if out.chain_thr is not None:
         surv &= out.chain_thr >= thr
-    options = _refinement_options(grid, level, z_weight)
     subs = level.crop(surv, out.rew)
     kept = sum(int(sb[3].size) for sb in subs)
-    base_now = Budget.base_cost(level.total, len(out.W), out.du + out.dd)
-    rec.work = float(budget.charge(level.total, len(out.W), out.du, out.dd, out.chained))
-    # time per predicted operation, calibrated separately for the one-step DP (with the rewards) and the
-    # chains, so that dropping the chains does not distort the prediction for the next level
-    rate = (rec.time_s - out.t_chain) / max(base_now, 1)
-    chain_rate = out.t_chain / max(base_now * CHAIN_COST, 1) if out.chained else rate
-    vstep = grid.problem.max_step
-    cells = [kept * fxy * fxy * fz for fxy, fz in options]
-    n_widths = [len(_widths(vstep / (level.h / fxy))) for fxy, _ in options]
-    z_moves = [0 if grid.fixed else 2 * fz * out.du for _, fz in options]
-    chosen, stopped, limit = budget.choose(lev, options, cells, n_widths, z_moves, rate, chain_rate, chain.use)
+    options, cells, n_widths, z_moves = _next_levels(grid, level, out, float(kept), z_weight)
+    rates = _rates(out, level, base_now)
+    chosen, stopped, limit = budget.choose(lev, options, cells, n_widths, z_moves, rates, chain.use)
+    ratio = kept / max(float(level.active.sum()), 1.0)
     if chosen is None:
         rec.stopped = stopped
-        return None, limit
-    return level.refined(subs, *options[chosen], grid.fixed), ""
+        return None, limit, ratio
+    return level.refined(subs, *options[chosen], grid.fixed), "", ratio
