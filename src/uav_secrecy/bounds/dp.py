@@ -35,6 +35,7 @@ Z_WEIGHT = 0.25
 #: chain lengths tried by the chain relaxation (``chain_bound``) on cheap levels; the tightest is kept
 CHAIN_CANDIDATES = (4, 8, 16, 32)
 CHAIN_SELECT_CELLS = 3_000_000   # levels with at most this many window cells re-select the chain length
+CHAIN_FULL_SELECT_CELLS = 300_000  # ... among all candidates (larger ones: the current length, half and twice it)
 CHAIN_COST = 1.0                 # predicted cost of the chain pass relative to the one-step DP (two passes)
 FWD_SHARE = 0.7                  # share of the one-step DP's cost in the rewards and the forward pass
 CHAIN_PRUNE = False              # prune with the chains' through values too (a second pass; prunes little)
@@ -217,7 +218,8 @@ class LevelStats:
 
 class ChainChoice:
     """State of the chain relaxation across levels: whether it is still used, its length ``k`` (chosen as
-    the tightest of :data:`CHAIN_CANDIDATES` on levels of at most :data:`CHAIN_SELECT_CELLS` cells, kept on
+    the tightest of :data:`CHAIN_CANDIDATES` on levels of at most :data:`CHAIN_FULL_SELECT_CELLS` cells, of the
+    current length, half and twice it on levels of at most :data:`CHAIN_SELECT_CELLS` cells, kept on
     larger ones) and its last value."""
 
     def __init__(self, n_slots: int, enabled: bool) -> None:
@@ -248,8 +250,14 @@ class ChainChoice:
         args = (level.win, level.offs, level.active, rew)
         tried: dict[int, float] = {}
         if self.k is None or level.total <= CHAIN_SELECT_CELLS:
-            # pick the chain length on cheap levels (the tightest of the candidates), keep it afterwards
-            tried = {kc: chain_bound(*args, kc, **kw)[0] for kc in self.candidates}
+            # pick the chain length (the tightest) on cheap levels, keep it afterwards: every candidate on the
+            # cheapest levels, then only the current length, half and twice it (a chain pass costs about k
+            # one-step passes)
+            if self.k is None or level.total <= CHAIN_FULL_SELECT_CELLS:
+                pool = self.candidates
+            else:
+                pool = [kc for kc in self.candidates if kc in (self.k // 2, self.k, 2 * self.k)]
+            tried = {kc: chain_bound(*args, kc, **kw)[0] for kc in pool}
             self.k = min(tried, key=tried.__getitem__)
         if self.k in tried and not CHAIN_PRUNE:
             self.value = tried[self.k]
