@@ -332,3 +332,25 @@ def test_keyboard_interrupt_keeps_finished_cases_and_exits_130(tmp_path):
     with sqlite3.connect(db) as con:
         n = con.execute("SELECT COUNT(*) FROM cases").fetchone()[0]
     assert 4 <= n < 48
+
+
+def _kernel_threads() -> int:
+    import numba
+
+    return int(numba.get_num_threads())
+
+
+@pytest.mark.parametrize("init", ["experiments", "studies"])
+def test_pool_workers_share_the_cores_kernel_threads(init):
+    """jobs workers x numba threads must not oversubscribe the cores: each worker gets cores // jobs."""
+    import os
+    from concurrent.futures import ProcessPoolExecutor
+
+    from uav_secrecy.experiments.cases import _worker_init as cases_init
+    from uav_secrecy.studies.runner import _worker_init as study_init
+
+    cores = os.cpu_count() or 1
+    for jobs in (1, 2):
+        fn = cases_init if init == "experiments" else study_init
+        with ProcessPoolExecutor(max_workers=1, initializer=fn, initargs=(os.getpid(), False, jobs)) as pool:
+            assert pool.submit(_kernel_threads).result() == max(1, cores // jobs)

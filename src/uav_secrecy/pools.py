@@ -15,7 +15,7 @@ import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 
-__all__ = ["terminate_pool", "watch_parent"]
+__all__ = ["share_kernel_threads", "terminate_pool", "watch_parent"]
 
 _PR_SET_PDEATHSIG = 1
 
@@ -30,6 +30,25 @@ def _pid_alive(pid: int) -> bool:
     except OSError:  # pragma: no cover - unknown: assume alive
         return True
     return True
+
+
+def share_kernel_threads(jobs: int) -> int:
+    """Give this (worker) process ``cores // jobs`` (at least 1) threads for the compiled parallel kernels.
+
+    The certificate's kernels run on numba's thread pool, one thread per core by default; ``jobs``
+    workers each doing that would run ``jobs x cores`` threads on ``cores`` cores, and numba's threads
+    wait actively. On this project's 2-core machine, ``uav-secrecy reproduce --preset paper --jobs 2``
+    took 82 s with one thread per worker against 89 s without (same results: the bounds use a
+    deterministic work budget). Use in a pool initializer; returns the thread count set.
+    """
+    n = max(1, (os.cpu_count() or 1) // max(int(jobs), 1))
+    os.environ["NUMBA_NUM_THREADS"] = str(n)   # read when numba is first imported (not yet, usually)
+    if "numba" in sys.modules:                 # a forked worker of a parent that imported it
+        import numba
+
+        n = min(n, int(numba.config.NUMBA_NUM_THREADS))
+        numba.set_num_threads(n)
+    return n
 
 
 def watch_parent(parent_pid: int, poll_s: float = 0.5, deathsig: bool = True) -> None:

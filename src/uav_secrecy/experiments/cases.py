@@ -27,7 +27,7 @@ from typing import Any, Callable, Iterable
 
 from .. import __version__
 from ..fileio import atomic_write_text
-from ..pools import terminate_pool, watch_parent
+from ..pools import share_kernel_threads, terminate_pool, watch_parent
 from ..scenario import Scenario
 
 __all__ = ["Case", "CaseCache", "CasesInterrupted", "RunStats", "code_fingerprint", "run_case", "run_cases"]
@@ -198,11 +198,12 @@ class RunStats:
     hits: set = field(default_factory=set)
 
 
-def _worker_init(parent_pid: int, deathsig: bool) -> None:
-    """Pool initializer: Ctrl-C is handled by the parent alone (which terminates the workers), and a
-    worker exits when the parent dies."""
+def _worker_init(parent_pid: int, deathsig: bool, jobs: int = 1) -> None:
+    """Pool initializer: Ctrl-C is handled by the parent alone (which terminates the workers), a worker
+    exits when the parent dies, and the ``jobs`` workers share the cores' kernel threads."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     watch_parent(parent_pid, 0.5, deathsig)
+    share_kernel_threads(jobs)
 
 
 def run_cases(cases: Iterable[Case], cache: CaseCache, *, jobs: int = 1,
@@ -259,7 +260,8 @@ def run_cases(cases: Iterable[Case], cache: CaseCache, *, jobs: int = 1,
             raise CasesInterrupted(stats.cached + stats.computed, stats.total, cache.directory) from exc
         return results
     on_main_thread = threading.current_thread() is threading.main_thread()
-    pool = ProcessPoolExecutor(max_workers=jobs, initializer=_worker_init, initargs=(os.getpid(), on_main_thread))
+    pool = ProcessPoolExecutor(max_workers=jobs, initializer=_worker_init,
+                               initargs=(os.getpid(), on_main_thread, jobs))
     try:
         pending: dict[Future, Case] = {pool.submit(_timed, runner, c): c for c in todo}
         while pending:

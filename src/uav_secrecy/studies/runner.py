@@ -26,7 +26,7 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from .. import __version__
-from ..pools import terminate_pool, watch_parent
+from ..pools import share_kernel_threads, terminate_pool, watch_parent
 from ..scenario import ScenarioError
 from .spec import StudyCase, StudySpec, expand_cases
 from .store import ARRAY_COLUMNS, Store
@@ -168,8 +168,14 @@ def _new_pool(jobs: int) -> ProcessPoolExecutor:
     import threading
 
     on_main_thread = threading.current_thread() is threading.main_thread()
-    return ProcessPoolExecutor(max_workers=jobs, initializer=watch_parent,
-                               initargs=(os.getpid(), 0.5, on_main_thread))
+    return ProcessPoolExecutor(max_workers=jobs, initializer=_worker_init,
+                               initargs=(os.getpid(), on_main_thread, jobs))
+
+
+def _worker_init(parent_pid: int, deathsig: bool, jobs: int) -> None:
+    """Pool initializer: exit with the parent (:func:`watch_parent`); share the cores' kernel threads."""
+    watch_parent(parent_pid, 0.5, deathsig)
+    share_kernel_threads(jobs)
 
 
 def _run_pool(cases: list[StudyCase], jobs: int, finish: Callable[[Mapping[str, Any]], None]) -> None:
