@@ -229,6 +229,7 @@ class ChainChoice:
         self.k: int | None = None
         self.value = math.inf
         self.ratio: float | None = None   # chain excess / one-step excess over the plan, last level with both
+        self.rate: float | None = None    # seconds per predicted chain operation, last level that ran them
 
     def worth(self, level: Level, dp1_value: float, lagrangian: float,
               certifies: Callable[[float, float], bool]) -> bool:
@@ -441,11 +442,12 @@ def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] =
             options, cells, n_widths, z_moves = _next_levels(grid, level, out, kept, z_weight)
             bwd = (base_now * (1.0 - FWD_SHARE), out.t_fwd)
             nxt_opt, stopped, limit = budget.choose(lev, options, cells, n_widths, z_moves,
-                                                    _rates(out, level, base_now), chain.use, extra=bwd)
+                                                    _rates(out, level, base_now, chain), chain.use, extra=bwd)
             go_on = nxt_opt is not None
         if not go_on and chain.use and not out.chained and not certifies(dp_value):
             # the last level: its bound is the answer, so the chains run after all
             _solve_chains(grid, level, chain, out, incumbents.lagrangian)
+            work += budget.charge(base_now * CHAIN_COST)
             dp_value = min(dp_value, out.value)
         if go_on or path is None:
             _solve_backward(level, out)
@@ -472,6 +474,19 @@ def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] =
         floor = max(floor, _prune_threshold(grid, incumbents, target))
         nxt, limit, keep_ratio = _refine(grid, level, out, floor, chain, budget, stats[-1], lev, z_weight, base_now)
         if nxt is None:
+            if chain.use and not out.chained:
+                # the last level after all (its forward part was budgeted with the chains): run them
+                _solve_chains(grid, level, chain, out, incumbents.lagrangian)
+                work += budget.charge(base_now * CHAIN_COST)
+                dp_value = min(dp_value, out.value)
+                stopped = stats[-1].stopped
+                stats[-1] = _level_stats(grid, lev, level, out, incumbents, dp_value, floor, chain,
+                                         time.perf_counter() - tl)
+                stats[-1].work, stats[-1].stopped = float(work), stopped
+                gap = stats[-1].gap
+                if gap <= tolerance:
+                    status, message = 0, f"tolerance reached: certified gap {gap:.2%} <= {tolerance:.2%}"
+                    break
             message = f"{limit} ran out at certified gap {gap:.2%} > tolerance {tolerance:.2%}"
             if verbose:
                 print(stats[-1].stopped)
@@ -575,6 +590,8 @@ def _solve_chains(grid: Grid, level: Level, chain: ChainChoice, out: _LevelDP, l
     chain.record(out.dp1_value, lagrangian)
     chain.review(level, grid.problem.max_step, out.dp1_value, lagrangian)
     out.t_chain = time.perf_counter() - tc0
+    base = Budget.base_cost(level.total, len(out.W), out.du + out.dd)
+    chain.rate = out.t_chain / max(base * CHAIN_COST, 1)
 
 
 def _solve_backward(level: Level, out: _LevelDP) -> None:
@@ -650,13 +667,14 @@ def _prune_threshold(grid: Grid, inc: Incumbents, target: float) -> float:
     return max(inc.lagrangian, at_target) if inc.rate > 0 and target > 0 else inc.lagrangian
 
 
-def _rates(out: _LevelDP, level: Level, base_now: int) -> tuple[float, float, float]:
+def _rates(out: _LevelDP, level: Level, base_now: int, chain: ChainChoice) -> tuple[float, float, float]:
     """Seconds per window cell of the rewards, per predicted operation of the forward pass and per
-    predicted operation of the chains, measured on the level just done (separately: the rewards' cost does
-    not grow with the move widths, and dropping the chains must not distort the prediction)."""
+    predicted operation of the chains, measured on the level just done (the chains: on the last level
+    that ran them; separately: the rewards' cost does not grow with the move widths, and dropping the
+    chains must not distort the prediction)."""
     rew_rate = out.t_rew / max(level.total, 1)
     rate = out.t_fwd / max(base_now * FWD_SHARE, 1)
-    chain_rate = out.t_chain / max(base_now * CHAIN_COST, 1) if out.chained else rate
+    chain_rate = chain.rate if chain.rate is not None else rate
     return rew_rate, rate, chain_rate
 
 
@@ -684,7 +702,7 @@ def _refine(grid: Grid, level: Level, out: _LevelDP, floor: float, chain: ChainC
     subs = level.crop(surv, out.rew)
     kept = sum(int(sb[3].size) for sb in subs)
     options, cells, n_widths, z_moves = _next_levels(grid, level, out, float(kept), z_weight)
-    rates = _rates(out, level, base_now)
+    rates = _rates(out, level, base_now, chain)
     chosen, stopped, limit = budget.choose(lev, options, cells, n_widths, z_moves, rates, chain.use)
     ratio = kept / max(float(level.active.sum()), 1.0)
     if chosen is None:
