@@ -1,0 +1,124 @@
+"""Interleaved A/B benchmark of the certificate: the same bounds on two source trees, taken in turn.
+
+Times on a shared 2-core machine drift by up to 2x from hour to hour, so two `bench_bound.py` runs an
+hour apart do not measure a change. Here two worker processes, one per source tree, each warm (numba's
+kernels loaded), take the cases in turn: every case first on the old tree, then on the new one, so both
+see the same machine. Each case is the call `bench_bound.py` makes:
+``upper_bound(scenario, mode, T, time_limit_s=..., tolerance=..., polish=ao_polisher(scenario, duration_s=T))``.
+
+Prints one line per case (gap and time on each tree, the time ratio new/old), then per tree the median,
+longest and summed time, how many cases reached the tolerance and the median time to reach it (cases
+that miss it counted as never).
+
+Usage::
+
+    git worktree add /tmp/old <commit>          # the tree to compare against
+    .venv/bin/python benchmarks/bench_bound_ab.py --old-src /tmp/old/src [--time-limit 30] [--tolerance 0.01]
+        [--random N]                            # N random topologies of scripts/init_study.py, both modes
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import statistics
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+DURATIONS = (40.5, 41, 42, 45, 50, 60, 70, 80, 90, 100)
+MODES = {"n": "non-colluding", "c": "colluding"}
+
+
+def _worker() -> None:
+    """Worker loop: read ``case time_limit tolerance`` lines, answer one JSON line each."""
+    import time
+
+    from uav_secrecy import load_scenario
+    from uav_secrecy.bounds import upper_bound
+    from uav_secrecy.mobile import ao_polisher
+
+    sys.path.insert(0, str(ROOT / "scripts"))
+    from init_study import random_case
+
+    paper = load_scenario("paper")
+    upper_bound(paper, mode="colluding", duration_s=50, time_limit_s=0.5, tolerance=0.05,
+                polish=ao_polisher(paper, duration_s=50))   # load the kernels before timing anything
+    print("ready", flush=True)
+    for line in sys.stdin:
+        case, time_limit, tolerance = line.split()
+        if case.startswith("r"):   # r<seed><n|c>: a random topology
+            sc, _, T = random_case(int(case[1:-1]))
+            mode = MODES[case[-1]]
+        else:                      # <n|c><T>: the preset
+            sc, mode, T = paper, MODES[case[0]], float(case[1:])
+        t0 = time.perf_counter()
+        r = upper_bound(sc, mode=mode, duration_s=T, time_limit_s=float(time_limit), tolerance=float(tolerance),
+                        polish=ao_polisher(sc, duration_s=T))
+        print(json.dumps({"gap": r.gap, "time_s": time.perf_counter() - t0}), flush=True)
+
+
+def _start(src: Path) -> subprocess.Popen:
+    env = dict(os.environ, PYTHONPATH=str(src))
+    proc = subprocess.Popen([sys.executable, __file__, "--worker"], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                            text=True, env=env)
+    if not proc.stdout.readline().startswith("ready"):
+        raise SystemExit(f"the worker on {src} did not start")
+    return proc
+
+
+def _ask(proc: subprocess.Popen, case: str, time_limit: float, tolerance: float) -> dict:
+    proc.stdin.write(f"{case} {time_limit} {tolerance}\n")
+    proc.stdin.flush()
+    return json.loads(proc.stdout.readline())
+
+
+def _summary(name: str, rows: list[dict], tolerance: float) -> str:
+    times = [r["time_s"] for r in rows]
+    reached = sorted(r["time_s"] if r["gap"] <= tolerance + 1e-12 else math.inf for r in rows)
+    gaps = [100 * r["gap"] for r in rows]
+    return (f"{name}: median {statistics.median(times):.2f} s, longest {max(times):.2f} s, sum {sum(times):.1f} s; "
+            f"{sum(t < math.inf for t in reached)}/{len(rows)} within {100 * tolerance:g} %, median time to it "
+            f"{statistics.median(reached):.2f} s (misses count as never); gaps {min(gaps):.2f}-{max(gaps):.2f} %, "
+            f"median {statistics.median(gaps):.2f} %")
+
+
+def main() -> None:
+    if "--worker" in sys.argv:
+        _worker()
+        return
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--old-src", type=Path, required=True, help="the src/ directory of the tree to compare against")
+    ap.add_argument("--new-src", type=Path, default=ROOT / "src", help="default: this checkout's src/")
+    ap.add_argument("--time-limit", type=float, default=30.0)
+    ap.add_argument("--tolerance", type=float, default=0.01)
+    ap.add_argument("--random", type=int, default=0, metavar="N",
+                    help="instead of the preset: the first N random topologies of scripts/init_study.py, both modes")
+    args = ap.parse_args()
+    if args.random:
+        cases = [f"r{seed}{m}" for seed in range(args.random) for m in "nc"]
+    else:
+        cases = [f"{m}{T:g}" for m in "nc" for T in DURATIONS]
+    old, new = _start(args.old_src), _start(args.new_src)
+    rows: dict[str, list[dict]] = {"old": [], "new": []}
+    for case in cases:
+        a = _ask(old, case, args.time_limit, args.tolerance)
+        b = _ask(new, case, args.time_limit, args.tolerance)
+        rows["old"].append(a)
+        rows["new"].append(b)
+        print(f"{case:6} old gap {100 * a['gap']:6.2f} % {a['time_s']:6.2f} s | new gap {100 * b['gap']:6.2f} % "
+              f"{b['time_s']:6.2f} s | time new/old {b['time_s'] / max(a['time_s'], 1e-9):.2f}", flush=True)
+    for proc in (old, new):
+        proc.stdin.close()
+        proc.wait()
+    print(f"--time-limit {args.time_limit:g} --tolerance {args.tolerance:g}"
+          f"{f' --random {args.random}' if args.random else ''}; old {args.old_src}, new {args.new_src}")
+    for name in ("old", "new"):
+        print(_summary(name, rows[name], args.tolerance))
+
+
+if __name__ == "__main__":
+    main()
