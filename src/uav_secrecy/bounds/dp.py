@@ -287,7 +287,8 @@ class Budget:
     ``CHAIN_COST * base`` with chains. Of the one-step part, :data:`FWD_SHARE` is the rewards and the forward
     pass, which give the level's bound; the rest is the backward pass, needed only to prune and refine
     further. So a level is started when its *forward* part is predicted to fit (it may be the last), and its
-    backward pass runs only when, after it, the cheapest next level's forward part is predicted to fit too.
+    backward pass runs only when, after it, the forward part of a next level (the preferred refinement, else
+    a cheaper one; its size estimated optimistically from the last pruning) is predicted to fit too.
     With ``work_limit`` the predicted operations are summed and compared with it (deterministic); otherwise
     the predicted time (per-operation rates measured on the level just done) must fit in ``time_limit_s``
     with a 1.3 safety factor (the first refinement is always allowed).
