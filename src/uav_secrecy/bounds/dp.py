@@ -434,8 +434,8 @@ def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] =
         base_now = Budget.base_cost(level.total, len(out.W), out.du + out.dd)
         work = budget.charge(Budget.forward_units(base_now, out.chained))
         last = lev == max_levels - 1
+        nxt, stopped, limit = None, None, ""
         go_on = not certifies(dp_value) and not last
-        stopped, limit = None, ""
         if go_on:
             # the backward pass only pays if a next level can follow it
             # optimistic (half the last pruning's share): a wasted backward pass costs far less than a lost level
@@ -445,52 +445,38 @@ def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] =
             nxt_opt, stopped, limit = budget.choose(lev, options, cells, n_widths, z_moves,
                                                     _rates(out, level, base_now, chain), chain.use, extra=bwd)
             go_on = nxt_opt is not None
-        if not go_on and chain.use and not out.chained and not certifies(dp_value):
-            # the last level: its bound is the answer, so the chains run after all
-            _solve_chains(grid, level, chain, out, incumbents.lagrangian)
-            work += budget.charge(base_now * CHAIN_COST)
-            dp_value = min(dp_value, out.value)
         if go_on or path is None:
             _solve_backward(level, out)
             work += budget.charge(base_now * (1.0 - FWD_SHARE))
             path = _maximiser_path(grid, level, out.through)
             if _worth_projecting(problem, path, incumbents):
                 incumbents.consider(project(problem, path))
+        if go_on and not certifies(dp_value):
+            floor = max(floor, _prune_threshold(grid, incumbents, target))
+            nxt, stopped, limit, keep_ratio = _refine(grid, level, out, floor, chain, budget, lev, z_weight, base_now)
+        if nxt is None and chain.use and not out.chained and not certifies(dp_value):
+            # the last level (by the tolerance, the level limit or the budget): its bound is the answer, and its
+            # forward part was budgeted with the chains, so they run now
+            _solve_chains(grid, level, chain, out, incumbents.lagrangian)
+            work += budget.charge(base_now * CHAIN_COST)
+            dp_value = min(dp_value, out.value)
         stats.append(_level_stats(grid, lev, level, out, incumbents, dp_value, floor, chain,
                                   time.perf_counter() - tl))
         stats[-1].work = float(work)
         if verbose:
             print(stats[-1].as_dict())
         gap = stats[-1].gap
-        status, message = 0, f"tolerance reached: certified gap {gap:.2%} <= {tolerance:.2%}"
         if gap <= tolerance:
+            status, message = 0, f"tolerance reached: certified gap {gap:.2%} <= {tolerance:.2%}"
             break
-        status, message = 1, f"level limit ({max_levels} levels) reached at certified gap {gap:.2%}"
-        if last:
-            break
-        if not go_on:
-            stats[-1].stopped = stopped
-            message = f"{limit} ran out at certified gap {gap:.2%} > tolerance {tolerance:.2%}"
-            break
-        floor = max(floor, _prune_threshold(grid, incumbents, target))
-        nxt, limit, keep_ratio = _refine(grid, level, out, floor, chain, budget, stats[-1], lev, z_weight, base_now)
         if nxt is None:
-            if chain.use and not out.chained:
-                # the last level after all (its forward part was budgeted with the chains): run them
-                _solve_chains(grid, level, chain, out, incumbents.lagrangian)
-                work += budget.charge(base_now * CHAIN_COST)
-                dp_value = min(dp_value, out.value)
-                stopped = stats[-1].stopped
-                stats[-1] = _level_stats(grid, lev, level, out, incumbents, dp_value, floor, chain,
-                                         time.perf_counter() - tl)
-                stats[-1].work, stats[-1].stopped = float(work), stopped
-                gap = stats[-1].gap
-                if gap <= tolerance:
-                    status, message = 0, f"tolerance reached: certified gap {gap:.2%} <= {tolerance:.2%}"
-                    break
-            message = f"{limit} ran out at certified gap {gap:.2%} > tolerance {tolerance:.2%}"
-            if verbose:
-                print(stats[-1].stopped)
+            if last:
+                message = f"level limit ({max_levels} levels) reached at certified gap {gap:.2%}"
+            else:
+                stats[-1].stopped = stopped
+                message = f"{limit} ran out at certified gap {gap:.2%} > tolerance {tolerance:.2%}"
+                if verbose:
+                    print(stopped)
             break
         level = nxt
     return DualDPResult(nu=float(nu), dp_value=dp_value, lagrangian_lower=incumbents.lagrangian, path=path,
@@ -692,10 +678,10 @@ def _next_levels(grid: Grid, level: Level, out: _LevelDP, kept: float,
 
 
 def _refine(grid: Grid, level: Level, out: _LevelDP, floor: float, chain: ChainChoice, budget: Budget,
-            rec: LevelStats, lev: int, z_weight: float, base_now: int) -> tuple[Level | None, str, float]:
+            lev: int, z_weight: float, base_now: int) -> tuple[Level | None, str | None, str, float]:
     """Prune the boxes no path through which reaches ``floor`` (exact: every path through them is below it),
-    then the next level if the budget allows one (``rec`` gets ``stopped`` when not); else None and the
-    limit. Also returns the kept window cells per active box (the next prediction's ratio)."""
+    then the next level if the budget allows one; else None, why none fits (the level's ``stopped`` text) and
+    the limit. Also returns the kept window cells per active box (the next prediction's ratio)."""
     thr = floor - 1e-9 * (1.0 + abs(floor))
     surv = level.active & (out.through >= thr)
     if out.chain_thr is not None:
@@ -707,6 +693,5 @@ def _refine(grid: Grid, level: Level, out: _LevelDP, floor: float, chain: ChainC
     chosen, stopped, limit = budget.choose(lev, options, cells, n_widths, z_moves, rates, chain.use)
     ratio = kept / max(float(level.active.sum()), 1.0)
     if chosen is None:
-        rec.stopped = stopped
-        return None, limit, ratio
-    return level.refined(subs, *options[chosen], grid.fixed), "", ratio
+        return None, stopped, limit, ratio
+    return level.refined(subs, *options[chosen], grid.fixed), None, "", ratio

@@ -82,6 +82,26 @@ def _centre_gain(cx, cy, cz, nodes, k, alpha, rho, half):
 
 
 @njit(cache=True, inline="always")
+def _centre_total(cx, cy, cz, nodes, alpha, rho, half, strongest):
+    """Sum over ``nodes`` (or, with ``strongest``, the largest) of the gain at the point ``(cx, cy, cz)``, with
+    its gradient: ``(g, dg_dx, dg_dy, dg_dz)`` (zeros without nodes)."""
+    g = 0.0
+    gx = 0.0
+    gy = 0.0
+    gz = 0.0
+    for k in range(nodes.shape[0]):
+        gk, dx, dy, dz = _centre_gain(cx, cy, cz, nodes, k, alpha, rho, half)
+        if not strongest:
+            g += gk
+            gx += dx
+            gy += dy
+            gz += dz
+        elif gk > g:
+            g, gx, gy, gz = gk, dx, dy, dz
+    return g, gx, gy, gz
+
+
+@njit(cache=True, inline="always")
 def _summed_gains(cx, cy, cz, hx, hy, zlo2, zhi2, nodes, alpha, rho, half):
     """Sums over ``nodes`` for a box: the largest and smallest gain on it (nearest / farthest effective
     distance), the gain at the centre ``(cx, cy, cz)`` and its gradient, and the smallest squared distance.
@@ -213,29 +233,8 @@ def _ascent_value(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu, 
     ``log a - log b`` at the centre points to (``b``: the sum, or the strongest eavesdropper there): a cheap
     lower bound of the box maximum, close to it where the reward is nearly linear over the box."""
     half = 0.5 * alpha
-    a = 0.0
-    ax = 0.0
-    ay = 0.0
-    az = 0.0
-    for k in range(recv.shape[0]):
-        g, dx, dy, dz = _centre_gain(cx, cy, cz, recv, k, alpha, rho, half)
-        a += g
-        ax += dx
-        ay += dy
-        az += dz
-    b = 0.0
-    bx = 0.0
-    by = 0.0
-    bz = 0.0
-    for j in range(eav.shape[0]):
-        g, dx, dy, dz = _centre_gain(cx, cy, cz, eav, j, alpha, rho, half)
-        if colluding:
-            b += g
-            bx += dx
-            by += dy
-            bz += dz
-        elif g > b:
-            b, bx, by, bz = g, dx, dy, dz
+    a, ax, ay, az = _centre_total(cx, cy, cz, recv, alpha, rho, half, False)
+    b, bx, by, bz = _centre_total(cx, cy, cz, eav, alpha, rho, half, not colluding)
     lx = ax / a - (bx / b if b > 0.0 else 0.0)
     ly = ay / a - (by / b if b > 0.0 else 0.0)
     lz = az / a - (bz / b if b > 0.0 else 0.0)
