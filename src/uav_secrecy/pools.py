@@ -38,8 +38,8 @@ def share_kernel_threads(jobs: int) -> int:
     The certificate's kernels run on numba's thread pool, one thread per core by default; ``jobs``
     workers each doing that would run ``jobs x cores`` threads on ``cores`` cores, and numba's threads
     wait actively. On this project's 2-core machine, ``uav-secrecy reproduce --preset paper --jobs 2``
-    took 82 s with one thread per worker against 89 s without (same results: the bounds use a
-    deterministic work budget). Use in a pool initializer; returns the thread count set.
+    took 82 s with one thread per worker (``NUMBA_NUM_THREADS=1``) against 89 s without (same results:
+    the bounds use a deterministic work budget). Use in a pool initializer; returns the thread count set.
     """
     n = max(1, (os.cpu_count() or 1) // max(int(jobs), 1))
     os.environ["NUMBA_NUM_THREADS"] = str(n)   # read when numba is first imported (not yet, usually)
