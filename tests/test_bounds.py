@@ -362,6 +362,54 @@ def test_chain_relaxation_tightens_the_speed_limited_bound(paper):
     assert res.bound(pr) < no_chain.bound(pr) - 0.005
 
 
+def _projection_by_cvxpy(pr, target):
+    """The projection SOCP written independently in CVXPY (the check of the hand-built Clarabel form)."""
+    import cvxpy as cp
+    n = pr.num_slots
+    q = cp.Variable((n, 2))
+    full_q = cp.vstack([pr.start[None, :2], q, pr.end[None, :2]])
+    cons = [cp.norm(full_q[1:] - full_q[:-1], 2, axis=1) <= pr.max_step]
+    obj = cp.sum_squares(q - target[:, :2])
+    z = None
+    if pr.fixed_altitude is None:
+        z = cp.Variable(n)
+        full_z = cp.hstack([pr.start[2:3], z, pr.end[2:3]])
+        dz = full_z[1:] - full_z[:-1]
+        cons += [dz <= pr.max_climb, -dz <= pr.max_descent, z >= pr.z_min, z <= pr.z_max]
+        obj = obj + cp.sum_squares(z - target[:, 2])
+    cp.Problem(cp.Minimize(obj), cons).solve(solver=cp.CLARABEL)
+    out = np.empty((n, 3))
+    out[:, :2] = q.value
+    out[:, 2] = pr.fixed_altitude if z is None else z.value
+    return out
+
+
+@pytest.mark.parametrize("fixed", [False, True])
+def test_projection_matches_the_same_socp_in_cvxpy(paper, fixed):
+    """``project`` (Clarabel's standard form built by hand) returns a feasible trajectory whose distance to
+    the target is the CVXPY optimum's, on random targets around the straight line; a feasible target is
+    returned unchanged."""
+    from uav_secrecy.bounds.projection import project
+    rng = np.random.default_rng(7 + fixed)
+    for trial in range(6):
+        sc = paper.with_overrides({"mission.duration_s": float(rng.integers(82, 180)) / 2})
+        pr = TrajectoryProblem.from_scenario(sc, fixed_altitude_m=200.0 if fixed else None)
+        n = pr.num_slots
+        line = straight_line(pr)
+        target = line + rng.normal(0.0, rng.uniform(0.05, 1.5), (n, 3))
+        target[:, 2] = rng.uniform(pr.z_min - 0.3, pr.z_max + 0.3, n)
+        ours = project(pr, target)
+        ref = _projection_by_cvxpy(pr, target)
+        assert ours is not None and pr.is_feasible(ours), trial
+        d_ours = float(np.sum((ours - target) ** 2))
+        d_ref = float(np.sum((ref - target) ** 2))
+        assert d_ours == pytest.approx(d_ref, rel=1e-6), trial
+        assert np.abs(ours - ref).max() < 5e-3, trial     # 0.5 m in 100 m units
+        assert d_ours > 1e-3, trial                           # the targets are infeasible: it moved them
+    same = project(pr, line)
+    assert same is not None and np.abs(same - line).max() < 1e-5
+
+
 # --------------------------------------------------------------------------- #
 # the bound
 # --------------------------------------------------------------------------- #

@@ -27,7 +27,7 @@ Modules (each one concern; imports only point down, to ``power``, ``trajectory``
   the DP pass;
 * :mod:`.geometry` -- reachable sets (altitude intervals, horizontal bounding boxes), the box move rule, the
   altitude grid and the slot windows;
-* :mod:`.chains` -- the chain relaxation; :mod:`.projection` -- box path -> feasible plan (CVXPY, lazy);
+* :mod:`.chains` -- the chain relaxation; :mod:`.projection` -- box path -> feasible plan (Clarabel, lazy);
 * :mod:`.incumbents` -- plan rate, Lagrangian value, the best plan so far;
 * :mod:`.dp` -- ``dual_dp``: refinement levels, the time/work budget, per-level statistics;
 * :mod:`.api` -- ``upper_bound`` and ``BoundResult``. The incumbent polisher is injected

@@ -597,8 +597,8 @@ def _solve_backward(level: Level, out: _LevelDP) -> None:
 
 def _worth_projecting(problem: TrajectoryProblem, path: np.ndarray, inc: Incumbents) -> bool:
     """Whether the DP maximiser (box centres, nearly feasible) has a Lagrangian value above the best plan's:
-    only then can its projection (a least-squares SOCP, CVXPY) be a better incumbent; this saves the solve,
-    and CVXPY's import, when a strong plan is already known."""
+    only then can its projection (a least-squares SOCP) be a better incumbent; this saves the solve when a strong
+    plan is already known."""
     if inc.plan is None or not math.isfinite(inc.lagrangian):
         return True
     return lagrangian_value(problem, path, inc.nu) > inc.lagrangian + 1e-9 * (1.0 + abs(inc.lagrangian))
