@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e ".[test]"
 	touch $(STAMP)
 
-# Ahead-of-time compiled kernels: CLI solves start without numba (about 15 s to build; without a C compiler
+# Ahead-of-time compiled kernels: CLI solves and certificates start without numba (about 25 s to build; without a C compiler
 # the build is skipped with a warning and numba's JIT is used, with the same results)
 $(AOT): $(STAMP) $(KERNELS)
 	-$(BIN)/python -m uav_secrecy.aot

@@ -1,6 +1,7 @@
 """Ahead-of-time compiled kernels (issue #13's cold start): the compiled copies give bit-identical results to
 numba's JIT on every kernel call of real solves, their signatures are the ones the solver calls them with, a
-stale module is never loaded, and a CLI solve with the compiled module does not import numba."""
+stale module is never loaded, and a CLI solve (with or without its certificate) with the compiled module does
+not import numba."""
 
 from __future__ import annotations
 
@@ -88,9 +89,21 @@ def _scenarios():
             (robust, "colluding", 60.0, "proposed"), (topo, "non-colluding", 70.0, "proposed")]
 
 
+def _bounds(upper_bound):
+    """Certificates that reach every level kernel: the union-window and the per-slot rewards (T = 41 s), DP
+    steps split by altitude layers, chains, a 2D problem and a robust one (small deterministic budgets)."""
+    for sc, mode, T, scheme in _scenarios()[:3] + _scenarios()[4:5]:
+        upper_bound(sc, mode=mode, duration_s=T, scheme=scheme, tolerance=0.0, work_limit=6e7)
+    upper_bound(load_scenario("paper"), duration_s=41.0, tolerance=0.0, work_limit=3e7)
+
+
 def test_compiled_kernels_are_bit_identical_to_numba(compiled, monkeypatch):
+    import uav_secrecy.bounds.chains as chains
+    import uav_secrecy.bounds.dp as dp
+    import uav_secrecy.bounds.incumbents as incumbents
     import uav_secrecy.power as power
     import uav_secrecy.trajectory.fast as fast
+    from uav_secrecy.bounds import upper_bound
 
     log: list = []
     monkeypatch.setattr(power, "_kernels", _Recorder("uav_secrecy.power_kernels", log))
@@ -98,6 +111,17 @@ def test_compiled_kernels_are_bit_identical_to_numba(compiled, monkeypatch):
     monkeypatch.setattr(fast, "_ipm", _Recorder("uav_secrecy.trajectory.fast_ipm", log))
     for sc, mode, T, scheme in _scenarios():
         solve_mobile(sc, mode=mode, duration_s=T, scheme=scheme, init="fhf", max_iterations=6)
+    bound_kernels = _Recorder("uav_secrecy.bounds.kernels", log)
+    monkeypatch.setattr(dp, "_k", bound_kernels)
+    monkeypatch.setattr(chains, "_k", bound_kernels)
+    monkeypatch.setattr(incumbents, "_rewards", _Recorder("uav_secrecy.bounds.rewards", log))
+    # two threads' worth of splits (DP steps by layers, reward rows), run one after the other so that each
+    # recorded call sees exactly the arrays it wrote
+    monkeypatch.setenv("NUMBA_NUM_THREADS", "2")
+    serial = lambda calls: [c() for c in calls]  # noqa: E731
+    monkeypatch.setattr(dp, "run_all", serial)
+    monkeypatch.setattr(chains, "run_all", serial)
+    _bounds(upper_bound)
     called = {(m, f) for m, f, *_ in log}
     assert called == {(m, f) for m, f, *_ in aot.EXPORTS}, "every exported kernel is exercised, and only those"
     for module, function, before, after, out in log:
@@ -111,15 +135,17 @@ def test_compiled_kernels_are_bit_identical_to_numba(compiled, monkeypatch):
 
 def test_exported_signatures_are_the_solver_calls():
     """In a JIT-only process (``UAV_SECRECY_AOT=0``), the signatures numba compiles for the exported kernels
-    during solves are exactly the compiled ones (else the compiled copy would be bypassed)."""
+    during solves and certificates are exactly the compiled ones (else the compiled copy would be bypassed)."""
     code = """
 import json, sys
 from numba.core import sigutils
 from uav_secrecy import aot, load_scenario
 from uav_secrecy.mobile import solve_mobile
-from test_aot import _scenarios
+from uav_secrecy.bounds import upper_bound
+from test_aot import _bounds, _scenarios
 for sc, mode, T, scheme in _scenarios():
     solve_mobile(sc, mode=mode, duration_s=T, scheme=scheme, init="fhf", max_iterations=4)
+_bounds(upper_bound)
 out = {}
 for module, function, ret, types in aot.EXPORTS:
     seen = [tuple(str(t) for t in s) for s in aot._jit(module, function).signatures]
@@ -127,7 +153,7 @@ for module, function, ret, types in aot.EXPORTS:
     out[f"{module}.{function}"] = [seen, [str(t) for t in args]]
 print(json.dumps(out))
 """
-    env = dict(os.environ, UAV_SECRECY_AOT="0", PYTHONPATH=str(ROOT / "tests"))
+    env = dict(os.environ, UAV_SECRECY_AOT="0", PYTHONPATH=str(ROOT / "tests"), NUMBA_NUM_THREADS="2")
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=ROOT,
                          timeout=600)
     assert res.returncode == 0, res.stderr[-2000:]
@@ -171,10 +197,12 @@ def test_arguments_outside_the_signature_go_to_numba(compiled, monkeypatch):
 
 
 @pytest.mark.skipif(aot.compiled_module() is None, reason="compiled kernels not built (python -m uav_secrecy.aot)")
-def test_cli_solve_without_numba_matches_jit():
-    """With the compiled module, a CLI solve neither imports numba nor changes a digit of the result."""
-    code = ("import sys, runpy; sys.argv = ['uav-secrecy', 'mobile', 'paper', '--no-bound', '--json', "
-            "'--duration', '60'];\ntry:\n    runpy.run_module('uav_secrecy.cli', run_name='__main__')\n"
+@pytest.mark.parametrize("bound", [["--no-bound"], ["--work-limit", "1e8"]], ids=["plan", "certified"])
+def test_cli_solve_without_numba_matches_jit(bound):
+    """With the compiled module, a CLI solve (and its certificate) neither imports numba nor changes a digit of
+    the result."""
+    argv = ["uav-secrecy", "mobile", "paper", "--json", "--duration", "60"] + bound
+    code = (f"import sys, runpy; sys.argv = {argv!r};\ntry:\n    runpy.run_module('uav_secrecy.cli', run_name='__main__')\n"
             "except SystemExit:\n    pass\nprint('NUMBA' if 'numba' in sys.modules else 'NO-NUMBA', file=sys.stderr)")
     outs = {}
     for flag in ("1", "0"):
@@ -187,3 +215,5 @@ def test_cli_solve_without_numba_matches_jit():
             d.pop(key, None)
         outs[flag] = d
     assert outs["1"] == outs["0"]
+    if bound[0] != "--no-bound":
+        assert outs["1"]["upper_bound_bps_hz"] >= outs["1"]["average_secrecy_rate_bps_hz"]

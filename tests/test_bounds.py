@@ -15,7 +15,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from uav_secrecy import load_scenario
-from uav_secrecy.bounds import (BoundResult, _dilate, _dilate_par, _offsets, _widths, altitude_box_base,
+from uav_secrecy.bounds import (BoundResult, _dilate, _offsets, _widths, altitude_box_base,
                                 altitude_intervals, altitude_moves, cell_bound, cell_bound_rect, chain_bound, dp_pass,
                                 dual_dp, lagrangian_value, lens_bboxes, phi, phi_vec, plan_rate, point_value,
                                 refined_bound_rect, relative_gap, upper_bound)
@@ -243,9 +243,6 @@ def test_dilation_matches_brute_force():
         src[rng.random(src.size) < 0.3] = -np.inf
         out = np.empty(int(np.prod(tw[3:])))
         _dilate(src, 0, sw, tw, W, zlo, zhi, out, 0)
-        out_par = np.empty_like(out)
-        _dilate_par(src, 0, sw, tw, W, zlo, zhi, out_par, 0)
-        assert np.array_equal(out, out_par)
         S = src.reshape(sw[5], sw[4], sw[3])
         T = out.reshape(tw[5], tw[4], tw[3])
         for kt in range(tw[5]):
@@ -360,6 +357,41 @@ def test_chain_relaxation_tightens_the_speed_limited_bound(paper):
     assert min(last["chain_bound_bps_hz"], last["dp_bound_bps_hz"]) >= res.plan_rate - 1e-9
     no_chain = dual_dp(pr, nu, [plan], tolerance=0.0, work_limit=1e9, max_levels=6, chains=False)
     assert res.bound(pr) < no_chain.bound(pr) - 0.005
+
+
+@pytest.mark.parametrize("mode,duration,work,kinds", [("non-colluding", 41.0, 6e7, {"rewards"}),
+                                                      ("colluding", 60.0, 2.5e8, {"rewards", "dp step"})])
+def test_bound_is_bit_identical_for_any_thread_count(paper, monkeypatch, mode, duration, work, kinds):
+    """The level kernels split over threads (reward rows or slots, the altitude layers of a DP step, the chains)
+    give exactly the serial values: the same bound, level by level, with 1 and with 3 threads. T = 41 s takes
+    the per-slot reward kernel (its thin windows are never large enough to split a DP step), T = 60 s the
+    union-window one and DP steps split by altitude layers."""
+    import uav_secrecy.bounds.dp as dp_module
+    from uav_secrecy.bounds import threads as threads_module
+
+    splits = []
+    real_split, real_ranges = threads_module.split, dp_module.ranges_for
+
+    def counting_split(weights, parts):
+        splits.append("dp step")
+        return real_split(weights, parts)
+
+    def counting_ranges(weights):
+        out = real_ranges(weights)
+        if len(out) > 1:
+            splits.append("rewards")
+        return out
+
+    monkeypatch.setattr(dp_module, "split", counting_split)
+    monkeypatch.setattr(dp_module, "ranges_for", counting_ranges)
+    runs = {}
+    for n in ("1", "3"):
+        monkeypatch.setenv("NUMBA_NUM_THREADS", n)
+        res = upper_bound(paper, mode=mode, duration_s=duration, tolerance=0.0, work_limit=work)
+        runs[n] = [(lv["bound_bps_hz"], lv["dp_path_value"], lv["chain_path_value"], lv["boxes"]) for lv in res.levels]
+        runs[n].append(res.upper_bound_bps_hz)
+    assert kinds <= set(splits), f"the splits {kinds} ran with 3 threads: {set(splits)}"
+    assert runs["1"] == runs["3"]
 
 
 def _projection_by_cvxpy(pr, target):

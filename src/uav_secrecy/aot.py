@@ -1,13 +1,16 @@
-"""Ahead-of-time compiled kernels: a mobile solve without numba at start-up (issue #13).
+"""Ahead-of-time compiled kernels: a mobile solve and its certificate without numba at start-up (issues #13, #16).
 
 The fast solver's kernels (the power step, :mod:`uav_secrecy.power_kernels`; the SCA surrogate and its
 interior-point method, :mod:`uav_secrecy.trajectory.fast_kernels` and :mod:`~uav_secrecy.trajectory.fast_ipm`)
+and the certificate's level kernels (:mod:`uav_secrecy.bounds.kernels`, :mod:`uav_secrecy.bounds.rewards`)
 are numba functions. Loading them from numba's on-disk cache still costs about 0.6 s in every new process:
 importing numba, then its first dispatch loading the typing and lowering registries (which import
 ``scipy.linalg``), 15 times the solve itself. ``python -m uav_secrecy.aot`` (run by ``make`` after the
 install) compiles the exported kernels ahead of time with numba's ``pycc`` into one extension module next to
 this file. Its name carries a digest of the kernel sources (:data:`SOURCES`), so a module built from other
-sources is never loaded: after an edit the kernels fall back to numba until it is rebuilt.
+sources is never loaded: after an edit the kernels fall back to numba until it is rebuilt. The wrappers
+release the GIL around the compiled call (numba's ``nogil``), so the certificate's threads
+(:mod:`uav_secrecy.bounds.threads`) run the compiled kernels side by side.
 
 :func:`kernels` gives a namespace of one kernel module's functions: the compiled copy when the matching
 module is built, numba's dispatcher (imported on first use) otherwise, or always with the environment
@@ -39,6 +42,14 @@ __all__ = ["EXPORTS", "SOURCES", "build", "compiled_module", "kernels", "module_
 
 _PKG = Path(__file__).resolve().parent
 _A1, _A2, _A3, _B1 = "f8[::1]", "f8[:,::1]", "f8[:,:,::1]", "b1[::1]"
+_I1, _I2 = "i8[::1]", "i8[:,::1]"
+_BK = "uav_secrecy.bounds.kernels"
+#: a level's windows, offsets and active mask (``bounds.kernels``)
+_LEVEL = (_I2, _I1, _B1)
+#: grid origin, box side and height, fixed altitude
+_GRID = ("f8", "f8", "f8", "f8", "f8", "b1")
+#: receivers, eavesdroppers, colluding, alpha, rho, nu, P_peak
+_NODES = (_A2, _A2, "b1", "f8", "f8", "f8", "f8")
 
 #: ``(module, function, return type, argument types)`` of every kernel compiled ahead of time, in numba's
 #: notation: the kernels a mobile solve calls from Python (``tests/test_aot.py`` checks these against the
@@ -59,6 +70,16 @@ EXPORTS: tuple[tuple[str, str, str, tuple[str, ...]], ...] = (
      (_A2, _A2, _B1, _A1, _A2, _A2, _A3, _A2, "f8", "i8", _A1, _A1, "f8", "f8", "f8", "f8", "f8", "b1", "b1",
       _B1, "f8", "f8", "i8", _A2, _A1, "f8")),
     ("uav_secrecy.trajectory.fast_ipm", "max_violation", "f8", (_A2, _A1, _A1, "f8", "f8", "f8", "f8", "f8", "b1")),
+    # the certificate's level kernels (``bounds.dp``, ``bounds.chains``) and Lagrangian values (``bounds.incumbents``)
+    (_BK, "slot_masks", "void", _LEVEL + _GRID + (_A1, _A1, "f8", "i8", _A1, _A1)),
+    (_BK, "union_mask", _B1, _LEVEL + ("i8",) * 6),
+    (_BK, "box_rewards", "void", (_B1,) + ("i8",) * 6 + _GRID + ("f8",) + _NODES + ("f8", "i8", _A1, "i8", "i8")),
+    (_BK, "gather", "void", _LEVEL + (_A1,) + ("i8",) * 5 + (_A1,)),
+    (_BK, "slot_masks_and_rewards", "void",
+     _LEVEL + _GRID + (_A1, _A1, "f8", "i8", _A1, _A1) + _NODES + (_A2, _A1, "f8", "i8", "i8", "i8")),
+    (_BK, "dp_pass", "void", _LEVEL + (_A1, _I1, "i8", "i8", "b1", _A1, _A1)),
+    (_BK, "dp_slot", "void", _LEVEL + (_A1, _I1, "i8", "i8", "i8", "i8", _A1, _A1, "i8", "i8")),
+    ("uav_secrecy.bounds.rewards", "phi_vec", _A1, (_A1, _A1, "f8", "f8")),
 )
 _EXPORTED = {(m, f): args for m, f, _, args in EXPORTS}
 
@@ -70,7 +91,8 @@ def signature(ret: str, args: tuple[str, ...]) -> str:
 
 #: source files (relative to the package) whose code the compiled module holds: the exported kernels and
 #: every compiled function they call
-SOURCES = ("power_kernels.py", "gains_jit.py", "trajectory/fast_kernels.py", "trajectory/fast_ipm.py")
+SOURCES = ("power_kernels.py", "gains_jit.py", "trajectory/fast_kernels.py", "trajectory/fast_ipm.py",
+           "bounds/kernels.py", "bounds/rewards.py")
 
 
 def source_digest(root: Path | None = None) -> str:
@@ -192,6 +214,9 @@ def build(output_dir: Path | str | None = None, *, verbose: bool = False) -> Pat
     def flags():
         f = base_flags()
         f.error_model = "numpy"
+        # as numba's nogil=True: the wrappers release the GIL around the compiled call (the kernels touch no
+        # Python object), so the certificate's threads (bounds.threads) run compiled kernels side by side
+        f.release_gil = True
         return f
 
     pycc_compiler.Flags = flags
@@ -207,7 +232,7 @@ def build(output_dir: Path | str | None = None, *, verbose: bool = False) -> Pat
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m uav_secrecy.aot [--output-dir DIR]``: build the compiled kernels (about 15 s)."""
+    """``python -m uav_secrecy.aot [--output-dir DIR]``: build the compiled kernels (about 25 s)."""
     import argparse
     import time
 

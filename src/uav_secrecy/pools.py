@@ -15,7 +15,7 @@ import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 
-__all__ = ["share_kernel_threads", "terminate_pool", "watch_parent"]
+__all__ = ["kernel_threads", "share_kernel_threads", "terminate_pool", "watch_parent"]
 
 _PR_SET_PDEATHSIG = 1
 
@@ -32,17 +32,31 @@ def _pid_alive(pid: int) -> bool:
     return True
 
 
+def kernel_threads() -> int:
+    """Threads this process gives the compiled kernels: ``NUMBA_NUM_THREADS`` when set to a positive integer
+    (as :func:`share_kernel_threads` does in pool workers), else the cores this process may run on."""
+    try:
+        n = int(os.environ.get("NUMBA_NUM_THREADS", "0"))
+    except ValueError:
+        n = 0
+    if n > 0:
+        return n
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return max(1, os.cpu_count() or 1)
+
+
 def share_kernel_threads(jobs: int) -> int:
     """Give this (worker) process ``cores // jobs`` (at least 1) threads for the compiled parallel kernels.
 
-    The certificate's kernels run on numba's thread pool, one thread per core by default; ``jobs``
-    workers each doing that would run ``jobs x cores`` threads on ``cores`` cores, and numba's threads
-    wait actively. On this project's 2-core machine, ``uav-secrecy reproduce --preset paper --jobs 2``
-    took 82 s with one thread per worker (``NUMBA_NUM_THREADS=1``) against 89 s without (same results:
+    The certificate's kernels run on :func:`kernel_threads` threads, one per core by default; ``jobs``
+    workers each doing that would run ``jobs x cores`` threads on ``cores`` cores. On this project's
+    2-core machine, ``uav-secrecy reproduce --preset paper --jobs 2`` took 82 s with one thread per worker (``NUMBA_NUM_THREADS=1``) against 89 s without (same results:
     the bounds use a deterministic work budget). Use in a pool initializer; returns the thread count set.
     """
     n = max(1, (os.cpu_count() or 1) // max(int(jobs), 1))
-    os.environ["NUMBA_NUM_THREADS"] = str(n)   # read when numba is first imported (not yet, usually)
+    os.environ["NUMBA_NUM_THREADS"] = str(n)   # read by kernel_threads, and by numba when first imported
     if "numba" in sys.modules:                 # a forked worker of a parent that imported it
         import numba
 

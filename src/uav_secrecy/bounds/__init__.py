@@ -44,6 +44,7 @@ Example
 
 from __future__ import annotations
 
+from ..lazy import lazy_attributes
 from .api import TOLERANCE_STATEMENT, WORK_PER_SECOND, BoundResult, Polisher, _problem_for, relative_gap, upper_bound
 from .chains import chain_bound
 from .dp import (CHAIN_CANDIDATES, CHAIN_COST, CHAIN_MIN_GAIN, CHAIN_PRUNE, CHAIN_SELECT_CELLS, MAX_CELLS, PRUNE_TARGET,
@@ -51,11 +52,18 @@ from .dp import (CHAIN_CANDIDATES, CHAIN_COST, CHAIN_MIN_GAIN, CHAIN_PRUNE, CHAI
 from .geometry import (_offsets, _widths, _windows_from_bounds, altitude_box_base, altitude_intervals, altitude_moves,
                        altitude_windows, disc_bboxes, lens_bboxes)
 from .incumbents import Incumbents, lagrangian_value, plan_rate
-from .kernels import (NEG, PAR_CELLS, _box_dist2, _dilate, _dilate_layer, _dilate_par, box_rewards, dp_pass, gather,
-                      slot_masks, slot_masks_and_rewards, union_mask)
 from .projection import project as _project
-from .rewards import (LN2, _gain, _rect_dist2, cell_bound, cell_bound_rect, phi, phi_vec, point_value,
-                      refined_bound_rect)
+from .threads import run_all, split
+
+# The numba kernels (and numba itself) are imported on first use of one of these names: the certificate
+# calls the ahead-of-time compiled copies when they are built (``aot.kernels``), so a process that only
+# certifies need not load numba at all.
+_KERNEL_NAMES = {name: "kernels" for name in ("NEG", "_box_dist2", "_dilate", "_dilate_layer", "box_rewards",
+                                              "dp_pass", "gather", "slot_masks", "slot_masks_and_rewards",
+                                              "union_mask")}
+_KERNEL_NAMES.update({name: "rewards" for name in ("LN2", "_gain", "_rect_dist2", "cell_bound", "cell_bound_rect",
+                                                   "phi", "phi_vec", "point_value", "refined_bound_rect")})
+__getattr__ = lazy_attributes(__name__, _KERNEL_NAMES, globals())
 
 __all__ = ["BoundResult", "upper_bound", "dual_dp", "DualDPResult", "lagrangian_value", "plan_rate", "Polisher",
            "relative_gap", "WORK_PER_SECOND", "TOLERANCE_STATEMENT"]

@@ -4,8 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..aot import kernels
 from .geometry import _offsets, _widths, altitude_moves
-from .kernels import NEG, dp_pass
+from .threads import run_all
+
+_k = kernels("uav_secrecy.bounds.kernels")   # compiled ahead of time when built, else numba
+NEG = -np.inf
 
 __all__ = ["chain_bound"]
 
@@ -28,10 +32,8 @@ def chain_bound(win: np.ndarray, offs: np.ndarray, active: np.ndarray, rew: np.n
     W = _widths(k * step / h)
     du = 0 if fixed else altitude_moves(k * climb, hz)
     dd = 0 if fixed else altitude_moves(k * descent, hz)
-    values = []
-    thr = np.full(rew.shape[0], NEG) if through else None
-    parts = []
-    for r in range(min(k, n_slots)):
+
+    def one_chain(r: int):
         slots = np.arange(r, n_slots, k)
         sw = np.ascontiguousarray(win[slots])
         so = _offsets(sw)
@@ -40,17 +42,22 @@ def chain_bound(win: np.ndarray, offs: np.ndarray, active: np.ndarray, rew: np.n
         sr = np.ascontiguousarray(rew[idx])
         tmp = np.empty(int((sw[:, 3] * sw[:, 4] * sw[:, 5]).max()))
         fwd = np.empty(idx.shape[0])
-        dp_pass(sw, so, sa, sr, W, du, dd, True, fwd, tmp)
-        lastc = slice(int(so[-2]), int(so[-1]))
-        values.append(float(np.max(fwd[lastc])))
-        if through:
-            bwd = np.empty(idx.shape[0])
-            dp_pass(sw, so, sa, sr, W, du, dd, False, bwd, tmp)
-            fwd += bwd
-            np.subtract(fwd, sr, out=fwd, where=sa)
-            parts.append((idx, fwd))
-    total = float(sum(values))
-    if through:
-        for (idx, t_), v in zip(parts, values):
-            thr[idx] = t_ + (total - v)
+        _k.dp_pass(sw, so, sa, sr, W, du, dd, True, fwd, tmp)
+        value = float(np.max(fwd[int(so[-2]):int(so[-1])]))
+        if not through:
+            return value, None
+        bwd = np.empty(idx.shape[0])
+        _k.dp_pass(sw, so, sa, sr, W, du, dd, False, bwd, tmp)
+        fwd += bwd
+        np.subtract(fwd, sr, out=fwd, where=sa)
+        return value, (idx, fwd)
+
+    # the chains are independent DPs: they run side by side (threads.run_all; same values in any order)
+    results = run_all([lambda r=r: one_chain(r) for r in range(min(k, n_slots))])
+    total = float(sum(v for v, _ in results))
+    if not through:
+        return total, None
+    thr = np.full(rew.shape[0], NEG)
+    for v, (idx, t_) in results:
+        thr[idx] = t_ + (total - v)
     return total, thr

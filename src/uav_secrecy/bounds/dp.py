@@ -16,14 +16,17 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from ..aot import kernels
 from ..scenario import ScenarioError
 from ..trajectory import LENGTH_UNIT_M, TrajectoryProblem
 from .chains import chain_bound
 from .geometry import (_offsets, _widths, _windows_from_bounds, altitude_box_base, altitude_intervals,
                        altitude_moves, altitude_windows, disc_bboxes, lens_bboxes)
 from .incumbents import Incumbents, lagrangian_value
-from .kernels import box_rewards, dp_pass, gather, slot_masks, slot_masks_and_rewards, union_mask
 from .projection import project
+from .threads import ranges_for, run_all, split, threads
+
+_k = kernels("uav_secrecy.bounds.kernels")   # compiled ahead of time when built, else numba
 
 __all__ = ["Budget", "ChainChoice", "DualDPResult", "Grid", "Level", "LevelStats", "dual_dp"]
 
@@ -43,6 +46,8 @@ CHAIN_MIN_GAIN = 0.1             # below this share of the one-step gap the chai
 CHAIN_ALWAYS_CELLS = 3_000_000     # levels up to this many window cells always run the chains
 CHAIN_HOPE = 1.5                 # larger levels that go on run them if they may certify this many tolerances
 #: box rewards are tightened by splitting a box while its bound exceeds its best point value by more than
+#: windows of at least this many cells have their altitude layers dilated by several threads (``_one_step_pass``)
+PAR_CELLS = 20_000
 #: REWARD_EPS bits, at most REWARD_DEPTH times (``kernels.refined_bound_rect``; depth 0: the plain bound)
 REWARD_EPS = 2e-3
 REWARD_DEPTH = 3
@@ -525,19 +530,48 @@ def _rewards(grid: Grid, level: Level) -> np.ndarray:
     lens = grid.lens
     thin = bool(np.mean(np.minimum(lens[:, 1] - lens[:, 0], lens[:, 3] - lens[:, 2]) < 4 * level.h) > 0.5)
     if not thin and bnx * bny * bnz <= max(4 * total, 1_000_000):
-        slot_masks(win, offs, active, grid.gx0, grid.gy0, grid.gz0, level.h, level.hz, grid.fixed, grid.start,
-                   grid.end, pr.max_step, grid.n_slots, grid.zlo, grid.zhi)
-        u = union_mask(win, offs, active, bx0, by0, bz0, bnx, bny, bnz)
-        vals = box_rewards(u, bx0, by0, bz0, bnx, bny, bnz, grid.gx0, grid.gy0, grid.gz0, level.h, level.hz,
-                           grid.fixed, float(pr.z_max), grid.recv, grid.eav, grid.colluding, pr.alpha, pr.rho,
-                           grid.nu, grid.pmax, REWARD_EPS, depth)
-        gather(win, offs, active, vals, bx0, by0, bz0, bnx, bny, rew)
-    else:  # masks and rewards in one pass
-        slot_masks_and_rewards(win, offs, active, grid.gx0, grid.gy0, grid.gz0, level.h, level.hz, grid.fixed,
-                               grid.start, grid.end, pr.max_step, grid.n_slots, grid.zlo, grid.zhi, grid.recv,
-                               grid.eav, grid.colluding, pr.alpha, pr.rho, grid.nu, grid.pmax, lens, rew, REWARD_EPS,
-                               depth)
+        _k.slot_masks(win, offs, active, grid.gx0, grid.gy0, grid.gz0, level.h, level.hz, grid.fixed, grid.start,
+                      grid.end, pr.max_step, grid.n_slots, grid.zlo, grid.zhi)
+        u = _k.union_mask(win, offs, active, bx0, by0, bz0, bnx, bny, bnz)
+        vals = np.empty(u.shape[0])
+        # rows of the union window, split among the threads by their number of boxes (threads.ranges_for)
+        row_boxes = u.reshape(bnz * bny, bnx).sum(axis=1)
+        run_all([lambda lo=lo, hi=hi: _k.box_rewards(
+            u, bx0, by0, bz0, bnx, bny, bnz, grid.gx0, grid.gy0, grid.gz0, level.h, level.hz, grid.fixed,
+            float(pr.z_max), grid.recv, grid.eav, grid.colluding, pr.alpha, pr.rho, grid.nu, grid.pmax, REWARD_EPS,
+            depth, vals, lo, hi) for lo, hi in ranges_for(row_boxes)])
+        _k.gather(win, offs, active, vals, bx0, by0, bz0, bnx, bny, rew)
+    else:  # masks and rewards in one pass, the slots split among the threads by their number of cells
+        run_all([lambda lo=lo, hi=hi: _k.slot_masks_and_rewards(
+            win, offs, active, grid.gx0, grid.gy0, grid.gz0, level.h, level.hz, grid.fixed, grid.start, grid.end,
+            pr.max_step, grid.n_slots, grid.zlo, grid.zhi, grid.recv, grid.eav, grid.colluding, pr.alpha, pr.rho,
+            grid.nu, grid.pmax, lens, rew, REWARD_EPS, depth, lo, hi) for lo, hi in ranges_for(np.diff(offs))])
     return rew
+
+
+def _one_step_pass(win: np.ndarray, offs: np.ndarray, active: np.ndarray, rew: np.ndarray, W: np.ndarray, du: int,
+                   dd: int, forward: bool, vals: np.ndarray, tmp: np.ndarray) -> None:
+    """``kernels.dp_pass`` (the one-step DP's forward or backward pass), with the altitude layers of every
+    window of at least :data:`PAR_CELLS` cells split among the threads (``kernels.dp_slot``; each layer is
+    computed by one thread, so the values are those of the serial pass)."""
+    n_threads = threads()
+    sizes = np.diff(offs)
+    if n_threads <= 1 or int(sizes.max(initial=0)) < PAR_CELLS:
+        _k.dp_pass(win, offs, active, rew, W, du, dd, forward, vals, tmp)
+        return
+    zl, zh = (-dd, du) if forward else (-du, dd)
+    n_slots = win.shape[0]
+    prev = -1
+    for i in range(n_slots):
+        n = i if forward else n_slots - 1 - i
+        nz = int(win[n, 5])
+        if prev >= 0 and sizes[n] >= PAR_CELLS and nz > 1:
+            run_all([lambda lo=lo, hi=hi, n=n, prev=prev: _k.dp_slot(win, offs, active, rew, W, zl, zh, n, prev, vals,
+                                                                      tmp, lo, hi)
+                     for lo, hi in split(np.ones(nz), min(n_threads, nz))])
+        else:
+            _k.dp_slot(win, offs, active, rew, W, zl, zh, n, prev, vals, tmp, 0, nz)
+        prev = n
 
 
 def _solve_forward(grid: Grid, level: Level, chain: ChainChoice, lagrangian: float,
@@ -555,7 +589,7 @@ def _solve_forward(grid: Grid, level: Level, chain: ChainChoice, lagrangian: flo
     t_rew = time.perf_counter() - tl
     tmp = np.empty(int((win[:, 3] * win[:, 4] * win[:, 5]).max()))
     fwd = np.empty(total)
-    dp_pass(win, offs, active, rew, W, du, dd, True, fwd, tmp)
+    _one_step_pass(win, offs, active, rew, W, du, dd, True, fwd, tmp)
     n = grid.n_slots
     value = float(np.max(fwd[int(offs[n - 1]):int(offs[n])])) if total else -math.inf
     dp1_value = value
@@ -587,7 +621,7 @@ def _solve_backward(level: Level, out: _LevelDP) -> None:
     win = level.win
     tmp = np.empty(int((win[:, 3] * win[:, 4] * win[:, 5]).max()))
     bwd = np.empty(level.total)
-    dp_pass(win, level.offs, level.active, out.rew, out.W, out.du, out.dd, False, bwd, tmp)
+    _one_step_pass(win, level.offs, level.active, out.rew, out.W, out.du, out.dd, False, bwd, tmp)
     through = out.fwd  # in place: the forward values are not needed any more
     through += bwd
     np.subtract(through, out.rew, out=through, where=level.active)

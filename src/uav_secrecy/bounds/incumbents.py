@@ -12,7 +12,9 @@ import numpy as np
 
 from ..power import optimal_power
 from ..trajectory import TrajectoryProblem
-from .rewards import phi_vec
+from ..aot import kernels
+
+_rewards = kernels("uav_secrecy.bounds.rewards")   # compiled ahead of time when built, else numba
 
 __all__ = ["Incumbents", "lagrangian_value", "plan_rate"]
 
@@ -27,7 +29,7 @@ def plan_rate(problem: TrajectoryProblem, trajectory: np.ndarray) -> tuple[float
 def lagrangian_value(problem: TrajectoryProblem, trajectory: np.ndarray, nu: float) -> float:
     """``sum_n phi_nu(a_n, b_n)`` of a feasible trajectory: a lower bound of the DP maximum at ``nu``."""
     a, b = problem.gains(np.asarray(trajectory, dtype=float))
-    return float(np.sum(phi_vec(np.ascontiguousarray(a, dtype=float), np.ascontiguousarray(b, dtype=float),
+    return float(np.sum(_rewards.phi_vec(np.ascontiguousarray(a, dtype=float), np.ascontiguousarray(b, dtype=float),
                                 float(nu), float(problem.peak_power_w))))
 
 

@@ -2,6 +2,13 @@
 box rewards and the max-dilation DP pass. The per-box reward bounds they apply are
 :mod:`uav_secrecy.bounds.rewards`.
 
+The kernels are serial and release the GIL (``nogil``); the two reward kernels take a range (rows, slots)
+so that :mod:`uav_secrecy.bounds.threads` can run parts of one call on several cores, and independent DP
+passes (the chains, the backward pass) run side by side the same way. Python code calls them through
+``aot.kernels("uav_secrecy.bounds.kernels")``: the ahead-of-time compiled copies (:mod:`uav_secrecy.aot`,
+built with the GIL released as well) when built, numba's dispatchers otherwise. Every value is computed by
+one thread from the same inputs, so the results do not depend on the thread count.
+
 Every kernel works on flat arrays of *windows*: ``win[n] = (ix0, iy0, iz0, nx, ny, nz)`` is slot ``n``'s box
 window on the global grid (origin ``(gx0, gy0, gz0)``, box side ``h``, height ``hz``), ``offs[n]`` its first
 cell in the flat arrays (``active`` mask, rewards, values); cells are ordered ``(k, j, i)`` (altitude, y, x).
@@ -12,13 +19,12 @@ The geometry that builds the windows is :mod:`uav_secrecy.bounds.geometry`; the 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from ..gains_jit import rect_sq_distance_range as _rect_dist2
 from .rewards import refined_bound_rect
 
 NEG = -np.inf
-PAR_CELLS = 20_000   # windows at least this large are dilated in parallel (numba threads)
 
 
 @njit(cache=True)
@@ -43,14 +49,15 @@ def _box_reachable(cx, cy, hx, start, end, r_s, r_e):
     return not (n2s > r_s * r_s or n2e > r_e * r_e)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, nogil=True)
 def slot_masks_and_rewards(win, offs, active, gx0, gy0, gz0, h, hz, fixed_z, start, end, vstep, n_slots,
-                           zlo_n, zhi_n, recv, eav, colluding, alpha, rho, nu, pmax, lens, rew, eps, depth):
-    """Clear ``active`` where the cell cannot meet the exact per-slot reachable set; fill rewards, each over
-    the box clipped to the slot's horizontal reachable bounding box ``lens[n] = (x0, x1, y0, y1)`` and to its
-    exact altitude interval ``[zlo_n[n], zhi_n[n]]`` (tightened as in :func:`box_rewards`)."""
+                           zlo_n, zhi_n, recv, eav, colluding, alpha, rho, nu, pmax, lens, rew, eps, depth, n_lo, n_hi):
+    """Slots ``n_lo <= n < n_hi``: clear ``active`` where the cell cannot meet the exact per-slot reachable
+    set; fill rewards, each over the box clipped to the slot's horizontal reachable bounding box
+    ``lens[n] = (x0, x1, y0, y1)`` and to its exact altitude interval ``[zlo_n[n], zhi_n[n]]`` (tightened
+    as in :func:`box_rewards`)."""
     hx = 0.5 * h
-    for n in prange(n_slots):
+    for n in range(n_lo, n_hi):
         ix0, iy0, iz0, nx, ny, nz = win[n, 0], win[n, 1], win[n, 2], win[n, 3], win[n, 4], win[n, 5]
         r_s, r_e = _slot_radii(n, n_slots, vstep)
         o = offs[n]
@@ -99,7 +106,7 @@ def slot_masks_and_rewards(win, offs, active, gx0, gy0, gz0, h, hz, fixed_z, sta
                                                   eps, depth)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def slot_masks(win, offs, active, gx0, gy0, gz0, h, hz, fixed_z, start, end, vstep, n_slots, zlo_n, zhi_n):
     """Clear ``active`` where the box misses the exact reachable set of its slot."""
     hx = 0.5 * h
@@ -127,7 +134,7 @@ def slot_masks(win, offs, active, gx0, gy0, gz0, h, hz, fixed_z, start, end, vst
                         active[idx] = False
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def union_mask(win, offs, active, bx0, by0, bz0, bnx, bny, bnz):
     u = np.zeros(bnx * bny * bnz, dtype=np.bool_)
     for n in range(win.shape[0]):
@@ -142,14 +149,14 @@ def union_mask(win, offs, active, bx0, by0, bz0, bnx, bny, bnz):
     return u
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, nogil=True)
 def box_rewards(u, bx0, by0, bz0, bnx, bny, bnz, gx0, gy0, gz0, h, hz, fixed_z, ztop, recv, eav, colluding,
-                alpha, rho, nu, pmax, eps, depth):
-    """Reward bound of every box of the union window (altitude clipped to ``[gz0, ztop]``), tightened by
+                alpha, rho, nu, pmax, eps, depth, out, row_lo, row_hi):
+    """Reward bound of every box of the rows ``row_lo <= k * bny + j < row_hi`` of the union window (altitude
+    clipped to ``[gz0, ztop]``) into ``out`` (-inf where ``u`` is False), tightened by
     :func:`refined_bound_rect` (``eps`` bits, ``depth`` splits; ``depth = 0``: :func:`cell_bound`)."""
-    out = np.full(u.shape[0], NEG)
     hx = 0.5 * h
-    for kj in prange(bnz * bny):
+    for kj in range(row_lo, row_hi):
         k = kj // bny
         j = kj - k * bny
         if fixed_z:
@@ -169,10 +176,11 @@ def box_rewards(u, bx0, by0, bz0, bnx, bny, bnz, gx0, gy0, gz0, h, hz, fixed_z, 
                 cx = gx0 + (bx0 + i + 0.5) * h
                 out[base + i] = refined_bound_rect(cx, cy, cz, hx, hx, hzz, recv, eav, colluding, alpha, rho, nu, pmax,
                                                    eps, depth)
-    return out
+            else:
+                out[base + i] = NEG
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def gather(win, offs, active, vals, bx0, by0, bz0, bnx, bny, out):
     for n in range(win.shape[0]):
         ix0, iy0, iz0, nx, ny, nz = win[n, 0], win[n, 1], win[n, 2], win[n, 3], win[n, 4], win[n, 5]
@@ -185,7 +193,7 @@ def gather(win, offs, active, vals, bx0, by0, bz0, bnx, bny, out):
                     out[t] = vals[base + i] if active[t] else NEG
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _dilate(vals, so, sw, tw, W, zlo, zhi, out, oo):
     """out[target window] = max over allowed source cells of vals[source window].
 
@@ -196,18 +204,6 @@ def _dilate(vals, so, sw, tw, W, zlo, zhi, out, oo):
     R = W.shape[0] - 1
     wmax = W[0]
     for kt in range(tnz):
-        _dilate_layer(vals, so, sx0, sy0, sz0, snx, sny, snz, tx0, ty0, tz0, tnx, tny, W, R, wmax, zlo, zhi,
-                      out, oo, kt)
-
-
-@njit(cache=True, parallel=True)
-def _dilate_par(vals, so, sw, tw, W, zlo, zhi, out, oo):
-    """:func:`_dilate`, parallel over target altitude layers (each writes its own rows)."""
-    sx0, sy0, sz0, snx, sny, snz = sw[0], sw[1], sw[2], sw[3], sw[4], sw[5]
-    tx0, ty0, tz0, tnx, tny, tnz = tw[0], tw[1], tw[2], tw[3], tw[4], tw[5]
-    R = W.shape[0] - 1
-    wmax = W[0]
-    for kt in prange(tnz):
         _dilate_layer(vals, so, sx0, sy0, sz0, snx, sny, snz, tx0, ty0, tz0, tnx, tny, W, R, wmax, zlo, zhi,
                       out, oo, kt)
 
@@ -278,30 +274,40 @@ def _dilate_layer(vals, so, sx0, sy0, sz0, snx, sny, snz, tx0, ty0, tz0, tnx, tn
                     out[base + xt] = v
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
+def dp_slot(win, offs, active, rew, W, zl, zh, n, prev, vals, tmp, kt_lo, kt_hi):
+    """One DP step for the altitude layers ``kt_lo <= kt < kt_hi`` of slot ``n``: ``vals`` of slot ``n`` =
+    its reward plus the best ``vals`` of slot ``prev`` over the allowed moves (altitude steps ``[zl, zh]``,
+    :func:`_dilate_layer`); for ``prev < 0`` (the first slot of a pass) the reward alone. Inactive cells get
+    -inf. ``tmp`` holds the dilation of the layers (as many cells as the window). Layers are independent, so
+    threads may take disjoint layer ranges of one slot."""
+    o = offs[n]
+    ny, nx = win[n, 4], win[n, 3]
+    layer = ny * nx
+    if prev >= 0:
+        sw, tw = win[prev], win[n]
+        R = W.shape[0] - 1
+        for kt in range(kt_lo, kt_hi):
+            _dilate_layer(vals, offs[prev], sw[0], sw[1], sw[2], sw[3], sw[4], sw[5], tw[0], tw[1], tw[2], nx, ny, W, R,
+                          W[0], zl, zh, tmp, 0, kt)
+    for t in range(kt_lo * layer, kt_hi * layer):
+        if not active[o + t]:
+            vals[o + t] = NEG
+        elif prev < 0:
+            vals[o + t] = rew[o + t]
+        else:
+            vals[o + t] = rew[o + t] + tmp[t]
+
+
+@njit(cache=True, nogil=True)
 def dp_pass(win, offs, active, rew, W, du, dd, forward, vals, tmp):
     """Forward (``vals`` = best prefix value ending in the cell, including its reward) or backward
-    (best suffix value starting in the cell) pass over all slots. Inactive cells get -inf."""
+    (best suffix value starting in the cell) pass over all slots (:func:`dp_slot` per slot). Inactive cells
+    get -inf."""
     n_slots = win.shape[0]
-    order = np.arange(n_slots) if forward else np.arange(n_slots - 1, -1, -1)
-    first = True
-    prev = 0
-    for n in order:
-        o = offs[n]
-        size = win[n, 3] * win[n, 4] * win[n, 5]
-        if first:
-            for t in range(size):
-                vals[o + t] = rew[o + t] if active[o + t] else NEG
-            first = False
-        else:
-            zl, zh = (-dd, du) if forward else (-du, dd)
-            if size >= PAR_CELLS and win[n, 5] > 1:
-                _dilate_par(vals, offs[prev], win[prev], win[n], W, zl, zh, tmp, 0)
-            else:
-                _dilate(vals, offs[prev], win[prev], win[n], W, zl, zh, tmp, 0)
-            for t in range(size):
-                if active[o + t]:
-                    vals[o + t] = rew[o + t] + tmp[t]
-                else:
-                    vals[o + t] = NEG
+    zl, zh = (-dd, du) if forward else (-du, dd)
+    prev = -1
+    for i in range(n_slots):
+        n = i if forward else n_slots - 1 - i
+        dp_slot(win, offs, active, rew, W, zl, zh, n, prev, vals, tmp, 0, win[n, 5])
         prev = n

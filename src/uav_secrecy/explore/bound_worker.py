@@ -1,5 +1,6 @@
-"""The certificate runs in its own low-priority process so it never holds the server's interpreter lock
-(the bound's numba kernels do not release it) and can be cancelled by ending that process.
+"""The certificate runs in its own low-priority process so that it never competes with the server's
+interpreter (its Python-level loop holds the GIL between kernel calls) and can be cancelled by ending that
+process.
 
 :class:`BoundRunner` keeps a warm worker process and a warm spare; :meth:`BoundRunner.run` sends the
 active worker a job and waits; :meth:`BoundRunner.cancel` ends a running job (its caller gets ``None``) by
