@@ -1,7 +1,7 @@
 """Interleaved A/B benchmark of the certificate: the same bounds on two source trees, taken in turn.
 
 Times on a shared 2-core machine drift by up to 2x from hour to hour, so two `bench_bound.py` runs an
-hour apart do not measure a change. Here two worker processes, one per source tree, each warm (numba's
+hour apart do not measure a change. Here two worker processes, one per source tree, each warm (the
 kernels loaded), take the cases in turn: every case first on the old tree, then on the new one, so both
 see the same machine. Each case is the call `bench_bound.py` makes:
 ``upper_bound(scenario, mode, T, time_limit_s=..., tolerance=..., polish=ao_polisher(scenario, duration_s=T))``.
@@ -15,6 +15,10 @@ Usage::
     git worktree add /tmp/old <commit>          # the tree to compare against
     .venv/bin/python benchmarks/bench_bound_ab.py --old-src /tmp/old/src [--time-limit 30] [--tolerance 0.01]
         [--random N]                            # N random topologies of scripts/init_study.py, both modes
+        [--work-limit W]                        # a fixed budget of W cell operations instead of the time limit
+
+With ``--work-limit`` both trees do the same refinement whatever the machine's speed (the bounds agree up to
+the incumbents each tree finds), so the time ratio is the change's speed alone.
 """
 
 from __future__ import annotations
@@ -34,7 +38,8 @@ MODES = {"n": "non-colluding", "c": "colluding"}
 
 
 def _worker() -> None:
-    """Worker loop: read ``case time_limit tolerance`` lines, answer one JSON line each."""
+    """Worker loop: read ``case time_limit tolerance work_limit`` lines (``work_limit`` 0: none), answer one JSON
+    line each."""
     import time
 
     from uav_secrecy import load_scenario
@@ -49,7 +54,7 @@ def _worker() -> None:
                 polish=ao_polisher(paper, duration_s=50))   # load the kernels before timing anything
     print("ready", flush=True)
     for line in sys.stdin:
-        case, time_limit, tolerance = line.split()
+        case, time_limit, tolerance, work = line.split()
         if case.startswith("r"):   # r<seed><n|c>: a random topology
             sc, _, T = random_case(int(case[1:-1]))
             mode = MODES[case[-1]]
@@ -57,8 +62,9 @@ def _worker() -> None:
             sc, mode, T = paper, MODES[case[0]], float(case[1:])
         t0 = time.perf_counter()
         r = upper_bound(sc, mode=mode, duration_s=T, time_limit_s=float(time_limit), tolerance=float(tolerance),
-                        polish=ao_polisher(sc, duration_s=T))
-        print(json.dumps({"gap": r.gap, "time_s": time.perf_counter() - t0}), flush=True)
+                        polish=ao_polisher(sc, duration_s=T), work_limit=float(work) or None)
+        print(json.dumps({"gap": r.gap, "time_s": time.perf_counter() - t0, "bound": r.upper_bound_bps_hz}),
+              flush=True)
 
 
 def _start(src: Path) -> subprocess.Popen:
@@ -70,8 +76,8 @@ def _start(src: Path) -> subprocess.Popen:
     return proc
 
 
-def _ask(proc: subprocess.Popen, case: str, time_limit: float, tolerance: float) -> dict:
-    proc.stdin.write(f"{case} {time_limit} {tolerance}\n")
+def _ask(proc: subprocess.Popen, case: str, time_limit: float, tolerance: float, work: float) -> dict:
+    proc.stdin.write(f"{case} {time_limit} {tolerance} {work}\n")
     proc.stdin.flush()
     return json.loads(proc.stdout.readline())
 
@@ -95,6 +101,8 @@ def main() -> None:
     ap.add_argument("--new-src", type=Path, default=ROOT / "src", help="default: this checkout's src/")
     ap.add_argument("--time-limit", type=float, default=30.0)
     ap.add_argument("--tolerance", type=float, default=0.01)
+    ap.add_argument("--work-limit", type=float, default=0.0, metavar="W",
+                    help="a deterministic budget of W cell operations (the time limit is then 3600 s)")
     ap.add_argument("--random", type=int, default=0, metavar="N",
                     help="instead of the preset: the first N random topologies of scripts/init_study.py, both modes")
     args = ap.parse_args()
@@ -102,11 +110,13 @@ def main() -> None:
         cases = [f"r{seed}{m}" for seed in range(args.random) for m in "nc"]
     else:
         cases = [f"{m}{T:g}" for m in "nc" for T in DURATIONS]
+    if args.work_limit:
+        args.time_limit = 3600.0
     old, new = _start(args.old_src), _start(args.new_src)
     rows: dict[str, list[dict]] = {"old": [], "new": []}
     for case in cases:
-        a = _ask(old, case, args.time_limit, args.tolerance)
-        b = _ask(new, case, args.time_limit, args.tolerance)
+        a = _ask(old, case, args.time_limit, args.tolerance, args.work_limit)
+        b = _ask(new, case, args.time_limit, args.tolerance, args.work_limit)
         rows["old"].append(a)
         rows["new"].append(b)
         print(f"{case:6} old gap {100 * a['gap']:6.2f} % {a['time_s']:6.2f} s | new gap {100 * b['gap']:6.2f} % "
@@ -114,10 +124,14 @@ def main() -> None:
     for proc in (old, new):
         proc.stdin.close()
         proc.wait()
-    print(f"--time-limit {args.time_limit:g} --tolerance {args.tolerance:g}"
+    budget = f"--work-limit {args.work_limit:g}" if args.work_limit else f"--time-limit {args.time_limit:g}"
+    print(f"{budget} --tolerance {args.tolerance:g}"
           f"{f' --random {args.random}' if args.random else ''}; old {args.old_src}, new {args.new_src}")
     for name in ("old", "new"):
         print(_summary(name, rows[name], args.tolerance))
+    ratios = [b["time_s"] / max(a["time_s"], 1e-9) for a, b in zip(rows["old"], rows["new"])]
+    print(f"time new/old: median {statistics.median(ratios):.3f}, min {min(ratios):.2f}, max {max(ratios):.2f}; "
+          f"largest relative difference of the bounds {max(abs(b['bound'] / a['bound'] - 1) for a, b in zip(rows['old'], rows['new'])):.1e}")
 
 
 if __name__ == "__main__":

@@ -673,3 +673,24 @@ def test_bounds_does_not_import_the_solvers_above_it():
             "print(sorted(m for m in ('uav_secrecy.mobile', 'cvxpy') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
+
+
+def test_kernel_threads_work_in_a_forked_child(monkeypatch):
+    """A child forked after the parent used the kernel threads gets threads of its own (the parent's executor,
+    with all its threads idle, would take the work and never run it: a fork does not copy threads)."""
+    import multiprocessing as mp
+    import time
+
+    from uav_secrecy.bounds.threads import run_all
+
+    monkeypatch.setenv("NUMBA_NUM_THREADS", "3")
+    assert run_all([lambda: time.sleep(0.05) or 1 for _ in range(4)]) == [1] * 4   # three threads started
+    time.sleep(0.1)                                                                  # ... and idle now
+    with mp.get_context("fork").Pool(1) as pool:
+        assert pool.apply_async(_run_three_in_threads).get(timeout=30) == [1, 2, 3]
+
+
+def _run_three_in_threads():
+    from uav_secrecy.bounds.threads import run_all
+
+    return run_all([lambda: 1, lambda: 2, lambda: 3])

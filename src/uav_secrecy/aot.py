@@ -71,10 +71,10 @@ EXPORTS: tuple[tuple[str, str, str, tuple[str, ...]], ...] = (
       _B1, "f8", "f8", "i8", _A2, _A1, "f8")),
     ("uav_secrecy.trajectory.fast_ipm", "max_violation", "f8", (_A2, _A1, _A1, "f8", "f8", "f8", "f8", "f8", "b1")),
     # the certificate's level kernels (``bounds.dp``, ``bounds.chains``) and Lagrangian values (``bounds.incumbents``)
-    (_BK, "slot_masks", "void", _LEVEL + _GRID + (_A1, _A1, "f8", "i8", _A1, _A1)),
+    (_BK, "slot_masks", "void", _LEVEL + _GRID + (_A1, _A1, "f8", "i8", _A1, _A1, "i8", "i8")),
     (_BK, "union_mask", _B1, _LEVEL + ("i8",) * 6),
     (_BK, "box_rewards", "void", (_B1,) + ("i8",) * 6 + _GRID + ("f8",) + _NODES + ("f8", "i8", _A1, "i8", "i8")),
-    (_BK, "gather", "void", _LEVEL + (_A1,) + ("i8",) * 5 + (_A1,)),
+    (_BK, "gather", "void", _LEVEL + (_A1,) + ("i8",) * 5 + (_A1, "i8", "i8")),
     (_BK, "slot_masks_and_rewards", "void",
      _LEVEL + _GRID + (_A1, _A1, "f8", "i8", _A1, _A1) + _NODES + (_A2, _A1, "f8", "i8", "i8", "i8")),
     (_BK, "dp_pass", "void", _LEVEL + (_A1, _I1, "i8", "i8", "b1", _A1, _A1)),

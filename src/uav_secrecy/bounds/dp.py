@@ -45,9 +45,9 @@ CHAIN_PRUNE = False              # prune with the chains' through values too (a 
 CHAIN_MIN_GAIN = 0.1             # below this share of the one-step gap the chains are dropped (see dual_dp)
 CHAIN_ALWAYS_CELLS = 3_000_000     # levels up to this many window cells always run the chains
 CHAIN_HOPE = 1.5                 # larger levels that go on run them if they may certify this many tolerances
-#: box rewards are tightened by splitting a box while its bound exceeds its best point value by more than
 #: windows of at least this many cells have their altitude layers dilated by several threads (``_one_step_pass``)
 PAR_CELLS = 20_000
+#: box rewards are tightened by splitting a box while its bound exceeds its best point value by more than
 #: REWARD_EPS bits, at most REWARD_DEPTH times (``kernels.refined_bound_rect``; depth 0: the plain bound)
 REWARD_EPS = 2e-3
 REWARD_DEPTH = 3
@@ -530,8 +530,10 @@ def _rewards(grid: Grid, level: Level) -> np.ndarray:
     lens = grid.lens
     thin = bool(np.mean(np.minimum(lens[:, 1] - lens[:, 0], lens[:, 3] - lens[:, 2]) < 4 * level.h) > 0.5)
     if not thin and bnx * bny * bnz <= max(4 * total, 1_000_000):
-        _k.slot_masks(win, offs, active, grid.gx0, grid.gy0, grid.gz0, level.h, level.hz, grid.fixed, grid.start,
-                      grid.end, pr.max_step, grid.n_slots, grid.zlo, grid.zhi)
+        slot_ranges = ranges_for(np.diff(offs))   # slots split among the threads by their number of cells
+        run_all([lambda lo=lo, hi=hi: _k.slot_masks(win, offs, active, grid.gx0, grid.gy0, grid.gz0, level.h, level.hz,
+                                                    grid.fixed, grid.start, grid.end, pr.max_step, grid.n_slots,
+                                                    grid.zlo, grid.zhi, lo, hi) for lo, hi in slot_ranges])
         u = _k.union_mask(win, offs, active, bx0, by0, bz0, bnx, bny, bnz)
         vals = np.empty(u.shape[0])
         # rows of the union window, split among the threads by their number of boxes (threads.ranges_for)
@@ -540,8 +542,9 @@ def _rewards(grid: Grid, level: Level) -> np.ndarray:
             u, bx0, by0, bz0, bnx, bny, bnz, grid.gx0, grid.gy0, grid.gz0, level.h, level.hz, grid.fixed,
             float(pr.z_max), grid.recv, grid.eav, grid.colluding, pr.alpha, pr.rho, grid.nu, grid.pmax, REWARD_EPS,
             depth, vals, lo, hi) for lo, hi in ranges_for(row_boxes)])
-        _k.gather(win, offs, active, vals, bx0, by0, bz0, bnx, bny, rew)
-    else:  # masks and rewards in one pass, the slots split among the threads by their number of cells
+        run_all([lambda lo=lo, hi=hi: _k.gather(win, offs, active, vals, bx0, by0, bz0, bnx, bny, rew, lo, hi)
+                 for lo, hi in slot_ranges])
+    else:  # masks and rewards in one pass, the slots split among the threads likewise
         run_all([lambda lo=lo, hi=hi: _k.slot_masks_and_rewards(
             win, offs, active, grid.gx0, grid.gy0, grid.gz0, level.h, level.hz, grid.fixed, grid.start, grid.end,
             pr.max_step, grid.n_slots, grid.zlo, grid.zhi, grid.recv, grid.eav, grid.colluding, pr.alpha, pr.rho,

@@ -107,10 +107,11 @@ def slot_masks_and_rewards(win, offs, active, gx0, gy0, gz0, h, hz, fixed_z, sta
 
 
 @njit(cache=True, nogil=True)
-def slot_masks(win, offs, active, gx0, gy0, gz0, h, hz, fixed_z, start, end, vstep, n_slots, zlo_n, zhi_n):
-    """Clear ``active`` where the box misses the exact reachable set of its slot."""
+def slot_masks(win, offs, active, gx0, gy0, gz0, h, hz, fixed_z, start, end, vstep, n_slots, zlo_n, zhi_n, n_lo,
+               n_hi):
+    """Slots ``n_lo <= n < n_hi``: clear ``active`` where the box misses the exact reachable set of its slot."""
     hx = 0.5 * h
-    for n in range(n_slots):
+    for n in range(n_lo, n_hi):
         ix0, iy0, iz0, nx, ny, nz = win[n, 0], win[n, 1], win[n, 2], win[n, 3], win[n, 4], win[n, 5]
         r_s, r_e = _slot_radii(n, n_slots, vstep)
         o = offs[n]
@@ -181,8 +182,10 @@ def box_rewards(u, bx0, by0, bz0, bnx, bny, bnz, gx0, gy0, gz0, h, hz, fixed_z, 
 
 
 @njit(cache=True, nogil=True)
-def gather(win, offs, active, vals, bx0, by0, bz0, bnx, bny, out):
-    for n in range(win.shape[0]):
+def gather(win, offs, active, vals, bx0, by0, bz0, bnx, bny, out, n_lo, n_hi):
+    """Slots ``n_lo <= n < n_hi``: each active cell's reward from the union window's ``vals`` into ``out``
+    (-inf for inactive cells)."""
+    for n in range(n_lo, n_hi):
         ix0, iy0, iz0, nx, ny, nz = win[n, 0], win[n, 1], win[n, 2], win[n, 3], win[n, 4], win[n, 5]
         o = offs[n]
         for k in range(nz):

@@ -18,6 +18,7 @@ Example
 
 from __future__ import annotations
 
+import os
 import threading
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any, Callable, Sequence
@@ -37,6 +38,17 @@ CHUNKS_PER_THREAD = 4
 _lock = threading.Lock()
 _pool: ThreadPoolExecutor | None = None
 _pool_size = 0
+
+
+def _forget_pool_in_child() -> None:
+    """A forked child has none of its parent's threads: it must not reuse the parent's executor."""
+    global _pool, _pool_size, _lock
+    _lock = threading.Lock()
+    _pool, _pool_size = None, 0
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_forget_pool_in_child)
 
 
 def threads() -> int:
