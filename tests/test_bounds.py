@@ -394,6 +394,57 @@ def test_bound_is_bit_identical_for_any_thread_count(paper, monkeypatch, mode, d
     assert runs["1"] == runs["3"]
 
 
+def _branch_and_bound_reference(cx, cy, cz, hx, hy, hz, nodes, eps, max_depth):
+    """``refined_bound_rect`` transcribed from its docstring in plain Python: depth-first, every box's point
+    value (``_ascent_value``) taken as soon as the box is made."""
+    from uav_secrecy.bounds.rewards import _ascent_value
+
+    ub = cell_bound_rect(cx, cy, cz, hx, hy, hz, *nodes)
+    if max_depth <= 0:
+        return ub
+    lo = _ascent_value(cx, cy, cz, hx, hy, hz, *nodes)
+    if ub <= lo + eps:
+        return ub
+    stack, result = [(cx, cy, cz, hx, hy, hz, 0, ub)], -math.inf
+    while stack:
+        bx, by, bz, wx, wy, wz, depth, b = stack.pop()
+        if b <= lo + eps or depth >= max_depth:
+            result = max(result, b)
+            continue
+        def halves(c, w):   # (centre, half-width) of the two halves of a side; a flat side stays whole
+            return [(c - w / 2, w / 2), (c + w / 2, w / 2)] if w > 0 else [(c, w)]
+
+        xs, ys, zs = halves(bx, wx), halves(by, wy), halves(bz, wz)
+        for x, qx in xs:
+            for y, qy in ys:
+                for z, qz in zs:
+                    lo = max(lo, _ascent_value(x, y, z, qx, qy, qz, *nodes))
+                    stack.append((x, y, z, qx, qy, qz, depth + 1, cell_bound_rect(x, y, z, qx, qy, qz, *nodes)))
+    return min(result, ub)
+
+
+def test_reward_branch_and_bound_is_its_documented_rule():
+    """The compiled branch and bound (which skips point values that no later decision reads) returns exactly
+    the value of the plain rule, at every depth, on random boxes (flat ones included)."""
+    rng = np.random.default_rng(11)
+    splits = 0
+    for trial in range(400):
+        k, j = rng.integers(1, 4), rng.integers(1, 4)
+        recv = np.ascontiguousarray(np.column_stack([rng.uniform(-5, 5, (k, 2)), np.zeros(k)]))
+        eav = np.ascontiguousarray(np.column_stack([rng.uniform(-5, 5, (j, 2)), np.zeros(j)]))
+        c = rng.uniform(-5, 5, 3)
+        c[2] = rng.uniform(1, 3)
+        hw = rng.uniform(0, 1, 3) * rng.choice([1.0, 0.1, 0.01])
+        if trial % 4 == 0:
+            hw[2] = 0.0
+        nodes = (recv, eav, bool(trial % 2), 2.0, 1e4, rng.uniform(0, 2), 4.0)
+        for depth in (1, 2, 3):
+            got = refined_bound_rect(*c, *hw, *nodes, 2e-3, depth)
+            assert got == _branch_and_bound_reference(*c, *hw, nodes, 2e-3, depth), (trial, depth)
+            splits += got < cell_bound_rect(*c, *hw, *nodes)
+    assert splits > 100   # the rule did split boxes (the comparison covers the branch and bound, not just B1/B2)
+
+
 def _projection_by_cvxpy(pr, target):
     """The projection SOCP written independently in CVXPY (the check of the hand-built Clarabel form)."""
     import cvxpy as cp

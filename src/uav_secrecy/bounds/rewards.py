@@ -291,15 +291,19 @@ def refined_bound_rect(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho,
         qx = 0.5 * wx if nxs == 2 else wx
         qy = 0.5 * wy if nys == 2 else wy
         qz = 0.5 * wz if nzs == 2 else wz
+        # ``lo`` is read only when a box of depth < max_depth is popped: children at max_depth with nothing
+        # left below them on the stack (always so for max_depth = 1) need no point values (same result)
+        need_lo = depth + 1 < max_depth or top > 0
         for i in range(nxs):
             for j in range(nys):
                 for k in range(nzs):
                     x = bx + (i - 0.5) * wx if nxs == 2 else bx
                     y = by + (j - 0.5) * wy if nys == 2 else by
                     z = bz + (k - 0.5) * wz if nzs == 2 else bz
-                    v = _ascent_value(x, y, z, qx, qy, qz, recv, eav, colluding, alpha, rho, nu, pmax)
-                    if v > lo:
-                        lo = v
+                    if need_lo:
+                        v = _ascent_value(x, y, z, qx, qy, qz, recv, eav, colluding, alpha, rho, nu, pmax)
+                        if v > lo:
+                            lo = v
                     stack[top, 0] = x
                     stack[top, 1] = y
                     stack[top, 2] = z
