@@ -2,9 +2,10 @@
 box rewards and the max-dilation DP pass. The per-box reward bounds they apply are
 :mod:`uav_secrecy.bounds.rewards`.
 
-The kernels are serial and release the GIL (``nogil``); the two reward kernels take a range (rows, slots)
-so that :mod:`uav_secrecy.bounds.threads` can run parts of one call on several cores, and independent DP
-passes (the chains, the backward pass) run side by side the same way. Python code calls them through
+The kernels are serial and release the GIL (``nogil``). The reward kernels, the slot masks and the gather
+take a range (of rows or slots) and a DP step (:func:`dp_slot`) a range of altitude layers, so that
+:mod:`uav_secrecy.bounds.threads` can run parts of one call on several cores; the chains' passes run side
+by side the same way. Python code calls them through
 ``aot.kernels("uav_secrecy.bounds.kernels")``: the ahead-of-time compiled copies (:mod:`uav_secrecy.aot`,
 built with the GIL released as well) when built, numba's dispatchers otherwise. Every value is computed by
 one thread from the same inputs, so the results do not depend on the thread count.
