@@ -1,5 +1,6 @@
 """Cold-start process times of the CLI (issue #13 targets: `mobile paper --no-bound --json` <= 0.7 s,
-`--help` <= 0.3 s, `import uav_secrecy.mobile` without CVXPY).
+`--help` <= 0.3 s, `import uav_secrecy.mobile` without CVXPY; issue #16: `mobile paper`, plan and certificate,
+<= 2.5 s).
 
 Each command runs as a fresh process ``--repeats`` times after one warm-up (warm disk and numba caches);
 the median wall time is printed. The mobile solve runs with the ahead-of-time compiled kernels
@@ -29,6 +30,7 @@ COMMANDS = [
     ("uav-secrecy --help", ["-m", "uav_secrecy.cli", "--help"], {}),
     ("uav-secrecy mobile paper --no-bound --json", MOBILE, {}),
     ("  the same with UAV_SECRECY_AOT=0 (numba JIT)", MOBILE, {"UAV_SECRECY_AOT": "0"}),
+    ("uav-secrecy mobile paper --json", ["-m", "uav_secrecy.cli", "mobile", "paper", "--json"], {}),   # certified
     ("uav-secrecy static paper --json", ["-m", "uav_secrecy.cli", "static", "paper", "--json"], {}),
     ("python -c 'import uav_secrecy.mobile'", ["-c", "import uav_secrecy.mobile"], {}),
 ]
