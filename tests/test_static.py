@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from uav_secrecy import Scenario, ScenarioError, load_scenario
@@ -197,6 +197,10 @@ def _brute_force(sc, mode, power_w, spacing=10.0, nz=61, pad=300.0):
 
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(sc=random_scenarios(spread=250.0))
+# found by hypothesis: the optimum lies on the kink where both eavesdroppers are equally strong, along which the
+# grid zoom stalled 1.4e-5 bits short (static.search._polish)
+@example(sc=_scenario([(0.0, 90.0)], [(-3.0, 0.0), (4.0, 179.0)], alpha=2.0, zmin=13.0, zmax=13.0, pdbm=0.0,
+                      mode="non-colluding"))
 def test_solve_static_vs_brute_force(sc):
     mode = sc.nodes.eavesdropper_mode
     res = solve_static(sc)

@@ -143,7 +143,31 @@ def _refine(func, bb: dict[str, Any], tol_m: float, n_cand: int = 4, lo=None, hi
         vs.append(v)
     pts_a, vs_a = np.array(pts), np.array(vs)
     k = _pick(pts_a, vs_a, _TIE_BPS)
-    return pts_a[k], float(vs_a[k]), len(cands)
+    p, v = _polish(func, pts_a[k], float(vs_a[k]), 0.5 * h, 0.01 * tol_m, lo, hi)
+    return p, v, len(cands)
+
+
+def _polish(func, start: np.ndarray, value: float, h: float, xtol: float, lo=None, hi=None) -> tuple[np.ndarray, float]:
+    """Nelder-Mead (SciPy) from the zoom's point, kept only if better. The grid zoom can stall on a ridge
+    that no grid axis follows: with non-colluding eavesdroppers the rate has a kink where two of them are
+    equally strong, and its maximum may lie along that kink (a 1e-5-bit shortfall was found this way)."""
+    from scipy.optimize import minimize
+
+    def neg(q):
+        q = np.asarray(q, dtype=float)[None]
+        if lo is not None:
+            q = np.clip(q, lo, hi)
+        return -float(func(q)[0])
+
+    step = max(min(h, 1.0), 10 * xtol)
+    simplex = start + np.array([[0.0, 0.0], [step, 0.0], [0.0, step]])
+    res = minimize(neg, start, method="Nelder-Mead",
+                   options={"initial_simplex": simplex, "xatol": xtol, "fatol": 1e-13, "maxfev": 400})
+    q = np.asarray(res.x, dtype=float)
+    if lo is not None:
+        q = np.clip(q, lo, hi)
+    v = -neg(q)
+    return (q, v) if v > value else (np.asarray(start, dtype=float), value)
 
 
 def _rstar_func(scenario: Scenario, power_w: float, mode: str, counter: _Counter):
