@@ -21,7 +21,9 @@ cell of side ``h`` when its upper bound is below the best value found; the bound
 what survives provably contains every global optimum. Surviving cells are refined down to ``min(1 m, z_min/20)``; the best
 four well-separated cells are then polished by a nested grid zoom (9 x 9 points, shrink 4x) down to a
 spacing of ``tol_m / 100`` (the rate surface can be very flat: at the Type I preset optimum a 1 cm
-offset costs only 1e-10 bps/Hz).
+offset costs only 1e-10 bps/Hz). The best of them is then polished by Nelder-Mead (SciPy), kept if better:
+a grid zoom can stall on a ridge no grid axis follows, e.g. the kink where two non-colluding eavesdroppers
+are equally strong (``_polish``).
 ``StaticResult.optimality_gap_bps_hz`` is the certified bound ``max upper bound - returned rate``.
 
 Ties between equally good optima (e.g. mirror-symmetric topologies) are broken deterministically:
