@@ -1,9 +1,9 @@
 """Several cores for one certificate: the level kernels release the GIL (numba ``nogil``, and the
 ahead-of-time compiled copies likewise), so plain Python threads run independent parts side by side.
 
-A call is split into contiguous ranges of its work items (rows of the union window, slots) with about equal
-weight (:func:`split`), or independent calls (the chains' DP passes, the one-step backward pass) are run
-together (:func:`run_all`). Each value is still computed by exactly one thread from the same inputs, so
+A call is split into contiguous ranges of its work items (rows of the union window, slots, altitude layers)
+with about equal weight (:func:`split`, :func:`ranges_for`), and the parts, or independent calls (the chains'
+DP passes), are run together (:func:`run_all`). Each value is still computed by exactly one thread from the same inputs, so
 the results are bit-identical for any thread count (``tests/test_bounds.py`` checks 1 against 3 threads).
 The thread count is :func:`uav_secrecy.pools.kernel_threads` (``NUMBA_NUM_THREADS``, else the cores).
 
@@ -27,7 +27,7 @@ import numpy as np
 
 from ..pools import kernel_threads
 
-__all__ = ["MIN_SPLIT_WORK", "run_all", "split", "threads"]
+__all__ = ["MIN_SPLIT_WORK", "ranges_for", "run_all", "split", "threads"]
 
 #: calls with less work than this (boxes or cells) run in the calling thread: a thread hand-off costs tens
 #: of microseconds
@@ -70,10 +70,11 @@ def _executor(n: int) -> ThreadPoolExecutor:
 def run_all(calls: Sequence[Callable[[], Any]]) -> list[Any]:
     """Results of the zero-argument ``calls``, in order; run on :func:`threads` threads (the calling one
     when there is one call or one thread). An exception of a call is raised here."""
-    n = min(threads(), len(calls))
-    if n <= 1:
+    n = threads()
+    if n <= 1 or len(calls) <= 1:
         return [c() for c in calls]
-    futures = [_executor(n).submit(c) for c in calls[1:]]
+    pool = _executor(n)   # one executor per thread count, whatever the number of calls
+    futures = [pool.submit(c) for c in calls[1:]]
     first = calls[0]()
     return [first] + [f.result() for f in futures]
 
