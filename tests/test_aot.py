@@ -217,3 +217,12 @@ def test_cli_solve_without_numba_matches_jit(bound):
     assert outs["1"] == outs["0"]
     if bound[0] != "--no-bound":
         assert outs["1"]["upper_bound_bps_hz"] >= outs["1"]["average_secrecy_rate_bps_hz"]
+
+
+def test_makefile_rebuilds_the_module_when_any_kernel_source_changes():
+    """``make``'s prerequisites of the compiled module (``KERNELS``) are exactly aot.py and :data:`aot.SOURCES`:
+    a kernel source missing there would leave a stale module (and the slower JIT) after an edit."""
+    text = (ROOT / "Makefile").read_text().replace("\\\n", " ")
+    line = next(ln for ln in text.splitlines() if ln.startswith("KERNELS"))
+    inner = line.split("$(addprefix src/uav_secrecy/,", 1)[1].rsplit(")", 1)[0]
+    assert set(inner.split()) == {"aot.py", *aot.SOURCES}

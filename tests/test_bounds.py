@@ -230,15 +230,25 @@ def test_widths_match_box_distance():
                 assert allowed == got, (v_over_h, d, dx)
 
 
-def test_dilation_matches_brute_force():
-    rng = np.random.default_rng(4)
-    for _ in range(10):
-        sw = np.array([rng.integers(0, 4), rng.integers(0, 4), rng.integers(0, 3), rng.integers(2, 7),
-                       rng.integers(2, 7), rng.integers(1, 4)], dtype=np.int64)
-        tw = np.array([rng.integers(0, 4), rng.integers(0, 4), rng.integers(0, 3), rng.integers(2, 7),
-                       rng.integers(2, 7), rng.integers(1, 4)], dtype=np.int64)
-        W = _widths(float(rng.uniform(0.5, 2.5)))
-        zlo, zhi = -int(rng.integers(0, 2)), int(rng.integers(0, 2))
+@pytest.mark.parametrize("wide", [False, True])
+def test_dilation_matches_brute_force(wide):
+    """The dilation against the definition. ``wide``: moves wider than the windows (the width cap) and
+    altitude spans of at least ``kernels.Z_SLIDE`` layers (the sliding-window altitude max), as in long chains."""
+    from uav_secrecy.bounds.kernels import Z_SLIDE
+    rng = np.random.default_rng(5 if wide else 4)
+    for _ in range(25 if wide else 10):
+        nz_hi = 14 if wide else 4
+        sw = np.array([rng.integers(0, 4), rng.integers(0, 4), rng.integers(0, 6 if wide else 3), rng.integers(2, 7),
+                       rng.integers(2, 7), rng.integers(1, nz_hi)], dtype=np.int64)
+        tw = np.array([rng.integers(0, 4), rng.integers(0, 4), rng.integers(0, 6 if wide else 3), rng.integers(2, 7),
+                       rng.integers(2, 7), rng.integers(1, nz_hi)], dtype=np.int64)
+        W = _widths(float(rng.uniform(3.0, 9.0) if wide else rng.uniform(0.5, 2.5)))
+        if wide:
+            span = int(rng.integers(Z_SLIDE, Z_SLIDE + 6))
+            zlo = -int(rng.integers(0, span))
+            zhi = zlo + span - 1
+        else:
+            zlo, zhi = -int(rng.integers(0, 2)), int(rng.integers(0, 2))
         src = rng.normal(size=int(np.prod(sw[3:])))
         src[rng.random(src.size) < 0.3] = -np.inf
         out = np.empty(int(np.prod(tw[3:])))

@@ -58,7 +58,7 @@ from .threads import run_all, split
 # The numba kernels (and numba itself) are imported on first use of one of these names: the certificate
 # calls the ahead-of-time compiled copies when they are built (``aot.kernels``), so a process that only
 # certifies need not load numba at all.
-_KERNEL_NAMES = {name: "kernels" for name in ("NEG", "_box_dist2", "_dilate", "_dilate_layer", "box_rewards",
+_KERNEL_NAMES = {name: "kernels" for name in ("NEG", "_box_dist2", "_dilate", "_dilate_layers", "box_rewards",
                                               "dp_pass", "gather", "slot_masks", "slot_masks_and_rewards",
                                               "union_mask")}
 _KERNEL_NAMES.update({name: "rewards" for name in ("LN2", "_gain", "_rect_dist2", "cell_bound", "cell_bound_rect",

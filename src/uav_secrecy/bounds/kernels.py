@@ -197,38 +197,64 @@ def gather(win, offs, active, vals, bx0, by0, bz0, bnx, bny, out, n_lo, n_hi):
                     out[t] = vals[base + i] if active[t] else NEG
 
 
+#: altitude moves spanning at least this many layers take the altitude max by a sliding window (van Herk /
+#: Gil-Werman: 3 comparisons per cell) instead of one pass over the span per target layer (``_dilate_layers``)
+Z_SLIDE = 8
+
+
 @njit(cache=True, nogil=True)
 def _dilate(vals, so, sw, tw, W, zlo, zhi, out, oo):
     """out[target window] = max over allowed source cells of vals[source window].
 
     Allowed: |dy| = d with W[d] >= 0 and |dx| <= W[d]; target k - source k in [zlo, zhi] (global indices).
     """
-    sx0, sy0, sz0, snx, sny, snz = sw[0], sw[1], sw[2], sw[3], sw[4], sw[5]
-    tx0, ty0, tz0, tnx, tny, tnz = tw[0], tw[1], tw[2], tw[3], tw[4], tw[5]
-    R = W.shape[0] - 1
-    wmax = W[0]
-    for kt in range(tnz):
-        _dilate_layer(vals, so, sx0, sy0, sz0, snx, sny, snz, tx0, ty0, tz0, tnx, tny, W, R, wmax, zlo, zhi,
-                      out, oo, kt)
+    _dilate_layers(vals, so, sw[0], sw[1], sw[2], sw[3], sw[4], sw[5], tw[0], tw[1], tw[2], tw[3], tw[4], W, zlo,
+                   zhi, out, oo, 0, tw[5])
 
 
 @njit(cache=True)
-def _dilate_layer(vals, so, sx0, sy0, sz0, snx, sny, snz, tx0, ty0, tz0, tnx, tny, W, R, wmax, zlo, zhi, out, oo,
-                  kt):
-    lay = oo + kt * tny * tnx
-    for t in range(tny * tnx):
-        out[lay + t] = NEG
-    kg = tz0 + kt
-    ks_lo = kg - zhi - sz0
-    ks_hi = kg - zlo - sz0
-    if ks_lo < 0:
-        ks_lo = 0
-    if ks_hi > snz - 1:
-        ks_hi = snz - 1
-    if ks_lo > ks_hi:
+def _dilate_layers(vals, so, sx0, sy0, sz0, snx, sny, snz, tx0, ty0, tz0, tnx, tny, W, zlo, zhi, out, oo, kt_lo,
+                   kt_hi):
+    """Target altitude layers ``kt_lo <= kt < kt_hi`` of :func:`_dilate`. Per source row: the max over the
+    allowed source layers of each target layer (``rows``), then per target layer the running maxima ``M[w]``
+    of widths ``w = 0..wcap`` and their scatter to the target rows ``|dy| <= R`` with width ``W[|dy|]``.
+
+    The altitude max over a span of ``L = zhi - zlo + 1`` layers is one pass over the span per target layer
+    when ``L < Z_SLIDE``, else a sliding-window max (blocks of ``L`` layers, prefix and suffix maxima; the
+    window of a target layer is the suffix of one block and the prefix of the next). ``wcap`` is the
+    smallest width whose window covers the whole source row from every target column (a wider window finds
+    the same maximum), capped at ``W[0]``. Rows are padded with -inf, so the loops over a row have no bounds
+    tests. Every value is the same maximum as with the plain loops (max is exact and order-free).
+    """
+    R = W.shape[0] - 1
+    lt = tny * tnx
+    for t in range(kt_lo * lt, kt_hi * lt):
+        out[oo + t] = NEG
+    nk = kt_hi - kt_lo
+    if nk <= 0:
         return
-    rowbuf = np.empty(snx)
-    M = np.empty((wmax + 1, tnx))
+    dxo = tx0 - sx0
+    wcap = max(dxo + tnx - 1, snx - 1 - dxo)
+    if wcap > W[0]:
+        wcap = W[0]
+    if wcap < 0:
+        wcap = 0
+    npad = tnx + 2 * wcap
+    sh = wcap - dxo            # rows[t, xs + sh]: source column xs (-inf outside the source row)
+    xs_lo = max(dxo - wcap, 0)
+    xs_hi = min(dxo + tnx + wcap, snx)
+    nxs = xs_hi - xs_lo
+    if nxs <= 0:
+        return
+    # target layer kt takes the source layers ks = u - shift, u in [kt, kt + L - 1]
+    L = zhi - zlo + 1
+    shift = zhi + sz0 - tz0
+    slide = L >= Z_SLIDE and nk > 1
+    nu = nk + L - 1 if slide else 1
+    g = np.empty((nu, nxs))    # sliding window: prefix / suffix maxima within blocks of L layers
+    hs = np.empty((nu, nxs))
+    rows = np.empty((nk, npad))
+    M = np.empty((wcap + 1, tnx))
     for ys in range(sny):
         yg = sy0 + ys
         yt_lo = yg - R - ty0
@@ -239,50 +265,94 @@ def _dilate_layer(vals, so, sx0, sy0, sz0, snx, sny, snz, tx0, ty0, tz0, tnx, tn
             yt_hi = tny - 1
         if yt_lo > yt_hi:
             continue
-        anyf = False
-        for xs in range(snx):
-            m = NEG
-            for ks in range(ks_lo, ks_hi + 1):
-                v = vals[so + (ks * sny + ys) * snx + xs]
-                if v > m:
-                    m = v
-            rowbuf[xs] = m
-            if m > NEG:
-                anyf = True
-        if not anyf:
-            continue
-        for xt in range(tnx):
-            xs = xt + tx0 - sx0
-            M[0, xt] = rowbuf[xs] if (xs >= 0 and xs < snx) else NEG
-        for w in range(1, wmax + 1):
-            for xt in range(tnx):
-                m = M[w - 1, xt]
-                xs = xt + tx0 - sx0 - w
-                if xs >= 0 and xs < snx:
-                    if rowbuf[xs] > m:
-                        m = rowbuf[xs]
-                xs = xt + tx0 - sx0 + w
-                if xs >= 0 and xs < snx:
-                    if rowbuf[xs] > m:
-                        m = rowbuf[xs]
-                M[w, xt] = m
-        for yt in range(yt_lo, yt_hi + 1):
-            d = abs(yt + ty0 - yg)
-            w = W[d]
-            if w < 0:
+        for t in range(nk):
+            for j in range(npad):
+                rows[t, j] = NEG
+        if slide:
+            for b0 in range(0, nu, L):
+                b1 = min(b0 + L, nu)
+                for i in range(b0, b1):
+                    ks = kt_lo + i - shift
+                    if ks < 0 or ks >= snz:
+                        for x in range(nxs):
+                            g[i, x] = g[i - 1, x] if i > b0 else NEG
+                    else:
+                        src = so + (ks * sny + ys) * snx + xs_lo
+                        for x in range(nxs):
+                            v = vals[src + x]
+                            if i > b0:
+                                p = g[i - 1, x]
+                                v = v if v > p else p
+                            g[i, x] = v
+                for i in range(b1 - 1, b0 - 1, -1):
+                    ks = kt_lo + i - shift
+                    if ks < 0 or ks >= snz:
+                        for x in range(nxs):
+                            hs[i, x] = hs[i + 1, x] if i < b1 - 1 else NEG
+                    else:
+                        src = so + (ks * sny + ys) * snx + xs_lo
+                        for x in range(nxs):
+                            v = vals[src + x]
+                            if i < b1 - 1:
+                                p = hs[i + 1, x]
+                                v = v if v > p else p
+                            hs[i, x] = v
+            for t in range(nk):
+                for x in range(nxs):
+                    a = hs[t, x]
+                    b = g[t + L - 1, x]
+                    rows[t, xs_lo + x + sh] = a if a > b else b
+        else:
+            for t in range(nk):
+                ks_lo = kt_lo + t - shift
+                ks_hi = ks_lo + L - 1
+                if ks_lo < 0:
+                    ks_lo = 0
+                if ks_hi > snz - 1:
+                    ks_hi = snz - 1
+                for ks in range(ks_lo, ks_hi + 1):
+                    src = so + (ks * sny + ys) * snx
+                    for xs in range(xs_lo, xs_hi):
+                        v = vals[src + xs]
+                        p = rows[t, xs + sh]
+                        rows[t, xs + sh] = v if v > p else p
+        for t in range(nk):
+            anyf = False
+            for j in range(npad):
+                if rows[t, j] > NEG:
+                    anyf = True
+                    break
+            if not anyf:
                 continue
-            base = lay + yt * tnx
             for xt in range(tnx):
-                v = M[w, xt]
-                if v > out[base + xt]:
-                    out[base + xt] = v
+                M[0, xt] = rows[t, xt + wcap]
+            for w in range(1, wcap + 1):
+                for xt in range(tnx):
+                    m = M[w - 1, xt]
+                    a = rows[t, xt + wcap - w]
+                    b = rows[t, xt + wcap + w]
+                    m = a if a > m else m
+                    M[w, xt] = b if b > m else m
+            lay = oo + (kt_lo + t) * lt
+            for yt in range(yt_lo, yt_hi + 1):
+                d = abs(yt + ty0 - yg)
+                w = W[d]
+                if w < 0:
+                    continue
+                if w > wcap:
+                    w = wcap
+                base = lay + yt * tnx
+                for xt in range(tnx):
+                    v = M[w, xt]
+                    o = out[base + xt]
+                    out[base + xt] = v if v > o else o
 
 
 @njit(cache=True, nogil=True)
 def dp_slot(win, offs, active, rew, W, zl, zh, n, prev, vals, tmp, kt_lo, kt_hi):
     """One DP step for the altitude layers ``kt_lo <= kt < kt_hi`` of slot ``n``: ``vals`` of slot ``n`` =
     its reward plus the best ``vals`` of slot ``prev`` over the allowed moves (altitude steps ``[zl, zh]``,
-    :func:`_dilate_layer`); for ``prev < 0`` (the first slot of a pass) the reward alone. Inactive cells get
+    :func:`_dilate_layers`); for ``prev < 0`` (the first slot of a pass) the reward alone. Inactive cells get
     -inf. ``tmp`` holds the dilation of the layers (as many cells as the window). Layers are independent, so
     threads may take disjoint layer ranges of one slot."""
     o = offs[n]
@@ -290,10 +360,8 @@ def dp_slot(win, offs, active, rew, W, zl, zh, n, prev, vals, tmp, kt_lo, kt_hi)
     layer = ny * nx
     if prev >= 0:
         sw, tw = win[prev], win[n]
-        R = W.shape[0] - 1
-        for kt in range(kt_lo, kt_hi):
-            _dilate_layer(vals, offs[prev], sw[0], sw[1], sw[2], sw[3], sw[4], sw[5], tw[0], tw[1], tw[2], nx, ny, W, R,
-                          W[0], zl, zh, tmp, 0, kt)
+        _dilate_layers(vals, offs[prev], sw[0], sw[1], sw[2], sw[3], sw[4], sw[5], tw[0], tw[1], tw[2], nx, ny, W, zl,
+                       zh, tmp, 0, kt_lo, kt_hi)
     for t in range(kt_lo * layer, kt_hi * layer):
         if not active[o + t]:
             vals[o + t] = NEG
