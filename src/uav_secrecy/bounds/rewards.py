@@ -28,8 +28,23 @@ def phi(a, b, nu, pmax):
     p = slot_power(a, b, nu, pmax)
     if p <= 0.0:
         return 0.0
-    v = (math.log1p(a * p) - math.log1p(b * p)) / LN2 - nu * p
+    # log(1 + ap) - log(1 + bp) = log1p((a - b) p / (1 + bp)): one logarithm
+    v = math.log1p((a - b) * p / (1.0 + b * p)) / LN2 - nu * p
     return v if v > 0.0 else 0.0
+
+
+@njit(cache=True, inline="always")
+def _phi_minus_log_ratio(a, b, nu, pmax):
+    """``phi_nu(a, b) - log2(a / b)`` for ``a, b > 0``: ``max(g(p*), g(0))`` with
+    ``g(p) = log2((1/a + p) / (1/b + p)) - nu p`` and ``p*`` the maximiser of eq. (28) (subtracting the
+    constant ``log2(a/b)`` keeps the maximiser; ``p = 0`` is the ``[.]^+`` of ``phi``). Two logarithms
+    instead of four."""
+    g0 = math.log(b / a) / LN2
+    p = slot_power(a, b, nu, pmax)
+    if p <= 0.0:
+        return g0
+    g = math.log((1.0 / a + p) / (1.0 / b + p)) / LN2 - nu * p
+    return g if g > g0 else g0
 
 
 @njit(cache=True)
@@ -199,8 +214,8 @@ def cell_bound_rect(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu
     lz = (gaz / a_c - gbz / b_c) / LN2
     hess = ((alpha + alpha * alpha) / dminr2 + mb / dmine2) / LN2
     r2 = hx * hx + hy * hy + hz * hz
-    l_hi = (math.log(a_c) - math.log(b_c)) / LN2 + abs(lx) * hx + abs(ly) * hy + abs(lz) * hz + 0.5 * hess * r2
-    b2 = l_hi + phi(a_lo, b_hi, nu, pmax) - (math.log(a_lo) - math.log(b_hi)) / LN2
+    l_hi = math.log(a_c / b_c) / LN2 + abs(lx) * hx + abs(ly) * hy + abs(lz) * hz + 0.5 * hess * r2
+    b2 = l_hi + _phi_minus_log_ratio(a_lo, b_hi, nu, pmax)
     v = b1 if b1 < b2 else b2
     if v < 0.0:
         v = 0.0
