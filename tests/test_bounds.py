@@ -8,6 +8,7 @@ problems the bound must be close to a brute-force optimum (so the tests can fail
 from __future__ import annotations
 
 import math
+import types
 
 import numpy as np
 import pytest
@@ -755,3 +756,33 @@ def _run_three_in_threads():
     from uav_secrecy.bounds.threads import run_all
 
     return run_all([lambda: 1, lambda: 2, lambda: 3])
+
+
+def test_chain_length_reselection_skips_a_longer_length_that_lost_clearly(monkeypatch):
+    """On re-selecting levels the longer length (2k) is evaluated only if it is new or came within
+    CHAIN_LONGER_MARGIN of the best at its last evaluation; the shorter one and the current one always are."""
+    import uav_secrecy.bounds.dp as dp
+    calls = []
+
+    def fake_chain_bound(win, offs, active, rew, k, **kw):
+        calls.append(k)
+        return {4: 101.0, 8: 100.0, 16: 100.5, 32: 103.0}[k], None
+
+    monkeypatch.setattr(dp, "chain_bound", fake_chain_bound)
+    grid = types.SimpleNamespace(problem=types.SimpleNamespace(max_step=1.0, max_climb=1.0, max_descent=1.0),
+                                 fixed=False)
+
+    def level(cells):
+        return types.SimpleNamespace(h=1.0, hz=1.0, win=None, offs=None, active=None, total=cells)
+
+    choice = dp.ChainChoice(100, True)
+    choice.evaluate(grid, level(1000), None)               # a cheap level: every candidate
+    assert calls == [4, 8, 16, 32] and choice.k == 8
+    calls.clear()
+    choice.evaluate(grid, level(dp.CHAIN_FULL_SELECT_CELLS + 1), None)
+    # 16 lost by 0.5 % > margin 0.2 %: skipped; 4 (shorter) and 8 (current) are evaluated
+    assert calls == [4, 8] and choice.k == 8
+    calls.clear()
+    monkeypatch.setattr(dp, "CHAIN_LONGER_MARGIN", 0.01)   # within 1 %: tried again
+    choice.evaluate(grid, level(dp.CHAIN_FULL_SELECT_CELLS + 1), None)
+    assert calls == [4, 8, 16]

@@ -45,6 +45,9 @@ CHAIN_PRUNE = False              # prune with the chains' through values too (a 
 CHAIN_MIN_GAIN = 0.1             # below this share of the one-step gap the chains are dropped (see dual_dp)
 CHAIN_ALWAYS_CELLS = 3_000_000     # levels up to this many window cells always run the chains
 CHAIN_HOPE = 1.5                 # larger levels that go on run them if they may certify this many tolerances
+#: on re-selecting levels (more than CHAIN_FULL_SELECT_CELLS cells), twice the current length is tried only if
+#: at its last evaluation it came within this share of the value of the then-best length (see ChainChoice)
+CHAIN_LONGER_MARGIN = 0.002
 #: windows of at least this many cells have their altitude layers dilated by several threads (``_one_step_pass``)
 PAR_CELLS = 20_000
 #: box rewards are tightened by splitting a box while its bound exceeds its best point value by more than
@@ -235,6 +238,8 @@ class ChainChoice:
         self.value = math.inf
         self.ratio: float | None = None   # chain excess / one-step excess over the plan, last level with both
         self.rate: float | None = None    # seconds per predicted chain operation, last level that ran them
+        self.last: dict[int, float] = {}  # each length's value at its last evaluation, and the best then
+        self.last_best: dict[int, float] = {}
 
     def worth(self, level: Level, dp1_value: float, lagrangian: float,
               certifies: Callable[[float, float], bool]) -> bool:
@@ -262,14 +267,30 @@ class ChainChoice:
             if self.k is None or level.total <= CHAIN_FULL_SELECT_CELLS:
                 pool = self.candidates
             else:
-                pool = [kc for kc in self.candidates if kc in (self.k // 2, self.k, 2 * self.k)]
+                pool = [kc for kc in self.candidates if kc in (self.k // 2, self.k)
+                        or (kc == 2 * self.k and self._longer_may_win(kc))]
             tried = {kc: chain_bound(*args, kc, **kw)[0] for kc in pool}
             self.k = min(tried, key=tried.__getitem__)
+            best = tried[self.k]
+            for kc, v in tried.items():
+                self.last[kc] = v
+                self.last_best[kc] = best
         if self.k in tried and not CHAIN_PRUNE:
             self.value = tried[self.k]
             return None
         self.value, thr = chain_bound(*args, self.k, **kw, through=CHAIN_PRUNE)
         return thr
+
+    def _longer_may_win(self, kc: int) -> bool:
+        """Whether the longer length ``kc`` is worth a pass: not evaluated yet, or within
+        :data:`CHAIN_LONGER_MARGIN` of the best length at its last evaluation. A longer chain costs more
+        (a pass costs about ``k`` one-step passes) and, once it lost clearly, it lost again on every finer level of
+        the preset rows measured (``docs/bounds.md``); the choice only affects how tight the bound is, never
+        whether it is one."""
+        if kc not in self.last:
+            return True
+        best = self.last_best[kc]
+        return self.last[kc] <= best + CHAIN_LONGER_MARGIN * abs(best)
 
     def record(self, dp1_value: float, lagrangian: float) -> None:
         """Keep the ratio of the chain's excess over the plan's Lagrangian value to the one-step DP's."""
