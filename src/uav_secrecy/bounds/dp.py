@@ -59,6 +59,8 @@ REWARD_DEPTH_INHERITED = 1
 #: pruning target as a share of the tolerance: boxes through which no path reaches the Lagrangian value of a
 #: plan ``PRUNE_TARGET * tolerance`` above the best plan are dropped; the bound is then at least that value
 PRUNE_TARGET = 0.8
+#: a level is started under a time limit when the elapsed time plus this factor times its predicted time fits
+TIME_SAFETY = 1.3
 
 
 @dataclass(frozen=True)
@@ -317,7 +319,7 @@ class Budget:
     a cheaper one; its size estimated optimistically from the last pruning) is predicted to fit too.
     With ``work_limit`` the predicted operations are summed and compared with it (deterministic); otherwise
     the predicted time (per-operation rates measured on the level just done) must fit in ``time_limit_s``
-    with a 1.3 safety factor (the first refinement is always allowed).
+    with the safety factor :data:`TIME_SAFETY` (the first refinement is always allowed).
     """
 
     t0: float
@@ -343,7 +345,7 @@ class Budget:
         """Whether ``units`` more predicted operations (``seconds`` predicted time) fit in the budget."""
         if self.work_limit is not None:
             return self.work_done + units <= self.work_limit
-        return lev == 0 or time.perf_counter() - self.t0 + 1.3 * seconds <= self.time_limit_s
+        return lev == 0 or time.perf_counter() - self.t0 + TIME_SAFETY * seconds <= self.time_limit_s
 
     def limit_text(self) -> tuple[str, str]:
         """The budget's state for a level's ``stopped`` text, and its name for the message."""
