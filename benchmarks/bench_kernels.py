@@ -8,14 +8,15 @@
   layer up, two down) and with the moves of a 16-slot chain (``V/h = 36.6``, 16 up, 24 down).
 
 The inputs are drawn from fixed seeds, so both trees get the same ones; each kernel is timed as the best of
-``--repeats`` runs after a warm-up call. With ``--old-src`` every figure is measured on both trees in turn
-(a worker process each, the old one first) and the ratio new/old is printed with whether the outputs are
-equal (``max |rel diff|``).
+``--rounds`` runs after a warm-up call. With ``--old-src`` two warm worker processes (one per tree, one
+thread each) take the rounds in turn, old then new, so that both see the same machine (its speed drifts by
+up to 2x within minutes), and the ratio new/old of the best times is printed with the largest difference
+of the outputs (``max |rel diff|``).
 
 Usage::
 
     git worktree add /tmp/old <commit>
-    .venv/bin/python benchmarks/bench_kernels.py [--old-src /tmp/old/src] [--repeats 5]
+    .venv/bin/python benchmarks/bench_kernels.py [--old-src /tmp/old/src] [--rounds 7]
 """
 
 from __future__ import annotations
@@ -33,51 +34,37 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _reward_cases():
+def _cases() -> list[tuple[str, object]]:
+    """(name, run) per kernel: ``run()`` calls the kernel once on its fixed inputs and returns its output."""
+    from numba import njit
+
     from uav_secrecy import load_scenario
     from uav_secrecy.bounds.api import _problem_for
     from uav_secrecy.bounds.dp import Grid
+    from uav_secrecy.bounds.geometry import _offsets, _widths
+    from uav_secrecy.bounds.kernels import dp_pass
+    from uav_secrecy.bounds.rewards import refined_bound_rect
 
+    @njit(cache=False)
+    def rewards(cx, cy, cz, h, hz, recv, eav, colluding, alpha, rho, nu, pmax, depth, out):
+        for i in range(cx.shape[0]):
+            out[i] = refined_bound_rect(cx[i], cy[i], cz[i], h, h, hz, recv, eav, colluding, alpha, rho, nu, pmax,
+                                        2e-3, depth)
+
+    cases = []
     sc = load_scenario("paper")
     for mode in ("non-colluding", "colluding"):
         _, pr = _problem_for(sc, mode, 50.0, "proposed", 200.0)
         grid = Grid.build(pr, 0.05)
         for h, hz, depth in ((0.05, 0.04, 1), (0.2, 0.16, 3)):
-            yield f"refined_bound_rect {mode} {100 * h:g} x {100 * hz:g} m depth {depth}", pr, grid, h, hz, depth
-
-
-def _time_rewards(repeats: int) -> list[tuple[str, float, np.ndarray]]:
-    from numba import njit
-
-    from uav_secrecy.bounds.rewards import refined_bound_rect
-
-    @njit(cache=False)
-    def run(cx, cy, cz, h, hz, recv, eav, colluding, alpha, rho, nu, pmax, depth, out):
-        for i in range(cx.shape[0]):
-            out[i] = refined_bound_rect(cx[i], cy[i], cz[i], h, h, hz, recv, eav, colluding, alpha, rho, nu, pmax,
-                                        2e-3, depth)
-
-    rows = []
-    for name, pr, grid, h, hz, depth in _reward_cases():
-        rng = np.random.default_rng(0)
-        n = 40_000
-        cx, cy, cz = rng.uniform(-3, 1, n), rng.uniform(-1, 8, n), rng.uniform(1.5, 2.5, n)
-        out = np.empty(n)
-        args = (cx, cy, cz, h, hz, grid.recv, grid.eav, grid.colluding, pr.alpha, pr.rho, grid.nu, grid.pmax, depth, out)
-        run(*args)
-        best = np.inf
-        for _ in range(repeats):
-            t0 = time.perf_counter()
-            run(*args)
-            best = min(best, time.perf_counter() - t0)
-        rows.append((name, best, out.copy()))
-    return rows
-
-
-def _time_passes(repeats: int) -> list[tuple[str, float, np.ndarray]]:
-    from uav_secrecy.bounds.geometry import _offsets, _widths
-    from uav_secrecy.bounds.kernels import dp_pass
-
+            rng = np.random.default_rng(0)
+            n = 40_000
+            cx, cy, cz = rng.uniform(-3, 1, n), rng.uniform(-1, 8, n), rng.uniform(1.5, 2.5, n)
+            out = np.empty(n)
+            args = (cx, cy, cz, h, hz, grid.recv, grid.eav, grid.colluding, pr.alpha, pr.rho, grid.nu, grid.pmax,
+                    depth, out)
+            cases.append((f"refined_bound_rect {mode} {100 * h:g} x {100 * hz:g} m depth {depth}",
+                          lambda args=args: (rewards(*args), args[-1])[1]))
     rng = np.random.default_rng(1)
     n_slots, nx, ny, nz = 84, 36, 12, 46
     win = np.zeros((n_slots, 6), dtype=np.int64)
@@ -89,57 +76,88 @@ def _time_passes(repeats: int) -> list[tuple[str, float, np.ndarray]]:
     total = int(offs[-1])
     active = rng.random(total) < 0.6
     rew = rng.uniform(0.0, 2.0, total)
-    rows = []
     for name, v_over_h, du, dd in (("dp_pass one-step (V/h 2.3, +1/-2 layers)", 2.3, 1, 2),
                                    ("dp_pass 16-slot chain (V/h 36.6, +16/-24 layers)", 36.6, 16, 24)):
         W = _widths(v_over_h)
         vals = np.empty(total)
         tmp = np.empty(nx * ny * nz)
-        dp_pass(win, offs, active, rew, W, du, dd, True, vals, tmp)
-        best = np.inf
-        for _ in range(repeats):
-            t0 = time.perf_counter()
-            dp_pass(win, offs, active, rew, W, du, dd, True, vals, tmp)
-            best = min(best, time.perf_counter() - t0)
-        rows.append((name, best, vals.copy()))
-    return rows
+        cases.append((name, lambda W=W, du=du, dd=dd, vals=vals, tmp=tmp:
+                      (dp_pass(win, offs, active, rew, W, du, dd, True, vals, tmp), vals)[1]))
+    return cases
 
 
-def _measure(repeats: int) -> list[tuple[str, float, np.ndarray]]:
-    return _time_rewards(repeats) + _time_passes(repeats)
+def _time_round(cases) -> list[float]:
+    out = []
+    for _, run in cases:
+        t0 = time.perf_counter()
+        run()
+        out.append(time.perf_counter() - t0)
+    return out
 
 
-def _worker(src: str, repeats: int, out: Path) -> list[dict]:
-    env = dict(os.environ, PYTHONPATH=src, NUMBA_NUM_THREADS="1")
-    code = ("import sys, numpy as np; sys.path.insert(0, %r); import bench_kernels as b; "
-            "rows = b._measure(%d); np.savez(%r, **{str(i): r[2] for i, r in enumerate(rows)}); "
-            "import json; print(json.dumps([[r[0], r[1]] for r in rows]))") % (str(Path(__file__).parent), repeats,
-                                                                              str(out))
-    res = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
-    return json.loads(res.stdout.strip().splitlines()[-1])
+def _serve() -> None:
+    """Worker: warm the kernels, send their outputs' file, then time one round per line read."""
+    cases = _cases()
+    outputs = {str(i): np.array(run(), copy=True) for i, (_, run) in enumerate(cases)}
+    path = sys.argv[2]
+    np.savez(path, **outputs)
+    print(json.dumps([name for name, _ in cases]), flush=True)
+    for _ in sys.stdin:
+        print(json.dumps(_time_round(cases)), flush=True)
+
+
+class _Worker:
+    def __init__(self, src: str, out: Path) -> None:
+        env = dict(os.environ, PYTHONPATH=src, NUMBA_NUM_THREADS="1")
+        self.proc = subprocess.Popen([sys.executable, __file__, "--serve", str(out)], env=env, text=True,
+                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+        self.names = json.loads(self.proc.stdout.readline())
+
+    def round(self) -> list[float]:
+        self.proc.stdin.write("go\n")
+        self.proc.stdin.flush()
+        return json.loads(self.proc.stdout.readline())
+
+    def close(self) -> None:
+        self.proc.stdin.close()
+        self.proc.wait()
 
 
 def main() -> None:
+    if len(sys.argv) > 2 and sys.argv[1] == "--serve":
+        _serve()
+        return
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--old-src", help="the src/ directory of the tree to compare against")
-    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--rounds", type=int, default=7)
     args = ap.parse_args()
     if not args.old_src:
-        for name, t, _ in _measure(args.repeats):
+        cases = _cases()
+        for _, run in cases:
+            run()
+        best = np.min([_time_round(cases) for _ in range(args.rounds)], axis=0)
+        for (name, _), t in zip(cases, best):
             print(f"{name:<60} {1e3 * t:8.1f} ms")
         return
     tmp = Path(os.environ.get("TMPDIR", "/tmp"))
     old_file, new_file = tmp / "bench_kernels_old.npz", tmp / "bench_kernels_new.npz"
-    old = _worker(str(Path(args.old_src).resolve()), args.repeats, old_file)
-    new = _worker(str(ROOT / "src"), args.repeats, new_file)
+    old = _Worker(str(Path(args.old_src).resolve()), old_file)
+    new = _Worker(str(ROOT / "src"), new_file)
+    t_old, t_new = [], []
+    for _ in range(args.rounds):
+        t_old.append(old.round())
+        t_new.append(new.round())
+    old.close()
+    new.close()
+    b_old, b_new = np.min(t_old, axis=0), np.min(t_new, axis=0)
     old_vals, new_vals = np.load(old_file), np.load(new_file)
-    for i, ((name, t_old), (_, t_new)) in enumerate(zip(old, new)):
+    for i, name in enumerate(new.names):
         a, b = old_vals[str(i)], new_vals[str(i)]
         fin = np.isfinite(a) | np.isfinite(b)
         same = bool(np.array_equal(np.isfinite(a), np.isfinite(b)))
         diff = float(np.max(np.abs(a[fin] - b[fin]) / (1.0 + np.abs(a[fin])))) if same and fin.any() else float("nan")
-        print(f"{name:<60} old {1e3 * t_old:8.1f} ms  new {1e3 * t_new:8.1f} ms  new/old {t_new / t_old:5.2f}  "
-              f"max |rel diff| {diff:.1e}")
+        print(f"{name:<60} old {1e3 * b_old[i]:8.1f} ms  new {1e3 * b_new[i]:8.1f} ms  new/old "
+              f"{b_new[i] / b_old[i]:5.2f}  max |rel diff| {diff:.1e}")
 
 
 if __name__ == "__main__":

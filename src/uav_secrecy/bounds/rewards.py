@@ -156,6 +156,15 @@ def cell_bound_rect(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu
     nearest / farthest distances, which is sound because the worst-case gains are monotone in them; the
     second-order bound (B2) assumes the Euclidean distance and is not used (robust problems get B1 alone).
     """
+    return _bound_parts(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu, pmax)[0]
+
+
+@njit(cache=True, inline="always")
+def _bound_parts(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu, pmax):
+    """:func:`cell_bound_rect` and what it computed at the box centre, for :func:`_lower_value`:
+    ``(bound, a, b, la_x - lb_x, la_y - lb_y, la_z - lb_z, has_centre)`` with ``a`` the receivers' gain sum
+    at the centre, ``b`` the eavesdroppers' (sum, or the strongest there), ``l*`` the gradients of their
+    logarithms; ``has_centre`` is False (and the rest zeros) with no eavesdropper or uncertainty offsets."""
     half = 0.5 * alpha
     zlo = cz - hz
     zhi = cz + hz
@@ -173,7 +182,7 @@ def cell_bound_rect(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu
     a_hi, a_lo, a_c, gax, gay, gaz, dminr2 = _summed_gains(cx, cy, cz, hx, hy, zlo2, zhi2, recv, alpha, rho, half)
     if J == 0:
         v0 = phi(a_hi, 0.0, nu, pmax)
-        return v0 + 1e-12 * (1.0 + v0)
+        return v0 + 1e-12 * (1.0 + v0), 0.0, 0.0, 0.0, 0.0, 0.0, False
     if colluding:
         b_hi, b_lo, b_c, gbx, gby, gbz, dmine2 = _summed_gains(cx, cy, cz, hx, hy, zlo2, zhi2, eav, alpha, rho, half)
         mb = alpha + alpha * alpha
@@ -206,12 +215,15 @@ def cell_bound_rect(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu
         mb = alpha
     b1 = phi(a_hi, b_lo, nu, pmax)
     if robust:
-        return b1 + 1e-12 * (1.0 + b1)
+        return b1 + 1e-12 * (1.0 + b1), 0.0, 0.0, 0.0, 0.0, 0.0, False
     # B2: log-ratio with second-order remainder (Hessian norms: (alpha+alpha^2)/d^2 for log of a sum,
     # alpha/d^2 for log of one gain), in bits.
-    lx = (gax / a_c - gbx / b_c) / LN2
-    ly = (gay / a_c - gby / b_c) / LN2
-    lz = (gaz / a_c - gbz / b_c) / LN2
+    dlx = gax / a_c - gbx / b_c
+    dly = gay / a_c - gby / b_c
+    dlz = gaz / a_c - gbz / b_c
+    lx = dlx / LN2
+    ly = dly / LN2
+    lz = dlz / LN2
     hess = ((alpha + alpha * alpha) / dminr2 + mb / dmine2) / LN2
     r2 = hx * hx + hy * hy + hz * hz
     l_hi = math.log(a_c / b_c) / LN2 + abs(lx) * hx + abs(ly) * hy + abs(lz) * hz + 0.5 * hess * r2
@@ -219,7 +231,7 @@ def cell_bound_rect(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu
     v = b1 if b1 < b2 else b2
     if v < 0.0:
         v = 0.0
-    return v + 1e-12 * (1.0 + v)
+    return v + 1e-12 * (1.0 + v), a_c, b_c, dlx, dly, dlz, True
 
 
 @njit(cache=True)
@@ -261,6 +273,23 @@ def _ascent_value(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu, 
     return v0 if v0 > v1 else v1
 
 
+@njit(cache=True, inline="always")
+def _bound_and_lower(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu, pmax):
+    """``(cell_bound_rect, _ascent_value)`` of a box, the point value at the centre and the ascent direction
+    taken from what the bound computed there (the same numbers: the same gains, summed in the same order),
+    so only the corner's point value is new; without them (no eavesdropper, uncertainty offsets) the
+    plain :func:`_ascent_value`."""
+    ub, a, b, dlx, dly, dlz, ok = _bound_parts(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu, pmax)
+    if not ok:
+        return ub, _ascent_value(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu, pmax)
+    x = cx + (hx if dlx > 0.0 else -hx)
+    y = cy + (hy if dly > 0.0 else -hy)
+    z = cz + (hz if dlz > 0.0 else -hz)
+    v0 = phi(a, b, nu, pmax)
+    v1 = point_value(x, y, z, recv, eav, colluding, alpha, rho, nu, pmax)
+    return ub, (v0 if v0 > v1 else v1)
+
+
 @njit(cache=True)
 def refined_bound_rect(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu, pmax, eps, max_depth):
     """Upper bound of phi_nu over a box, tightened by splitting it where :func:`cell_bound_rect` is loose.
@@ -272,10 +301,9 @@ def refined_bound_rect(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho,
     and within ``eps`` of the maximum where no leaf stopped at ``max_depth``; the smaller of that and the
     unsplit bound is returned (both are bounds over the box).
     """
-    ub = cell_bound_rect(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu, pmax)
     if max_depth <= 0:
-        return ub
-    lo = _ascent_value(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu, pmax)
+        return cell_bound_rect(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu, pmax)
+    ub, lo = _bound_and_lower(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu, pmax)
     if ub <= lo + eps:
         return ub
     cap = 8 * max_depth + 8
@@ -316,9 +344,11 @@ def refined_bound_rect(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho,
                     y = by + (j - 0.5) * wy if nys == 2 else by
                     z = bz + (k - 0.5) * wz if nzs == 2 else bz
                     if need_lo:
-                        v = _ascent_value(x, y, z, qx, qy, qz, recv, eav, colluding, alpha, rho, nu, pmax)
+                        cb, v = _bound_and_lower(x, y, z, qx, qy, qz, recv, eav, colluding, alpha, rho, nu, pmax)
                         if v > lo:
                             lo = v
+                    else:
+                        cb = cell_bound_rect(x, y, z, qx, qy, qz, recv, eav, colluding, alpha, rho, nu, pmax)
                     stack[top, 0] = x
                     stack[top, 1] = y
                     stack[top, 2] = z
@@ -326,7 +356,7 @@ def refined_bound_rect(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho,
                     stack[top, 4] = qy
                     stack[top, 5] = qz
                     stack[top, 6] = depth + 1.0
-                    stack[top, 7] = cell_bound_rect(x, y, z, qx, qy, qz, recv, eav, colluding, alpha, rho, nu, pmax)
+                    stack[top, 7] = cb
                     top += 1
     # a leaf's second-order bound, taken about its own centre, can exceed the whole box's: both are bounds
     return result if result < ub else ub
