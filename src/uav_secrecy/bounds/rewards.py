@@ -161,7 +161,7 @@ def cell_bound_rect(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu
 
 @njit(cache=True, inline="always")
 def _bound_parts(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu, pmax):
-    """:func:`cell_bound_rect` and what it computed at the box centre, for :func:`_lower_value`:
+    """:func:`cell_bound_rect` and what it computed at the box centre, for :func:`_bound_and_lower`:
     ``(bound, a, b, la_x - lb_x, la_y - lb_y, la_z - lb_z, has_centre)`` with ``a`` the receivers' gain sum
     at the centre, ``b`` the eavesdroppers' (sum, or the strongest there), ``l*`` the gradients of their
     logarithms; ``has_centre`` is False (and the rest zeros) with no eavesdropper or uncertainty offsets."""
