@@ -240,8 +240,8 @@ class ChainChoice:
         self.value = math.inf
         self.ratio: float | None = None   # chain excess / one-step excess over the plan, last level with both
         self.rate: float | None = None    # seconds per predicted chain operation, last level that ran them
-        self.last: dict[int, float] = {}  # each length's value at its last evaluation, and the best then
-        self.last_best: dict[int, float] = {}
+        # each length's value at its last evaluation, and the best value then
+        self.last: dict[int, tuple[float, float]] = {}
 
     def worth(self, level: Level, dp1_value: float, lagrangian: float,
               certifies: Callable[[float, float], bool]) -> bool:
@@ -274,9 +274,7 @@ class ChainChoice:
             tried = {kc: chain_bound(*args, kc, **kw)[0] for kc in pool}
             self.k = min(tried, key=tried.__getitem__)
             best = tried[self.k]
-            for kc, v in tried.items():
-                self.last[kc] = v
-                self.last_best[kc] = best
+            self.last.update((kc, (v, best)) for kc, v in tried.items())
         if self.k in tried and not CHAIN_PRUNE:
             self.value = tried[self.k]
             return None
@@ -291,8 +289,8 @@ class ChainChoice:
         whether it is one."""
         if kc not in self.last:
             return True
-        best = self.last_best[kc]
-        return self.last[kc] <= best + CHAIN_LONGER_MARGIN * abs(best)
+        value, best = self.last[kc]
+        return value <= best + CHAIN_LONGER_MARGIN * abs(best)
 
     def record(self, dp1_value: float, lagrangian: float) -> None:
         """Keep the ratio of the chain's excess over the plan's Lagrangian value to the one-step DP's."""

@@ -265,12 +265,19 @@ def _ascent_value(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu, 
     lx = ax / a - (bx / b if b > 0.0 else 0.0)
     ly = ay / a - (by / b if b > 0.0 else 0.0)
     lz = az / a - (bz / b if b > 0.0 else 0.0)
+    v0 = point_value(cx, cy, cz, recv, eav, colluding, alpha, rho, nu, pmax)
+    v1 = _corner_value(cx, cy, cz, hx, hy, hz, lx, ly, lz, recv, eav, colluding, alpha, rho, nu, pmax)
+    return v0 if v0 > v1 else v1
+
+
+@njit(cache=True, inline="always")
+def _corner_value(cx, cy, cz, hx, hy, hz, lx, ly, lz, recv, eav, colluding, alpha, rho, nu, pmax):
+    """:func:`point_value` at the box corner the direction ``(lx, ly, lz)`` (the gradient of
+    ``log a - log b`` at the centre) points to."""
     x = cx + (hx if lx > 0.0 else -hx)
     y = cy + (hy if ly > 0.0 else -hy)
     z = cz + (hz if lz > 0.0 else -hz)
-    v0 = point_value(cx, cy, cz, recv, eav, colluding, alpha, rho, nu, pmax)
-    v1 = point_value(x, y, z, recv, eav, colluding, alpha, rho, nu, pmax)
-    return v0 if v0 > v1 else v1
+    return point_value(x, y, z, recv, eav, colluding, alpha, rho, nu, pmax)
 
 
 @njit(cache=True, inline="always")
@@ -282,11 +289,8 @@ def _bound_and_lower(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, n
     ub, a, b, dlx, dly, dlz, ok = _bound_parts(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu, pmax)
     if not ok:
         return ub, _ascent_value(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu, pmax)
-    x = cx + (hx if dlx > 0.0 else -hx)
-    y = cy + (hy if dly > 0.0 else -hy)
-    z = cz + (hz if dlz > 0.0 else -hz)
     v0 = phi(a, b, nu, pmax)
-    v1 = point_value(x, y, z, recv, eav, colluding, alpha, rho, nu, pmax)
+    v1 = _corner_value(cx, cy, cz, hx, hy, hz, dlx, dly, dlz, recv, eav, colluding, alpha, rho, nu, pmax)
     return ub, (v0 if v0 > v1 else v1)
 
 
