@@ -7,6 +7,10 @@
     .venv/bin/python scripts/bound_diagnostics.py multiplier [--random 8,18,33] [--work 3e8]
         the bound at the same work budget for nu = (0.5 ... 2) x the fhf plan's multiplier, on random
         topologies of scripts/init_study.py: how flat the dual function is in nu.
+    .venv/bin/python scripts/bound_diagnostics.py chains [--work 3e8] [--tolerance 0.015]
+        the 20 preset rows (Figs. 9-10) at a fixed work budget, with CHAIN_LONGER_MARGIN = inf (twice the
+        chain length always re-tried) and at its default: cell operations of the chain passes, the gaps, and
+        (for inf) every re-selection on levels above CHAIN_FULL_SELECT_CELLS with each length's value.
 """
 
 from __future__ import annotations
@@ -59,6 +63,57 @@ def multiplier(args) -> None:
               + f"; spread {spread:.5f} bps/Hz")
 
 
+def chains(args) -> None:
+    import uav_secrecy.bounds.dp as dp
+    from uav_secrecy import load_scenario
+    from uav_secrecy.bounds import upper_bound
+    from uav_secrecy.bounds.geometry import _widths, altitude_moves
+    from uav_secrecy.mobile import ao_polisher
+
+    sc = load_scenario("paper")
+    plain, plain_evaluate = dp.chain_bound, dp.ChainChoice.evaluate
+    ops, picks = [0.0], []
+
+    def counted(win, offs, active, rew, k, *, step, h, hz, climb, descent, fixed, through=False):
+        moves = 0 if fixed else altitude_moves(k * climb, hz) + altitude_moves(k * descent, hz)
+        ops[0] += float(offs[-1]) * (3 * len(_widths(k * step / h)) + moves + 1)
+        value = plain(win, offs, active, rew, k, step=step, h=h, hz=hz, climb=climb, descent=descent, fixed=fixed,
+                      through=through)
+        tried.append((k, value[0]))
+        return value
+
+    def logged(self, grid, level, rew):
+        k0 = self.k
+        tried.clear()
+        out = plain_evaluate(self, grid, level, rew)
+        if k0 is not None and level.total > dp.CHAIN_FULL_SELECT_CELLS and len(tried) > 1:
+            picks.append((level.total, k0, self.k, dict(tried)))
+        return out
+
+    tried: list = []
+    dp.chain_bound, dp.ChainChoice.evaluate = counted, logged
+    default = dp.CHAIN_LONGER_MARGIN
+    try:
+        for margin in (float("inf"), default):
+            dp.CHAIN_LONGER_MARGIN = margin
+            ops[0], gaps = 0.0, []
+            picks.clear()
+            for mode in ("non-colluding", "colluding"):
+                for T in (40.5, 41, 42, 45, 50, 60, 70, 80, 90, 100):
+                    r = upper_bound(sc, mode=mode, duration_s=T, tolerance=args.tolerance, work_limit=args.work,
+                                    polish=ao_polisher(sc, duration_s=T))
+                    gaps.append(r.gap)
+            print(f"CHAIN_LONGER_MARGIN = {margin:g}: chain-pass cell operations {ops[0]:.3e}; gaps "
+                  + " ".join(f"{100 * g:.2f}" for g in gaps))
+            if margin == float("inf"):
+                for cells, k0, k, vals in picks:
+                    best = vals[k]
+                    print(f"  {cells} cells: k {k0} -> {k}; " + ", ".join(
+                        f"{kc}: +{100 * (v - best) / abs(best):.2f} %" for kc, v in sorted(vals.items())))
+    finally:
+        dp.chain_bound, dp.ChainChoice.evaluate, dp.CHAIN_LONGER_MARGIN = plain, plain_evaluate, default
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="what", required=True)
@@ -69,8 +124,11 @@ def main() -> None:
     u = sub.add_parser("multiplier")
     u.add_argument("--random", default="8,18,33")
     u.add_argument("--work", type=float, default=3e8)
+    c = sub.add_parser("chains")
+    c.add_argument("--work", type=float, default=3e8)
+    c.add_argument("--tolerance", type=float, default=0.015)
     args = ap.parse_args()
-    {"motion": motion, "multiplier": multiplier}[args.what](args)
+    {"motion": motion, "multiplier": multiplier, "chains": chains}[args.what](args)
 
 
 if __name__ == "__main__":

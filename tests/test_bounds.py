@@ -786,3 +786,21 @@ def test_chain_length_reselection_skips_a_longer_length_that_lost_clearly(monkey
     monkeypatch.setattr(dp, "CHAIN_LONGER_MARGIN", 0.01)   # within 1 %: tried again
     choice.evaluate(grid, level(dp.CHAIN_FULL_SELECT_CELLS + 1), None)
     assert calls == [4, 8, 16]
+
+
+def test_one_logarithm_forms_match_the_textbook_ones():
+    """``phi`` (one ``log1p``) and the log-ratio bracket ``phi - log2(a/b)`` (two logs) against the forms with
+    separate logarithms, on random ``(a, b, nu, P)``: within 1e-13 relative, far inside the 1e-12 box slack."""
+    from uav_secrecy.bounds.rewards import _phi_minus_log_ratio, phi
+    from uav_secrecy.power_kernels import slot_power
+
+    rng = np.random.default_rng(3)
+    worst = 0.0
+    for a, b, nu, pm in zip(10 ** rng.uniform(-3, 6, 20000), 10 ** rng.uniform(-3, 6, 20000),
+                            10 ** rng.uniform(-3, 1, 20000), 10 ** rng.uniform(-1, 1, 20000)):
+        p = slot_power(a, b, nu, pm)
+        ref = max((math.log1p(a * p) - math.log1p(b * p)) / math.log(2) - nu * p, 0.0) if p > 0 else 0.0
+        worst = max(worst, abs(phi(a, b, nu, pm) - ref) / (1 + abs(ref)))
+        ref2 = ref - (math.log(a) - math.log(b)) / math.log(2)
+        worst = max(worst, abs(_phi_minus_log_ratio(a, b, nu, pm) - ref2) / (1 + abs(ref2)))
+    assert worst < 1e-13, worst
