@@ -271,6 +271,64 @@ def test_dilation_matches_brute_force(wide):
                     assert T[kt, jt, it] == best
 
 
+@pytest.mark.parametrize("threads", [1, 3])
+def test_level_refinement_matches_its_definition(monkeypatch, threads):
+    """``Level.crop`` and ``Level.refined`` (the compiled ``crop_windows`` / ``split_windows``) against a plain
+    NumPy transcription of the rule: per slot the bounding sub-window of the kept cells, every cell split
+    ``fac_xy x fac_xy x fac_z``, a child active where its parent is kept, inheriting its parent's value; a
+    slot with no kept cell keeps its active ones (none active: its whole window); for every refinement
+    option and thread count."""
+    from uav_secrecy.bounds import dp as dp_mod
+    monkeypatch.setenv("NUMBA_NUM_THREADS", str(threads))
+    monkeypatch.setattr(dp_mod, "ranges_for", lambda w: dp_mod.split(w, 3 * threads))
+    rng = np.random.default_rng(11)
+    for trial in range(30):
+        n_slots = int(rng.integers(1, 7))
+        win = np.column_stack([rng.integers(0, 9, n_slots), rng.integers(0, 9, n_slots), rng.integers(0, 4, n_slots),
+                               rng.integers(1, 8, n_slots), rng.integers(1, 8, n_slots),
+                               rng.integers(1, 5, n_slots)]).astype(np.int64)
+        offs = _offsets(win)
+        active = rng.random(int(offs[-1])) < 0.6
+        keep = active & (rng.random(active.size) < rng.uniform(0.05, 0.9))
+        if trial % 3 == 0 and n_slots > 1:   # a slot with nothing kept: its active cells are kept instead
+            keep[offs[0]:offs[1]] = False
+        if trial % 5 == 0 and n_slots > 2:   # ... nor active: its whole window is
+            keep[offs[1]:offs[2]] = active[offs[1]:offs[2]] = False
+        values = np.where(active, rng.normal(size=active.size), -np.inf)
+        level = dp_mod.Level(1.0, 1.0, win, offs, active)
+        sub, kept = level.crop(keep)
+        fxy, fz = [(2, 2), (2, 1), (1, 2)][trial % 3]
+        nxt = level.refined(sub, keep, values, fxy, fz, fixed=False)
+        want_win, masks, vals = [], [], []
+        for s in range(n_slots):
+            ix0, iy0, iz0, nx, ny, nz = win[s]
+            m = keep[offs[s]:offs[s + 1]].reshape(nz, ny, nx)
+            if not m.any():
+                m = active[offs[s]:offs[s + 1]].reshape(nz, ny, nx)
+            if not m.any():
+                m = np.ones_like(m)
+            assert sub[s, 6] == (0 if keep[offs[s]:offs[s + 1]].any() else 1 if active[offs[s]:offs[s + 1]].any()
+                                 else 2)
+            ks, js, is_ = np.nonzero(m)
+            box = (slice(ks.min(), ks.max() + 1), slice(js.min(), js.max() + 1), slice(is_.min(), is_.max() + 1))
+            assert list(sub[s, :6]) == [is_.min(), js.min(), ks.min(), is_.max() + 1, js.max() + 1, ks.max() + 1]
+
+            def split(a):
+                return np.repeat(np.repeat(np.repeat(a, fz, axis=0), fxy, axis=1), fxy, axis=2)
+
+            cm = split(m[box])
+            want_win.append([fxy * (ix0 + is_.min()), fxy * (iy0 + js.min()), fz * (iz0 + ks.min()),
+                             cm.shape[2], cm.shape[1], cm.shape[0]])
+            masks.append(cm.ravel())
+            vals.append(split(values[offs[s]:offs[s + 1]].reshape(nz, ny, nx)[box]).ravel())
+        assert kept == sum(m.size for m in masks) // (fxy * fxy * fz)
+        np.testing.assert_array_equal(nxt.win, np.array(want_win))
+        np.testing.assert_array_equal(nxt.offs, _offsets(np.array(want_win)))
+        np.testing.assert_array_equal(nxt.active, np.concatenate(masks))
+        np.testing.assert_array_equal(nxt.inherited, np.concatenate(vals))
+        assert (nxt.h, nxt.hz) == (1.0 / fxy, 1.0 / fz)
+
+
 @pytest.mark.parametrize("climb,descent", [(2.0, 3.0), (1.5, 1.5), (2.0, 0.7), (0.0, 3.0), (1.2, 3.6)])
 def test_altitude_moves_hold_for_every_feasible_step(climb, descent):
     """One box per point (floor mapping): every climb/descent within the limits changes the box index by at

@@ -79,6 +79,8 @@ EXPORTS: tuple[tuple[str, str, str, tuple[str, ...]], ...] = (
      _LEVEL + _GRID + (_A1, _A1, "f8", "i8", _A1, _A1) + _NODES + (_A2, _A1, "f8", "i8", "i8", "i8")),
     (_BK, "dp_pass", "void", _LEVEL + (_A1, _I1, "i8", "i8", "b1", _A1, _A1)),
     (_BK, "dp_slot", "void", _LEVEL + (_A1, _I1, "i8", "i8", "i8", "i8", _A1, _A1, "i8", "i8")),
+    (_BK, "crop_windows", "i8", _LEVEL[:2] + (_B1, _B1, _I2)),
+    (_BK, "split_windows", "void", _LEVEL[:2] + (_B1, _B1, _A1, _I2, "i8", "i8", _I1, _B1, _A1, "i8", "i8")),
     ("uav_secrecy.bounds.rewards", "phi_vec", _A1, (_A1, _A1, "f8", "f8")),
 )
 _EXPORTED = {(m, f): args for m, f, _, args in EXPORTS}

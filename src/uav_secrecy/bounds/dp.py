@@ -153,43 +153,35 @@ class Level:
         z = grid.gz0 if grid.fixed else grid.gz0 + (iz0 + kk + 0.5) * self.hz
         return grid.gx0 + (ix0 + ii + 0.5) * self.h, grid.gy0 + (iy0 + jj + 0.5) * self.h, z
 
-    def crop(self, keep: np.ndarray, values: np.ndarray | None = None) -> list[tuple]:
-        """Per slot the bounding sub-window of the ``keep`` cells: ``(ix0, iy0, iz0, mask (nz, ny, nx))``, and
-        the same sub-window of ``values`` (per-cell, e.g. the rewards) as a fifth entry when given."""
-        subs = []
-        for s in range(self.win.shape[0]):
-            o0, o1 = int(self.offs[s]), int(self.offs[s + 1])
-            ix0, iy0, iz0, nx, ny, nz = self.win[s]
-            m = keep[o0:o1].reshape(nz, ny, nx)
-            if not m.any():  # cannot happen (the incumbent path survives); keep the window
-                m = self.active[o0:o1].reshape(nz, ny, nx)
-            ks, js, is_ = np.nonzero(m)
-            k_a, k_b = ks.min(), ks.max() + 1
-            j_a, j_b = js.min(), js.max() + 1
-            i_a, i_b = is_.min(), is_.max() + 1
-            sub = (ix0 + i_a, iy0 + j_a, iz0 + k_a, m[k_a:k_b, j_a:j_b, i_a:i_b])
-            if values is not None:
-                sub += (values[o0:o1].reshape(nz, ny, nx)[k_a:k_b, j_a:j_b, i_a:i_b],)
-            subs.append(sub)
-        return subs
+    def crop(self, keep: np.ndarray) -> tuple[np.ndarray, int]:
+        """Per slot the bounding sub-window of the ``keep`` cells, ``(N, 7)`` rows ``(i_a, j_a, k_a, i_b, j_b,
+        k_b, src)`` of cell indices in the slot's window (ends excluded; ``src`` 1 or 2 where no cell is kept and
+        the active cells or the whole window are, ``kernels.crop_windows``), and their total of window cells."""
+        sub = np.empty((self.win.shape[0], 7), dtype=np.int64)
+        kept = int(_k.crop_windows(self.win, self.offs, keep, self.active, sub))
+        return sub, kept
 
-    def refined(self, subs: list[tuple], fac_xy: int, fac_z: int, fixed: bool) -> "Level":
-        """The next level: every kept box split ``fac_xy`` times horizontally, ``fac_z`` times in altitude
-        (with :meth:`crop`'s values: each child inherits its parent's value, :attr:`inherited`)."""
-        new_win = np.zeros_like(self.win)
-        masks, values = [], []
-
-        def split(a):
-            return np.repeat(np.repeat(np.repeat(a, fac_z, axis=0), fac_xy, axis=1), fac_xy, axis=2)
-
-        for s, (gx, gy, gz, sub, *vals) in enumerate(subs):
-            sub = split(sub)
-            new_win[s] = [fac_xy * gx, fac_xy * gy, fac_z * gz, sub.shape[2], sub.shape[1], sub.shape[0]]
-            masks.append(sub.ravel())
-            if vals:
-                values.append(split(vals[0]).ravel())
-        return Level(self.h / fac_xy, self.hz / fac_z if not fixed else 0.0, new_win, _offsets(new_win),
-                     np.concatenate(masks), np.concatenate(values) if values else None)
+    def refined(self, sub: np.ndarray, keep: np.ndarray, values: np.ndarray, fac_xy: int, fac_z: int,
+                fixed: bool) -> "Level":
+        """The next level: every box of :meth:`crop`'s sub-windows split ``fac_xy`` times horizontally, ``fac_z``
+        times in altitude; a child is active where its parent is kept, and inherits its parent's value
+        (:attr:`inherited`; the parent's reward bounds the child's box too). ``kernels.split_windows``, the
+        slots split among the threads."""
+        new_win = np.empty_like(self.win)
+        new_win[:, 0] = fac_xy * (self.win[:, 0] + sub[:, 0])
+        new_win[:, 1] = fac_xy * (self.win[:, 1] + sub[:, 1])
+        new_win[:, 2] = fac_z * (self.win[:, 2] + sub[:, 2])
+        new_win[:, 3] = fac_xy * (sub[:, 3] - sub[:, 0])
+        new_win[:, 4] = fac_xy * (sub[:, 4] - sub[:, 1])
+        new_win[:, 5] = fac_z * (sub[:, 5] - sub[:, 2])
+        new_offs = _offsets(new_win)
+        total = int(new_offs[-1])
+        mask = np.empty(total, dtype=bool)
+        inherited = np.empty(total)
+        run_all([lambda lo=lo, hi=hi: _k.split_windows(self.win, self.offs, keep, self.active, values, sub, fac_xy, fac_z, new_offs,
+                                                        mask, inherited, lo, hi)
+                 for lo, hi in ranges_for(np.diff(new_offs))])
+        return Level(self.h / fac_xy, self.hz / fac_z if not fixed else 0.0, new_win, new_offs, mask, inherited)
 
 
 @dataclass
@@ -744,12 +736,11 @@ def _refine(grid: Grid, level: Level, out: _LevelDP, floor: float, chain: ChainC
     surv = level.active & (out.through >= thr)
     if out.chain_thr is not None:
         surv &= out.chain_thr >= thr
-    subs = level.crop(surv, out.rew)
-    kept = sum(int(sb[3].size) for sb in subs)
+    sub, kept = level.crop(surv)
     options, cells, n_widths, z_moves = _next_levels(grid, level, out, float(kept), z_weight)
     rates = _rates(out, level, base_now, chain)
     chosen, stopped, limit = budget.choose(lev, options, cells, n_widths, z_moves, rates, chain.use)
     ratio = kept / max(float(level.active.sum()), 1.0)
     if chosen is None:
         return None, stopped, limit, ratio
-    return level.refined(subs, *options[chosen], grid.fixed), None, "", ratio
+    return level.refined(sub, surv, out.rew, *options[chosen], grid.fixed), None, "", ratio

@@ -383,3 +383,82 @@ def dp_pass(win, offs, active, rew, W, du, dd, forward, vals, tmp):
         n = i if forward else n_slots - 1 - i
         dp_slot(win, offs, active, rew, W, zl, zh, n, prev, vals, tmp, 0, win[n, 5])
         prev = n
+
+
+@njit(cache=True, nogil=True)
+def _row_extent(m, base, nx):
+    """First and one-past-last ``i`` with ``m[base + i]`` in a row of ``nx`` cells; ``(nx, 0)`` for none."""
+    i_a = 0
+    while i_a < nx and not m[base + i_a]:
+        i_a += 1
+    if i_a == nx:
+        return nx, 0
+    i_b = nx
+    while not m[base + i_b - 1]:
+        i_b -= 1
+    return i_a, i_b
+
+
+@njit(cache=True, nogil=True)
+def crop_windows(win, offs, keep, active, sub):
+    """Per slot ``n`` the bounding sub-window of its ``keep`` cells into ``sub[n] = (i_a, j_a, k_a, i_b, j_b,
+    k_b, src)`` (cell indices in the window, ends excluded; ``src = 0``); when none is kept (cannot happen:
+    the incumbent's path survives), of its ``active`` cells (``src = 1``: those are kept), or the whole
+    window (``src = 2``: all kept). Returns the window cells of the sub-windows (``Level.crop``)."""
+    total = 0
+    for n in range(win.shape[0]):
+        nx, ny, nz = win[n, 3], win[n, 4], win[n, 5]
+        o = offs[n]
+        i_a, j_a, k_a, i_b, j_b, k_b = nx, ny, nz, 0, 0, 0
+        src = 0
+        for attempt in range(2):
+            src = attempt
+            m = keep if attempt == 0 else active
+            for k in range(nz):
+                for j in range(ny):
+                    ra, rb = _row_extent(m, o + (k * ny + j) * nx, nx)
+                    if rb == 0:
+                        continue
+                    i_a = min(i_a, ra)
+                    i_b = max(i_b, rb)
+                    j_a = min(j_a, j)
+                    j_b = max(j_b, j + 1)
+                    k_a = min(k_a, k)
+                    k_b = max(k_b, k + 1)
+            if i_b > 0:
+                break
+        if i_b == 0:
+            i_a, j_a, k_a, i_b, j_b, k_b = 0, 0, 0, nx, ny, nz
+            src = 2
+        sub[n, 0], sub[n, 1], sub[n, 2], sub[n, 3], sub[n, 4], sub[n, 5] = i_a, j_a, k_a, i_b, j_b, k_b
+        sub[n, 6] = src
+        total += (i_b - i_a) * (j_b - j_a) * (k_b - k_a)
+    return total
+
+
+@njit(cache=True, nogil=True)
+def split_windows(win, offs, keep, active, vals, sub, fxy, fz, new_offs, mask, out, n_lo, n_hi):
+    """Slots ``n_lo <= n < n_hi`` of the next level (``Level.refined``): every cell of the sub-window
+    ``sub[n]`` (:func:`crop_windows`) split ``fxy`` times along x and y and ``fz`` times in altitude, the
+    children in the next level's cell order from ``new_offs[n]``; each child's ``mask`` is its parent's
+    ``keep`` (``active`` or True where :func:`crop_windows` fell back to them) and its ``out`` its parent's
+    ``vals`` (the parent's reward bounds the child's box too)."""
+    for n in range(n_lo, n_hi):
+        nx, ny = win[n, 3], win[n, 4]
+        o = offs[n]
+        i_a, j_a, k_a, i_b, j_b, k_b = sub[n, 0], sub[n, 1], sub[n, 2], sub[n, 3], sub[n, 4], sub[n, 5]
+        m = keep if sub[n, 6] == 0 else active
+        every = sub[n, 6] == 2
+        t = new_offs[n]
+        for k in range(k_a, k_b):
+            for dz in range(fz):
+                for j in range(j_a, j_b):
+                    src = o + (k * ny + j) * nx
+                    for dy in range(fxy):
+                        for i in range(i_a, i_b):
+                            kv = every or m[src + i]
+                            v = vals[src + i]
+                            for dx in range(fxy):
+                                mask[t] = kv
+                                out[t] = v
+                                t += 1
