@@ -16,6 +16,7 @@ Usage::
     .venv/bin/python benchmarks/bench_bound_ab.py --old-src /tmp/old/src [--time-limit 30] [--tolerance 0.01]
         [--random N]                            # N random topologies of scripts/init_study.py, both modes
         [--work-limit W]                        # a fixed budget of W cell operations instead of the time limit
+        [--preset paper-50db]                   # the preset rows of the other link-budget reading
 
 With ``--work-limit`` both trees do the same refinement whatever the machine's speed (the bounds agree up to
 the incumbents each tree finds), so the time ratio is the change's speed alone.
@@ -38,8 +39,8 @@ MODES = {"n": "non-colluding", "c": "colluding"}
 
 
 def _worker() -> None:
-    """Worker loop: read ``case time_limit tolerance work_limit`` lines (``work_limit`` 0: none), answer one JSON
-    line each."""
+    """Worker loop: read ``case time_limit tolerance work_limit preset`` lines (``work_limit`` 0: none), answer
+    one JSON line each."""
     import time
 
     from uav_secrecy import load_scenario
@@ -54,12 +55,12 @@ def _worker() -> None:
                 polish=ao_polisher(paper, duration_s=50))   # load the kernels before timing anything
     print("ready", flush=True)
     for line in sys.stdin:
-        case, time_limit, tolerance, work = line.split()
+        case, time_limit, tolerance, work, preset = line.split()
         if case.startswith("r"):   # r<seed><n|c>: a random topology
             sc, _, T = random_case(int(case[1:-1]))
             mode = MODES[case[-1]]
         else:                      # <n|c><T>: the preset
-            sc, mode, T = paper, MODES[case[0]], float(case[1:])
+            sc, mode, T = load_scenario(preset), MODES[case[0]], float(case[1:])
         t0 = time.perf_counter()
         r = upper_bound(sc, mode=mode, duration_s=T, time_limit_s=float(time_limit), tolerance=float(tolerance),
                         polish=ao_polisher(sc, duration_s=T), work_limit=float(work) or None)
@@ -76,8 +77,8 @@ def _start(src: Path) -> subprocess.Popen:
     return proc
 
 
-def _ask(proc: subprocess.Popen, case: str, time_limit: float, tolerance: float, work: float) -> dict:
-    proc.stdin.write(f"{case} {time_limit} {tolerance} {work}\n")
+def _ask(proc: subprocess.Popen, case: str, time_limit: float, tolerance: float, work: float, preset: str) -> dict:
+    proc.stdin.write(f"{case} {time_limit} {tolerance} {work} {preset}\n")
     proc.stdin.flush()
     return json.loads(proc.stdout.readline())
 
@@ -105,6 +106,8 @@ def main() -> None:
                     help="a deterministic budget of W cell operations (the time limit is then 3600 s)")
     ap.add_argument("--random", type=int, default=0, metavar="N",
                     help="instead of the preset: the first N random topologies of scripts/init_study.py, both modes")
+    ap.add_argument("--preset", choices=("paper", "paper-50db"), default="paper",
+                    help="the preset whose Figs. 9-10 rows are bounded (default: paper)")
     args = ap.parse_args()
     if args.random:
         cases = [f"r{seed}{m}" for seed in range(args.random) for m in "nc"]
@@ -115,8 +118,8 @@ def main() -> None:
     old, new = _start(args.old_src), _start(args.new_src)
     rows: dict[str, list[dict]] = {"old": [], "new": []}
     for case in cases:
-        a = _ask(old, case, args.time_limit, args.tolerance, args.work_limit)
-        b = _ask(new, case, args.time_limit, args.tolerance, args.work_limit)
+        a = _ask(old, case, args.time_limit, args.tolerance, args.work_limit, args.preset)
+        b = _ask(new, case, args.time_limit, args.tolerance, args.work_limit, args.preset)
         rows["old"].append(a)
         rows["new"].append(b)
         print(f"{case:6} old gap {100 * a['gap']:6.2f} % {a['time_s']:6.2f} s | new gap {100 * b['gap']:6.2f} % "
@@ -126,7 +129,8 @@ def main() -> None:
         proc.wait()
     budget = f"--work-limit {args.work_limit:g}" if args.work_limit else f"--time-limit {args.time_limit:g}"
     print(f"{budget} --tolerance {args.tolerance:g}"
-          f"{f' --random {args.random}' if args.random else ''}; old {args.old_src}, new {args.new_src}")
+          f"{f' --random {args.random}' if args.random else f' --preset {args.preset}'}; old {args.old_src}, "
+          f"new {args.new_src}")
     for name in ("old", "new"):
         print(_summary(name, rows[name], args.tolerance))
     ratios = [b["time_s"] / max(a["time_s"], 1e-9) for a, b in zip(rows["old"], rows["new"])]

@@ -11,6 +11,12 @@
         the 20 preset rows (Figs. 9-10) at a fixed work budget, with CHAIN_LONGER_MARGIN = inf (twice the
         chain length always re-tried) and at its default: cell operations of the chain passes, the gaps, and
         (for inf) every re-selection on levels above CHAIN_FULL_SELECT_CELLS with each length's value.
+    .venv/bin/python scripts/bound_diagnostics.py slack [--preset paper-50db] [--duration 42] [--mode non-colluding]
+            [--box 1.37,1.0] [--boxes 200]
+        how loose the per-box rewards are: random boxes (side x height, m) near the plan's positions, at the plan's
+        multiplier; the median and 90th percentile of bound minus box maximum (bits; the maximum from 343 points
+        of the box) for the plain bound (cell_bound_rect) and one split (refined_bound_rect, depth 1, the levels
+        after the first), and the share of boxes that split. Run it with PYTHONPATH=OLD/src to compare trees.
 """
 
 from __future__ import annotations
@@ -114,6 +120,39 @@ def chains(args) -> None:
         dp.chain_bound, dp.ChainChoice.evaluate, dp.CHAIN_LONGER_MARGIN = plain, plain_evaluate, default
 
 
+def slack(args) -> None:
+    from uav_secrecy import load_scenario
+    from uav_secrecy.bounds import plan_rate
+    from uav_secrecy.bounds import rewards as R
+    from uav_secrecy.bounds.dp import REWARD_EPS, Grid
+    from uav_secrecy.mobile import solve_mobile
+    from uav_secrecy.trajectory import LENGTH_UNIT_M, TrajectoryProblem
+
+    sc = load_scenario(args.preset).with_overrides({"mission.duration_s": args.duration,
+                                                    "nodes.eavesdropper_mode": args.mode})
+    pr = TrajectoryProblem.from_scenario(sc)
+    plan = np.asarray(solve_mobile(sc, "proposed").trajectory_m) / LENGTH_UNIT_M
+    nu = plan_rate(pr, plan)[2]
+    g = Grid.build(pr, nu)
+    side, height = (float(v) for v in args.box.split(","))
+    hx, hz = 0.5 * side / LENGTH_UNIT_M, 0.5 * height / LENGTH_UNIT_M
+    kw = (g.recv, g.eav, g.colluding, pr.alpha, pr.rho, nu, g.pmax)
+    rng = np.random.default_rng(0)
+    s = np.linspace(-1.0, 1.0, 7)
+    rows = []
+    for n in rng.integers(0, pr.num_slots, args.boxes):
+        c = plan[n] + np.concatenate([rng.normal(0, 2 * hx, 2), rng.normal(0, 2 * hz, 1)])
+        top = max(R.point_value(c[0] + u * hx, c[1] + v * hx, c[2] + w * hz, *kw) for u in s for v in s for w in s)
+        plain = R.cell_bound_rect(c[0], c[1], c[2], hx, hx, hz, *kw)
+        split = R.refined_bound_rect(c[0], c[1], c[2], hx, hx, hz, *kw, REWARD_EPS, 1)
+        _, lower = R._bound_and_lower(c[0], c[1], c[2], hx, hx, hz, *kw)
+        rows.append((plain - top, split - top, plain > lower + REWARD_EPS))
+    a = np.array(rows, dtype=float)
+    print(f"{args.preset} {args.mode} T = {args.duration:g} s, {args.boxes} boxes {side:g} m x {height:g} m: bound minus "
+          f"box maximum (bits), median / 90th percentile: plain {np.median(a[:, 0]):.2e} / {np.percentile(a[:, 0], 90):.2e}, "
+          f"one split {np.median(a[:, 1]):.2e} / {np.percentile(a[:, 1], 90):.2e}; boxes that split {a[:, 2].mean():.0%}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="what", required=True)
@@ -127,8 +166,14 @@ def main() -> None:
     c = sub.add_parser("chains")
     c.add_argument("--work", type=float, default=3e8)
     c.add_argument("--tolerance", type=float, default=0.015)
+    s = sub.add_parser("slack")
+    s.add_argument("--preset", default="paper-50db")
+    s.add_argument("--duration", type=float, default=42.0)
+    s.add_argument("--mode", default="non-colluding")
+    s.add_argument("--box", default="1.37,1.0", help="box side and height (m)")
+    s.add_argument("--boxes", type=int, default=200)
     args = ap.parse_args()
-    {"motion": motion, "multiplier": multiplier, "chains": chains}[args.what](args)
+    {"motion": motion, "multiplier": multiplier, "chains": chains, "slack": slack}[args.what](args)
 
 
 if __name__ == "__main__":

@@ -172,7 +172,10 @@ def test_pruning_target_keeps_the_bound_above_every_feasible_plan(paper):
         pr = TrajectoryProblem.from_scenario(sc)
         _, _, nu = plan_rate(pr, fly_hover_fly(pr))
         plain = dual_dp(pr, nu, [fly_hover_fly(pr)], tolerance=0.0, work_limit=2e7, max_levels=5)
-        pruned = dual_dp(pr, nu, [fly_hover_fly(pr)], tolerance=0.3, work_limit=2e7, max_levels=5, prune_target=1.0)
+        # a large tolerance, but below the first level's gap: that level prunes at the target
+        tolerance = min(0.3, 0.5 * plain.levels[0]["gap"])
+        pruned = dual_dp(pr, nu, [fly_hover_fly(pr)], tolerance=tolerance, work_limit=2e7, max_levels=5,
+                         prune_target=1.0)
         bound = pruned.bound(pr)
         assert pruned.prune_floor >= pruned.lagrangian_lower
         assert sum(lv["boxes"] for lv in pruned.levels) <= sum(lv["boxes"] for lv in plain.levels) or \
@@ -862,3 +865,50 @@ def test_one_logarithm_forms_match_the_textbook_ones():
         ref2 = ref - (math.log(a) - math.log(b)) / math.log(2)
         worst = max(worst, abs(_phi_minus_log_ratio(a, b, nu, pm) - ref2) / (1 + abs(ref2)))
     assert worst < 1e-13, worst
+
+
+def _box_max(c, hw, recv, eav, colluding, alpha, rho, nu, rng):
+    """The maximum of phi_nu over a box (NumPy, independent of the kernels): the best of 2000 random points and
+    the corners, polished by L-BFGS-B inside the box."""
+    from scipy.optimize import minimize
+
+    lo, hi = c - hw, c + hw
+    pts = c + rng.uniform(-1, 1, (2000, 3)) * hw
+    pts[:8] = c + np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * hw
+    vals = _worst_case_phi(pts, recv, eav, colluding, alpha, rho, nu)
+    x0 = pts[int(np.argmax(vals))]
+    res = minimize(lambda x: -_worst_case_phi(x[None, :], recv, eav, colluding, alpha, rho, nu)[0], x0,
+                   method="L-BFGS-B", bounds=list(zip(lo, hi)), options={"ftol": 1e-15, "gtol": 1e-13})
+    return max(float(vals.max()), -float(res.fun))
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_log_gain_bound_is_sound_and_second_order_at_low_snr(mode):
+    """(B3) ``_log_gain_bound``: at low SNR (``a p*``, ``b p*`` of order one, where the log-ratio bound B2 pays a
+    first-order slack for evaluating its power term at the box's worst gains) ``cell_bound_rect`` is at least the
+    box maximum, and its slack above the maximum shrinks about 16x when the box shrinks 4x (second order; B2
+    alone: about 4x, and the test fails without B3). Also sound on random settings of every SNR."""
+    rng = np.random.default_rng(61 if mode == "colluding" else 62)
+    colluding = mode == "colluding"
+    ratios = []
+    for trial in range(40):
+        alpha, recv, eav, rho, nu, c = _random_box_setting(rng)
+        recv = np.column_stack([recv, np.zeros(len(recv))])
+        eav = np.column_stack([eav, np.zeros(len(eav))])
+        low_snr = trial % 2 == 0
+        if low_snr:
+            if len(eav) == 0:
+                eav = np.array([[*rng.uniform(-3, 3, 2), 0.0]])
+            rho, nu = float(10 ** rng.uniform(1, 2)), float(10 ** rng.uniform(-2, -0.5))
+        hw0 = 10 ** rng.uniform(-2, -1, 3)
+        slack = []
+        for f in (1.0, 0.25):
+            hw = hw0 * f
+            ub = cell_bound_rect(c[0], c[1], c[2], hw[0], hw[1], hw[2], recv, eav, colluding, alpha, rho, nu, 4.0)
+            top = _box_max(c, hw, recv, eav, colluding, alpha, rho, nu, rng)
+            assert ub >= top, (trial, f, ub, top)
+            slack.append(ub - top)
+        if low_snr and slack[0] > 1e-6 and _box_max(c, hw0, recv, eav, colluding, alpha, rho, nu, rng) > 1e-3:
+            ratios.append(slack[0] / max(slack[1], 1e-300))
+    assert len(ratios) >= 8, len(ratios)
+    assert np.median(ratios) > 10.0, np.round(ratios, 1)

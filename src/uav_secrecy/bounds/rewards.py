@@ -59,9 +59,10 @@ def phi_vec(a, b, nu, pmax):
 def cell_bound(cx, cy, cz, hx, hz, recv, eav, colluding, alpha, rho, nu, pmax):
     """Rigorous upper bound of phi_nu(a(x), b(x)) over the box centre (cx,cy,cz), half-widths (hx,hx,hz).
 
-    min of (B1) the interval bound phi(a_hi, b_lo) and (B2) the log-ratio bound
+    min of (B1) the interval bound phi(a_hi, b_lo), (B2) the log-ratio bound
     l_hi + [phi(a_lo, b_hi) - log2(a_lo/b_hi)] with l_hi from a second-order Taylor bound of
-    log2 a - log2 b~ over the box (b~ = g_j* for non-colluding, the sum for colluding).
+    log2 a - log2 b~ over the box (b~ = g_j* for non-colluding, the sum for colluding), and (B3) the
+    mean-value bound along log a and log b~ (:func:`_log_gain_bound`).
     """
     return cell_bound_rect(cx, cy, cz, hx, hx, hz, recv, eav, colluding, alpha, rho, nu, pmax)
 
@@ -185,7 +186,9 @@ def _bound_parts(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu, p
         return v0 + 1e-12 * (1.0 + v0), 0.0, 0.0, 0.0, 0.0, 0.0, False
     if colluding:
         b_hi, b_lo, b_c, gbx, gby, gbz, dmine2 = _summed_gains(cx, cy, cz, hx, hy, zlo2, zhi2, eav, alpha, rho, half)
-        mb = alpha + alpha * alpha
+        # only the concave side of log b enters (B2, B3 bound log a - log b from above): the covariance term of
+        # the Hessian of a log-sum is positive semidefinite, so -Hess log b <= alpha/d^2, as for one gain
+        mb = alpha
     else:
         b_lo = 0.0
         b_hi = 0.0
@@ -216,8 +219,8 @@ def _bound_parts(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu, p
     b1 = phi(a_hi, b_lo, nu, pmax)
     if robust:
         return b1 + 1e-12 * (1.0 + b1), 0.0, 0.0, 0.0, 0.0, 0.0, False
-    # B2: log-ratio with second-order remainder (Hessian norms: (alpha+alpha^2)/d^2 for log of a sum,
-    # alpha/d^2 for log of one gain), in bits.
+    # B2: log-ratio with second-order remainder (largest curvature of log a: (alpha+alpha^2)/d^2 for a sum of
+    # gains; of -log b~: alpha/d^2, for one gain or a sum), in bits.
     dlx = gax / a_c - gbx / b_c
     dly = gay / a_c - gby / b_c
     dlz = gaz / a_c - gbz / b_c
@@ -229,9 +232,57 @@ def _bound_parts(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu, p
     l_hi = math.log(a_c / b_c) / LN2 + abs(lx) * hx + abs(ly) * hy + abs(lz) * hz + 0.5 * hess * r2
     b2 = l_hi + _phi_minus_log_ratio(a_lo, b_hi, nu, pmax)
     v = b1 if b1 < b2 else b2
+    # B3: the mean-value bound along the log-gains (first order exact; tight where B2's power term is loose)
+    b3 = _log_gain_bound(a_c, b_c, gax / a_c, gay / a_c, gaz / a_c, gbx / b_c, gby / b_c, gbz / b_c, hx, hy, hz,
+                         (alpha + alpha * alpha) / dminr2, mb / dmine2, r2, nu, pmax)
+    if b3 < v:
+        v = b3
     if v < 0.0:
         v = 0.0
     return v + 1e-12 * (1.0 + v), a_c, b_c, dlx, dly, dlz, True
+
+
+@njit(cache=True, inline="always")
+def _spread(s_lo, s_hi, t_lo, t_hi, u, w):
+    """``max |s u - t w|`` over ``s in [s_lo, s_hi]``, ``t in [t_lo, t_hi]`` (linear in ``(s, t)``: a corner)."""
+    m = abs(s_lo * u - t_lo * w)
+    m = max(m, abs(s_lo * u - t_hi * w))
+    m = max(m, abs(s_hi * u - t_lo * w))
+    return max(m, abs(s_hi * u - t_hi * w))
+
+
+@njit(cache=True, inline="always")
+def _log_gain_bound(a_c, b_c, ux, uy, uz, vx, vy, vz, hx, hy, hz, hu, hv, r2, nu, pmax):
+    """(B3) Upper bound of ``phi_nu(a(x), b(x))`` over the box of half-widths ``(hx, hy, hz)`` from the centre
+    values ``a_c, b_c``, the gradients ``u = grad log a``, ``v = grad log b~`` there and bounds ``hu, hv`` of the
+    Hessian norms of ``log a``, ``log b~`` (``r2``: the squared half-diagonal); ``docs/bounds.md`` has the argument.
+
+    With ``G(u, v) = phi(e^u, e^v)`` (increasing in ``u``, decreasing in ``v``):
+    ``log a(x) <= U = log a_c + 0.5 hu r2 + u.d`` and ``log b(x) >= log b~(x) >= V = log b_c - 0.5 hv r2 + v.d``
+    for ``x = centre + d``, so ``phi(a(x), b(x)) <= G(U, V)``. Along the segment from ``d = 0`` the derivative of
+    ``G(U, V)`` is ``(s_a u - s_b v).d / ln 2`` with ``s_a = a p*/(1 + a p*)``, ``s_b = b p*/(1 + b p*)`` at
+    that point (envelope theorem; ``p*`` eq. (28)); ``p*`` is non-decreasing in ``a`` and non-increasing in
+    ``b``, so ``s_a`` and ``s_b`` lie in ranges taken at the corners of the ``(U, V)`` rectangle, and the
+    increase is at most ``sum_i h_i max |s_a u_i - s_b v_i| / ln 2``."""
+    a0 = a_c * math.exp(0.5 * hu * r2)
+    b0 = b_c * math.exp(-0.5 * hv * r2)
+    du = abs(ux) * hx + abs(uy) * hy + abs(uz) * hz
+    dv = abs(vx) * hx + abs(vy) * hy + abs(vz) * hz
+    ea = math.exp(du)
+    eb = math.exp(dv)
+    a_hi = a0 * ea
+    a_lo = a0 / ea
+    b_hi = b0 * eb
+    b_lo = b0 / eb
+    p_hi = slot_power(a_hi, b_lo, nu, pmax)   # the largest p* over the rectangle
+    p_lo = slot_power(a_lo, b_hi, nu, pmax)   # the smallest
+    sa_hi = a_hi * p_hi / (1.0 + a_hi * p_hi)
+    sa_lo = a_lo * p_lo / (1.0 + a_lo * p_lo)
+    sb_hi = b_hi * p_hi / (1.0 + b_hi * p_hi)   # b p* is at most b_hi p_hi and at least b_lo p_lo
+    sb_lo = b_lo * p_lo / (1.0 + b_lo * p_lo)
+    lin = (_spread(sa_lo, sa_hi, sb_lo, sb_hi, ux, vx) * hx + _spread(sa_lo, sa_hi, sb_lo, sb_hi, uy, vy) * hy
+           + _spread(sa_lo, sa_hi, sb_lo, sb_hi, uz, vz) * hz)
+    return phi(a0, b0, nu, pmax) + lin / LN2
 
 
 @njit(cache=True)
