@@ -79,6 +79,19 @@ def test_work_limit_on_the_cli_is_deterministic_and_stated(tmp_path):
     assert res.upper_bound_bps_hz >= res.average_secrecy_rate_bps_hz and res.bound_budget.startswith("work limit")
 
 
+def test_bound_tolerance_reaches_the_certificate():
+    """``solve_mobile(bound_tolerance=...)``: a looser tolerance stops the bound earlier (a larger gap, within the
+    tolerance), a tighter one refines further; a tolerance outside [1e-4, 1] names the argument."""
+    loose = us.solve_mobile("paper", duration_s=50.0, init="fhf", bound=True, bound_work_limit=1e9,
+                            bound_tolerance=0.05)
+    tight = us.solve_mobile("paper", duration_s=50.0, init="fhf", bound=True, bound_work_limit=1e9,
+                            bound_tolerance=0.008)
+    assert tight.gap < 0.008 < loose.gap <= 0.05
+    assert tight.upper_bound_bps_hz >= tight.average_secrecy_rate_bps_hz
+    with pytest.raises(ScenarioError, match="bound_tolerance"):
+        us.solve_mobile("paper", duration_s=50.0, bound=True, bound_tolerance=0.0)
+
+
 def test_unknown_top_level_key_is_called_a_key(tmp_path):
     path = tmp_path / "s.toml"
     path.write_text("bogus = 1\n" + us.load_scenario("paper").to_toml())

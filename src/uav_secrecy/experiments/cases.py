@@ -123,7 +123,8 @@ def run_case(case: Case) -> dict[str, Any]:
         # the paper's algorithm: the AO from the fly-hover-fly start of Remark 1 (not the package's multistart)
         return solve_mobile(scenario, scheme=p["scheme"], mode=p["mode"], duration_s=p["duration_s"],
                             method=p.get("method", "reference"), init="fhf", bound=bound_work > 0,
-                            bound_work_limit=bound_work if bound_work > 0 else None).to_dict()
+                            bound_work_limit=bound_work if bound_work > 0 else None,
+                            bound_tolerance=float(p.get("bound_tolerance", 0.01))).to_dict()
     raise ValueError(f"unknown case kind {case.kind!r}")
 
 

@@ -48,10 +48,13 @@ READINGS = {
 }
 
 #: deterministic budget of each certified bound, in seconds' worth of ``bounds.WORK_PER_SECOND`` cell
-#: operations (full plan): 5 s aims at both readings (40 bounds) within 4 minutes on 2 idle cores. The quick
-#: plan computes no bound (0): a bound costs seconds even at the smallest budget.
-BOUND_SECONDS_FULL = 5.0
+#: operations (full plan): 10 s of nominal work, a bound takes at most about 6 s here (the nominal rate is
+#: conservative), both readings (40 bounds) within 2 minutes on 2 cores. The quick plan computes no bound (0):
+#: a bound costs seconds even at the smallest budget.
+BOUND_SECONDS_FULL = 10.0
 BOUND_SECONDS_QUICK = 0.0
+#: the certified bounds stop refining at this relative gap (pruning at 80 % of it: gaps from about 0.48 %)
+BOUND_TOLERANCE_FULL = 0.006
 
 
 @dataclass(frozen=True)
@@ -67,6 +70,8 @@ class ReproductionPlan:
     #: deterministic budget of each certified bound, in predicted cell operations of the box DP
     #: (``bounds.WORK_PER_SECOND`` per second here); a wall-clock limit would make results load-dependent
     bound_work: float = BOUND_SECONDS_FULL * WORK_PER_SECOND
+    #: tolerance of each certified bound (``bounds.upper_bound``)
+    bound_tolerance: float = BOUND_TOLERANCE_FULL
 
 
 def make_plan(scenario: Scenario, quick: bool = False, method: str | None = None) -> ReproductionPlan:
@@ -151,7 +156,9 @@ def _cases(scenario: Scenario, plan: ReproductionPlan) -> dict[str, dict]:
     region = {m: Case.make("region", scenario, mode=m, spacing_m=plan.region_spacing_m) for m in MODES}
     durations = sorted(set(plan.trajectory_durations_s) | set(plan.rate_durations_s))
     mobile = {(m, s, T): Case.make("mobile", scenario, mode=m, scheme=s, duration_s=T, method=plan.method,
-                                   bound_work=plan.bound_work if s == "proposed" else 0.0)
+                                   bound_work=plan.bound_work if s == "proposed" else 0.0,
+                                   **({"bound_tolerance": plan.bound_tolerance} if s == "proposed" and plan.bound_work > 0
+                                      else {}))
               for m in MODES for s in SCHEMES for T in durations
               if s == "proposed" or T in plan.rate_durations_s}
     return {"static": static, "region": region, "mobile": mobile}
@@ -361,7 +368,8 @@ def _write_reports(report: ReproductionReport, scenario: Scenario) -> list[str]:
     lines += ["", f"Fly-hover-fly, adaptive vs constant power: largest difference over T "
                   + ", ".join(f"{m} {v:.4f} bps/Hz" for m, v in report.fhf_power_difference.items()) + "."]
     lines += ["", (f"## Optimality gap of the proposed design (certified upper bound, deterministic budget of "
-                   f"{plan.bound_work:.2g} cell operations, about {plan.bound_work / WORK_PER_SECOND:.0f} s here, per bound)"
+                   f"{plan.bound_work:.2g} cell operations, about {plan.bound_work / WORK_PER_SECOND:.0f} s of nominal work, per "
+                   f"bound; tolerance {100 * plan.bound_tolerance:g} %)"
                    if plan.bound_work > 0 else "## Optimality gap of the proposed design (no bound in the quick plan)"),
               "", f"Gap range {_gap_range(report)}.", "",
               "| mode | T (s) | proposed (bps/Hz) | upper bound (bps/Hz) | gap |", "|---|---|---|---|---|"]
