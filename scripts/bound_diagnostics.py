@@ -148,9 +148,10 @@ def slack(args) -> None:
         _, lower = R._bound_and_lower(c[0], c[1], c[2], hx, hx, hz, *kw)
         rows.append((plain - top, split - top, plain > lower + REWARD_EPS))
     a = np.array(rows, dtype=float)
-    print(f"{args.preset} {args.mode} T = {args.duration:g} s, {args.boxes} boxes {side:g} m x {height:g} m: bound minus "
-          f"box maximum (bits), median / 90th percentile: plain {np.median(a[:, 0]):.2e} / {np.percentile(a[:, 0], 90):.2e}, "
-          f"one split {np.median(a[:, 1]):.2e} / {np.percentile(a[:, 1], 90):.2e}; boxes that split {a[:, 2].mean():.0%}")
+    med, p90 = np.median(a[:, :2], axis=0), np.percentile(a[:, :2], 90, axis=0)
+    print(f"{args.preset} {args.mode} T = {args.duration:g} s, {args.boxes} boxes {side:g} m x {height:g} m: bound "
+          f"minus box maximum (bits), median / 90th percentile: plain {med[0]:.2e} / {p90[0]:.2e}, one split "
+          f"{med[1]:.2e} / {p90[1]:.2e}; boxes that split {a[:, 2].mean():.0%}")
 
 
 def main() -> None:

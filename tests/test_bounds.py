@@ -912,3 +912,60 @@ def test_log_gain_bound_is_sound_and_second_order_at_low_snr(mode):
             ratios.append(slack[0] / max(slack[1], 1e-300))
     assert len(ratios) >= 8, len(ratios)
     assert np.median(ratios) > 10.0, np.round(ratios, 1)
+
+
+def test_log_sum_curvature_bounds_the_hessian_over_the_box():
+    """``_log_sum_curvature`` >= the largest eigenvalue of the Hessian of ``ln sum_k g_k`` (analytic, checked
+    against finite differences) at random points of random boxes, from the centre's ``grad ln g_k``; below the
+    plain ``(alpha + alpha^2) / d^2`` on most boxes (clustered nodes), ``alpha / d^2`` plus the box term for one node."""
+    from uav_secrecy.bounds.rewards import _log_sum_curvature, _summed_gains
+    from uav_secrecy.gains_jit import rect_sq_distance_range
+
+    rng = np.random.default_rng(71)
+
+    def log_sum(x, nodes, alpha, rho):
+        s = (x[0] - nodes[:, 0]) ** 2 + (x[1] - nodes[:, 1]) ** 2 + x[2] ** 2
+        return math.log(float(np.sum(rho * s ** (-alpha / 2))))
+
+    def hessian(x, nodes, alpha, rho):
+        r = np.column_stack([x[0] - nodes[:, 0], x[1] - nodes[:, 1], np.full(len(nodes), x[2])])
+        s = np.sum(r * r, axis=1)
+        w = rho * s ** (-alpha / 2)
+        w /= w.sum()
+        X = -alpha * r / s[:, None]
+        H = sum(wk * (-alpha * np.eye(3) / sk + 2 * alpha * np.outer(rk, rk) / sk ** 2) for wk, rk, sk in zip(w, r, s))
+        mean = w @ X
+        return H + (X * w[:, None]).T @ X - np.outer(mean, mean)
+
+    below = 0
+    for trial in range(60):
+        k = int(rng.integers(1, 6))
+        alpha, rho = float(rng.uniform(2, 4)), float(10 ** rng.uniform(1, 5))
+        centre = rng.uniform(-3, 3, 2)
+        spread = float(rng.choice([0.2, 1.0, 3.0]))
+        nodes = np.column_stack([centre + rng.uniform(-spread, spread, (k, 2)), np.zeros(k)])
+        c = np.array([*rng.uniform(-3, 3, 2), rng.uniform(1.5, 2.5)])
+        hw = 10 ** rng.uniform(-2, -0.5, 3)
+        zlo2, zhi2 = (c[2] - hw[2]) ** 2, (c[2] + hw[2]) ** 2
+        out = _summed_gains(c[0], c[1], c[2], hw[0], hw[1], zlo2, zhi2, nodes, alpha, rho, 0.5 * alpha)
+        d2 = out[6]
+        assert d2 == pytest.approx(min(rect_sq_distance_range(c[0], c[1], hw[0], hw[1], n[0], n[1])[0]
+                                       for n in nodes) + zlo2)
+        bound = _log_sum_curvature(alpha, d2, out[7], out[8], out[9], float(hw @ hw))
+        if trial == 0:   # the analytic Hessian against central differences
+            e, x = 1e-4, c.copy()
+            fd = np.array([[(log_sum(x + e * (np.eye(3)[i] + np.eye(3)[j]), nodes, alpha, rho)
+                             - log_sum(x + e * (np.eye(3)[i] - np.eye(3)[j]), nodes, alpha, rho)
+                             - log_sum(x - e * (np.eye(3)[i] - np.eye(3)[j]), nodes, alpha, rho)
+                             + log_sum(x - e * (np.eye(3)[i] + np.eye(3)[j]), nodes, alpha, rho)) / (4 * e * e)
+                            for j in range(3)] for i in range(3)])
+            np.testing.assert_allclose(hessian(x, nodes, alpha, rho), fd, rtol=1e-4, atol=1e-6)
+        pts = c + rng.uniform(-1, 1, (200, 3)) * hw
+        pts[:8] = c + np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * hw
+        worst = max(np.linalg.eigvalsh(hessian(p, nodes, alpha, rho))[-1] for p in pts)
+        assert bound >= worst, (trial, bound, worst)
+        assert bound <= (alpha + alpha ** 2) / d2 * (1 + 1e-12)
+        if k == 1:
+            assert bound == pytest.approx(alpha / d2 + min(alpha ** 2 / d2, 3 * (alpha / d2) ** 2 * float(hw @ hw)))
+        below += bound < 0.5 * (alpha + alpha ** 2) / d2
+    assert below >= 30, below

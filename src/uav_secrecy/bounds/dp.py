@@ -178,8 +178,8 @@ class Level:
         total = int(new_offs[-1])
         mask = np.empty(total, dtype=bool)
         inherited = np.empty(total)
-        run_all([lambda lo=lo, hi=hi: _k.split_windows(self.win, self.offs, keep, self.active, values, sub, fac_xy, fac_z, new_offs,
-                                                        mask, inherited, lo, hi)
+        run_all([lambda lo=lo, hi=hi: _k.split_windows(self.win, self.offs, keep, self.active, values, sub, fac_xy,
+                                                        fac_z, new_offs, mask, inherited, lo, hi)
                  for lo, hi in ranges_for(np.diff(new_offs))])
         return Level(self.h / fac_xy, self.hz / fac_z if not fixed else 0.0, new_win, new_offs, mask, inherited)
 

@@ -120,9 +120,10 @@ def _centre_total(cx, cy, cz, nodes, alpha, rho, half, strongest):
 @njit(cache=True, inline="always")
 def _summed_gains(cx, cy, cz, hx, hy, zlo2, zhi2, nodes, alpha, rho, half):
     """Sums over ``nodes`` for a box: the largest and smallest gain on it (nearest / farthest effective
-    distance), the gain at the centre ``(cx, cy, cz)`` and its gradient, and the smallest squared distance.
+    distance), the gain at the centre ``(cx, cy, cz)`` and its gradient, the smallest squared distance, and the
+    extent along x, y, z of the nodes' ``grad log g_k`` at the centre (for :func:`_log_sum_curvature`).
 
-    Output: ``(g_hi, g_lo, g_c, dg_dx, dg_dy, dg_dz, d2_min)``; grad g = -alpha g (x - w) / s.
+    Output: ``(g_hi, g_lo, g_c, dg_dx, dg_dy, dg_dz, d2_min, ext_x, ext_y, ext_z)``; grad g = -alpha g (x - w) / s.
     """
     g_hi = 0.0
     g_lo = 0.0
@@ -131,6 +132,8 @@ def _summed_gains(cx, cy, cz, hx, hy, zlo2, zhi2, nodes, alpha, rho, half):
     gy = 0.0
     gz = 0.0
     d2_min = np.inf
+    x_lo = y_lo = z_lo = np.inf
+    x_hi = y_hi = z_hi = -np.inf
     for k in range(nodes.shape[0]):
         n2, f2 = _rect_dist2(cx, cy, hx, hy, nodes[k, 0], nodes[k, 1])
         n2, f2 = _effective(n2, f2, _node_offset(nodes, k))
@@ -145,7 +148,28 @@ def _summed_gains(cx, cy, cz, hx, hy, zlo2, zhi2, nodes, alpha, rho, half):
         gx += dx
         gy += dy
         gz += dz
-    return g_hi, g_lo, g_c, gx, gy, gz, d2_min
+        ux, uy, uz = dx / g, dy / g, dz / g
+        x_lo, x_hi = min(x_lo, ux), max(x_hi, ux)
+        y_lo, y_hi = min(y_lo, uy), max(y_hi, uy)
+        z_lo, z_hi = min(z_lo, uz), max(z_hi, uz)
+    return g_hi, g_lo, g_c, gx, gy, gz, d2_min, x_hi - x_lo, y_hi - y_lo, z_hi - z_lo
+
+
+@njit(cache=True, inline="always")
+def _log_sum_curvature(alpha, d2_min, ext_x, ext_y, ext_z, r2):
+    """Largest eigenvalue of the Hessian of ``log sum_k g_k`` over a box (half-diagonal squared ``r2``, smallest
+    squared node distance ``d2_min``), from :func:`_summed_gains`' extents of the ``X_k = grad log g_k`` at the
+    centre: ``Hess log sum g = sum_k w_k Hess log g_k + Cov_w(X_k)``; the first term is at most
+    ``alpha / d2_min``, the covariance's largest eigenvalue at most ``|X_k|^2 <= alpha^2 / d2_min`` and, by
+    Popoviciu's inequality, at most a quarter of the squared diameter of the ``X_k``. Over the box each ``X_k``
+    moves by at most ``alpha / d2_min`` times the distance (the norm of ``Hess log g_k``), which widens each
+    extent by twice that."""
+    grow = 2.0 * alpha / d2_min * math.sqrt(r2)
+    diam2 = (ext_x + grow) ** 2 + (ext_y + grow) ** 2 + (ext_z + grow) ** 2
+    cov = alpha * alpha / d2_min
+    if 0.25 * diam2 < cov:
+        cov = 0.25 * diam2
+    return alpha / d2_min + cov
 
 
 @njit(cache=True)
@@ -180,12 +204,14 @@ def _bound_parts(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu, p
     for j in range(J):
         if _node_offset(eav, j) != 0.0:
             robust = True
-    a_hi, a_lo, a_c, gax, gay, gaz, dminr2 = _summed_gains(cx, cy, cz, hx, hy, zlo2, zhi2, recv, alpha, rho, half)
+    a_hi, a_lo, a_c, gax, gay, gaz, dminr2, ex_x, ex_y, ex_z = _summed_gains(cx, cy, cz, hx, hy, zlo2, zhi2, recv,
+                                                                            alpha, rho, half)
     if J == 0:
         v0 = phi(a_hi, 0.0, nu, pmax)
         return v0 + 1e-12 * (1.0 + v0), 0.0, 0.0, 0.0, 0.0, 0.0, False
     if colluding:
-        b_hi, b_lo, b_c, gbx, gby, gbz, dmine2 = _summed_gains(cx, cy, cz, hx, hy, zlo2, zhi2, eav, alpha, rho, half)
+        b_hi, b_lo, b_c, gbx, gby, gbz, dmine2, _, _, _ = _summed_gains(cx, cy, cz, hx, hy, zlo2, zhi2, eav, alpha,
+                                                                        rho, half)
         # only the concave side of log b enters (B2, B3 bound log a - log b from above): the covariance term of
         # the Hessian of a log-sum is positive semidefinite, so -Hess log b <= alpha/d^2, as for one gain
         mb = alpha
@@ -219,22 +245,23 @@ def _bound_parts(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu, p
     b1 = phi(a_hi, b_lo, nu, pmax)
     if robust:
         return b1 + 1e-12 * (1.0 + b1), 0.0, 0.0, 0.0, 0.0, 0.0, False
-    # B2: log-ratio with second-order remainder (largest curvature of log a: (alpha+alpha^2)/d^2 for a sum of
-    # gains; of -log b~: alpha/d^2, for one gain or a sum), in bits.
+    # B2: log-ratio with second-order remainder (largest curvature of log a: _log_sum_curvature, at most
+    # (alpha+alpha^2)/d^2; of -log b~: alpha/d^2, for one gain or a sum), in bits.
     dlx = gax / a_c - gbx / b_c
     dly = gay / a_c - gby / b_c
     dlz = gaz / a_c - gbz / b_c
     lx = dlx / LN2
     ly = dly / LN2
     lz = dlz / LN2
-    hess = ((alpha + alpha * alpha) / dminr2 + mb / dmine2) / LN2
     r2 = hx * hx + hy * hy + hz * hz
+    hu = _log_sum_curvature(alpha, dminr2, ex_x, ex_y, ex_z, r2)
+    hess = (hu + mb / dmine2) / LN2
     l_hi = math.log(a_c / b_c) / LN2 + abs(lx) * hx + abs(ly) * hy + abs(lz) * hz + 0.5 * hess * r2
     b2 = l_hi + _phi_minus_log_ratio(a_lo, b_hi, nu, pmax)
     v = b1 if b1 < b2 else b2
     # B3: the mean-value bound along the log-gains (first order exact; tight where B2's power term is loose)
     b3 = _log_gain_bound(a_c, b_c, gax / a_c, gay / a_c, gaz / a_c, gbx / b_c, gby / b_c, gbz / b_c, hx, hy, hz,
-                         (alpha + alpha * alpha) / dminr2, mb / dmine2, r2, nu, pmax)
+                         hu, mb / dmine2, r2, nu, pmax)
     if b3 < v:
         v = b3
     if v < 0.0:

@@ -157,8 +157,8 @@ def _cases(scenario: Scenario, plan: ReproductionPlan) -> dict[str, dict]:
     durations = sorted(set(plan.trajectory_durations_s) | set(plan.rate_durations_s))
     mobile = {(m, s, T): Case.make("mobile", scenario, mode=m, scheme=s, duration_s=T, method=plan.method,
                                    bound_work=plan.bound_work if s == "proposed" else 0.0,
-                                   **({"bound_tolerance": plan.bound_tolerance} if s == "proposed" and plan.bound_work > 0
-                                      else {}))
+                                   **({"bound_tolerance": plan.bound_tolerance}
+                                      if s == "proposed" and plan.bound_work > 0 else {}))
               for m in MODES for s in SCHEMES for T in durations
               if s == "proposed" or T in plan.rate_durations_s}
     return {"static": static, "region": region, "mobile": mobile}
@@ -368,8 +368,8 @@ def _write_reports(report: ReproductionReport, scenario: Scenario) -> list[str]:
     lines += ["", f"Fly-hover-fly, adaptive vs constant power: largest difference over T "
                   + ", ".join(f"{m} {v:.4f} bps/Hz" for m, v in report.fhf_power_difference.items()) + "."]
     lines += ["", (f"## Optimality gap of the proposed design (certified upper bound, deterministic budget of "
-                   f"{plan.bound_work:.2g} cell operations, about {plan.bound_work / WORK_PER_SECOND:.0f} s of nominal work, per "
-                   f"bound; tolerance {100 * plan.bound_tolerance:g} %)"
+                   f"{plan.bound_work:.2g} cell operations, about {plan.bound_work / WORK_PER_SECOND:.0f} s of nominal "
+                   f"work, per bound; tolerance {100 * plan.bound_tolerance:g} %)"
                    if plan.bound_work > 0 else "## Optimality gap of the proposed design (no bound in the quick plan)"),
               "", f"Gap range {_gap_range(report)}.", "",
               "| mode | T (s) | proposed (bps/Hz) | upper bound (bps/Hz) | gap |", "|---|---|---|---|---|"]
