@@ -282,7 +282,8 @@ def _spread(s_lo, s_hi, t_lo, t_hi, u, w):
 def _log_gain_bound(a_c, b_c, ux, uy, uz, vx, vy, vz, hx, hy, hz, hu, hv, r2, nu, pmax):
     """(B3) Upper bound of ``phi_nu(a(x), b(x))`` over the box of half-widths ``(hx, hy, hz)`` from the centre
     values ``a_c, b_c``, the gradients ``u = grad log a``, ``v = grad log b~`` there and bounds ``hu, hv`` of the
-    Hessian norms of ``log a``, ``log b~`` (``r2``: the squared half-diagonal); ``docs/bounds.md`` has the argument.
+    largest eigenvalues of ``Hess log a`` and ``-Hess log b~`` over the box (``r2``: the squared half-diagonal);
+    ``docs/bounds.md`` has the argument.
 
     With ``G(u, v) = phi(e^u, e^v)`` (increasing in ``u``, decreasing in ``v``):
     ``log a(x) <= U = log a_c + 0.5 hu r2 + u.d`` and ``log b(x) >= log b~(x) >= V = log b_c - 0.5 hv r2 + v.d``
