@@ -48,9 +48,9 @@ READINGS = {
 }
 
 #: deterministic budget of each certified bound, in seconds' worth of ``bounds.WORK_PER_SECOND`` cell
-#: operations (full plan): 10 s of nominal work, a bound takes at most about 6 s here (the nominal rate is
-#: conservative), both readings (40 bounds) within 2 minutes on 2 cores. The quick plan computes no bound (0):
-#: a bound costs seconds even at the smallest budget.
+#: operations (full plan): 10 s of nominal work; a bound took at most 8.5 s here with two reproduction workers
+#: sharing the cores, and both readings (40 bounds) 1 min 41 s. The quick plan computes no bound (0): a bound
+#: costs seconds even at the smallest budget.
 BOUND_SECONDS_FULL = 10.0
 BOUND_SECONDS_QUICK = 0.0
 #: the certified bounds stop refining at this relative gap (pruning at 80 % of it: gaps from about 0.48 %)
