@@ -212,9 +212,6 @@ def _bound_parts(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu, p
     if colluding:
         b_hi, b_lo, b_c, gbx, gby, gbz, dmine2, _, _, _ = _summed_gains(cx, cy, cz, hx, hy, zlo2, zhi2, eav, alpha,
                                                                         rho, half)
-        # only the concave side of log b enters (B2, B3 bound log a - log b from above): the covariance term of
-        # the Hessian of a log-sum is positive semidefinite, so -Hess log b <= alpha/d^2, as for one gain
-        mb = alpha
     else:
         b_lo = 0.0
         b_hi = 0.0
@@ -241,27 +238,30 @@ def _bound_parts(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu, p
         b_c, gbx, gby, gbz = _centre_gain(cx, cy, cz, eav, jstar, alpha, rho, half)
         n2, f2 = _rect_dist2(cx, cy, hx, hy, eav[jstar, 0], eav[jstar, 1])
         dmine2 = n2 + zlo2
-        mb = alpha
     b1 = phi(a_hi, b_lo, nu, pmax)
     if robust:
         return b1 + 1e-12 * (1.0 + b1), 0.0, 0.0, 0.0, 0.0, 0.0, False
-    # B2: log-ratio with second-order remainder (largest curvature of log a: _log_sum_curvature, at most
-    # (alpha+alpha^2)/d^2; of -log b~: alpha/d^2, for one gain or a sum), in bits.
-    dlx = gax / a_c - gbx / b_c
-    dly = gay / a_c - gby / b_c
-    dlz = gaz / a_c - gbz / b_c
+    # gradients of log a and log b~ at the centre, and the largest curvatures over the box of log a
+    # (_log_sum_curvature, at most (alpha+alpha^2)/d^2) and of -log b~ (alpha/d^2, for one gain or a sum: the
+    # covariance term of the Hessian of a log-sum is positive semidefinite, and only this side enters B2, B3)
+    ux, uy, uz = gax / a_c, gay / a_c, gaz / a_c
+    vx, vy, vz = gbx / b_c, gby / b_c, gbz / b_c
+    r2 = hx * hx + hy * hy + hz * hz
+    hu = _log_sum_curvature(alpha, dminr2, ex_x, ex_y, ex_z, r2)
+    hv = alpha / dmine2
+    # B2: log-ratio with second-order remainder, in bits.
+    dlx = ux - vx
+    dly = uy - vy
+    dlz = uz - vz
     lx = dlx / LN2
     ly = dly / LN2
     lz = dlz / LN2
-    r2 = hx * hx + hy * hy + hz * hz
-    hu = _log_sum_curvature(alpha, dminr2, ex_x, ex_y, ex_z, r2)
-    hess = (hu + mb / dmine2) / LN2
+    hess = (hu + hv) / LN2
     l_hi = math.log(a_c / b_c) / LN2 + abs(lx) * hx + abs(ly) * hy + abs(lz) * hz + 0.5 * hess * r2
     b2 = l_hi + _phi_minus_log_ratio(a_lo, b_hi, nu, pmax)
     v = b1 if b1 < b2 else b2
     # B3: the mean-value bound along the log-gains (first order exact; tight where B2's power term is loose)
-    b3 = _log_gain_bound(a_c, b_c, gax / a_c, gay / a_c, gaz / a_c, gbx / b_c, gby / b_c, gbz / b_c, hx, hy, hz,
-                         hu, mb / dmine2, r2, nu, pmax)
+    b3 = _log_gain_bound(a_c, b_c, ux, uy, uz, vx, vy, vz, hx, hy, hz, hu, hv, r2, nu, pmax)
     if b3 < v:
         v = b3
     if v < 0.0:
