@@ -5,8 +5,9 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 AOT    := $(VENV)/.aot
 # the kernels compiled ahead of time (uav_secrecy.aot): rebuilt when their sources change
-KERNELS := $(addprefix src/uav_secrecy/,aot.py power_kernels.py gains_jit.py trajectory/fast_kernels.py trajectory/fast_ipm.py \
-                                   bounds/kernels.py bounds/rewards.py)
+KERNELS := $(addprefix src/uav_secrecy/,aot.py power_kernels.py gains.py gains_jit.py trajectory/fast_kernels.py \
+                                   trajectory/fast_ipm.py bounds/kernels.py bounds/rewards.py) \
+           $(wildcard src/uav_secrecy/channels/*.py)
 
 .PHONY: demo test test-all bench clean
 

@@ -61,7 +61,7 @@ def _cases() -> list[tuple[str, object]]:
             n = 40_000
             cx, cy, cz = rng.uniform(-3, 1, n), rng.uniform(-1, 8, n), rng.uniform(1.5, 2.5, n)
             out = np.empty(n)
-            args = (cx, cy, cz, h, hz, grid.recv, grid.eav, grid.colluding, pr.alpha, pr.rho, grid.nu, grid.pmax,
+            args = (cx, cy, cz, h, hz, grid.recv, grid.eav, grid.colluding, grid.law, grid.nu, grid.pmax,
                     depth, out)
             cases.append((f"refined_bound_rect {mode} {100 * h:g} x {100 * hz:g} m depth {depth}",
                           lambda args=args: (rewards(*args), args[-1])[1]))

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import statistics
 import sys
 import time
@@ -26,96 +25,14 @@ from pathlib import Path
 import numpy as np
 
 from uav_secrecy import load_scenario
-from uav_secrecy.initial import fly_hover_fly
 from uav_secrecy.mobile import solve_mobile
-from uav_secrecy.power import optimal_power
 from uav_secrecy.trajectory import TrajectoryProblem
 from uav_secrecy.trajectory import fast
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from peers import casadi_solve  # noqa: E402  (the independent CasADi + IPOPT peer)
+
 MODES = ("non-colluding", "colluding")
-
-
-# --------------------------------------------------------------------------- #
-# CasADi + IPOPT on the whole problem (optional peer)
-# --------------------------------------------------------------------------- #
-def casadi_solve(problem: TrajectoryProblem, max_iter: int = 3000, time_limit: float = 120.0):
-    """Joint trajectory + power NLP with IPOPT from the fly-hover-fly start with optimal power.
-
-    Returns ``(average secrecy rate (bps/Hz, recomputed, clipped), success, message)``.
-    """
-    import casadi as ca
-
-    N = problem.num_slots
-    K, J = problem.receivers.shape[0], problem.eavesdroppers.shape[0]
-    beta = problem.alpha / 2
-    x = ca.SX.sym("x", N)
-    y = ca.SX.sym("y", N)
-    z = ca.SX.sym("z", N)
-    p = ca.SX.sym("p", N)
-    ln2 = math.log(2)
-    a = 0
-    for k in range(K):
-        wx, wy = problem.receivers[k]
-        a = a + problem.rho / ((x - wx) ** 2 + (y - wy) ** 2 + z ** 2) ** beta
-    gains = [problem.rho / ((x - wx) ** 2 + (y - wy) ** 2 + z ** 2) ** beta for wx, wy in problem.eavesdroppers]
-    legit = ca.log(1 + a * p) / ln2
-    w = [x, y, z, p]
-    g, lbg, ubg = [], [], []
-    nc_epi = problem.mode == "non-colluding" and J >= 2
-    if J == 0:
-        obj = ca.sum1(legit) / N
-    elif nc_epi:
-        r = ca.SX.sym("r", N)
-        w.append(r)
-        for gj in gains:
-            g.append(legit - ca.log(1 + gj * p) / ln2 - r)
-            lbg.append(np.zeros(N))
-            ubg.append(np.full(N, np.inf))
-        obj = ca.sum1(r) / N
-    else:
-        b = sum(gains)
-        obj = ca.sum1(legit - ca.log(1 + b * p) / ln2) / N
-    fx = ca.vertcat(problem.start[0], x, problem.end[0])
-    fy = ca.vertcat(problem.start[1], y, problem.end[1])
-    fz = ca.vertcat(problem.start[2], z, problem.end[2])
-    dx, dy, dz = fx[1:] - fx[:-1], fy[1:] - fy[:-1], fz[1:] - fz[:-1]
-    g.append(dx ** 2 + dy ** 2)
-    lbg.append(np.full(N + 1, -np.inf))
-    ubg.append(np.full(N + 1, problem.max_step ** 2))
-    fixed = problem.fixed_altitude is not None
-    if not fixed:
-        g.append(dz)
-        lbg.append(np.full(N + 1, -problem.max_descent))
-        ubg.append(np.full(N + 1, problem.max_climb))
-    g.append(ca.sum1(p) / N)
-    lbg.append(np.array([-np.inf]))
-    ubg.append(np.array([problem.average_power_w]))
-    W = ca.vertcat(*w)
-    nlp = {"x": W, "f": -obj, "g": ca.vertcat(*g)}
-    opts = {"print_time": False, "ipopt": {"print_level": 0, "max_iter": max_iter, "tol": 1e-8,
-                                            "max_wall_time": time_limit, "sb": "yes"}}
-    solver = ca.nlpsol("p2", "ipopt", nlp, opts)
-    traj0 = fly_hover_fly(problem)
-    p0 = optimal_power(*problem.gains(traj0), problem.average_power_w, problem.peak_power_w).power_w
-    zlo, zhi = (problem.fixed_altitude,) * 2 if fixed else (problem.z_min, problem.z_max)
-    lbx = [np.full(N, -np.inf), np.full(N, -np.inf), np.full(N, zlo), np.zeros(N)]
-    ubx = [np.full(N, np.inf), np.full(N, np.inf), np.full(N, zhi), np.full(N, problem.peak_power_w)]
-    x0 = [traj0[:, 0], traj0[:, 1], traj0[:, 2], p0]
-    if nc_epi:
-        a0, b0 = problem.gains(traj0)
-        lbx.append(np.full(N, -np.inf))
-        ubx.append(np.full(N, np.inf))
-        x0.append((np.log1p(a0 * p0) - np.log1p(b0 * p0)) / ln2)
-    sol = solver(x0=np.concatenate(x0), lbx=np.concatenate(lbx), ubx=np.concatenate(ubx),
-                 lbg=np.concatenate(lbg), ubg=np.concatenate(ubg))
-    stats = solver.stats()
-    v = np.asarray(sol["x"]).ravel()
-    traj = np.column_stack([v[:N], v[N:2 * N], v[2 * N:3 * N]])
-    pw = np.clip(v[3 * N:4 * N], 0, problem.peak_power_w)
-    if pw.mean() > problem.average_power_w:
-        pw *= problem.average_power_w / pw.mean()
-    ok = bool(stats.get("success", False))
-    return problem.objective(traj, pw), ok, str(stats.get("return_status", ""))
 
 
 # --------------------------------------------------------------------------- #

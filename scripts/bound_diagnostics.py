@@ -136,7 +136,7 @@ def slack(args) -> None:
     g = Grid.build(pr, nu)
     side, height = (float(v) for v in args.box.split(","))
     hx, hz = 0.5 * side / LENGTH_UNIT_M, 0.5 * height / LENGTH_UNIT_M
-    kw = (g.recv, g.eav, g.colluding, pr.alpha, pr.rho, nu, g.pmax)
+    kw = (g.recv, g.eav, g.colluding, g.law, nu, g.pmax)
     rng = np.random.default_rng(0)
     s = np.linspace(-1.0, 1.0, 7)
     rows = []

@@ -8,6 +8,7 @@ from __future__ import annotations
 import importlib.util
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -224,5 +225,9 @@ def test_makefile_rebuilds_the_module_when_any_kernel_source_changes():
     a kernel source missing there would leave a stale module (and the slower JIT) after an edit."""
     text = (ROOT / "Makefile").read_text().replace("\\\n", " ")
     line = next(ln for ln in text.splitlines() if ln.startswith("KERNELS"))
-    inner = line.split("$(addprefix src/uav_secrecy/,", 1)[1].rsplit(")", 1)[0]
-    assert set(inner.split()) == {"aot.py", *aot.SOURCES}
+    inner = line.split("$(addprefix src/uav_secrecy/,", 1)[1].split(")", 1)[0]
+    listed = set(inner.split())
+    pkg = ROOT / "src" / "uav_secrecy"
+    for pattern in re.findall(r"\$\(wildcard src/uav_secrecy/([^)]*)\)", line):   # e.g. channels/*.py
+        listed |= {str(p.relative_to(pkg)) for p in pkg.glob(pattern)}
+    assert listed == {"aot.py", *aot.SOURCES}

@@ -19,9 +19,9 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "uav_secrecy"
 #: lowest first; a name stands for the module or the package with all its submodules
 LAYERS: list[list[str]] = [
     ["vocabulary", "validation", "fileio", "results", "progress", "lazy", "pools", "aot"],
-    ["scenario", "gains", "gains_jit", "power_kernels"],
+    ["channels", "scenario", "gains", "gains_jit", "power_kernels"],
     ["uav_secrecy"],                      # the package __init__ (lazy re-exports only)
-    ["channel", "plotting"],
+    ["channel", "problem", "plotting"],
     ["power", "trajectory"],
     ["initial", "static", "evaluation"],
     ["bounds"],

@@ -7,6 +7,7 @@ problems the bound must be close to a brute-force optimum (so the tests can fail
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import types
 
@@ -25,6 +26,11 @@ from uav_secrecy.initial import fly_hover_fly, shortest_feasible_duration, strai
 from uav_secrecy.scenario import ScenarioError
 from uav_secrecy.trajectory import LENGTH_UNIT_M, TrajectoryProblem
 
+from uav_secrecy.channels.free_space import FreeSpace
+from uav_secrecy.channels.probabilistic_los import ProbabilisticLoS
+
+from laws import node_gains, random_model
+
 L = LENGTH_UNIT_M
 MODES = ("non-colluding", "colluding")
 
@@ -34,8 +40,9 @@ def paper():
     return load_scenario("paper")
 
 
-def random_scenario(base, rng, *, k, j, alpha, mode, extra, slot=1.0):
-    """A short random mission (N ~ 10-25 slots) around random GRs and eavesdroppers."""
+def random_scenario(base, rng, *, k, j, alpha, mode, extra, slot=1.0, environment=None):
+    """A short random mission (N ~ 10-25 slots) around random GRs and eavesdroppers (under the probabilistic
+    LoS channel of ``environment`` when given, else free space)."""
     rec = rng.uniform(-200, 200, size=(k, 2)).round(3)
     eve = rng.uniform(-200, 200, size=(j, 2)).round(3)
     s = np.concatenate([rng.uniform(-150, 150, 2), [rng.uniform(150, 250)]]).round(3)
@@ -45,6 +52,7 @@ def random_scenario(base, rng, *, k, j, alpha, mode, extra, slot=1.0):
         "nodes.receivers": rec.tolist(), "nodes.eavesdroppers": eve.tolist(), "nodes.eavesdropper_mode": mode,
         "mission.start_m": s.tolist(), "mission.end_m": e.round(3).tolist(), "mission.slot_s": slot,
         "mission.duration_s": 10.0,
+        **({"channel.model": "probabilistic-los", "channel.environment": environment} if environment else {}),
     })
     return sc.with_overrides({"mission.duration_s": shortest_feasible_duration(sc) + extra * slot})
 
@@ -65,7 +73,8 @@ def test_phi_is_the_max_over_power():
 
 
 def _random_box_setting(rng):
-    """Random nodes (1-4 GRs, 0-3 eavesdroppers), alpha, rho, multiplier and box centre (scaled units)."""
+    """Random nodes (1-4 GRs, 0-3 eavesdroppers), a random channel model (free space or a PLoS environment,
+    alpha in [2, 4], rho), multiplier and box centre (scaled units)."""
     k, j = int(rng.integers(1, 5)), int(rng.integers(0, 4))
     alpha = float(rng.uniform(2, 4))
     recv = rng.uniform(-3, 3, (k, 2))
@@ -73,7 +82,7 @@ def _random_box_setting(rng):
     rho = float(10 ** rng.uniform(1, 5))
     nu = float(rng.choice([0.0, 10 ** rng.uniform(-4, 0)]))
     c = np.array([*rng.uniform(-3, 3, 2), rng.uniform(1.5, 2.5)])
-    return alpha, recv, eav, rho, nu, c
+    return random_model(rng, alpha, rho), recv, eav, nu, c
 
 
 @pytest.mark.parametrize("mode", MODES)
@@ -81,12 +90,12 @@ def test_box_reward_dominates_every_point_of_the_box(paper, mode):
     """cell_bound >= phi_nu(a(x), b(x)) for random boxes and random points inside them."""
     rng = np.random.default_rng(2 if mode == "colluding" else 3)
     for trial in range(60):
-        alpha, recv, eav, rho, nu, c = _random_box_setting(rng)
+        model, recv, eav, nu, c = _random_box_setting(rng)
         hx, hz = float(10 ** rng.uniform(-3, -0.5)), float(10 ** rng.uniform(-3, -0.7))
-        ub = cell_bound(c[0], c[1], c[2], hx, hz, recv, eav, mode == "colluding", alpha, rho, nu, 4.0)
+        ub = cell_bound(c[0], c[1], c[2], hx, hz, recv, eav, mode == "colluding", model.law(), nu, 4.0)
         pts = c + rng.uniform(-1, 1, (400, 3)) * np.array([hx, hx, hz])
         pts[:8] = c + np.array([[sx * hx, sy * hx, sz * hz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
-        prob = TrajectoryProblem(recv, eav, alpha, rho, mode, c, c, 1, 1.0, 1.0, 1.0, 0.1, 9.0, 1.0, 4.0)
+        prob = TrajectoryProblem(recv, eav, model, mode, c, c, 1, 1.0, 1.0, 1.0, 0.1, 9.0, 1.0, 4.0)
         a, b = prob.gains(pts)
         vals = phi_vec(a, b, nu, 4.0)
         assert ub >= vals.max(), (trial, ub, vals.max())
@@ -100,32 +109,29 @@ def test_rectangular_box_reward_dominates_every_point(mode):
     """cell_bound_rect (boxes clipped to the reachable bounding box, possibly flat) >= phi_nu inside."""
     rng = np.random.default_rng(12 if mode == "colluding" else 13)
     for trial in range(60):
-        alpha, recv, eav, rho, nu, c = _random_box_setting(rng)
+        model, recv, eav, nu, c = _random_box_setting(rng)
         hw = 10 ** rng.uniform(-3, -0.5, 3)
         hw[int(rng.integers(0, 3))] *= float(rng.choice([0.0, 1.0]))   # degenerate (flat) boxes too
-        ub = cell_bound_rect(c[0], c[1], c[2], hw[0], hw[1], hw[2], recv, eav, mode == "colluding", alpha, rho,
+        ub = cell_bound_rect(c[0], c[1], c[2], hw[0], hw[1], hw[2], recv, eav, mode == "colluding", model.law(),
                              nu, 4.0)
         pts = c + rng.uniform(-1, 1, (400, 3)) * hw
         pts[:8] = c + np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * hw
-        prob = TrajectoryProblem(recv, eav, alpha, rho, mode, c, c, 1, 1.0, 1.0, 1.0, 0.1, 9.0, 1.0, 4.0)
+        prob = TrajectoryProblem(recv, eav, model, mode, c, c, 1, 1.0, 1.0, 1.0, 0.1, 9.0, 1.0, 4.0)
         a, b = prob.gains(pts)
         assert ub >= phi_vec(a, b, nu, 4.0).max(), trial
         if hw[0] == hw[1]:
             assert ub == pytest.approx(cell_bound(c[0], c[1], c[2], hw[0], hw[2], recv, eav, mode == "colluding",
-                                                  alpha, rho, nu, 4.0), rel=1e-12, abs=1e-12)
+                                                  model.law(), nu, 4.0), rel=1e-12, abs=1e-12)
 
 
-def _worst_case_phi(pts, recv, eav, colluding, alpha, rho, nu):
-    """phi_nu at points with the worst-case gains of nodes rows ``(x, y, offset)`` (NumPy, independent)."""
-    def gains(nodes):
-        h = np.hypot(pts[:, None, 0] - nodes[None, :, 0], pts[:, None, 1] - nodes[None, :, 1])
-        h = np.maximum(h + nodes[None, :, 2], 0.0)
-        return rho * (h ** 2 + pts[:, None, 2] ** 2) ** (-alpha / 2)
-    a = gains(recv).sum(axis=1)
+def _worst_case_phi(pts, recv, eav, colluding, model, nu):
+    """phi_nu at points with the worst-case gains of nodes rows ``(x, y, offset)`` (NumPy, the independent
+    transcription of the law in ``tests/laws.py``)."""
+    a = node_gains(model, pts, recv).sum(axis=1)
     if eav.shape[0] == 0:
         b = np.zeros(len(pts))
     else:
-        g = gains(eav)
+        g = node_gains(model, pts, eav)
         b = g.sum(axis=1) if colluding else g.max(axis=1)
     return phi_vec(a, b, nu, 4.0)
 
@@ -139,7 +145,7 @@ def test_refined_box_reward_dominates_every_point_and_tightens(mode):
     colluding = mode == "colluding"
     tighter = 0
     for trial in range(80):
-        alpha, recv, eav, rho, nu, c = _random_box_setting(rng)
+        model, recv, eav, nu, c = _random_box_setting(rng)
         robust = trial % 4 == 3
         recv = np.column_stack([recv, rng.uniform(0, 0.3, len(recv)) if robust else np.zeros(len(recv))])
         eav = np.column_stack([eav, -rng.uniform(0, 0.3, len(eav)) if robust else np.zeros(len(eav))])
@@ -147,17 +153,18 @@ def test_refined_box_reward_dominates_every_point_and_tightens(mode):
         hw[2] = min(hw[2], c[2] - 0.2)
         hw[int(rng.integers(0, 3))] *= float(rng.choice([0.0, 1.0]))
         eps, depth = float(rng.choice([1e-3, 1e-2])), int(rng.integers(1, 5))
-        ub = refined_bound_rect(c[0], c[1], c[2], hw[0], hw[1], hw[2], recv, eav, colluding, alpha, rho, nu, 4.0,
+        law = model.law()
+        ub = refined_bound_rect(c[0], c[1], c[2], hw[0], hw[1], hw[2], recv, eav, colluding, law, nu, 4.0,
                                 eps, depth)
-        plain = cell_bound_rect(c[0], c[1], c[2], hw[0], hw[1], hw[2], recv, eav, colluding, alpha, rho, nu, 4.0)
+        plain = cell_bound_rect(c[0], c[1], c[2], hw[0], hw[1], hw[2], recv, eav, colluding, law, nu, 4.0)
         pts = c + rng.uniform(-1, 1, (3000, 3)) * hw
         pts[:8] = c + np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * hw
-        vals = _worst_case_phi(pts, recv, eav, colluding, alpha, rho, nu)
+        vals = _worst_case_phi(pts, recv, eav, colluding, model, nu)
         assert ub >= vals.max(), (trial, ub, vals.max())
         assert ub <= plain * (1 + 1e-12) + 1e-12, (trial, ub, plain)
         # the point value is phi at the point (a lower bound of the maximum)
-        assert point_value(c[0], c[1], c[2], recv, eav, colluding, alpha, rho, nu, 4.0) == pytest.approx(
-            _worst_case_phi(c[None, :], recv, eav, colluding, alpha, rho, nu)[0], rel=1e-9, abs=1e-12)
+        assert point_value(c[0], c[1], c[2], recv, eav, colluding, law, nu, 4.0) == pytest.approx(
+            _worst_case_phi(c[None, :], recv, eav, colluding, model, nu)[0], rel=1e-9, abs=1e-12)
         tighter += ub < plain - 1e-3
     assert tighter >= 10, tighter
 
@@ -509,7 +516,8 @@ def test_reward_branch_and_bound_is_its_documented_rule():
         hw = rng.uniform(0, 1, 3) * rng.choice([1.0, 0.1, 0.01])
         if trial % 4 == 0:
             hw[2] = 0.0
-        nodes = (recv, eav, bool(trial % 2), 2.0, 1e4, rng.uniform(0, 2), 4.0)
+        law = (FreeSpace(2.0, 1e4) if trial % 3 else ProbabilisticLoS.from_environment("urban", alpha=2.0, rho=1e4)).law()
+        nodes = (recv, eav, bool(trial % 2), law, rng.uniform(0, 2), 4.0)
         for depth in (1, 2, 3):
             got = refined_bound_rect(*c, *hw, *nodes, 2e-3, depth)
             assert got == _branch_and_bound_reference(*c, *hw, nodes, 2e-3, depth), (trial, depth)
@@ -582,7 +590,8 @@ def _random_feasible(problem, rng):
 def test_dp_value_dominates_random_feasible_lagrangians(paper, seed):
     rng = np.random.default_rng(100 + seed)
     sc = random_scenario(paper, rng, k=int(rng.integers(1, 5)), j=int(rng.integers(0, 4)),
-                         alpha=float(rng.uniform(2, 4)), mode=MODES[seed % 2], extra=int(rng.integers(0, 8)))
+                         alpha=float(rng.uniform(2, 4)), mode=MODES[seed % 2], extra=int(rng.integers(0, 8)),
+                         environment=(None, "urban", "suburban", "highrise-urban")[seed])
     pr = TrajectoryProblem.from_scenario(sc)
     _, _, nu = plan_rate(pr, fly_hover_fly(pr))
     nu = nu * float(rng.uniform(0.5, 2)) + 1e-6
@@ -595,12 +604,15 @@ def test_dp_value_dominates_random_feasible_lagrangians(paper, seed):
 
 @settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(seed=st.integers(0, 10_000), k=st.integers(1, 4), j=st.integers(0, 3), alpha=st.floats(2.0, 4.0),
-       colluding=st.booleans(), extra=st.integers(0, 12))
-def test_chain_and_one_step_bounds_dominate_random_feasible_trajectories(paper, seed, k, j, alpha, colluding, extra):
-    """Property: on random missions, every level's one-step and chain values (hence the bound) are at or
-    above the Lagrangian of random feasible trajectories, at a random multiplier."""
+       colluding=st.booleans(), extra=st.integers(0, 12),
+       environment=st.sampled_from([None, "suburban", "urban", "dense-urban", "highrise-urban"]))
+def test_chain_and_one_step_bounds_dominate_random_feasible_trajectories(paper, seed, k, j, alpha, colluding, extra,
+                                                                          environment):
+    """Property: on random missions (free space or PLoS), every level's one-step and chain values (hence the
+    bound) are at or above the Lagrangian of random feasible trajectories, at a random multiplier."""
     rng = np.random.default_rng(seed)
-    sc = random_scenario(paper, rng, k=k, j=j, alpha=alpha, mode=MODES[int(colluding)], extra=extra)
+    sc = random_scenario(paper, rng, k=k, j=j, alpha=alpha, mode=MODES[int(colluding)], extra=extra,
+                         environment=environment)
     pr = TrajectoryProblem.from_scenario(sc)
     _, _, nu = plan_rate(pr, fly_hover_fly(pr))
     nu = nu * float(rng.uniform(0.3, 3.0)) + 1e-7
@@ -623,15 +635,20 @@ def test_random_scenarios_bound_every_achieved_value(paper):
 
     rng = np.random.default_rng(7)
     checked = 0
-    for case in range(6):
+    for case in range(8):
+        environment = "urban" if case >= 6 else None
         sc = random_scenario(paper, rng, k=int(rng.integers(1, 5)), j=int(rng.integers(0, 4)),
-                             alpha=float(rng.choice([2.0, rng.uniform(2, 4), 4.0])), mode=MODES[case % 2],
-                             extra=int(rng.integers(0, 10)))
+                             alpha=2.0 if environment else float(rng.choice([2.0, rng.uniform(2, 4), 4.0])),
+                             mode=MODES[case % 2], extra=int(rng.integers(0, 10)), environment=environment)
         alt = 0.5 * (sc.mission.start_m[2] + sc.mission.end_m[2])
         ub = upper_bound(sc, tolerance=0.02, time_limit_s=2.0, polish=False)
         ub2d = upper_bound(sc, scheme="2d", fixed_altitude_m=alt, tolerance=0.02, time_limit_s=2.0, polish=False)
         assert isinstance(ub, BoundResult) and ub.upper_bound_bps_hz >= ub.plan_rate_bps_hz
         for method in available_methods():
+            if environment and method == "reference":   # declines the PLoS channel (a one-line capability error)
+                with pytest.raises(ScenarioError, match="reference back end"):
+                    solve_mobile(sc, method=method, max_iterations=2)
+                continue
             for scheme in SCHEMES:
                 try:
                     res = solve_mobile(sc, scheme=scheme, method=method, fixed_altitude_m=alt, max_iterations=15)
@@ -867,7 +884,7 @@ def test_one_logarithm_forms_match_the_textbook_ones():
     assert worst < 1e-13, worst
 
 
-def _box_max(c, hw, recv, eav, colluding, alpha, rho, nu, rng):
+def _box_max(c, hw, recv, eav, colluding, model, nu, rng):
     """The maximum of phi_nu over a box (NumPy, independent of the kernels): the best of 2000 random points and
     the corners, polished by L-BFGS-B inside the box."""
     from scipy.optimize import minimize
@@ -875,9 +892,9 @@ def _box_max(c, hw, recv, eav, colluding, alpha, rho, nu, rng):
     lo, hi = c - hw, c + hw
     pts = c + rng.uniform(-1, 1, (2000, 3)) * hw
     pts[:8] = c + np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * hw
-    vals = _worst_case_phi(pts, recv, eav, colluding, alpha, rho, nu)
+    vals = _worst_case_phi(pts, recv, eav, colluding, model, nu)
     x0 = pts[int(np.argmax(vals))]
-    res = minimize(lambda x: -_worst_case_phi(x[None, :], recv, eav, colluding, alpha, rho, nu)[0], x0,
+    res = minimize(lambda x: -_worst_case_phi(x[None, :], recv, eav, colluding, model, nu)[0], x0,
                    method="L-BFGS-B", bounds=list(zip(lo, hi)), options={"ftol": 1e-15, "gtol": 1e-13})
     return max(float(vals.max()), -float(res.fun))
 
@@ -892,23 +909,24 @@ def test_log_gain_bound_is_sound_and_second_order_at_low_snr(mode):
     colluding = mode == "colluding"
     ratios = []
     for trial in range(40):
-        alpha, recv, eav, rho, nu, c = _random_box_setting(rng)
+        model, recv, eav, nu, c = _random_box_setting(rng)
         recv = np.column_stack([recv, np.zeros(len(recv))])
         eav = np.column_stack([eav, np.zeros(len(eav))])
         low_snr = trial % 2 == 0
         if low_snr:
             if len(eav) == 0:
                 eav = np.array([[*rng.uniform(-3, 3, 2), 0.0]])
-            rho, nu = float(10 ** rng.uniform(1, 2)), float(10 ** rng.uniform(-2, -0.5))
+            nu = float(10 ** rng.uniform(-2, -0.5))
+            model = dataclasses.replace(model, rho=float(10 ** rng.uniform(1, 2)))
         hw0 = 10 ** rng.uniform(-2, -1, 3)
         slack = []
         for f in (1.0, 0.25):
             hw = hw0 * f
-            ub = cell_bound_rect(c[0], c[1], c[2], hw[0], hw[1], hw[2], recv, eav, colluding, alpha, rho, nu, 4.0)
-            top = _box_max(c, hw, recv, eav, colluding, alpha, rho, nu, rng)
+            ub = cell_bound_rect(c[0], c[1], c[2], hw[0], hw[1], hw[2], recv, eav, colluding, model.law(), nu, 4.0)
+            top = _box_max(c, hw, recv, eav, colluding, model, nu, rng)
             assert ub >= top, (trial, f, ub, top)
             slack.append(ub - top)
-        if low_snr and slack[0] > 1e-6 and _box_max(c, hw0, recv, eav, colluding, alpha, rho, nu, rng) > 1e-3:
+        if low_snr and slack[0] > 1e-6 and _box_max(c, hw0, recv, eav, colluding, model, nu, rng) > 1e-3:
             ratios.append(slack[0] / max(slack[1], 1e-300))
     assert len(ratios) >= 8, len(ratios)
     assert np.median(ratios) > 10.0, np.round(ratios, 1)
@@ -946,12 +964,13 @@ def test_log_sum_curvature_bounds_the_hessian_over_the_box():
         nodes = np.column_stack([centre + rng.uniform(-spread, spread, (k, 2)), np.zeros(k)])
         c = np.array([*rng.uniform(-3, 3, 2), rng.uniform(1.5, 2.5)])
         hw = 10 ** rng.uniform(-2, -0.5, 3)
-        zlo2, zhi2 = (c[2] - hw[2]) ** 2, (c[2] + hw[2]) ** 2
-        out = _summed_gains(c[0], c[1], c[2], hw[0], hw[1], zlo2, zhi2, nodes, alpha, rho, 0.5 * alpha)
-        d2 = out[6]
-        assert d2 == pytest.approx(min(rect_sq_distance_range(c[0], c[1], hw[0], hw[1], n[0], n[1])[0]
-                                       for n in nodes) + zlo2)
-        bound = _log_sum_curvature(alpha, d2, out[7], out[8], out[9], float(hw @ hw))
+        zlo2 = (c[2] - hw[2]) ** 2
+        out = _summed_gains(c[0], c[1], c[2], hw[0], hw[1], c[2] - hw[2], c[2] + hw[2], nodes,
+                            FreeSpace(alpha, rho).law())
+        d2 = min(rect_sq_distance_range(c[0], c[1], hw[0], hw[1], n[0], n[1])[0] for n in nodes) + zlo2
+        assert out[6] == pytest.approx(alpha / d2) and out[8] == pytest.approx(alpha / d2)
+        assert out[9] == pytest.approx(alpha * alpha / d2)
+        bound = _log_sum_curvature(out[6], out[8], out[9], out[10], out[11], out[12], float(hw @ hw))
         if trial == 0:   # the analytic Hessian against central differences
             e, x = 1e-4, c.copy()
             fd = np.array([[(log_sum(x + e * (np.eye(3)[i] + np.eye(3)[j]), nodes, alpha, rho)

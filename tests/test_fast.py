@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -9,6 +10,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from uav_secrecy.channels.free_space import FreeSpace
 from uav_secrecy.trajectory import TrajectoryProblem, fast
 from uav_secrecy.trajectory import reference
 
@@ -33,8 +35,8 @@ def _random_problem(rng: np.random.Generator, K: int, J: int, alpha: float, mode
     V = max(dist / (N + 1) * rng.uniform(1.05, 3.0), 0.05)
     dz = abs(end[2] - start[2]) / (N + 1)
     return TrajectoryProblem(
-        receivers=rng.uniform(-3, 3, (K, 2)), eavesdroppers=rng.uniform(-3, 3, (J, 2)), alpha=alpha,
-        rho=10 ** rng.uniform(0, 5), mode=mode, start=start, end=end, num_slots=N, max_step=V,
+        receivers=rng.uniform(-3, 3, (K, 2)), eavesdroppers=rng.uniform(-3, 3, (J, 2)),
+        channel=FreeSpace(alpha, 10 ** rng.uniform(0, 5)), mode=mode, start=start, end=end, num_slots=N, max_step=V,
         max_climb=max(dz * 1.2, rng.uniform(0.01, 0.3)), max_descent=max(dz * 1.2, rng.uniform(0.01, 0.3)),
         z_min=z_min, z_max=z_max, average_power_w=1.0, peak_power_w=4.0,
         fixed_altitude=float(start[2]) if fixed else None)
@@ -105,8 +107,7 @@ def test_zero_power_and_degenerate_limits():
     assert step.success and step.surrogate_value == 0.0
     np.testing.assert_array_equal(step.trajectory, traj)
     # no vertical freedom (zero climb and descent, level flight): z stays, xy is optimised
-    flat = TrajectoryProblem(**{**prob.__dict__, "max_climb": 0.0, "max_descent": 0.0,
-                                "end": np.array([*prob.end[:2], prob.start[2]])})
+    flat = dataclasses.replace(prob, max_climb=0.0, max_descent=0.0, end=np.array([*prob.end[:2], prob.start[2]]))
     traj = _feasible_start(flat, rng)
     traj[:, 2] = flat.start[2]
     p = np.full(8, 1.0)
@@ -116,7 +117,7 @@ def test_zero_power_and_degenerate_limits():
     assert step.surrogate_value >= reference.surrogate_value(flat, traj, p, traj) - 1e-12
     # the horizontal path is forced (distance = (N+1) V): only z may move
     d = float(np.hypot(*(prob.end[:2] - prob.start[:2])))
-    tight = TrajectoryProblem(**{**prob.__dict__, "max_step": d / 9})
+    tight = dataclasses.replace(prob, max_step=d / 9)
     t = np.arange(1, 9)[:, None] / 9
     traj = tight.start * (1 - t) + tight.end * t
     step = fast.sca_step(tight, traj, p)

@@ -1,5 +1,6 @@
-"""The gain model (uav_secrecy.gains): NumPy model and compiled primitives agree, gradients match finite
-differences, box ranges contain every sampled point, d^alpha is convex (what the SCA surrogates need)."""
+"""The geometry (uav_secrecy.gains) and the paper's free-space law's closed forms (FreeSpace's documented
+helpers): NumPy and compiled agree, gradients match finite differences, box ranges contain every sampled
+point, d^alpha is convex. Every law's primitives are tested in tests/test_channels.py."""
 
 from __future__ import annotations
 
@@ -11,7 +12,22 @@ from uav_secrecy import load_scenario
 from uav_secrecy.channel import channel_gain, gain_model
 from uav_secrecy import gains
 from uav_secrecy.gains import LoSGainModel
-from uav_secrecy.gains_jit import gain_from_sq, path_loss, path_loss_grad_scale, rect_sq_distance_range, sq_distance
+from uav_secrecy.gains_jit import rect_sq_distance_range, sq_distance
+
+
+def gain_from_sq(rho, d2, half):
+    """The free-space law's compiled primitive at squared distance ``d2`` (horizontal part ``d2``, z = 0)."""
+    from uav_secrecy.channels import compiled
+
+    return compiled.gain(np.array([0.0, rho, 2 * half]), float(d2), 0.0)
+
+
+def path_loss(d2, half):
+    return float(d2) ** half
+
+
+def path_loss_grad_scale(d2, half):
+    return 2 * half * float(d2) ** (half - 1)
 
 alphas = st.sampled_from([2.0, 2.5, 3.0, 3.7, 4.0])
 coords = st.floats(-500.0, 500.0, allow_nan=False)
@@ -89,8 +105,6 @@ def test_compiled_primitives_equal_their_python_definitions(dx, dy, z, off):
     from uav_secrecy import gains_jit
 
     for name, args in (("sq_distance", (dx, dy, z)), ("sq_distance_offset", (dx, dy, z, off)),
-                       ("offset_factor", (dx, dy, off)), ("smoothed_receiver_sq", (dx, dy, z, abs(off))),
-                       ("gain_from_sq", (1e11, dx * dx + z * z, 1.35)), ("path_loss", (dx * dx + z * z, 1.35)),
-                       ("path_loss_grad_scale", (dx * dx + z * z, 1.35)),
+                       ("offset_factor", (dx, dy, off)), ("smoothed_receiver_s", (dx, dy, abs(off))),
                        ("rect_sq_distance_range", (dx, dy, 3.0, 4.0, z, off))):
         np.testing.assert_allclose(getattr(gains_jit, name)(*args), getattr(gains, name)(*args), rtol=1e-13)

@@ -48,8 +48,8 @@ _BK = "uav_secrecy.bounds.kernels"
 _LEVEL = (_I2, _I1, _B1)
 #: grid origin, box side and height, fixed altitude
 _GRID = ("f8", "f8", "f8", "f8", "f8", "b1")
-#: receivers, eavesdroppers, colluding, alpha, rho, nu, P_peak
-_NODES = (_A2, _A2, "b1", "f8", "f8", "f8", "f8")
+#: receivers, eavesdroppers, colluding, the channel model's law record, nu, P_peak
+_NODES = (_A2, _A2, "b1", _A1, "f8", "f8")
 
 #: ``(module, function, return type, argument types)`` of every kernel compiled ahead of time, in numba's
 #: notation: the kernels a mobile solve calls from Python (``tests/test_aot.py`` checks these against the
@@ -59,15 +59,15 @@ EXPORTS: tuple[tuple[str, str, str, tuple[str, ...]], ...] = (
     ("uav_secrecy.power_kernels", "_total_power", "f8", (_A1, _A1, "f8", "f8")),
     ("uav_secrecy.power_kernels", "_bisect_log_multiplier", "f8", (_A1, _A1, "f8", "f8", "f8", "f8")),
     ("uav_secrecy.trajectory.fast_kernels", "linearise", "i8",
-     (_A2, _A1, "f8", "f8", _A2, _A2, "b1", _B1, _A1, _A2, _A1, _A2, _A3)),
+     (_A2, _A1, _A1, _A2, _A2, "b1", _B1, _A1, _A2, _A1, _A2, _A3)),
     ("uav_secrecy.trajectory.fast_kernels", "surrogate_sum", "f8",
-     (_A2, _A2, _B1, _A1, _A2, _A1, _A2, _A3, _A2, "f8", "b1")),
+     (_A2, _A2, _B1, _A1, _A2, _A1, _A2, _A3, _A2, _A1, "b1")),
     ("uav_secrecy.trajectory.fast_kernels", "constraint_mask", _B1, ("i8", "i8", _B1, "i8", "b1", "b1")),
     ("uav_secrecy.trajectory.fast_kernels", "init_epigraph", "void", (_A2, _A2, _B1, _A2, _A3)),
     ("uav_secrecy.trajectory.fast_kernels", "constraints", "b1",
      (_A2, _A2, _B1, "i8", _A2, _A3, _A1, _A1, "f8", "f8", "f8", "f8", "f8", _B1, _A1, _A2)),
     ("uav_secrecy.trajectory.fast_ipm", "ipm", "Tuple((f8[:,::1],i8,i8,f8,f8[::1]))",
-     (_A2, _A2, _B1, _A1, _A2, _A2, _A3, _A2, "f8", "i8", _A1, _A1, "f8", "f8", "f8", "f8", "f8", "b1", "b1",
+     (_A2, _A2, _B1, _A1, _A2, _A2, _A3, _A2, _A1, "i8", _A1, _A1, "f8", "f8", "f8", "f8", "f8", "b1", "b1",
       _B1, "f8", "f8", "i8", _A2, _A1, "f8")),
     ("uav_secrecy.trajectory.fast_ipm", "max_violation", "f8", (_A2, _A1, _A1, "f8", "f8", "f8", "f8", "f8", "b1")),
     # the certificate's level kernels (``bounds.dp``, ``bounds.chains``) and Lagrangian values (``bounds.incumbents``)
@@ -92,9 +92,10 @@ def signature(ret: str, args: tuple[str, ...]) -> str:
 
 
 #: source files (relative to the package) whose code the compiled module holds: the exported kernels and
-#: every compiled function they call
-SOURCES = ("power_kernels.py", "gains_jit.py", "trajectory/fast_kernels.py", "trajectory/fast_ipm.py",
-           "bounds/kernels.py", "bounds/rewards.py")
+#: every compiled function they call, the channel models' primitives included (every module of ``channels``)
+SOURCES = ("power_kernels.py", "gains.py", "gains_jit.py", "trajectory/fast_kernels.py", "trajectory/fast_ipm.py",
+           "bounds/kernels.py", "bounds/rewards.py",
+           *sorted(str(p.relative_to(_PKG)) for p in (_PKG / "channels").glob("*.py")))
 
 
 def source_digest(root: Path | None = None) -> str:

@@ -1,11 +1,12 @@
-"""Channel model and secrecy rates (Section II, eqs. (1)-(12)), vectorised over positions.
+"""SNRs and secrecy rates (Section II, eqs. (6)-(12)), vectorised over positions, for the scenario's channel.
 
 Conventions
 -----------
 * ``positions`` is an array of shape ``(..., 3)`` holding UAV positions ``(x, y, z)`` in m.
 * Node arrays have shape ``(M, 2)`` (horizontal positions in m).
-* Gains ``g`` are channel power-to-noise ratios per watt of transmit power
-  (``g = beta_0 / (sigma^2 d^alpha)``, eqs. (1)-(2) divided by sigma^2), so an SNR is ``g * p_w``.
+* Gains ``g`` are channel power-to-noise ratios per watt of transmit power, from the scenario's gain law
+  (:func:`gain_model`: ``g = beta_0 / (sigma^2 d^alpha)``, eqs. (1)-(2) divided by sigma^2, under the paper's
+  free-space model; :mod:`uav_secrecy.channels` has the others), so an SNR is ``g * p_w``.
 * Rates are in bps/Hz.
 
 Example
@@ -22,12 +23,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from .gains import LoSGainModel, squared_distances
+from .channels import ChannelModel
+from .channels.free_space import FreeSpace
+from .gains import squared_distances
 from .scenario import Scenario
 from .validation import check_choice
 from .vocabulary import EAVESDROPPER_MODES
 
 __all__ = [
+    "channel_fields",
     "channel_gain",
     "eavesdropper_gain",
     "eavesdropper_offsets",
@@ -46,16 +50,21 @@ _LN2 = np.log(2.0)
 
 
 def channel_gain(positions: np.ndarray, nodes: np.ndarray, alpha: float, snr_per_watt_at_1m: float) -> np.ndarray:
-    """Channel power-to-noise ratio per watt, eqs. (1)-(2): ``rho / (||q-w||^2 + z^2)^(alpha/2)``.
-
-    The model is :class:`uav_secrecy.gains.LoSGainModel`. Output shape ``(..., M)``, unit 1/W.
-    """
-    return LoSGainModel(alpha, snr_per_watt_at_1m).gain(positions, nodes)
+    """The paper's free-space gain per watt, eqs. (1)-(2): ``rho / (||q-w||^2 + z^2)^(alpha/2)``
+    (:class:`uav_secrecy.channels.free_space.FreeSpace`). Output shape ``(..., M)``, unit 1/W."""
+    return FreeSpace(alpha, snr_per_watt_at_1m).gain(positions, nodes)
 
 
-def gain_model(scenario: Scenario) -> LoSGainModel:
-    """The scenario's per-node gain model in metres (``rho = snr_per_watt_at_1m``)."""
-    return LoSGainModel(scenario.channel.path_loss_exponent, scenario.channel.snr_per_watt_at_1m)
+def gain_model(scenario: Scenario) -> ChannelModel:
+    """The scenario's gain law in metres (``rho = snr_per_watt_at_1m``): ``scenario.channel.gain_model()``."""
+    return scenario.channel.gain_model()
+
+
+def channel_fields(scenario: Scenario) -> dict[str, str | None]:
+    """``{"channel_model": ..., "environment": ...}`` of the scenario's gain law, for the results' JSON
+    (``environment`` None when the law has none)."""
+    desc = gain_model(scenario).describe()
+    return {"channel_model": desc["channel_model"], "environment": desc.get("environment")}
 
 
 def receiver_offsets(scenario: Scenario, robust: bool = True) -> np.ndarray | None:

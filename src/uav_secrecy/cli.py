@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import os
+import pkgutil
 import sys
 from pathlib import Path
 
@@ -32,6 +33,22 @@ def load_scenario(path_or_preset: str):
     return _load(path_or_preset)
 
 
+#: the channel models, read off the file names of ``uav_secrecy.channels`` (each model lives in the module named
+#: after it; importing the package would load NumPy): ``--channel``'s choices
+CHANNEL_MODELS = tuple(sorted(info.name.replace("_", "-") for info in pkgutil.iter_modules(
+    [str(Path(__file__).resolve().parent / "channels")]) if not info.name.startswith("_")
+    and info.name not in ("base", "compiled")))
+
+
+def _channel_options(command):
+    """``--channel MODEL`` / ``--environment NAME``: override ``channel.model`` / ``channel.environment``."""
+    command = click.option("--environment", default=None, metavar="NAME",
+                           help="Override channel.environment (probabilistic-los: suburban, urban, dense-urban, "
+                                "highrise-urban).")(command)
+    return click.option("--channel", type=click.Choice(CHANNEL_MODELS), default=None,
+                        help="Override channel.model (the gain law; see `uav-secrecy show`).")(command)
+
+
 def _uncertainty_options(command):
     """``--eavesdropper-uncertainty R`` / ``--receiver-uncertainty R``: one radius (m) for every node of that kind."""
     command = click.option("--receiver-uncertainty", "receiver_radius", type=float, default=None, metavar="R",
@@ -42,17 +59,36 @@ def _uncertainty_options(command):
                              "nodes.eavesdropper_uncertainty_m (the design is then the worst case).")(command)
 
 
-def _load_with_uncertainty(scenario: str, eavesdropper_radius: float | None, receiver_radius: float | None):
-    """The scenario with the command line's uncertainty radii applied (validated like the TOML keys)."""
+#: scenario key -> the command-line option that overrides it (errors name the option the user typed)
+_OVERRIDE_FLAGS = {"nodes.eavesdropper_uncertainty_m": "--eavesdropper-uncertainty",
+                   "nodes.receiver_uncertainty_m": "--receiver-uncertainty",
+                   "channel.model": "--channel", "channel.environment": "--environment"}
+
+
+def _load_with_overrides(scenario: str, *, eavesdropper_radius: float | None = None,
+                         receiver_radius: float | None = None, channel: str | None = None,
+                         environment: str | None = None):
+    """The scenario with the command line's overrides applied (validated like the TOML keys): the uncertainty
+    radii and the channel model. ``--environment`` alone selects the probabilistic-LoS model when the scenario's
+    model has no environment."""
     sc = load_scenario(scenario)
+    if environment is not None and channel is None:
+        from .channels import MODELS, model_class
+
+        if "environment" not in model_class(sc.channel.model).config_keys:
+            channel = next(m.name for m in MODELS if "environment" in m.config_keys)
     overrides = {key: value for key, value in (("nodes.eavesdropper_uncertainty_m", eavesdropper_radius),
-                                               ("nodes.receiver_uncertainty_m", receiver_radius)) if value is not None}
+                                               ("nodes.receiver_uncertainty_m", receiver_radius),
+                                               ("channel.model", channel), ("channel.environment", environment))
+                 if value is not None}
     if not overrides:
         return sc
     try:
         return sc.with_overrides(overrides)
     except ScenarioError as exc:  # name the option the user typed
-        flag = "--eavesdropper-uncertainty" if "eavesdropper_uncertainty" in str(exc) else "--receiver-uncertainty"
+        flag = _OVERRIDE_FLAGS.get(exc.key or "")
+        if flag is None:
+            raise
         raise ScenarioError(flag, str(exc).split(": ", 1)[-1]) from None
 
 
@@ -96,6 +132,9 @@ def show(scenario: str) -> None:
         f"# link budget: SNR at 1 m = P_dBm {ch.reference_gain_db:+g} dB - ({ch.noise_power_dbm:g} dBm) "
         f"= {sc.uav.max_power_dbm + ch.reference_gain_db - ch.noise_power_dbm:g} dB at P = {sc.uav.max_power_dbm:g} dBm"
     )
+    desc = ch.gain_model().describe()
+    click.echo(f"# channel model: {desc.pop('channel_model')} ("
+               + ", ".join(f"{k} = {v:g}" if isinstance(v, float) else f"{k} = {v}" for k, v in desc.items()) + ")")
 
 
 @app.command()
@@ -103,11 +142,13 @@ def show(scenario: str) -> None:
 @click.option("--eavesdroppers", type=click.Choice(MODES), default=None, help="Override nodes.eavesdropper_mode.")
 @click.option("--power-dbm", type=float, default=None, help="Override uav.max_power_dbm (P, dBm).")
 @_uncertainty_options
+@_channel_options
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of a summary.")
 def static(scenario: str, eavesdroppers: str | None, power_dbm: float | None, eavesdropper_radius: float | None,
-           receiver_radius: float | None, as_json: bool) -> None:
+           receiver_radius: float | None, channel: str | None, environment: str | None, as_json: bool) -> None:
     """Optimal quasi-stationary 3D placement and power (P1-I / P1-II) and the SNR benchmark."""
-    sc = _load_with_uncertainty(scenario, eavesdropper_radius, receiver_radius)
+    sc = _load_with_overrides(scenario, eavesdropper_radius=eavesdropper_radius, receiver_radius=receiver_radius,
+                              channel=channel, environment=environment)
     from .static import solve_static
 
     result = solve_static(sc, mode=eavesdroppers, power_dbm=power_dbm)
@@ -150,14 +191,17 @@ def static(scenario: str, eavesdroppers: str | None, power_dbm: float | None, ea
               help="Deterministic budget of the bound in cell operations (about 2.5e8 per second here) instead "
                    "of --bound-time: the same input gives the same bound on any machine.")
 @_uncertainty_options
+@_channel_options
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of a summary.")
 @click.option("--out", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Also write the JSON result to this file (atomically).")
 def mobile(scenario: str, scheme: str, eavesdroppers: str | None, duration: float | None, method: str,
            altitude_m: float, init: str, bound: bool, bound_time: float, work_limit: float | None,
-           eavesdropper_radius: float | None, receiver_radius: float | None, as_json: bool, out: Path | None) -> None:
+           eavesdropper_radius: float | None, receiver_radius: float | None, channel: str | None,
+           environment: str | None, as_json: bool, out: Path | None) -> None:
     """Joint 3D trajectory and power allocation (P2-I / P2-II) for one scheme."""
-    sc = _load_with_uncertainty(scenario, eavesdropper_radius, receiver_radius)
+    sc = _load_with_overrides(scenario, eavesdropper_radius=eavesdropper_radius, receiver_radius=receiver_radius,
+                              channel=channel, environment=environment)
     if out is not None:
         _check_out_dir(out)
     from .mobile import solve_mobile
@@ -209,12 +253,14 @@ def mobile(scenario: str, scheme: str, eavesdroppers: str | None, duration: floa
               help="Deterministic budget in cell operations (about 2.5e8 per second here) instead of --time-limit: "
                    "the same input gives the same bound on any machine.")
 @_uncertainty_options
+@_channel_options
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of a summary.")
 def bound(scenario: str, scheme: str, eavesdroppers: str | None, duration: float | None, altitude_m: float,
           tolerance: float, time_limit: float, work_limit: float | None, eavesdropper_radius: float | None,
-          receiver_radius: float | None, as_json: bool) -> None:
+          receiver_radius: float | None, channel: str | None, environment: str | None, as_json: bool) -> None:
     """Certified upper bound on the average secrecy rate of the mobile problem (and the best plan found)."""
-    sc = _load_with_uncertainty(scenario, eavesdropper_radius, receiver_radius)
+    sc = _load_with_overrides(scenario, eavesdropper_radius=eavesdropper_radius, receiver_radius=receiver_radius,
+                              channel=channel, environment=environment)
     from .bounds import upper_bound
     from .mobile import ao_polisher
 
@@ -237,12 +283,15 @@ def bound(scenario: str, scheme: str, eavesdroppers: str | None, duration: float
 @click.option("--seed", type=click.IntRange(0, 2**63 - 1), default=0, show_default=True, help="Random seed.")
 @click.option("--eavesdroppers", type=click.Choice(MODES), default=None, help="Override nodes.eavesdropper_mode.")
 @_uncertainty_options
+@_channel_options
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of a summary.")
 def evaluate(scenario: str, plan: Path, samples: int, seed: int, eavesdroppers: str | None,
-             eavesdropper_radius: float | None, receiver_radius: float | None, as_json: bool) -> None:
+             eavesdropper_radius: float | None, receiver_radius: float | None, channel: str | None,
+             environment: str | None, as_json: bool) -> None:
     """Score PLAN (the JSON of `mobile --json` or `--out`) against SCENARIO with location uncertainty: exact
     worst case, nominal rate and a Monte Carlo over sampled node positions."""
-    sc = _load_with_uncertainty(scenario, eavesdropper_radius, receiver_radius)
+    sc = _load_with_overrides(scenario, eavesdropper_radius=eavesdropper_radius, receiver_radius=receiver_radius,
+                              channel=channel, environment=environment)
     from .evaluation import evaluate_plan
 
     result = evaluate_plan(sc, plan, samples=samples, seed=seed, mode=eavesdroppers)

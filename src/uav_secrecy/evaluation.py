@@ -33,8 +33,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from .channel import secrecy_rate, secrecy_rate_from_gains
-from .gains import LoSGainModel
+from .channel import gain_model, secrecy_rate, secrecy_rate_from_gains
+from .channels import ChannelModel
 from .results import ResultBase
 from .scenario import Scenario, ScenarioError, load_scenario
 from .validation import check_choice, check_integer
@@ -104,11 +104,11 @@ def sample_disk(rng: np.random.Generator, centres: np.ndarray, radii: np.ndarray
     return centres[None, :, :] + np.stack([rad * np.cos(ang), rad * np.sin(ang)], axis=-1)
 
 
-def _sampled_gain_sum(model: LoSGainModel, traj: np.ndarray, nodes: np.ndarray, reduce: str) -> np.ndarray:
+def _sampled_gain_sum(model: ChannelModel, traj: np.ndarray, nodes: np.ndarray, reduce: str) -> np.ndarray:
     """``(S, N)`` sum or max over nodes of the gain, for sampled node positions ``(S, M, 2)``."""
     dx = traj[None, :, None, 0] - nodes[:, None, :, 0]
     dy = traj[None, :, None, 1] - nodes[:, None, :, 1]
-    g = model.gain_from_squared_distance(dx * dx + dy * dy + traj[None, :, None, 2] ** 2)
+    g = model.gain_sz(dx * dx + dy * dy, traj[None, :, None, 2])
     return g.sum(axis=-1) if reduce == "sum" else g.max(axis=-1)
 
 
@@ -117,7 +117,7 @@ def _monte_carlo(scenario: Scenario, traj: np.ndarray, power: np.ndarray, mode: 
     """Average secrecy rate of the plan for each of ``samples`` draws of the node positions."""
     rng = np.random.default_rng(seed)
     nodes = scenario.nodes
-    model = LoSGainModel(scenario.channel.path_loss_exponent, scenario.channel.snr_per_watt_at_1m)
+    model = gain_model(scenario)
     per = max(1, _CHUNK // max(1, traj.shape[0] * (nodes.num_receivers + nodes.num_eavesdroppers)))
     out = np.empty(samples)
     for s0 in range(0, samples, per):

@@ -35,11 +35,11 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from .channel import secrecy_rate
+from .channel import channel_fields, secrecy_rate
 from .initial import check_feasibility, fly_hover_fly, hover_candidates, hover_point
 from .power import constant_power, optimal_power
 from .plotting import plot_mobile_result
-from .results import ROBUST_FIELD, ResultBase
+from .results import OMIT_NONE, ROBUST_FIELD, ResultBase
 from .scenario import Scenario, ScenarioError, load_scenario
 from .trajectory import LENGTH_UNIT_M, SCAStep, TrajectoryProblem
 from .validation import check_choice, check_integer, check_number
@@ -104,14 +104,6 @@ def _resolve_method(name: Any) -> Callable[..., SCAStep]:
     return _METHODS[check_choice("method", name, available_methods())]
 
 
-def _accepts_solver(fn: Callable[..., Any]) -> bool:
-    try:
-        params = inspect.signature(fn).parameters.values()
-    except (TypeError, ValueError):
-        return True
-    return any(p.name == "solver" or p.kind is inspect.Parameter.VAR_KEYWORD for p in params)
-
-
 @dataclass
 class MobileResult(ResultBase):
     """Outcome of :func:`solve_mobile` (SI units; slots 1..N).
@@ -146,6 +138,8 @@ class MobileResult(ResultBase):
         location uncertainty (radii > 0, :mod:`uav_secrecy.gains`): then every rate above is the worst case per
         slot over the uncertainty disks (what was optimised), and the nominal rate is the same plan at the
         estimated node positions.
+    channel_model, environment : the gain law (:mod:`uav_secrecy.channels`) and, for the probabilistic-LoS
+        law, its environment.
     bound_budget : the budget the bound ran under (``"time limit 30 s"``, load-dependent, or
         ``"work limit 7.5e+09 cell operations"``, deterministic); None without a bound.
     scenario : the (overridden) scenario, not serialised.
@@ -180,6 +174,8 @@ class MobileResult(ResultBase):
     solve_time_s: float | None = None
     bound_time_s: float | None = None
     bound_budget: str | None = None
+    channel_model: str = "free-space"
+    environment: str | None = field(default=None, metadata=OMIT_NONE)
     nominal_average_secrecy_rate_bps_hz: float | None = field(default=None, metadata=ROBUST_FIELD)
     eavesdropper_uncertainty_m: list[float] | None = field(default=None, metadata=ROBUST_FIELD)
     receiver_uncertainty_m: list[float] | None = field(default=None, metadata=ROBUST_FIELD)
@@ -295,33 +291,56 @@ def _adaptive_power_scheme(problem: TrajectoryProblem, traj: np.ndarray, **_: An
                     "fly-hover-fly trajectory with optimal power allocation")
 
 
-def _sca_or_failure(sca_fn, problem, traj, power, sca_kwargs, it) -> tuple[np.ndarray | None, int, str]:
-    """One SCA step, checked: (new trajectory or None, failure status, failure message)."""
+def _sca_or_failure(sca_fn, problem, traj, power, sca_kwargs, it) -> tuple[np.ndarray | None, int, str, Any]:
+    """One SCA step, checked: (new trajectory or None, failure status, failure message, the step's warm start)."""
     try:
         step = sca_fn(problem, traj, power, **sca_kwargs)
     except Exception as exc:  # noqa: BLE001 - a faulty back end must not lose the feasible iterate
         return None, STATUS_SOLVER_FAILED, (f"SCA step {it} raised {type(exc).__name__}: "
-                                            f"{' '.join(str(exc).split())[:160]}; kept iterate {it - 1}")
+                                            f"{' '.join(str(exc).split())[:160]}; kept iterate {it - 1}"), None
     if not step.success:
-        return None, STATUS_SOLVER_FAILED, f"SCA step {it} failed ({step.message}); kept iterate {it - 1}"
+        return None, STATUS_SOLVER_FAILED, f"SCA step {it} failed ({step.message}); kept iterate {it - 1}", None
     new = np.asarray(step.trajectory, dtype=float)
     if new.shape != traj.shape or not np.all(np.isfinite(new)) or not problem.is_feasible(new, tol_m=_FEAS_TOL_M):
-        return None, STATUS_INFEASIBLE_STEP, f"SCA step {it} returned an infeasible trajectory; kept iterate {it - 1}"
-    return new, STATUS_OK, ""
+        return (None, STATUS_INFEASIBLE_STEP, f"SCA step {it} returned an infeasible trajectory; kept iterate {it - 1}",
+                None)
+    return new, STATUS_OK, "", getattr(step, "warm", None)
+
+
+def _accepts(fn: Callable[..., Any], name: str) -> bool:
+    """Whether ``fn`` takes the keyword ``name`` (or any keyword)."""
+    try:
+        params = inspect.signature(fn).parameters.values()
+    except (TypeError, ValueError):
+        return True
+    return any(p.name == name or p.kind is inspect.Parameter.VAR_KEYWORD for p in params)
+
+
+def check_method(method: str, problem: TrajectoryProblem) -> None:
+    """Raise the back end's one-line :class:`ScenarioError` if it cannot solve ``problem`` (a capability it
+    lacks, e.g. a channel model it cannot handle): the module of its ``sca_step`` may define
+    ``check_problem(problem)``."""
+    checker = getattr(inspect.getmodule(_resolve_method(method)), "check_problem", None)
+    if checker is not None:
+        checker(problem)
 
 
 def _alternating_scheme(problem: TrajectoryProblem, traj: np.ndarray, *, method: str, solver: str, tol: float,
                         max_iterations: int) -> _Outcome:
     """Section IV's AO: exact power step (eq. (28)), one SCA trajectory step, until the gain is below ``tol``."""
     sca_fn = _resolve_method(method)
-    sca_kwargs = {"solver": solver} if _accepts_solver(sca_fn) else {}
+    check_method(method, problem)
+    sca_kwargs = {"solver": solver} if _accepts(sca_fn, "solver") else {}
+    warm_starts = _accepts(sca_fn, "warm")
     power = _power_step(problem, traj)
     obj = problem.objective(traj, power)
     out = _Outcome(traj, power, [{"iteration": 0, "step": "power", "objective": obj}],
                    f"iteration limit {max_iterations} reached before the improvement fell below tol={tol:g}",
                    status=STATUS_MAX_ITER)
+    warm = None
     for it in range(1, max_iterations + 1):
-        new, fail, why = _sca_or_failure(sca_fn, problem, out.trajectory, out.power, sca_kwargs, it)
+        kwargs = {**sca_kwargs, "warm": warm} if warm_starts and warm is not None else sca_kwargs
+        new, fail, why, warm = _sca_or_failure(sca_fn, problem, out.trajectory, out.power, kwargs, it)
         out.conic_solves += 1
         if new is None:
             out.status, out.message = fail, why
@@ -392,7 +411,8 @@ def _result(scenario: Scenario, problem: TrajectoryProblem, scheme: str, method:
         iterations=out.iterations, converged=bool(out.converged), status=int(out.status), message=out.message,
         wall_time_s=elapsed, conic_solves=out.conic_solves, history=out.history, fixed_altitude_m=fixed,
         tol=float(tol), hover_point_m=hover_point(scenario.nodes.receivers),
-        average_power_w=float(np.mean(out.power)), init=init_name, solve_time_s=elapsed, scenario=scenario, **robust)
+        average_power_w=float(np.mean(out.power)), init=init_name, solve_time_s=elapsed, scenario=scenario,
+        **channel_fields(scenario), **robust)
 
 
 def _finish_bound(result: MobileResult, bound: bool, time_limit_s: float, work_limit: float | None,

@@ -21,10 +21,12 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["ROBUST_FIELD", "ResultBase", "save_figure", "to_jsonable"]
+__all__ = ["OMIT_NONE", "ROBUST_FIELD", "ResultBase", "save_figure", "to_jsonable"]
 
-#: dataclass field metadata of the robust-design fields (serialised only when set)
-ROBUST_FIELD = {"omit_none": True}
+#: dataclass field metadata of optional fields (serialised only when set)
+OMIT_NONE = {"omit_none": True}
+#: the robust-design fields (serialised only when set)
+ROBUST_FIELD = OMIT_NONE
 
 
 def to_jsonable(value: Any) -> Any:

@@ -25,6 +25,7 @@ from typing import Any, Literal, Mapping
 
 import numpy as np
 
+from .channels import MODEL_NAMES, MODELS, ChannelModel, model_class
 from .validation import ScenarioError, check_choice, did_you_mean
 from .vocabulary import EAVESDROPPER_MODES, PRESETS
 
@@ -62,7 +63,7 @@ def watt_to_dbm(watt: float | np.ndarray) -> float | np.ndarray:
 # --------------------------------------------------------------------------- #
 @dataclass(frozen=True)
 class ChannelConfig:
-    """LoS air-to-ground channel, eqs. (1)-(2).
+    """The air-to-ground channel: the link budget and the gain law (:mod:`uav_secrecy.channels`).
 
     Parameters
     ----------
@@ -72,16 +73,32 @@ class ChannelConfig:
         beta_0, channel power gain at 1 m, in dB (negative).
     noise_power_dbm : float
         sigma^2, receiver noise power in dBm.
+    model : str
+        The gain law (:data:`uav_secrecy.channels.MODEL_NAMES`): ``"free-space"`` (eqs. (1)-(2), the default)
+        or ``"probabilistic-los"``.
+    options : tuple of (key, value)
+        The model's own ``[channel]`` keys as written in the scenario (e.g. ``environment``), validated.
     """
 
     path_loss_exponent: float
     reference_gain_db: float
     noise_power_dbm: float
+    model: str = "free-space"
+    options: tuple[tuple[str, Any], ...] = ()
 
     @property
     def snr_per_watt_at_1m(self) -> float:
         """beta_0 / sigma^2 with the power in watts: SNR at 1 m for 1 W transmit power."""
         return 1e3 * 10.0 ** ((self.reference_gain_db - self.noise_power_dbm) / 10.0)
+
+    def gain_model(self) -> ChannelModel:
+        """The gain law in metres (``rho = snr_per_watt_at_1m``), built once."""
+        cached = self.__dict__.get("_gain_model")
+        if cached is None:
+            cached = model_class(self.model).from_config(self.path_loss_exponent, self.snr_per_watt_at_1m,
+                                                          dict(self.options))
+            self.__dict__["_gain_model"] = cached
+        return cached
 
 
 @dataclass(frozen=True, eq=False)
@@ -222,6 +239,9 @@ class Scenario:
                 "path_loss_exponent": self.channel.path_loss_exponent,
                 "reference_gain_db": self.channel.reference_gain_db,
                 "noise_power_dbm": self.channel.noise_power_dbm,
+                # the model only when it is not the paper's: the paper's scenarios keep their exact dicts
+                **({"model": self.channel.model, **dict(self.channel.options)}
+                   if self.channel.model != "free-space" else {}),
             },
             "nodes": {
                 "receivers": self.nodes.receivers.tolist(),
@@ -278,6 +298,12 @@ class Scenario:
             if key not in _SCHEMA[section]:
                 raise ScenarioError(dotted, _unknown_key_hint(key, _SCHEMA[section]))
             data.setdefault(section, {})[key] = value
+        if "channel.model" in overrides:   # another model: the previous model's own keys no longer apply
+            keep = model_class(str(overrides["channel.model"])).config_keys if overrides["channel.model"] in \
+                MODEL_NAMES else {}
+            for key in [k for m in MODELS for k in m.config_keys]:
+                if key not in keep and f"channel.{key}" not in overrides:
+                    data["channel"].pop(key, None)
         return _build(data, name=self.name, source=self.source)
 
     def with_mode(self, mode: str | None) -> "Scenario":
@@ -346,6 +372,9 @@ _SCHEMA: dict[str, dict[str, str]] = {
         "path_loss_exponent": "number in [2, 4]",
         "reference_gain_db": "number (dB)",
         "noise_power_dbm": "number (dBm)",
+        "model": " or ".join(repr(n) for n in MODEL_NAMES) + " (default 'free-space')",
+        # each model's own keys (uav_secrecy.channels): only with that model
+        **{key: f"{text} [model = {m.name!r}]" for m in MODELS for key, text in m.config_keys.items()},
     },
     "nodes": {
         "receivers": "list of [x, y] pairs in m",
@@ -372,7 +401,8 @@ _SCHEMA: dict[str, dict[str, str]] = {
     },
 }
 _OPTIONAL_SECTIONS = {"mission"}
-_OPTIONAL_KEYS = {"nodes.eavesdropper_uncertainty_m", "nodes.receiver_uncertainty_m"}
+_OPTIONAL_KEYS = {"nodes.eavesdropper_uncertainty_m", "nodes.receiver_uncertainty_m", "channel.model",
+                  *(f"channel.{key}" for m in MODELS for key in m.config_keys)}
 _MAX_RADIUS_M = 1e6
 _IGNORED_SECTIONS = {"meta"}  # free-form: name, description, notes
 _MAX_NODES = 10_000
@@ -518,7 +548,7 @@ def _build(data: Mapping[str, Any], *, name: str, source: str | None) -> Scenari
     _in_range(gain_db, "channel.reference_gain_db", *_GAIN_DB_RANGE, "give beta_0 in dB, e.g. -30")
     noise_dbm = finite_number(ch["noise_power_dbm"], "channel.noise_power_dbm", "a number in dBm")
     _in_range(noise_dbm, "channel.noise_power_dbm", -300.0, 100.0, "give sigma^2 in dBm, e.g. -80")
-    channel = ChannelConfig(alpha, gain_db, noise_dbm)
+    channel = _build_channel(ch, alpha, gain_db, noise_dbm)
 
     # [nodes]
     nd = _section(data, "nodes")
@@ -547,6 +577,24 @@ def _build(data: Mapping[str, Any], *, name: str, source: str | None) -> Scenari
 
     mission = _build_mission(data, uav) if "mission" in data else None
     return Scenario(channel=channel, nodes=nodes, uav=uav, mission=mission, name=name, source=source)
+
+
+def _build_channel(ch: Mapping[str, Any], alpha: float, gain_db: float, noise_dbm: float) -> ChannelConfig:
+    """The ``[channel]`` table: the link budget, the model and the model's own keys (validated by the model)."""
+    name = check_choice("channel.model", ch.get("model", "free-space"), MODEL_NAMES)
+    cls = model_class(name)
+    generic = {"path_loss_exponent", "reference_gain_db", "noise_power_dbm", "model"}
+    for key in ch:
+        if key not in generic and key not in cls.config_keys:
+            owner = next(m.name for m in MODELS if key in m.config_keys)
+            raise ScenarioError(f"channel.{key}", f"is a key of model = {owner!r}, not of {name!r}; set "
+                                                  f"model = {owner!r} or remove the key")
+    options = tuple((key, ch[key]) for key in cls.config_keys if key in ch)
+    config = ChannelConfig(alpha, gain_db, noise_dbm, name, options)
+    model = config.gain_model()                      # validates the model's keys (one-line errors)
+    # canonical options: what rebuilds the same model (e.g. the default environment written out)
+    canonical = tuple(model.config().items())
+    return ChannelConfig(alpha, gain_db, noise_dbm, name, canonical) if canonical != options else config
 
 
 def _build_mission(data: Mapping[str, Any], uav: UAVConfig) -> MissionConfig:

@@ -15,7 +15,8 @@ from typing import Any, Callable, Optional, Sequence
 import numpy as np
 
 from ..initial import check_feasibility, fly_hover_fly
-from ..results import ResultBase
+from ..channel import channel_fields
+from ..results import OMIT_NONE, ResultBase
 from ..scenario import Scenario, ScenarioError, load_scenario
 from ..trajectory import LENGTH_UNIT_M, TrajectoryProblem
 from ..validation import check_choice
@@ -77,6 +78,8 @@ class BoundResult(ResultBase):
         * 0 -- the requested tolerance was reached (``gap <= tolerance``);
         * 1 -- the budget ran out first: the time or work limit, the cell limit or the level limit.
     message : one line naming what stopped the refinement and the certified gap.
+    channel_model, environment : the gain law (:mod:`uav_secrecy.channels`) and, for the probabilistic-LoS
+        law, its environment.
     """
 
     scheme: str
@@ -100,6 +103,8 @@ class BoundResult(ResultBase):
     chain_steps: int | None = None
     status: int = 0
     message: str = ""
+    channel_model: str = "free-space"
+    environment: str | None = field(default=None, metadata=OMIT_NONE)
 
     @property
     def success(self) -> bool:
@@ -235,4 +240,4 @@ def upper_bound(scenario: Scenario | str, mode: str | None = None, duration_s: f
         plan_trajectory_m=res.plan * L, plan_power_w=res.plan_power_w,
         fixed_altitude_m=float(fixed_altitude_m) if scheme == "2d" else None,
         chain_steps=next((int(lv["chain_steps"]) for lv in reversed(res.levels) if lv.get("chain_steps")), None),
-        status=status, message=message)
+        status=status, message=message, **channel_fields(sc))

@@ -73,6 +73,7 @@ class Grid:
     end: np.ndarray
     recv: np.ndarray
     eav: np.ndarray
+    law: np.ndarray      # the channel model's record (the kernels' gain law)
     colluding: bool
     pmax: float
     zlo: np.ndarray      # exact altitude interval per slot
@@ -92,7 +93,7 @@ class Grid:
         return cls(problem=problem, nu=float(nu), start=np.ascontiguousarray(problem.start, dtype=float),
                    end=np.ascontiguousarray(problem.end, dtype=float),
                    # node rows (x, y, worst-case offset): the robust problem's rewards use the offsets
-                   recv=problem.node_rows()[0], eav=problem.node_rows()[1],
+                   recv=problem.node_rows()[0], eav=problem.node_rows()[1], law=problem.channel.law(),
                    colluding=problem.mode == "colluding", pmax=float(problem.peak_power_w), zlo=zlo, zhi=zhi,
                    lens=lens_bboxes(problem),
                    fixed=problem.fixed_altitude is not None or problem.z_max - problem.z_min <= 1e-12,
@@ -553,14 +554,14 @@ def _rewards(grid: Grid, level: Level) -> np.ndarray:
         row_boxes = u.reshape(bnz * bny, bnx).sum(axis=1)
         run_all([lambda lo=lo, hi=hi: _k.box_rewards(
             u, bx0, by0, bz0, bnx, bny, bnz, grid.gx0, grid.gy0, grid.gz0, level.h, level.hz, grid.fixed,
-            float(pr.z_max), grid.recv, grid.eav, grid.colluding, pr.alpha, pr.rho, grid.nu, grid.pmax, REWARD_EPS,
+            float(pr.z_max), grid.recv, grid.eav, grid.colluding, grid.law, grid.nu, grid.pmax, REWARD_EPS,
             depth, vals, lo, hi) for lo, hi in ranges_for(row_boxes)])
         run_all([lambda lo=lo, hi=hi: _k.gather(win, offs, active, vals, bx0, by0, bz0, bnx, bny, rew, lo, hi)
                  for lo, hi in slot_ranges])
     else:  # masks and rewards in one pass, the slots split among the threads likewise
         run_all([lambda lo=lo, hi=hi: _k.slot_masks_and_rewards(
             win, offs, active, grid.gx0, grid.gy0, grid.gz0, level.h, level.hz, grid.fixed, grid.start, grid.end,
-            pr.max_step, grid.n_slots, grid.zlo, grid.zhi, grid.recv, grid.eav, grid.colluding, pr.alpha, pr.rho,
+            pr.max_step, grid.n_slots, grid.zlo, grid.zhi, grid.recv, grid.eav, grid.colluding, grid.law,
             grid.nu, grid.pmax, lens, rew, REWARD_EPS, depth, lo, hi) for lo, hi in ranges_for(np.diff(offs))])
     return rew
 

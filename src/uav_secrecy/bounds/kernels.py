@@ -52,7 +52,7 @@ def _box_reachable(cx, cy, hx, start, end, r_s, r_e):
 
 @njit(cache=True, nogil=True)
 def slot_masks_and_rewards(win, offs, active, gx0, gy0, gz0, h, hz, fixed_z, start, end, vstep, n_slots,
-                           zlo_n, zhi_n, recv, eav, colluding, alpha, rho, nu, pmax, lens, rew, eps, depth, n_lo, n_hi):
+                           zlo_n, zhi_n, recv, eav, colluding, law, nu, pmax, lens, rew, eps, depth, n_lo, n_hi):
     """Slots ``n_lo <= n < n_hi``: clear ``active`` where the cell cannot meet the exact per-slot reachable
     set; fill rewards, each over the box clipped to the slot's horizontal reachable bounding box
     ``lens[n] = (x0, x1, y0, y1)`` and to its exact altitude interval ``[zlo_n[n], zhi_n[n]]`` (tightened
@@ -103,7 +103,7 @@ def slot_masks_and_rewards(win, offs, active, gx0, gy0, gz0, h, hz, fixed_z, sta
                     if y1 < y0:
                         y0 = y1 = 0.5 * (y0 + y1)
                     rew[idx] = refined_bound_rect(0.5 * (x0 + x1), 0.5 * (y0 + y1), cz, 0.5 * (x1 - x0),
-                                                  0.5 * (y1 - y0), hzc, recv, eav, colluding, alpha, rho, nu, pmax,
+                                                  0.5 * (y1 - y0), hzc, recv, eav, colluding, law, nu, pmax,
                                                   eps, depth)
 
 
@@ -153,7 +153,7 @@ def union_mask(win, offs, active, bx0, by0, bz0, bnx, bny, bnz):
 
 @njit(cache=True, nogil=True)
 def box_rewards(u, bx0, by0, bz0, bnx, bny, bnz, gx0, gy0, gz0, h, hz, fixed_z, ztop, recv, eav, colluding,
-                alpha, rho, nu, pmax, eps, depth, out, row_lo, row_hi):
+                law, nu, pmax, eps, depth, out, row_lo, row_hi):
     """Reward bound of every box of the rows ``row_lo <= k * bny + j < row_hi`` of the union window (altitude
     clipped to ``[gz0, ztop]``) into ``out`` (-inf where ``u`` is False), tightened by
     :func:`refined_bound_rect` (``eps`` bits, ``depth`` splits; ``depth = 0``: :func:`cell_bound`)."""
@@ -176,7 +176,7 @@ def box_rewards(u, bx0, by0, bz0, bnx, bny, bnz, gx0, gy0, gz0, h, hz, fixed_z, 
         for i in range(bnx):
             if u[base + i]:
                 cx = gx0 + (bx0 + i + 0.5) * h
-                out[base + i] = refined_bound_rect(cx, cy, cz, hx, hx, hzz, recv, eav, colluding, alpha, rho, nu, pmax,
+                out[base + i] = refined_bound_rect(cx, cy, cz, hx, hx, hzz, recv, eav, colluding, law, nu, pmax,
                                                    eps, depth)
             else:
                 out[base + i] = NEG

@@ -2,6 +2,11 @@
 bounds over a box (the interval and second-order bounds of ``cell_bound_rect``, tightened by branch and bound
 in ``refined_bound_rect``), with the point values that decide the splits. :mod:`uav_secrecy.bounds.kernels`
 applies them to every box of a level; ``docs/bounds.md`` has the soundness argument.
+
+The gain law is data (``law``, the channel model's record): the box ranges of the gains, their values and
+log-gradients at a point and the curvature bounds of their logarithms over a box all come from
+:mod:`uav_secrecy.channels.compiled`; a law whose curvature bound is infinite over a box (a kink there) gets
+the interval bound alone on that box.
 """
 
 from __future__ import annotations
@@ -11,9 +16,8 @@ import math
 import numpy as np
 from numba import njit
 
-from ..gains_jit import gain_from_sq as _gain
+from ..channels.compiled import box_gain_range, box_log_curvature, gain, log_gain_grad
 from ..gains_jit import rect_sq_distance_range as _rect_dist2
-from ..gains_jit import sq_distance
 from ..power_kernels import slot_power
 
 LN2 = math.log(2.0)
@@ -56,7 +60,7 @@ def phi_vec(a, b, nu, pmax):
 
 
 @njit(cache=True)
-def cell_bound(cx, cy, cz, hx, hz, recv, eav, colluding, alpha, rho, nu, pmax):
+def cell_bound(cx, cy, cz, hx, hz, recv, eav, colluding, law, nu, pmax):
     """Rigorous upper bound of phi_nu(a(x), b(x)) over the box centre (cx,cy,cz), half-widths (hx,hx,hz).
 
     min of (B1) the interval bound phi(a_hi, b_lo), (B2) the log-ratio bound
@@ -64,7 +68,7 @@ def cell_bound(cx, cy, cz, hx, hz, recv, eav, colluding, alpha, rho, nu, pmax):
     log2 a - log2 b~ over the box (b~ = g_j* for non-colluding, the sum for colluding), and (B3) the
     mean-value bound along log a and log b~ (:func:`_log_gain_bound`).
     """
-    return cell_bound_rect(cx, cy, cz, hx, hx, hz, recv, eav, colluding, alpha, rho, nu, pmax)
+    return cell_bound_rect(cx, cy, cz, hx, hx, hz, recv, eav, colluding, law, nu, pmax)
 
 
 @njit(cache=True, inline="always")
@@ -86,19 +90,18 @@ def _effective(n2, f2, off):
 
 
 @njit(cache=True, inline="always")
-def _centre_gain(cx, cy, cz, nodes, k, alpha, rho, half):
+def _centre_gain(cx, cy, cz, nodes, k, law):
     """Gain of node ``k`` at the point ``(cx, cy, cz)`` and its gradient there: ``(g, dg_dx, dg_dy, dg_dz)``,
-    grad g = -alpha g (x - w) / s (Euclidean distance, no uncertainty offset)."""
+    ``grad g = g grad log g`` from the law (no uncertainty offset)."""
     ex = cx - nodes[k, 0]
     ey = cy - nodes[k, 1]
-    sc = sq_distance(ex, ey, cz)
-    g = _gain(rho, sc, half)
-    t = -alpha * g / sc
-    return g, t * ex, t * ey, t * cz
+    g, a, c = log_gain_grad(law, ex * ex + ey * ey, cz)
+    t = g * a
+    return g, t * ex, t * ey, g * c
 
 
 @njit(cache=True, inline="always")
-def _centre_total(cx, cy, cz, nodes, alpha, rho, half, strongest):
+def _centre_total(cx, cy, cz, nodes, law, strongest):
     """Sum over ``nodes`` (or, with ``strongest``, the largest) of the gain at the point ``(cx, cy, cz)``, with
     its gradient: ``(g, dg_dx, dg_dy, dg_dz)`` (zeros without nodes)."""
     g = 0.0
@@ -106,7 +109,7 @@ def _centre_total(cx, cy, cz, nodes, alpha, rho, half, strongest):
     gy = 0.0
     gz = 0.0
     for k in range(nodes.shape[0]):
-        gk, dx, dy, dz = _centre_gain(cx, cy, cz, nodes, k, alpha, rho, half)
+        gk, dx, dy, dz = _centre_gain(cx, cy, cz, nodes, k, law)
         if not strongest:
             g += gk
             gx += dx
@@ -118,12 +121,14 @@ def _centre_total(cx, cy, cz, nodes, alpha, rho, half, strongest):
 
 
 @njit(cache=True, inline="always")
-def _summed_gains(cx, cy, cz, hx, hy, zlo2, zhi2, nodes, alpha, rho, half):
+def _summed_gains(cx, cy, cz, hx, hy, zlo, zhi, nodes, law):
     """Sums over ``nodes`` for a box: the largest and smallest gain on it (nearest / farthest effective
-    distance), the gain at the centre ``(cx, cy, cz)`` and its gradient, the smallest squared distance, and the
-    extent along x, y, z of the nodes' ``grad log g_k`` at the centre (for :func:`_log_sum_curvature`).
+    distance, the law's box range), the gain at the centre ``(cx, cy, cz)`` and its gradient, the largest of the
+    nodes' curvature bounds of ``log g_k`` over the box (upper, lower, norm, squared gradient; the law's
+    ``box_log_curvature``), and the extent along x, y, z of the nodes' ``grad log g_k`` at the centre (for
+    :func:`_log_sum_curvature`).
 
-    Output: ``(g_hi, g_lo, g_c, dg_dx, dg_dy, dg_dz, d2_min, ext_x, ext_y, ext_z)``; grad g = -alpha g (x - w) / s.
+    Output: ``(g_hi, g_lo, g_c, dg_dx, dg_dy, dg_dz, up, down, norm, grad2, ext_x, ext_y, ext_z)``.
     """
     g_hi = 0.0
     g_lo = 0.0
@@ -131,19 +136,24 @@ def _summed_gains(cx, cy, cz, hx, hy, zlo2, zhi2, nodes, alpha, rho, half):
     gx = 0.0
     gy = 0.0
     gz = 0.0
-    d2_min = np.inf
+    up = 0.0
+    down = 0.0
+    norm = 0.0
+    grad2 = 0.0
     x_lo = y_lo = z_lo = np.inf
     x_hi = y_hi = z_hi = -np.inf
     for k in range(nodes.shape[0]):
         n2, f2 = _rect_dist2(cx, cy, hx, hy, nodes[k, 0], nodes[k, 1])
         n2, f2 = _effective(n2, f2, _node_offset(nodes, k))
-        sn = n2 + zlo2
-        sf = f2 + zhi2
-        g_hi += _gain(rho, sn, half)
-        g_lo += _gain(rho, sf, half)
-        if sn < d2_min:
-            d2_min = sn
-        g, dx, dy, dz = _centre_gain(cx, cy, cz, nodes, k, alpha, rho, half)
+        lo, hi = box_gain_range(law, n2, f2, zlo, zhi)
+        g_hi += hi
+        g_lo += lo
+        cu, cd, cn, cg = box_log_curvature(law, n2, f2, zlo, zhi)
+        up = max(up, cu)
+        down = max(down, cd)
+        norm = max(norm, cn)
+        grad2 = max(grad2, cg)
+        g, dx, dy, dz = _centre_gain(cx, cy, cz, nodes, k, law)
         g_c += g
         gx += dx
         gy += dy
@@ -152,49 +162,48 @@ def _summed_gains(cx, cy, cz, hx, hy, zlo2, zhi2, nodes, alpha, rho, half):
         x_lo, x_hi = min(x_lo, ux), max(x_hi, ux)
         y_lo, y_hi = min(y_lo, uy), max(y_hi, uy)
         z_lo, z_hi = min(z_lo, uz), max(z_hi, uz)
-    return g_hi, g_lo, g_c, gx, gy, gz, d2_min, x_hi - x_lo, y_hi - y_lo, z_hi - z_lo
+    return g_hi, g_lo, g_c, gx, gy, gz, up, down, norm, grad2, x_hi - x_lo, y_hi - y_lo, z_hi - z_lo
 
 
 @njit(cache=True, inline="always")
-def _log_sum_curvature(alpha, d2_min, ext_x, ext_y, ext_z, r2):
-    """Largest eigenvalue of the Hessian of ``log sum_k g_k`` over a box (half-diagonal squared ``r2``, smallest
-    squared node distance ``d2_min``), from :func:`_summed_gains`' extents of the ``X_k = grad log g_k`` at the
-    centre: ``Hess log sum g = sum_k w_k Hess log g_k + Cov_w(X_k)``; the first term is at most
-    ``alpha / d2_min``, the covariance's largest eigenvalue at most ``|X_k|^2 <= alpha^2 / d2_min`` and, by
-    Popoviciu's inequality, at most a quarter of the squared diameter of the ``X_k``. Over the box each ``X_k``
-    moves by at most ``alpha / d2_min`` times the distance (the norm of ``Hess log g_k``), which widens each
-    extent by twice that."""
-    grow = 2.0 * alpha / d2_min * math.sqrt(r2)
+def _log_sum_curvature(up, norm, grad2, ext_x, ext_y, ext_z, r2):
+    """Largest eigenvalue of the Hessian of ``log sum_k g_k`` over a box (half-diagonal squared ``r2``) from
+    the nodes' bounds over the box (``up`` of the largest eigenvalue of ``Hess log g_k``, ``norm`` of its
+    norm, ``grad2`` of ``|grad log g_k|^2``) and :func:`_summed_gains`' extents of the ``X_k = grad log g_k``
+    at the centre: ``Hess log sum g = sum_k w_k Hess log g_k + Cov_w(X_k)``; the first term is at most ``up``,
+    the covariance's largest eigenvalue at most ``max |X_k|^2 <= grad2`` and, by Popoviciu's inequality, at
+    most a quarter of the squared diameter of the ``X_k``. Over the box each ``X_k`` moves by at most ``norm``
+    times the distance, which widens each extent by twice that. (Free space: ``up = norm = alpha / d^2``,
+    ``grad2 = alpha^2 / d^2`` at the nearest distance.)"""
+    grow = 2.0 * norm * math.sqrt(r2)
     diam2 = (ext_x + grow) ** 2 + (ext_y + grow) ** 2 + (ext_z + grow) ** 2
-    cov = alpha * alpha / d2_min
+    cov = grad2
     if 0.25 * diam2 < cov:
         cov = 0.25 * diam2
-    return alpha / d2_min + cov
+    return up + cov
 
 
 @njit(cache=True)
-def cell_bound_rect(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu, pmax):
+def cell_bound_rect(cx, cy, cz, hx, hy, hz, recv, eav, colluding, law, nu, pmax):
     """:func:`cell_bound` for a box of half-widths (hx, hy, hz).
 
     Node rows may carry a third column, the worst-case distance offset over the node's uncertainty disk
     (:func:`uav_secrecy.gains.sq_distance_offset`): the interval bound (B1) then uses the effective
     nearest / farthest distances, which is sound because the worst-case gains are monotone in them; the
-    second-order bound (B2) assumes the Euclidean distance and is not used (robust problems get B1 alone).
+    second-order bounds (B2, B3) assume the nodes' own distances and are not used (robust problems get B1
+    alone).
     """
-    return _bound_parts(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu, pmax)[0]
+    return _bound_parts(cx, cy, cz, hx, hy, hz, recv, eav, colluding, law, nu, pmax)[0]
 
 
 @njit(cache=True, inline="always")
-def _bound_parts(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu, pmax):
+def _bound_parts(cx, cy, cz, hx, hy, hz, recv, eav, colluding, law, nu, pmax):
     """:func:`cell_bound_rect` and what it computed at the box centre, for :func:`_bound_and_lower`:
     ``(bound, a, b, la_x - lb_x, la_y - lb_y, la_z - lb_z, has_centre)`` with ``a`` the receivers' gain sum
     at the centre, ``b`` the eavesdroppers' (sum, or the strongest there), ``l*`` the gradients of their
     logarithms; ``has_centre`` is False (and the rest zeros) with no eavesdropper or uncertainty offsets."""
-    half = 0.5 * alpha
     zlo = cz - hz
     zhi = cz + hz
-    zlo2 = zlo * zlo
-    zhi2 = zhi * zhi
     K = recv.shape[0]
     J = eav.shape[0]
     robust = False
@@ -204,14 +213,13 @@ def _bound_parts(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu, p
     for j in range(J):
         if _node_offset(eav, j) != 0.0:
             robust = True
-    a_hi, a_lo, a_c, gax, gay, gaz, dminr2, ex_x, ex_y, ex_z = _summed_gains(cx, cy, cz, hx, hy, zlo2, zhi2, recv,
-                                                                            alpha, rho, half)
+    (a_hi, a_lo, a_c, gax, gay, gaz, up_a, _, norm_a, grad2_a, ex_x, ex_y,
+     ex_z) = _summed_gains(cx, cy, cz, hx, hy, zlo, zhi, recv, law)
     if J == 0:
         v0 = phi(a_hi, 0.0, nu, pmax)
         return v0 + 1e-12 * (1.0 + v0), 0.0, 0.0, 0.0, 0.0, 0.0, False
     if colluding:
-        b_hi, b_lo, b_c, gbx, gby, gbz, dmine2, _, _, _ = _summed_gains(cx, cy, cz, hx, hy, zlo2, zhi2, eav, alpha,
-                                                                        rho, half)
+        b_hi, b_lo, b_c, gbx, gby, gbz, _, hv, _, _, _, _, _ = _summed_gains(cx, cy, cz, hx, hy, zlo, zhi, eav, law)
     else:
         b_lo = 0.0
         b_hi = 0.0
@@ -220,35 +228,31 @@ def _bound_parts(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu, p
         for j in range(J):
             n2, f2 = _rect_dist2(cx, cy, hx, hy, eav[j, 0], eav[j, 1])
             n2, f2 = _effective(n2, f2, _node_offset(eav, j))
-            sn = n2 + zlo2
-            sf = f2 + zhi2
-            gh = _gain(rho, sn, half)
-            gl = _gain(rho, sf, half)
+            gl, gh = box_gain_range(law, n2, f2, zlo, zhi)
             if gh > b_hi:
                 b_hi = gh
             if gl > b_lo:
                 b_lo = gl
             ex = cx - eav[j, 0]
             ey = cy - eav[j, 1]
-            sc = sq_distance(ex, ey, cz)
-            g = _gain(rho, sc, half)
+            g = gain(law, ex * ex + ey * ey, cz)
             if g > best:
                 best = g
                 jstar = j
-        b_c, gbx, gby, gbz = _centre_gain(cx, cy, cz, eav, jstar, alpha, rho, half)
+        b_c, gbx, gby, gbz = _centre_gain(cx, cy, cz, eav, jstar, law)
         n2, f2 = _rect_dist2(cx, cy, hx, hy, eav[jstar, 0], eav[jstar, 1])
-        dmine2 = n2 + zlo2
+        hv = box_log_curvature(law, n2, f2, zlo, zhi)[1]
     b1 = phi(a_hi, b_lo, nu, pmax)
-    if robust:
-        return b1 + 1e-12 * (1.0 + b1), 0.0, 0.0, 0.0, 0.0, 0.0, False
     # gradients of log a and log b~ at the centre, and the largest curvatures over the box of log a
-    # (_log_sum_curvature, at most (alpha+alpha^2)/d^2) and of -log b~ (alpha/d^2, for one gain or a sum: the
-    # covariance term of the Hessian of a log-sum is positive semidefinite, and only this side enters B2, B3)
+    # (_log_sum_curvature) and of -log b~ (the largest of the nodes' own for a sum too: the covariance term of
+    # the Hessian of a log-sum is positive semidefinite, and only this side enters B2, B3); a kink in the box
+    # (an infinite bound) leaves B1
+    hu = _log_sum_curvature(up_a, norm_a, grad2_a, ex_x, ex_y, ex_z, hx * hx + hy * hy + hz * hz)
+    if robust or not (hu < np.inf and hv < np.inf):
+        return b1 + 1e-12 * (1.0 + b1), 0.0, 0.0, 0.0, 0.0, 0.0, False
     ux, uy, uz = gax / a_c, gay / a_c, gaz / a_c
     vx, vy, vz = gbx / b_c, gby / b_c, gbz / b_c
     r2 = hx * hx + hy * hy + hz * hz
-    hu = _log_sum_curvature(alpha, dminr2, ex_x, ex_y, ex_z, r2)
-    hv = alpha / dmine2
     # B2: log-ratio with second-order remainder, in bits.
     dlx = ux - vx
     dly = uy - vy
@@ -314,18 +318,21 @@ def _log_gain_bound(a_c, b_c, ux, uy, uz, vx, vy, vz, hx, hy, hz, hu, hv, r2, nu
 
 
 @njit(cache=True)
-def point_value(x, y, z, recv, eav, colluding, alpha, rho, nu, pmax):
+def point_value(x, y, z, recv, eav, colluding, law, nu, pmax):
     """``phi_nu(a, b)`` at the point ``(x, y, z)``: the reward of a UAV there (a lower bound of a box's
     maximum when the point is in the box). Uncertainty offsets are taken as in the interval bound."""
-    half = 0.5 * alpha
     a = 0.0
     for k in range(recv.shape[0]):
-        h2, _ = _effective(sq_distance(x - recv[k, 0], y - recv[k, 1], 0.0), 0.0, _node_offset(recv, k))
-        a += _gain(rho, h2 + z * z, half)
+        dx = x - recv[k, 0]
+        dy = y - recv[k, 1]
+        h2, _ = _effective(dx * dx + dy * dy, 0.0, _node_offset(recv, k))
+        a += gain(law, h2, z)
     b = 0.0
     for j in range(eav.shape[0]):
-        h2, _ = _effective(sq_distance(x - eav[j, 0], y - eav[j, 1], 0.0), 0.0, _node_offset(eav, j))
-        g = _gain(rho, h2 + z * z, half)
+        dx = x - eav[j, 0]
+        dy = y - eav[j, 1]
+        h2, _ = _effective(dx * dx + dy * dy, 0.0, _node_offset(eav, j))
+        g = gain(law, h2, z)
         if colluding:
             b += g
         elif g > b:
@@ -334,47 +341,46 @@ def point_value(x, y, z, recv, eav, colluding, alpha, rho, nu, pmax):
 
 
 @njit(cache=True)
-def _ascent_value(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu, pmax):
+def _ascent_value(cx, cy, cz, hx, hy, hz, recv, eav, colluding, law, nu, pmax):
     """The best of :func:`point_value` at the box centre and at the box corner the gradient of
     ``log a - log b`` at the centre points to (``b``: the sum, or the strongest eavesdropper there): a cheap
     lower bound of the box maximum, close to it where the reward is nearly linear over the box."""
-    half = 0.5 * alpha
-    a, ax, ay, az = _centre_total(cx, cy, cz, recv, alpha, rho, half, False)
-    b, bx, by, bz = _centre_total(cx, cy, cz, eav, alpha, rho, half, not colluding)
+    a, ax, ay, az = _centre_total(cx, cy, cz, recv, law, False)
+    b, bx, by, bz = _centre_total(cx, cy, cz, eav, law, not colluding)
     lx = ax / a - (bx / b if b > 0.0 else 0.0)
     ly = ay / a - (by / b if b > 0.0 else 0.0)
     lz = az / a - (bz / b if b > 0.0 else 0.0)
-    v0 = point_value(cx, cy, cz, recv, eav, colluding, alpha, rho, nu, pmax)
-    v1 = _corner_value(cx, cy, cz, hx, hy, hz, lx, ly, lz, recv, eav, colluding, alpha, rho, nu, pmax)
+    v0 = point_value(cx, cy, cz, recv, eav, colluding, law, nu, pmax)
+    v1 = _corner_value(cx, cy, cz, hx, hy, hz, lx, ly, lz, recv, eav, colluding, law, nu, pmax)
     return v0 if v0 > v1 else v1
 
 
 @njit(cache=True, inline="always")
-def _corner_value(cx, cy, cz, hx, hy, hz, lx, ly, lz, recv, eav, colluding, alpha, rho, nu, pmax):
+def _corner_value(cx, cy, cz, hx, hy, hz, lx, ly, lz, recv, eav, colluding, law, nu, pmax):
     """:func:`point_value` at the box corner the direction ``(lx, ly, lz)`` (the gradient of
     ``log a - log b`` at the centre) points to."""
     x = cx + (hx if lx > 0.0 else -hx)
     y = cy + (hy if ly > 0.0 else -hy)
     z = cz + (hz if lz > 0.0 else -hz)
-    return point_value(x, y, z, recv, eav, colluding, alpha, rho, nu, pmax)
+    return point_value(x, y, z, recv, eav, colluding, law, nu, pmax)
 
 
 @njit(cache=True, inline="always")
-def _bound_and_lower(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu, pmax):
+def _bound_and_lower(cx, cy, cz, hx, hy, hz, recv, eav, colluding, law, nu, pmax):
     """``(cell_bound_rect, _ascent_value)`` of a box, the point value at the centre and the ascent direction
     taken from what the bound computed there (the same numbers: the same gains, summed in the same order),
-    so only the corner's point value is new; without them (no eavesdropper, uncertainty offsets) the
+    so only the corner's point value is new; without them (no eavesdropper, uncertainty offsets, a kink) the
     plain :func:`_ascent_value`."""
-    ub, a, b, dlx, dly, dlz, ok = _bound_parts(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu, pmax)
+    ub, a, b, dlx, dly, dlz, ok = _bound_parts(cx, cy, cz, hx, hy, hz, recv, eav, colluding, law, nu, pmax)
     if not ok:
-        return ub, _ascent_value(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu, pmax)
+        return ub, _ascent_value(cx, cy, cz, hx, hy, hz, recv, eav, colluding, law, nu, pmax)
     v0 = phi(a, b, nu, pmax)
-    v1 = _corner_value(cx, cy, cz, hx, hy, hz, dlx, dly, dlz, recv, eav, colluding, alpha, rho, nu, pmax)
+    v1 = _corner_value(cx, cy, cz, hx, hy, hz, dlx, dly, dlz, recv, eav, colluding, law, nu, pmax)
     return ub, (v0 if v0 > v1 else v1)
 
 
 @njit(cache=True)
-def refined_bound_rect(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu, pmax, eps, max_depth):
+def refined_bound_rect(cx, cy, cz, hx, hy, hz, recv, eav, colluding, law, nu, pmax, eps, max_depth):
     """Upper bound of phi_nu over a box, tightened by splitting it where :func:`cell_bound_rect` is loose.
 
     Branch and bound on the box alone: a box whose bound exceeds the best point value found so far
@@ -385,8 +391,8 @@ def refined_bound_rect(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho,
     unsplit bound is returned (both are bounds over the box).
     """
     if max_depth <= 0:
-        return cell_bound_rect(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu, pmax)
-    ub, lo = _bound_and_lower(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho, nu, pmax)
+        return cell_bound_rect(cx, cy, cz, hx, hy, hz, recv, eav, colluding, law, nu, pmax)
+    ub, lo = _bound_and_lower(cx, cy, cz, hx, hy, hz, recv, eav, colluding, law, nu, pmax)
     if ub <= lo + eps:
         return ub
     cap = 8 * max_depth + 8
@@ -427,11 +433,11 @@ def refined_bound_rect(cx, cy, cz, hx, hy, hz, recv, eav, colluding, alpha, rho,
                     y = by + (j - 0.5) * wy if nys == 2 else by
                     z = bz + (k - 0.5) * wz if nzs == 2 else bz
                     if need_lo:
-                        cb, v = _bound_and_lower(x, y, z, qx, qy, qz, recv, eav, colluding, alpha, rho, nu, pmax)
+                        cb, v = _bound_and_lower(x, y, z, qx, qy, qz, recv, eav, colluding, law, nu, pmax)
                         if v > lo:
                             lo = v
                     else:
-                        cb = cell_bound_rect(x, y, z, qx, qy, qz, recv, eav, colluding, alpha, rho, nu, pmax)
+                        cb = cell_bound_rect(x, y, z, qx, qy, qz, recv, eav, colluding, law, nu, pmax)
                     stack[top, 0] = x
                     stack[top, 1] = y
                     stack[top, 2] = z

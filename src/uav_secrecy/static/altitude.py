@@ -2,15 +2,17 @@
 
 Altitude search
 ---------------
-With ``s = z**2``, ``u_i = ||q - w_i||**2 + s`` and SNRs ``G_i = P rho u_i**(-alpha/2)``,
+With the SNRs ``G_i = P g_i(h_i, z)`` of the scenario's channel model (``h_i`` the horizontal distance to
+node ``i``; :mod:`uav_secrecy.channels`),
 
-    dR/dz = (alpha z / ln 2) * D(z),
-    D = sum_j G_ej/u_ej / (1 + b) - sum_k G_bk/u_bk / (1 + a),
+    dR/dz = D(z) / ln 2,
+    D = sum_k dG_bk/dz / (1 + a) - sum_j dG_ej/dz / (1 + b),
 
 with ``a = sum_k G_bk`` and ``b = max_j G_ej`` (Type I: always the horizontally nearest
-eavesdropper) or ``sum_j G_ej`` (Type II). :func:`optimal_altitude` samples ``D`` on a geometric
-``z`` grid (spacing 1% in ``ln z``), bisects every ``+ -> -`` sign change (the local maxima) and
-compares them with both endpoints, for every location at once.
+eavesdropper, since every law decreases in ``h`` at a given altitude) or ``sum_j G_ej`` (Type II);
+``dG/dz = -alpha z G / d^2`` under the paper's free-space law. :func:`optimal_altitude` samples ``D`` on a
+geometric ``z`` grid (spacing 1% in ``ln z``), bisects every ``+ -> -`` sign change (the local maxima)
+and compares them with both endpoints, for every location at once.
 
 .. note::
    Lemma 1 (R-bar of Type I unimodal in ``z``, hence bisection) does **not** hold in general for
@@ -92,51 +94,49 @@ def _check_horizontal(horizontal: Any) -> np.ndarray:
 # altitude kernels (P1-I.3 / P1-II.3), vectorised over locations
 # --------------------------------------------------------------------------- #
 class _Kernel:
-    """Squared horizontal distances of a batch of locations plus the link constants."""
+    """Squared horizontal distances of a batch of locations plus the channel model and the power."""
 
-    def __init__(self, scenario: Scenario, q: np.ndarray, power_w: float, mode: str):
-        q = q.reshape(-1, 2)
-        pos0 = np.concatenate([q, np.zeros((q.shape[0], 1))], axis=1)
-        # squared horizontal distances, worst case over the uncertainty disks when there are radii
-        self.hb = effective_horizontal_sq(squared_distances(pos0, scenario.nodes.receivers),
-                                          receiver_offsets(scenario))  # (N, K)
-        he = effective_horizontal_sq(squared_distances(pos0, scenario.nodes.eavesdroppers),
-                                     eavesdropper_offsets(scenario))  # (N, J)
+    def __init__(self, scenario: Scenario, q: np.ndarray | None, power_w: float, mode: str,
+                 distances: tuple[np.ndarray, np.ndarray] | None = None):
+        if distances is None:
+            q = q.reshape(-1, 2)
+            pos0 = np.concatenate([q, np.zeros((q.shape[0], 1))], axis=1)
+            # squared horizontal distances, worst case over the uncertainty disks when there are radii
+            hb = effective_horizontal_sq(squared_distances(pos0, scenario.nodes.receivers),
+                                         receiver_offsets(scenario))  # (N, K)
+            he = effective_horizontal_sq(squared_distances(pos0, scenario.nodes.eavesdroppers),
+                                         eavesdropper_offsets(scenario))  # (N, J)
+        else:  # given squared horizontal distances (N, K) and (N, J)
+            hb, he = distances
         if mode == "non-colluding" and he.shape[1] > 1:
-            # equal exponents: the strongest eavesdropper is the horizontally nearest one for every z
+            # every gain law decreases in h at each altitude: the strongest eavesdropper is the horizontally
+            # nearest one for every z
             he = he.min(axis=1, keepdims=True)
+        self.hb = hb
         self.he = he
         self.model = gain_model(scenario)
         self.power_w = power_w
         self.zmin = float(scenario.uav.altitude_min_m)
         self.zmax = float(scenario.uav.altitude_max_m)
 
-    def _snr(self, u: np.ndarray) -> np.ndarray:
-        # G = P rho u^(-alpha/2) (uav_secrecy.gains), on squared distances so that the horizontal part is
-        # computed once per location
-        return self.model.gain_from_squared_distance(u, self.power_w)
-
-    def terms(self, h: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(sum G, sum G/u) for squared horizontal distances h (..., M) and s = z^2 (...)."""
+    def terms(self, h: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(sum G, sum dG/dz) for squared horizontal distances h (..., M) and altitudes z (...)."""
         if h.shape[-1] == 0:
-            z = np.zeros(np.broadcast_shapes(h.shape[:-1], np.shape(s)))
-            return z, z
-        u = h + s[..., None]
-        g = self._snr(u)
-        return g.sum(axis=-1), (g / u).sum(axis=-1)
+            zero = np.zeros(np.broadcast_shapes(h.shape[:-1], np.shape(z)))
+            return zero, zero
+        g, dg = self.model.gain_and_dz(h, np.asarray(z)[..., None], self.power_w)
+        return g.sum(axis=-1), dg.sum(axis=-1)
 
     def deriv(self, hb: np.ndarray, he: np.ndarray, z: np.ndarray) -> np.ndarray:
-        """D(z) with sign(dR/dz) = sign(D); dR/dz = alpha z D / ln 2."""
-        s = z * z
-        a, a1 = self.terms(hb, s)
-        b, b1 = self.terms(he, s)
-        return b1 / (1.0 + b) - a1 / (1.0 + a)
+        """D(z) = ln 2 dR/dz (module docstring)."""
+        a, da = self.terms(hb, z)
+        b, db = self.terms(he, z)
+        return da / (1.0 + a) - db / (1.0 + b)
 
     def rbar(self, hb: np.ndarray, he: np.ndarray, z: np.ndarray) -> np.ndarray:
         """R-bar (eqs. (16)/(20)) at full power, bps/Hz."""
-        s = z * z
-        a, _ = self.terms(hb, s)
-        b, _ = self.terms(he, s)
+        a = self.model.gain_sz(hb, np.asarray(z)[..., None], self.power_w).sum(axis=-1) if hb.shape[-1] else 0.0
+        b = self.model.gain_sz(he, np.asarray(z)[..., None], self.power_w).sum(axis=-1) if he.shape[-1] else 0.0
         return (np.log1p(a) - np.log1p(b)) / _LN2
 
 

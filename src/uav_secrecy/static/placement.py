@@ -13,9 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..channel import secrecy_rate
+from ..channel import channel_fields, gain_model, secrecy_rate
 from ..plotting import draw_nodes
-from ..results import ROBUST_FIELD, ResultBase, save_figure
+from ..results import OMIT_NONE, ROBUST_FIELD, ResultBase, save_figure
 from ..scenario import Scenario, dbm_to_watt, load_scenario
 from .altitude import _check_mode, _check_power_dbm, optimal_altitude
 from .search import (_branch_and_bound, _check_tol, _Counter, _far_probe_points, _pick, _probe_points,
@@ -40,6 +40,8 @@ class StaticResult(ResultBase):
     position_m : (x, y, z) in m.
     power_w : optimal power, ``max_power_w`` or 0 (eqs. (18)/(22)).
     eavesdropper_mode, max_power_w, max_power_dbm : the problem solved.
+    channel_model, environment : the gain law (:mod:`uav_secrecy.channels`) and, for the probabilistic-LoS
+        law, its environment.
     benchmark_* : the SNR-maximising benchmark (:func:`snr_benchmark`).
     optimality_gap_bps_hz : certified upper bound on ``R_opt - secrecy_rate_bps_hz`` (branch and bound).
     search_box_m : [[x_lo, y_lo], [x_hi, y_hi]] box proven to contain every optimum (None if no positive rate).
@@ -68,6 +70,8 @@ class StaticResult(ResultBase):
     message: str
     wall_time_s: float
     nfev: int
+    channel_model: str = "free-space"
+    environment: str | None = field(default=None, metadata=OMIT_NONE)
     nominal_secrecy_rate_bps_hz: float | None = field(default=None, metadata=ROBUST_FIELD)
     eavesdropper_uncertainty_m: list[float] | None = field(default=None, metadata=ROBUST_FIELD)
     receiver_uncertainty_m: list[float] | None = field(default=None, metadata=ROBUST_FIELD)
@@ -130,9 +134,7 @@ def _search_horizontal(scenario: Scenario, pw: float, mode: str, tol: float, cou
     a first achievable rate from probe points, the disc-union region that provably contains every optimum,
     the branch and bound over it and the grid zoom of the best surviving cells (``.search``)."""
     f = _rstar_func(scenario, pw, mode, counter)
-    zmin = scenario.uav.altitude_min_m
-    c = 0.5 * scenario.channel.path_loss_exponent
-    rho_p = pw * scenario.channel.snr_per_watt_at_1m
+    zmin, zmax = scenario.uav.altitude_min_m, scenario.uav.altitude_max_m
     w = scenario.nodes.receivers
     k = w.shape[0]
 
@@ -149,9 +151,9 @@ def _search_horizontal(scenario: Scenario, pw: float, mode: str, tol: float, cou
         return probes[i0], float("nan"), None, 1, (
             "no horizontal location with a positive secrecy rate was found (GRs, node box and rings up to 8192x "
             "the node spread searched); the optimum is p = 0, R = 0")
-    # 2. region provably containing every optimum: union of discs of radius r_max around the GRs
-    r2 = (k * rho_p / math.expm1(r0 * _LN2)) ** (1.0 / c) - zmin ** 2
-    r_max = math.sqrt(max(r2, 0.0)) + 1e-6
+    # 2. region provably containing every optimum: union of discs of radius r_max around the GRs (beyond it
+    #    even K receivers at the largest gain over the altitude window give less than R0)
+    r_max = gain_model(scenario).reach(math.expm1(r0 * _LN2) / (k * pw), zmin, zmax) + 1e-6
     lo, hi = w.min(axis=0) - r_max, w.max(axis=0) + r_max
     box = [lo.tolist(), hi.tolist()]
     # 3. branch and bound, then the zoom
@@ -174,8 +176,9 @@ def solve_static(scenario: Scenario | str | Path, mode: str | None = None, power
     Per location, (P1-i.2) is solved by :func:`optimal_altitude` at ``p = P`` (P1-I.3 / P1-II.3)
     followed by eq. (18)/(22): ``p = P`` if ``R-bar(q, z*, P) > 0`` else ``p = 0``. The 2D search
     over ``q`` (P1-I.1 / P1-II.1) is a certified branch and bound (see the module docstring:
-    disc-union region from ``R <= log2(1 + K P rho / (d_min^2 + z_min^2)^(alpha/2))`` and the
-    Lipschitz constant ``alpha / (z_min ln 2)`` of ``R*(q)``), then a grid zoom of the best few
+    disc-union region from ``R <= log2(1 + K P g_max(d_min))`` and a Lipschitz constant of ``R*(q)``; under
+    free space ``g_max(d) = rho / (d^2 + z_min^2)^(alpha/2)`` and ``L = alpha / (z_min ln 2)``), then a grid
+    zoom of the best few
     surviving cells until the grid spacing is ``tol_m / 100``.
 
     Parameters
@@ -239,5 +242,6 @@ def solve_static(scenario: Scenario | str | Path, mode: str | None = None, power
         secrecy_rate_bps_hz=rate, position_m=pos, power_w=p_opt, eavesdropper_mode=mode, max_power_w=pw,
         max_power_dbm=pdbm, benchmark_secrecy_rate_bps_hz=brate, benchmark_position_m=bpos,
         benchmark_power_w=bpow, optimality_gap_bps_hz=gap, search_box_m=box, success=True, status=status,
-        message=message, wall_time_s=time.perf_counter() - t0, nfev=counter.n, scenario=scenario, **robust)
+        message=message, wall_time_s=time.perf_counter() - t0, nfev=counter.n, scenario=scenario,
+        **channel_fields(scenario), **robust)
 

@@ -4,15 +4,18 @@
 ---------------------------------------
 Two bounds make the search over ``q`` rigorous (:func:`solve_static`):
 
-1. *Region.* ``b >= 0`` and ``u_bk >= d_k(q)**2 + z_min**2`` give
-   ``R(q, z, P) <= log2(1 + P rho sum_k (d_k(q)**2 + z_min**2)**(-alpha/2))
-   <= log2(1 + K P rho / (d_min(q)**2 + z_min**2)**(alpha/2))``, ``d_min(q)`` the distance to the
-   nearest GR. If a rate ``R0 > 0`` is achievable, every optimum lies in the union of the discs of
-   radius ``r_max = sqrt((K P rho / (2**R0 - 1))**(2/alpha) - z_min**2)`` around the GRs; the
-   search box is their bounding box.
-2. *Lipschitz.* ``|grad_q g| <= alpha g / (2 z)``, so ``|grad_q log2(1 + P g_sum)| <= alpha / (2 z ln 2)``
-   for either the GR or the eavesdropper term (also for the max of Type I). Hence
-   ``R*(q) = max_z R-bar(q, z, P)`` is Lipschitz with ``L = alpha / (z_min ln 2)``.
+1. *Region.* ``b >= 0`` and the gain law's box bound ``g(h, z) <= g_max(h) = max over [z_min, z_max]``
+   (non-increasing in ``h``; :meth:`uav_secrecy.channels.ChannelModel.box_gain_range`) give
+   ``R(q, z, P) <= log2(1 + K P g_max(d_min(q)))``, ``d_min(q)`` the distance to the nearest GR. If a rate
+   ``R0 > 0`` is achievable, every optimum lies in the union of the discs of radius ``r_max`` around the GRs,
+   where ``g_max(r_max) = (2**R0 - 1) / (K P)`` (:meth:`~uav_secrecy.channels.ChannelModel.reach`; under the
+   paper's free-space law ``r_max = sqrt((K P rho / (2**R0 - 1))**(2/alpha) - z_min**2)``); the search box
+   is their bounding box.
+2. *Lipschitz.* ``|grad_q g| <= lambda g`` with ``lambda`` the law's bound of ``|grad_q log g|`` at
+   ``z >= z_min`` (:meth:`~uav_secrecy.channels.ChannelModel.log_gain_lipschitz`; ``alpha / (2 z_min)`` under
+   free space), so ``|grad_q log2(1 + P g_sum)| <= lambda / ln 2`` for either the GR or the eavesdropper term
+   (also for the max of Type I). Hence ``R*(q) = max_z R-bar(q, z, P)`` is Lipschitz with
+   ``L = 2 lambda / ln 2`` (``alpha / (z_min ln 2)`` under free space).
 
 A branch-and-bound quadtree over the box evaluates ``R*`` at cell centres ``c`` and discards a
 cell of side ``h`` when its upper bound is below the best value found; the bound is the minimum of
@@ -44,7 +47,7 @@ import numpy as np
 from ..channel import eavesdropper_offsets, gain_model, legitimate_gain, receiver_offsets, secrecy_rate
 from ..gains import effective_horizontal_sq
 from ..scenario import Scenario, ScenarioError, load_scenario
-from .altitude import _check_mode, _check_power_w, optimal_altitude
+from .altitude import _altitude_roots, _check_mode, _check_power_w, _Kernel, optimal_altitude
 
 __all__ = ["snr_benchmark"]
 
@@ -186,18 +189,18 @@ def _snr_benchmark_location(scenario: Scenario, tol_m: float, counter: _Counter)
     """argmax_q sum_k g_bk(q, z_min) (certified B&B over the GR bounding box + zoom)."""
     w = scenario.nodes.receivers
     zmin = scenario.uav.altitude_min_m
-    c = 0.5 * scenario.channel.path_loss_exponent
     k = w.shape[0]
-    norm = k * float(gain_model(scenario).gain_from_squared_distance(np.float64(zmin * zmin)))  # K g(d=0, z_min)
+    model = gain_model(scenario)
+    g_top = float(model.gain_sz(0.0, zmin))
+    norm = k * g_top  # K g(h=0, z_min)
 
     def f(q: np.ndarray) -> np.ndarray:
         counter.n += q.shape[0]
         pos = np.concatenate([q, np.full((q.shape[0], 1), zmin)], axis=1)
         return legitimate_gain(scenario, pos) / norm  # in (0, 1]
 
-    # |grad g| = alpha rho d / (d^2+z^2)^(c+1) <= alpha rho t/(t^2+1)^(c+1) / z^(alpha+1), t^2 = 1/(2c+1)
-    t = 1.0 / math.sqrt(2 * c + 1)
-    lip = 2 * c * t / (t * t + 1) ** (c + 1) / zmin  # normalised by norm (sum of K terms / K)
+    # the largest |grad g| at z_min over every horizontal distance, normalised by norm (sum of K terms / K)
+    lip = float(model.max_horizontal_gradient_box(np.float64(0.0), np.float64(np.inf), zmin, zmin)) / g_top
     lo, hi = w.min(axis=0) - 1.0, w.max(axis=0) + 1.0  # maxima lie in the GRs' convex hull
     h_stop = min(1.0, zmin / 20.0)
     bb = _branch_and_bound(f, lo, hi, lambda c_, v, half: v + lip * half * math.sqrt(2.0), h_stop)
@@ -284,32 +287,34 @@ def _far_probe_points(scenario: Scenario) -> np.ndarray:
 def _rate_cell_bound(scenario: Scenario, power_w: float, mode: str) -> Callable[[np.ndarray, np.ndarray, float], np.ndarray]:
     """Upper bound of R*(q) = max_z R-bar(q, z, P) on square cells (centre c, half side r).
 
-    Minimum of two valid bounds, with d_near / d_far the nearest / farthest distance from a node to the cell:
+    Minimum of three valid bounds, with d_near / d_far the nearest / farthest distance from a node to the cell:
 
-    * interval: ``log2(1 + a_max) - log2(1 + b_min)``, ``a_max = sum_k G(d_near_k, z_min)``,
-      ``b_min = max_j`` (Type I) or ``sum_j`` (Type II) of ``G(d_far_j, z_max)``;
+    * interval: ``log2(1 + a_max) - log2(1 + b_min)``, ``a_max = sum_k`` of the largest gain of GR ``k`` over the
+      cell and the altitude window, ``b_min = max_j`` (Type I) or ``sum_j`` (Type II) of the smallest
+      (:meth:`uav_secrecy.channels.ChannelModel.box_gain_range`; under free space ``G(d_near_k, z_min)`` and
+      ``G(d_far_j, z_max)``);
+    * interval in the horizontal, exact in the altitude: ``max_z [log2(1 + sum_k G(d_near_k, z)) - log2(1 +
+      (max | sum)_j G(d_far_j, z))]`` (every law decreases in ``d`` at each altitude), maximised over ``z`` by
+      the altitude search of :mod:`.altitude` as for a location whose nodes are at those distances (the plain
+      interval bound pays for taking each node's gain at its own best altitude);
     * local Lipschitz: ``R*(c) + L_cell r sqrt(2)`` with ``L_cell = [sum_k max|grad G_k| / (1 + a_min)
-      + (sum_j | max_j) max|grad G_j| / (1 + b_min_j)] / ln 2``; ``|grad G| = alpha P rho d / (d^2+z^2)^(alpha/2+1)``
-      is maximal at ``z = z_min`` and ``d = clip(z_min / sqrt(alpha + 1), d_near, d_far)``. This never
-      exceeds the global constant ``alpha / (z_min ln 2)`` of the module docstring by more than rounding.
+      + (sum_j | max_j) max|grad G_j| / (1 + b_min_j)] / ln 2``, ``max|grad G|`` over the cell from the law
+      (:meth:`uav_secrecy.channels.ChannelModel.max_horizontal_gradient_box`; under free space
+      ``|grad G| = alpha P rho d / (d^2+z^2)^(alpha/2+1)`` is maximal at ``z = z_min`` and
+      ``d = clip(z_min / sqrt(alpha + 1), d_near, d_far)``), capped by the global constant of the module
+      docstring.
     """
     model = gain_model(scenario)
-    alpha = model.alpha
     r_off, e_off = receiver_offsets(scenario), eavesdropper_offsets(scenario)
     zmin, zmax = scenario.uav.altitude_min_m, scenario.uav.altitude_max_m
     w = scenario.nodes.receivers
     e = scenario.nodes.eavesdroppers
-    lip_global = alpha / (zmin * _LN2)
-    d_peak = zmin / math.sqrt(alpha + 1.0)
+    lip_global = 2.0 * model.log_gain_lipschitz(zmin) / _LN2
 
     def geom(centers: np.ndarray, nodes: np.ndarray, half: float, offsets):
-        ax_ = np.abs(centers[:, None, 0] - nodes[None, :, 0])
-        ay_ = np.abs(centers[:, None, 1] - nodes[None, :, 1])
         # nearest / farthest (effective, with uncertainty offsets) squared horizontal distance of the cell
-        near2 = effective_horizontal_sq(np.maximum(ax_ - half, 0.0) ** 2 + np.maximum(ay_ - half, 0.0) ** 2, offsets)
-        far2 = effective_horizontal_sq((ax_ + half) ** 2 + (ay_ + half) ** 2, offsets)
-        dg = np.clip(d_peak, np.sqrt(near2), np.sqrt(far2))
-        grad_max = model.max_horizontal_gradient(dg, zmin, power_w)
+        near2, far2 = geom_sq(centers, nodes, half, offsets)
+        grad_max = model.max_horizontal_gradient_box(near2, far2, zmin, zmax, power_w)
         g_lo, g_hi = model.box_gain_range(near2, far2, zmin, zmax, power_w)
         return g_lo, g_hi, grad_max
 
@@ -330,7 +335,20 @@ def _rate_cell_bound(scenario: Scenario, power_w: float, mode: str) -> Callable[
             b_min = np.zeros(centers.shape[0])
         lip = np.minimum(lip / _LN2, lip_global)
         interval = (np.log1p(a_max) - np.log1p(b_min)) / _LN2
-        return np.minimum(vals + lip * half * math.sqrt(2.0), interval)
+        return np.minimum(np.minimum(vals + lip * half * math.sqrt(2.0), interval), exact_altitude(centers, half))
+
+    def exact_altitude(centers: np.ndarray, half: float) -> np.ndarray:
+        near2 = geom_sq(centers, w, half, r_off)[0]
+        far2 = geom_sq(centers, e, half, e_off)[1]
+        kern = _Kernel(scenario, None, power_w, mode, distances=(near2, far2))
+        return _altitude_roots(kern, kern.hb, kern.he)[1]
+
+    def geom_sq(centers: np.ndarray, nodes: np.ndarray, half: float, offsets):
+        ax_ = np.abs(centers[:, None, 0] - nodes[None, :, 0])
+        ay_ = np.abs(centers[:, None, 1] - nodes[None, :, 1])
+        near2 = effective_horizontal_sq(np.maximum(ax_ - half, 0.0) ** 2 + np.maximum(ay_ - half, 0.0) ** 2, offsets)
+        far2 = effective_horizontal_sq((ax_ + half) ** 2 + (ay_ + half) ** 2, offsets)
+        return near2, far2
 
     return upper
 

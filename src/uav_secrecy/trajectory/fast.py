@@ -29,8 +29,9 @@ Algorithm
   two solves per iteration), the exact fraction-to-boundary step (roots of the quadratic speed rows) and a
   primal-dual residual backtracking safeguard; every iterate is strictly feasible. Stops when the duality
   gap is below ``TOL_GAP`` nats per active slot and the dual residual below ``TOL_DUAL``.
-* Warm start across SCA/AO iterations: when called with the trajectory it returned last time (the AO
-  loop does this), the previous multipliers seed the new solve.
+* Warm start across SCA/AO iterations: the step returns its multipliers and strictly feasible reference
+  trajectory in ``SCAStep.warm``; called again with ``warm=`` from the trajectory it returned (the AO loop
+  does this), the previous multipliers seed the new solve.
 * Safeguards: the result is re-checked against eqs. (13)-(14) and its surrogate compared with the current
   point's; if it is not feasible to 1e-9 (scaled) or not better, the current point is returned, so the
   surrogate (and hence the true objective) never decreases.
@@ -56,14 +57,19 @@ import time
 
 import numpy as np
 
+from dataclasses import dataclass
+
 from ..aot import kernels
+from ..channels.free_space import FreeSpace
+from ..gains import RECEIVER_SMOOTHING
+from ..validation import ScenarioError
 from . import SCAStep, TrajectoryProblem
 
 # the compiled kernels (ahead-of-time copies when built, else numba's: numba is then imported on first use)
 _ipm = kernels("uav_secrecy.trajectory.fast_ipm")
 _k = kernels("uav_secrecy.trajectory.fast_kernels")
 
-__all__ = ["sca_step", "surrogate_value", "warmup", "TOL_GAP", "TOL_DUAL"]
+__all__ = ["FastWarmStart", "sca_step", "surrogate_value", "warmup", "TOL_GAP", "TOL_DUAL"]
 
 _LN2 = math.log(2.0)
 
@@ -77,39 +83,75 @@ _THETAS = (0.1, 0.03, 0.01, 3e-3, 1e-3, 1e-4, 1e-5, 1e-6, 0.3, 1.0)
 _MAXIT = 200
 _TRACE = np.zeros((4, 0))  # debugging hook: (step, gap, sigma, tries) per IPM iteration
 _NO_LAM = np.zeros(0)
-_WARM: dict = {}
-WARM_START = True
 _WSCALE = 0.1
 _THETA_WARM = 0.03
+
+
+@dataclass(frozen=True, eq=False)
+class FastWarmStart:
+    """What a step hands to the next one (``SCAStep.warm``): the problem and trajectory it returned, its
+    multipliers, and the problem's strictly feasible reference trajectory with its flags (optimise xy, z)."""
+
+    problem: TrajectoryProblem
+    trajectory: np.ndarray
+    multipliers: np.ndarray
+    interior: tuple[np.ndarray, bool, bool]
+
+
+def node_rows(problem: TrajectoryProblem) -> tuple[np.ndarray, np.ndarray]:
+    """The kernels' node rows ``(x, y, offset, eps2)`` (:mod:`.fast_kernels`): ``eps2`` is the squared
+    smoothing length of an exactly known receiver under a law with a kink over the node."""
+    wr, we = problem.node_rows()
+    eps2 = 0.0 if problem.channel.smooth_at_axis else RECEIVER_SMOOTHING * RECEIVER_SMOOTHING
+    wr = np.ascontiguousarray(np.column_stack([wr, np.where(wr[:, 2] == 0.0, eps2, 0.0)]))
+    we = np.ascontiguousarray(np.column_stack([we, np.zeros(we.shape[0])]))
+    return wr, we
+
+
+def check_problem(problem: TrajectoryProblem) -> None:
+    """The back end's capability check (:func:`uav_secrecy.mobile.check_method`): :func:`check_channel`."""
+    check_channel(problem, "fast")
+
+
+def check_channel(problem: TrajectoryProblem, back_end: str) -> None:
+    """Raise a one-line :class:`ScenarioError` if the SCA surrogates are not lower bounds for this channel
+    (its path loss is not convex over the mission's region)."""
+    sigma = problem.path_loss_negative_curvature
+    if sigma > 0.0:
+        desc = problem.channel.describe()
+        what = ", ".join(f"{k} = {v}" for k, v in desc.items() if k != "channel_model")
+        raise ScenarioError("channel", f"the {desc['channel_model']} path loss ({what}) is not convex over this "
+                                       f"mission's region (negative curvature {sigma:.3g}), so the {back_end} back "
+                                       "end's SCA surrogate is not a lower bound; use a smaller path-loss exponent")
 
 
 class _Data:
     """Surrogate data at the current point (numba-friendly arrays)."""
 
-    __slots__ = ("Xc", "act", "apw", "lc", "A0", "Ec", "G", "Wr", "beta", "nc", "emode", "nact")
+    __slots__ = ("Xc", "act", "apw", "lc", "A0", "Ec", "G", "Wr", "law", "nc", "emode", "nact")
 
     def __init__(self, problem: TrajectoryProblem, Xc: np.ndarray, p: np.ndarray):
         N = Xc.shape[0]
         K = problem.receivers.shape[0]
         J = problem.eavesdroppers.shape[0]
         self.Xc = Xc
-        self.Wr, We = problem.node_rows()  # (x, y, worst-case offset) per node
+        self.Wr, We = node_rows(problem)  # (x, y, worst-case offset, smoothing) per node
         self.nc = problem.mode == "non-colluding"
-        self.beta = 0.5 * float(problem.alpha)
+        self.law = problem.channel.law()
         self.act = np.zeros(N, dtype=np.bool_)
         self.apw = np.zeros(N)
         self.lc = np.zeros((N, K))
         self.A0 = np.zeros(N)
         self.Ec = np.zeros((N, J))
         self.G = np.zeros((N, J, 3))
-        self.nact = _k.linearise(Xc, p, float(problem.rho), float(problem.alpha), self.Wr, We, self.nc,
-                                 self.act, self.apw, self.lc, self.A0, self.Ec, self.G)
+        self.nact = _k.linearise(Xc, p, self.law, self.Wr, We, self.nc, self.act, self.apw, self.lc, self.A0,
+                                 self.Ec, self.G)
         self.emode = 0 if J == 0 else (1 if (self.nc and J >= 2) else 2)
 
     def value(self, X: np.ndarray) -> float:
         """Average surrogate (bps/Hz) at ``X``."""
         s = _k.surrogate_sum(X, self.Xc, self.act, self.apw, self.lc, self.A0, self.Ec, self.G, self.Wr,
-                             self.beta, self.nc)
+                             self.law, self.nc)
         return s / (self.Xc.shape[0] * _LN2)
 
 
@@ -121,23 +163,8 @@ def surrogate_value(problem: TrajectoryProblem, point: np.ndarray, power_w: np.n
     return d.value(np.ascontiguousarray(np.asarray(trajectory, dtype=float)[:, :3]))
 
 
-_INTERIOR_CACHE: dict[int, tuple] = {}
-
-
 def _interior(problem: TrajectoryProblem, N: int):
-    """Strictly feasible reference trajectory ``(N, 3)`` and flags (optimise xy, optimise z); cached for
-    the most recent problems (the AO loop calls the step many times with the same problem)."""
-    hit = _INTERIOR_CACHE.get(id(problem))
-    if hit is not None and hit[0] is problem and hit[1].shape[0] == N:
-        return hit[1].copy(), hit[2], hit[3]
-    Xi, opt_xy, opt_z = _interior_uncached(problem, N)
-    if len(_INTERIOR_CACHE) > 8:
-        _INTERIOR_CACHE.clear()
-    _INTERIOR_CACHE[id(problem)] = (problem, Xi.copy(), opt_xy, opt_z)
-    return Xi, opt_xy, opt_z
-
-
-def _interior_uncached(problem: TrajectoryProblem, N: int):
+    """Strictly feasible reference trajectory ``(N, 3)`` and flags (optimise xy, optimise z)."""
     s = np.asarray(problem.start, dtype=float)
     e = np.asarray(problem.end, dtype=float)
     V = float(problem.max_step)
@@ -177,7 +204,8 @@ def _fail(Xc, value, msg, t0):
     return SCAStep(Xc.copy(), value, False, msg, time.perf_counter() - t0)
 
 
-def sca_step(problem: TrajectoryProblem, trajectory: np.ndarray, power_w: np.ndarray) -> SCAStep:
+def sca_step(problem: TrajectoryProblem, trajectory: np.ndarray, power_w: np.ndarray, *,
+             warm: FastWarmStart | None = None) -> SCAStep:
     """One SCA step of (P2-I.4)/(P2-II.4): maximise the convex surrogate at ``trajectory``.
 
     Parameters
@@ -185,6 +213,8 @@ def sca_step(problem: TrajectoryProblem, trajectory: np.ndarray, power_w: np.nda
     problem : TrajectoryProblem (scaled units).
     trajectory : ``(N, 3)`` scaled current point (slots 1..N), feasible.
     power_w : ``(N,)`` transmit power (W), fixed in this step.
+    warm : the previous step's ``SCAStep.warm``: its multipliers seed this solve when ``trajectory`` is the
+        one it returned for this problem; its reference trajectory is reused for the same problem.
 
     Output
     ------
@@ -193,9 +223,16 @@ def sca_step(problem: TrajectoryProblem, trajectory: np.ndarray, power_w: np.nda
         2D scheme) and the surrogate value there (bps/Hz), which is never below the surrogate at the
         current point. If the interior-point method cannot improve, the current point is returned.
         ``success`` is False only when no strictly feasible start exists (infeasible input), the result
-        failed the safeguards, or the Newton matrix broke down without any improvement.
+        failed the safeguards, or the Newton matrix broke down without any improvement. ``warm`` holds
+        what the next step from the returned trajectory starts from.
+
+    Raises
+    ------
+    ScenarioError
+        The channel's path loss is not convex over the mission (:func:`check_channel`).
     """
     t0 = time.perf_counter()
+    check_channel(problem, "fast")
     Xc = np.ascontiguousarray(np.asarray(trajectory, dtype=float)[:, :3]).copy()
     N = Xc.shape[0]
     if problem.fixed_altitude is not None:
@@ -204,16 +241,19 @@ def sca_step(problem: TrajectoryProblem, trajectory: np.ndarray, power_w: np.nda
     d = _Data(problem, Xc, p)
     if d.nact == 0:
         return SCAStep(Xc, 0.0, True, "no slot with positive power and rate: nothing to optimise",
-                       time.perf_counter() - t0)
+                       time.perf_counter() - t0, warm)
     cur = d.value(Xc)
     start = np.asarray(problem.start, dtype=float)
     end = np.asarray(problem.end, dtype=float)
     V, Vu, Vd = float(problem.max_step), float(problem.max_climb), float(problem.max_descent)
     zmin, zmax = float(problem.z_min), float(problem.z_max)
-    Xi, opt_xy, opt_z = _interior(problem, N)
+    same = warm is not None and warm.problem is problem and warm.interior[0].shape[0] == N
+    Xi, opt_xy, opt_z = warm.interior if same else _interior(problem, N)
+    interior = (Xi, opt_xy, opt_z)
+    Xi = Xi.copy()
     if not (opt_xy or opt_z):
         return SCAStep(Xc, cur, True, "no interior: the trajectory is fixed by the constraints",
-                       time.perf_counter() - t0)
+                       time.perf_counter() - t0, warm)
     if not opt_xy:
         Xi[:, :2] = Xc[:, :2]
     if not opt_z:
@@ -229,11 +269,10 @@ def sca_step(problem: TrajectoryProblem, trajectory: np.ndarray, power_w: np.nda
     ddbuf = np.zeros((N + 1, 3))
     X0 = np.zeros((N, 4))
     found = False
-    warm = _WARM.get("key")
     lam0 = _NO_LAM
-    if WARM_START and warm is not None and warm[0] is problem and warm[1].shape == Xc.shape \
-            and np.array_equal(warm[1], Xc) and warm[2].shape == on.shape:
-        lam0 = warm[2]
+    if same and warm.trajectory.shape == Xc.shape and np.array_equal(warm.trajectory, Xc) \
+            and warm.multipliers.shape == on.shape:
+        lam0 = warm.multipliers
     thetas = _THETAS if lam0.size == 0 else (_THETA_WARM,) + _THETAS
     for theta in thetas:
         X0[:, :3] = (1.0 - theta) * Xc + theta * Xi
@@ -245,7 +284,7 @@ def sca_step(problem: TrajectoryProblem, trajectory: np.ndarray, power_w: np.nda
     if not found:
         return _fail(Xc, cur, "no strictly feasible start near the current point (is it feasible?)", t0)
     nact = d.nact
-    X, status, iters, gap, lam = _ipm.ipm(X0, Xc, d.act, d.apw, d.lc, d.Ec, d.G, d.Wr, d.beta, d.emode, start, end,
+    X, status, iters, gap, lam = _ipm.ipm(X0, Xc, d.act, d.apw, d.lc, d.Ec, d.G, d.Wr, d.law, d.emode, start, end,
                                    V, Vu, Vd, zmin, zmax, opt_xy, opt_z, frozen, TOL_GAP * nact, TOL_DUAL,
                                    _MAXIT, _TRACE, lam0, _WSCALE)
     new = np.ascontiguousarray(X[:, :3])
@@ -260,9 +299,8 @@ def sca_step(problem: TrajectoryProblem, trajectory: np.ndarray, power_w: np.nda
         return _fail(Xc, cur, info + "; result rejected by the safeguards, current point kept", t0)
     if val < cur:
         return SCAStep(Xc, cur, status in (0, 1, 2), info + "; no improvement, current point kept",
-                       time.perf_counter() - t0)
-    _WARM["key"] = (problem, new.copy(), lam)
-    return SCAStep(new, val, True, info, time.perf_counter() - t0)
+                       time.perf_counter() - t0, warm if same else FastWarmStart(problem, Xc, _NO_LAM, interior))
+    return SCAStep(new, val, True, info, time.perf_counter() - t0, FastWarmStart(problem, new.copy(), lam, interior))
 
 
 def warmup() -> None:
@@ -270,7 +308,7 @@ def warmup() -> None:
     for nc, J in (("non-colluding", 2), ("colluding", 2), ("non-colluding", 0)):
         prob = TrajectoryProblem(
             receivers=np.array([[0.0, 3.0], [1.0, 3.0]]), eavesdroppers=np.array([[0.0, 1.8], [-0.5, 1.8]])[:J],
-            alpha=2.0, rho=1e4, mode=nc, start=np.array([-3.0, 8.0, 2.0]), end=np.array([-0.8, -2.0, 2.0]),
+            channel=FreeSpace(2.0, 1e4), mode=nc, start=np.array([-3.0, 8.0, 2.0]), end=np.array([-0.8, -2.0, 2.0]),
             num_slots=12, max_step=1.0, max_climb=0.04, max_descent=0.06, z_min=1.5, z_max=2.5,
             average_power_w=1.0, peak_power_w=4.0)
         t = np.linspace(0, 1, 14)[1:-1, None]

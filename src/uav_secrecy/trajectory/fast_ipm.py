@@ -12,16 +12,22 @@ import math
 import numpy as np
 from numba import njit
 
-from ..gains_jit import smoothed_receiver_sq, sq_distance
+from ..channels.compiled import path_loss_terms
 from .fast_kernels import (BW, SFLOOR, _eplane, _point, cons_accum, cons_dir, constraint_mask, constraints,
-                           primal_max_step)
+                           primal_max_step, receiver_s)
 
 # --------------------------------------------------------------------------- #
 # Objective derivatives and the banded Newton matrix
 # --------------------------------------------------------------------------- #
 @njit(cache=True, error_model="numpy", inline="always")
-def _obj_slot(n, X, Xc, apw, lc, Ec, G, Wr, beta, emode, want_hess, g, h):
-    """Gradient ``g (4,)`` (and Hessian ``h (4, 4)``) of slot ``n``'s term of ``f0``; returns its value."""
+def _obj_slot(n, X, Xc, apw, lc, Ec, G, Wr, law, emode, want_hess, g, h):
+    """Gradient ``g (4,)`` (and Hessian ``h (4, 4)``) of slot ``n``'s term of ``f0``; returns its value.
+
+    The receivers' part ``sum_k c_k l_k(s_k(q), z)`` from the law's path-loss terms (``grad l = (A dx, A dy,
+    l_z)``, ``Hess l = [[A I + B v v^T, C v], [C v^T, l_zz]]`` in ``s = h^2``) composed with the surrogate's
+    receiver distance ``s_k(q)`` (:func:`.fast_kernels.receiver_s`: ``grad s = 2 t v``, ``Hess s = 2 (t I +
+    (1 - t) g g^T)``): ``grad_q l = A t v``, ``Hess_qq l = A (t I + (1 - t) g g^T) + B t^2 v v^T``,
+    ``Hess_qz l = C t v``."""
     K = Wr.shape[0]
     J = Ec.shape[1]
     for a in range(4):
@@ -33,42 +39,32 @@ def _obj_slot(n, X, Xc, apw, lc, Ec, G, Wr, beta, emode, want_hess, g, h):
     y = X[n, 1]
     z = X[n, 2]
     val = 0.0
-    quad = beta == 1.0
     for k in range(K):
         v0 = x - Wr[k, 0]
         v1 = y - Wr[k, 1]
-        v2 = z
-        off = Wr[k, 2]
-        if off == 0.0:  # exact node: D = |v|^2, grad D = 2 v, horizontal Hessian 2 I (t = 1, g = 0)
-            D = sq_distance(v0, v1, v2)
-            t = 1.0
-            gx = 0.0
-            gy = 0.0
-        else:  # smoothed worst case over the receiver's disk: grad D = 2 (t v0, t v1, z), see gains
-            D, t, gx, gy = smoothed_receiver_sq(v0, v1, v2, off)
+        s, t, gx, gy = receiver_s(v0, v1, Wr, k)
+        pl, pa, pb, pz, pc, pzz = path_loss_terms(law, s, z)
         u0 = t * v0
         u1 = t * v1
         c = lc[n, k]
-        Db1 = 1.0 if quad else D ** (beta - 1.0)
-        val += c * Db1 * D
-        s1 = 2.0 * c * beta * Db1
+        val += c * pl
+        s1 = c * pa
         g[0] += s1 * u0
         g[1] += s1 * u1
-        g[2] += s1 * v2
+        g[2] += c * pz
         if want_hess:
-            # horizontal Hessian of D / 2: t I + (1 - t) g g^T (the identity for an exact node)
             h[0, 0] += s1 * (t + (1.0 - t) * gx * gx)
             h[1, 1] += s1 * (t + (1.0 - t) * gy * gy)
             h[0, 1] += s1 * (1.0 - t) * gx * gy
-            h[2, 2] += s1
-            if not quad:
-                s2 = 4.0 * c * beta * (beta - 1.0) * Db1 / D
+            h[2, 2] += c * pzz
+            if pb != 0.0:
+                s2 = c * pb
                 h[0, 0] += s2 * u0 * u0
                 h[1, 1] += s2 * u1 * u1
-                h[2, 2] += s2 * v2 * v2
                 h[0, 1] += s2 * u0 * u1
-                h[0, 2] += s2 * u0 * v2
-                h[1, 2] += s2 * u1 * v2
+            if pc != 0.0:
+                h[0, 2] += c * pc * u0
+                h[1, 2] += c * pc * u1
     a = apw[n]
     if emode == 1:
         e = X[n, 3]
@@ -113,20 +109,20 @@ def _obj_slot(n, X, Xc, apw, lc, Ec, G, Wr, beta, emode, want_hess, g, h):
 
 
 @njit(cache=True, error_model="numpy")
-def obj_grad(X, Xc, act, apw, lc, Ec, G, Wr, beta, emode, g0):
+def obj_grad(X, Xc, act, apw, lc, Ec, G, Wr, law, emode, g0):
     """``g0 = grad f0`` (flat, 4N)."""
     g = np.empty(4)
     h = np.empty((4, 4))
     g0[:] = 0.0
     for n in range(X.shape[0]):
         if act[n]:
-            _obj_slot(n, X, Xc, apw, lc, Ec, G, Wr, beta, emode, False, g, h)
+            _obj_slot(n, X, Xc, apw, lc, Ec, G, Wr, law, emode, False, g, h)
             for c in range(4):
                 g0[4 * n + c] = g[c]
 
 
 @njit(cache=True, error_model="numpy")
-def newton_matrix(X, Xc, act, apw, lc, Ec, G, Wr, beta, emode, Dd, on, frozen, f, lam, ab, reg):
+def newton_matrix(X, Xc, act, apw, lc, Ec, G, Wr, law, emode, Dd, on, frozen, f, lam, ab, reg):
     """``hess f0 + sum lambda_i hess f_i + sum lambda_i/(-f_i) grad f_i grad f_i^T`` in lower band storage."""
     N = X.shape[0]
     J = Ec.shape[1]
@@ -136,7 +132,7 @@ def newton_matrix(X, Xc, act, apw, lc, Ec, G, Wr, beta, emode, Dd, on, frozen, f
     ab[:, :] = 0.0
     for n in range(N):
         if act[n]:
-            _obj_slot(n, X, Xc, apw, lc, Ec, G, Wr, beta, emode, True, g, h)
+            _obj_slot(n, X, Xc, apw, lc, Ec, G, Wr, law, emode, True, g, h)
             for a in range(4):
                 for b in range(a + 1):
                     ab[a - b, 4 * n + b] += h[a, b]
@@ -304,9 +300,9 @@ def _direction(Ld, Lo, g0, Dd, G, on, frozen, f, lam, tau, rhs, dX, gdir, dlam, 
 
 
 @njit(cache=True, error_model="numpy")
-def _merit(X, Xc, act, apw, lc, Ec, G, Wr, beta, emode, Dd, on, frozen, f, lam, target, g0, rd):
+def _merit(X, Xc, act, apw, lc, Ec, G, Wr, law, emode, Dd, on, frozen, f, lam, target, g0, rd):
     """``||grad f0 + sum lam grad f||^2 + ||-lam f - target||^2`` (and ``g0``, ``rd`` at X)."""
-    obj_grad(X, Xc, act, apw, lc, Ec, G, Wr, beta, emode, g0)
+    obj_grad(X, Xc, act, apw, lc, Ec, G, Wr, law, emode, g0)
     for i in range(rd.shape[0]):
         rd[i] = g0[i]
     cons_accum(Dd, G, on, lam, rd)
@@ -323,7 +319,7 @@ def _merit(X, Xc, act, apw, lc, Ec, G, Wr, beta, emode, Dd, on, frozen, f, lam, 
 
 
 @njit(cache=True, error_model="numpy")
-def ipm(X0, Xc, act, apw, lc, Ec, G, Wr, beta, emode, start, end, V, Vu, Vd, zmin, zmax, opt_xy, opt_z,
+def ipm(X0, Xc, act, apw, lc, Ec, G, Wr, law, emode, start, end, V, Vu, Vd, zmin, zmax, opt_xy, opt_z,
         frozen, tol_gap, tol_dual, maxit, trace, lam0, wscale):
     """Feasible-start primal-dual interior-point method with Mehrotra's predictor-corrector on the surrogate.
 
@@ -369,7 +365,7 @@ def ipm(X0, Xc, act, apw, lc, Ec, G, Wr, beta, emode, start, end, V, Vu, Vd, zmi
     Ddn = np.zeros((N + 1, 3))
     if not constraints(X, Xc, act, emode, Ec, G, start, end, V, Vu, Vd, zmin, zmax, on, f, Dd):
         return X, 4, 0, np.inf, lam
-    obj_grad(X, Xc, act, apw, lc, Ec, G, Wr, beta, emode, g0)
+    obj_grad(X, Xc, act, apw, lc, Ec, G, Wr, law, emode, g0)
     if m == 0:
         return X, 0, 0, 0.0, lam
     # initial multipliers lambda_i = s0 / (-f_i), s0 fitting grad f0 + s0 * (barrier gradient) ~ 0
@@ -418,7 +414,7 @@ def ipm(X0, Xc, act, apw, lc, Ec, G, Wr, beta, emode, start, end, V, Vu, Vd, zmi
             status = 0
             break
         it += 1
-        newton_matrix(X, Xc, act, apw, lc, Ec, G, Wr, beta, emode, Dd, on, frozen, f, lam, ab, reg)
+        newton_matrix(X, Xc, act, apw, lc, Ec, G, Wr, law, emode, Dd, on, frozen, f, lam, ab, reg)
         if not block_cholesky(ab, Ld, Lo):
             reg = max(reg * 100.0, 1e-10)
             if reg > 1e-2:
@@ -461,7 +457,7 @@ def ipm(X0, Xc, act, apw, lc, Ec, G, Wr, beta, emode, start, end, V, Vu, Vd, zmi
             if constraints(Xn, Xc, act, emode, Ec, G, start, end, V, Vu, Vd, zmin, zmax, on, fn, Ddn):
                 for k in range(M):
                     lamn[k] = lam[k] + s * dlam[k]
-                r1 = _merit(Xn, Xc, act, apw, lc, Ec, G, Wr, beta, emode, Ddn, on, frozen, fn, lamn,
+                r1 = _merit(Xn, Xc, act, apw, lc, Ec, G, Wr, law, emode, Ddn, on, frozen, fn, lamn,
                             target, g0n, rdn)
                 if r1 <= (1.0 - 0.01 * s) ** 2 * r0:
                     accepted = True

@@ -9,15 +9,24 @@ indices less than ``BW + 1 = 6`` apart and the Newton matrix is block tridiagona
 band matrix of half-bandwidth ``BW = 5``), assembled in LAPACK lower band form ``ab[k, i] = H[i + k, i]`` and
 factored by :func:`block_cholesky`.
 
-Surrogate of an active slot ``n`` (``p_n > 0`` and a positive current secrecy rate; other slots are 0):
+The gain law is data: ``law`` is the channel model's record (:meth:`uav_secrecy.channels.ChannelModel.law`)
+and every gain, path loss and derivative comes from :mod:`uav_secrecy.channels.compiled`. With the path
+loss ``l_k = rho / g_k`` of node ``k`` (the paper's zeta_k, eta_j; convex in the position, which the Python
+wrapper checks), the surrogate of an active slot ``n`` (``p_n > 0`` and a positive current secrecy rate;
+other slots are 0) is
 
-    r_n(x) = A0_n - sum_k c_nk D_k(x)^beta - phi_n(x),        beta = alpha / 2,
-    D_k(x) = (x - x_k)^2 + (y - y_k)^2 + z^2,
-    E_nj(x) = Ec_nj + G_nj . (x - x^m)                  (tangent plane, eq. (34)),
+    r_n(x) = A0_n - sum_k c_nk l_k(x) - phi_n(x),                  (eq. (33), eliminated zeta_k = l_k)
+    E_nj(x) = Ec_nj + G_nj . (x - x^m)                  (tangent plane of l_j, eq. (34)),
     phi_n = log(1 + a_n / min_j E_nj)   (Type I; epigraph ``e <= E_nj``, emode 1; J = 1 uses emode 2)
     phi_n = log(1 + sum_j a_n / E_nj)   (Type II, emode 2),  a_n = rho p_n.
 
-The interior-point method minimises ``f0 = sum_n (sum_k c_nk D_k^beta + phi_n)`` (= const - sum_n r_n).
+Node rows are ``(x, y, offset, eps2)``: the worst-case distance offset over the node's uncertainty disk
+(``+r`` receivers, ``-r`` eavesdroppers, 0 when known; :func:`uav_secrecy.gains.sq_distance_offset`) and, for
+receivers, the squared smoothing length added to an exactly known node's squared horizontal distance in the
+surrogate when the law is not smooth over a node (0 otherwise; an upper bound of the path loss, which
+increases in it).
+
+The interior-point method minimises ``f0 = sum_n (sum_k c_nk l_k + phi_n)`` (= const - sum_n r_n).
 """
 
 from __future__ import annotations
@@ -27,38 +36,48 @@ import math
 import numpy as np
 from numba import njit
 
-from ..gains_jit import (gain_from_sq, offset_factor, path_loss, path_loss_grad_scale, smoothed_receiver_sq,
-                     sq_distance, sq_distance_offset)
+from ..channels.compiled import gain, path_loss_terms
+from ..gains_jit import offset_factor, smoothed_receiver_s, sq_distance_offset
 
 BW = 5  # half-bandwidth of the Newton matrix with the (x, y, z, e) per-slot interleaving
 SFLOOR = 10.0  # initial multipliers: s0 >= SFLOOR ||grad f0|| / ||barrier gradient|| (tuned: 8-15 iterations)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def receiver_sq(dx, dy, z, offset):
-    """The receiver distance the surrogate uses: exact without an offset, else the smoothed worst case of
-    :func:`uav_secrecy.gains.smoothed_receiver_sq` (>= the exact one, so the surrogate stays a lower bound)."""
-    if offset == 0.0:
-        return sq_distance(dx, dy, z)
-    return smoothed_receiver_sq(dx, dy, z, offset)[0]
+def receiver_s(dx, dy, Wr, k):
+    """``(s, t, gx, gy)``: the squared horizontal receiver distance the surrogate uses (exact, or plus the
+    row's ``eps2`` for a law with a kink over the node, or the smoothed worst case of
+    :func:`uav_secrecy.gains.smoothed_receiver_s` with an offset; each at least the exact one, so the
+    surrogate stays a lower bound), with ``grad s = 2 t (dx, dy)`` and ``Hess s = 2 (t I + (1 - t) g g^T)``."""
+    off = Wr[k, 2]
+    if off == 0.0:
+        return dx * dx + dy * dy + Wr[k, 3], 1.0, 0.0, 0.0
+    return smoothed_receiver_s(dx, dy, off)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def receiver_path_loss(law, x, y, z, Wr, k):
+    """The surrogate's path loss ``l_k`` at ``(x, y, z)`` (:func:`receiver_s`)."""
+    s = receiver_s(x - Wr[k, 0], y - Wr[k, 1], Wr, k)[0]
+    return path_loss_terms(law, s, z)[0]
 
 
 # --------------------------------------------------------------------------- #
 # Linearisation (eqs. (33)-(34)) and surrogate value
 # --------------------------------------------------------------------------- #
 @njit(cache=True, error_model="numpy")
-def linearise(Xc, p, rho, alpha, Wr, We, noncolluding, act, apw, lc, A0, Ec, G):
+def linearise(Xc, p, law, Wr, We, noncolluding, act, apw, lc, A0, Ec, G):
     """Fill the surrogate data at the current point ``Xc (N, 3)``; returns the number of active slots.
 
     act (N,) bool, apw (N,) = rho p, lc (N, K) legit coefficients (nats), A0 (N,) constants (nats),
-    Ec (N, J) = D_j(Xc)^beta, G (N, J, 3) gradient of D_j^beta at Xc. Node rows are ``(x, y, offset)``: the
-    worst-case distance offset over the node's uncertainty disk (``+r`` receivers, ``-r`` eavesdroppers, 0
-    for exactly known nodes; :func:`uav_secrecy.gains.sq_distance_offset`).
+    Ec (N, J) = l_j(Xc), G (N, J, 3) gradient of l_j at Xc (module docstring; the exact worst case over the
+    uncertainty disks, whose path loss is convex too: a subgradient on a disk, and over a node where a law
+    has a kink).
     """
     N = Xc.shape[0]
     K = Wr.shape[0]
     J = We.shape[0]
-    beta = 0.5 * alpha
+    rho = law[1]
     nact = 0
     for n in range(N):
         x = Xc[n, 0]
@@ -69,19 +88,20 @@ def linearise(Xc, p, rho, alpha, Wr, We, noncolluding, act, apw, lc, A0, Ec, G):
         # current rate R-bar (the power step's a_n, b_n)
         s = 0.0
         for k in range(K):
-            s += gain_from_sq(a, sq_distance_offset(x - Wr[k, 0], y - Wr[k, 1], z, Wr[k, 2]), beta)
+            s += p[n] * gain(law, sq_distance_offset(x - Wr[k, 0], y - Wr[k, 1], 0.0, Wr[k, 2]), z)
         b = 0.0
         for j in range(J):
             dx = x - We[j, 0]
             dy = y - We[j, 1]
-            D = sq_distance_offset(dx, dy, z, We[j, 2])
-            Ec[n, j] = path_loss(D, beta)
-            sc = path_loss_grad_scale(D, beta)
-            fe = offset_factor(dx, dy, We[j, 2])  # tangent plane of the convex d_eff^alpha (a subgradient on a disk)
-            G[n, j, 0] = sc * fe * dx
-            G[n, j, 1] = sc * fe * dy
-            G[n, j, 2] = sc * z
-            g = a / Ec[n, j]
+            sh = sq_distance_offset(dx, dy, 0.0, We[j, 2])
+            pl, ga, _, gz, _, _ = path_loss_terms(law, sh, z)
+            Ec[n, j] = pl
+            # tangent plane of the convex l_j (of the effective distance: a subgradient on a disk)
+            fe = offset_factor(dx, dy, We[j, 2]) * ga if sh > 0.0 else 0.0
+            G[n, j, 0] = fe * dx
+            G[n, j, 1] = fe * dy
+            G[n, j, 2] = gz
+            g = a / pl
             if noncolluding:
                 if g > b:
                     b = g
@@ -93,7 +113,7 @@ def linearise(Xc, p, rho, alpha, Wr, We, noncolluding, act, apw, lc, A0, Ec, G):
             nact += 1
             A0[n] = math.log1p(s)
             for k in range(K):
-                zeta = path_loss(sq_distance_offset(x - Wr[k, 0], y - Wr[k, 1], z, Wr[k, 2]), beta)
+                zeta = rho / gain(law, sq_distance_offset(x - Wr[k, 0], y - Wr[k, 1], 0.0, Wr[k, 2]), z)
                 c = a / (zeta * zeta) / (1.0 + s)
                 lc[n, k] = c
                 A0[n] += c * zeta
@@ -106,7 +126,7 @@ def linearise(Xc, p, rho, alpha, Wr, We, noncolluding, act, apw, lc, A0, Ec, G):
 
 
 @njit(cache=True, error_model="numpy")
-def surrogate_sum(X, Xc, act, apw, lc, A0, Ec, G, Wr, beta, noncolluding):
+def surrogate_sum(X, Xc, act, apw, lc, A0, Ec, G, Wr, law, noncolluding):
     """``sum_n r_n`` (nats) at ``X (N, >=3)``; ``-inf`` if a tangent plane of an active slot is <= 0."""
     N = X.shape[0]
     K = Wr.shape[0]
@@ -120,7 +140,7 @@ def surrogate_sum(X, Xc, act, apw, lc, A0, Ec, G, Wr, beta, noncolluding):
         z = X[n, 2]
         r = A0[n]
         for k in range(K):
-            r -= lc[n, k] * path_loss(receiver_sq(x - Wr[k, 0], y - Wr[k, 1], z, Wr[k, 2]), beta)
+            r -= lc[n, k] * receiver_path_loss(law, x, y, z, Wr, k)
         if J > 0:
             a = apw[n]
             emin = np.inf

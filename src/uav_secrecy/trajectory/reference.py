@@ -4,10 +4,12 @@ At the current point ``(q^m, z^m)`` and for a fixed power plan ``p`` the surroga
 
 * legitimate part, eq. (33): the first-order expansion of ``log2(1 + sum_k c_n / zeta_k)`` in
   ``zeta_k`` (a convex function of ``zeta``, so the expansion is a global under-estimator), with
-  ``zeta_k >= (||q - w_k||^2 + z^2)^(alpha/2)`` (convex; the bound decreases in ``zeta_k`` so the
+  ``zeta_k >= l_k(q, z)``, the channel model's path loss ``rho / g_k`` (``d^alpha`` for the paper's
+  free-space law; convex, written by the model as a CVXPY expression of the distance,
+  :meth:`uav_secrecy.channels.ChannelModel.dcp_path_loss`; the bound decreases in ``zeta_k`` so the
   constraint is tight at the optimum); ``c_n = rho p_n``;
-* eavesdropping part, eq. (34): ``eta_j <= E_lb_j``, the tangent plane of the convex
-  ``(||q - w_j||^2 + z^2)^(alpha/2)`` at the current point, so
+* eavesdropping part, eq. (34): ``eta_j <= E_lb_j``, the tangent plane of the convex path loss ``l_j`` at
+  the current point (from the model's gradient), so
   ``-log2(1 + c_n / eta_j) >= ... `` is written as ``-logistic(log c_n - log E_lb_j) / ln 2``
   (Type-I, epigraph ``r[n]`` over all ``j``) or ``-log_sum_exp([0, log c_n - log E_lb_j]) / ln 2``
   (Type-II).
@@ -41,10 +43,22 @@ from dataclasses import dataclass
 import cvxpy as cp
 import numpy as np
 
+from ..validation import ScenarioError
 from . import SCAStep, TrajectoryProblem
+from .fast import check_channel
 from .feasibility import restore_feasibility
 
-__all__ = ["Linearisation", "linearise", "sca_step", "surrogate_slot_values", "surrogate_value"]
+__all__ = ["Linearisation", "check_problem", "linearise", "sca_step", "surrogate_slot_values", "surrogate_value"]
+
+
+def check_problem(problem: TrajectoryProblem) -> None:
+    """The back end's capability check: the path loss must be convex over the mission and a CVXPY expression of
+    the distance (:meth:`uav_secrecy.channels.ChannelModel.dcp_path_loss`); one-line :class:`ScenarioError`
+    otherwise."""
+    check_channel(problem, "reference")
+    if problem.channel.dcp_path_loss(cp.Constant(1.0)) is None:
+        raise ScenarioError("method", f"the reference back end writes the path loss as a CVXPY function of the "
+                                      f"distance, which the {problem.channel.name} channel is not; use method 'fast'")
 
 _LN2 = math.log(2.0)
 _CLARABEL_RETRIES = [{"max_step_fraction": 0.9}, {"max_step_fraction": 0.7, "equilibrate_enable": False}]
@@ -73,26 +87,27 @@ def linearise(problem: TrajectoryProblem, point: np.ndarray, power_w: np.ndarray
     a, b = problem.gains(point)
     rbar = (np.log1p(a * p) - np.log1p(b * p)) / _LN2
     idx = np.nonzero((p > 0) & (rbar > 0))[0]
-    model = problem.gain_model
+    model = problem.channel
     pt = point[idx]
-    c = problem.rho * p[idx]
-    # legitimate: zeta_k^m = D_k^(alpha/2)
-    zeta_m = model.path_loss(model.squared_distance(pt, problem.receivers, problem.receiver_offsets))  # (A, K)
+    c = model.rho * p[idx]
+    # legitimate: zeta_k^m = l_k = rho / g_k at the (worst-case) receiver positions
+    zeta_m = model.rho / model.gain(pt, problem.receivers, problem.receiver_offsets)  # (A, K)
     s_m = (c[:, None] / zeta_m).sum(axis=1)
     coef = c[:, None] / zeta_m ** 2 / (_LN2 * (1.0 + s_m[:, None]))
     legit_const = np.log1p(s_m) / _LN2 + (coef * zeta_m).sum(axis=1)
-    # eavesdroppers: tangent plane of D_j^(alpha/2) (the convex worst-case distance with uncertainty offsets)
-    eve3 = np.column_stack([problem.eavesdroppers, np.zeros(len(problem.eavesdroppers))])
-    diff = pt[:, None, :] - eve3[None, :, :]                                # (A, J, 3)
-    if problem.eavesdropper_offsets is not None:  # d/dq of max(h - r, 0)^2 = 2 (h_eff / h) (q - w)
+    # eavesdroppers: tangent plane of the convex path loss l_j (of the worst-case distance with uncertainty
+    # offsets: grad_q s_eff = 2 (h_eff / h) (q - w); a subgradient where the UAV is over the disk or the node)
+    diff = pt[:, None, :2] - problem.eavesdroppers[None, :, :]              # (A, J, 2)
+    s_eff = model.horizontal_sq(pt, problem.eavesdroppers, problem.eavesdropper_offsets)
+    pl, slope, _, slope_z, _, _ = (np.broadcast_to(v, s_eff.shape) for v in
+                                   model.path_loss_terms(s_eff, pt[:, None, 2]))
+    factor = np.where(s_eff > 0, slope, 0.0)
+    if problem.eavesdropper_offsets is not None:
         h = np.hypot(diff[..., 0], diff[..., 1])
         he = np.maximum(h + problem.eavesdropper_offsets, 0.0)
-        factor = np.divide(he, h, out=np.zeros_like(h), where=h > 0)
-        diff = diff.copy()
-        diff[..., :2] *= factor[..., None]
-    dj = model.squared_distance(pt, problem.eavesdroppers, problem.eavesdropper_offsets)  # (A, J)
-    grad = model.path_loss_grad_scale(dj)[..., None] * diff                 # (A, J, 3)
-    const = model.path_loss(dj) - (grad * pt[:, None, :]).sum(axis=-1)
+        factor = factor * np.divide(he, h, out=np.zeros_like(h), where=h > 0)
+    grad = np.concatenate([factor[..., None] * diff, slope_z[..., None]], axis=-1)   # (A, J, 3)
+    const = pl - (grad * pt[:, None, :]).sum(axis=-1)
     return Linearisation(idx, np.log(c), legit_const, coef, grad, const)
 
 
@@ -108,8 +123,8 @@ def surrogate_slot_values(problem: TrajectoryProblem, point: np.ndarray, power_w
     out = np.zeros(problem.num_slots)
     if lin.idx.size == 0:
         return out
-    model = problem.gain_model
-    zeta = model.path_loss(model.squared_distance(x, problem.receivers, problem.receiver_offsets))
+    model = problem.channel
+    zeta = model.rho / model.gain(x, problem.receivers, problem.receiver_offsets)
     legit = lin.legit_const - (lin.legit_coef * zeta).sum(axis=1)
     if problem.eavesdroppers.shape[0] == 0:
         out[lin.idx] = legit
@@ -135,7 +150,7 @@ def surrogate_value(problem: TrajectoryProblem, point: np.ndarray, power_w: np.n
 
 def _build(problem: TrajectoryProblem, lin: Linearisation):
     n = problem.num_slots
-    alpha = problem.alpha
+    model = problem.channel
     X = cp.Variable((n, 3), name="trajectory")
     full = cp.vstack([problem.start[None, :], X, problem.end[None, :]])
     steps = full[1:, :] - full[:-1, :]
@@ -157,17 +172,15 @@ def _build(problem: TrajectoryProblem, lin: Linearisation):
     offsets = problem.receiver_offsets
     for k, w in enumerate(problem.receivers):
         W = np.tile(np.array([w[0], w[1], 0.0]), (A, 1))
-        zeta = cp.Variable(A, name=f"zeta_{k}")  # eq. (P23_1): zeta_k >= (||q - w_k||^2 + z^2)^(alpha/2)
+        zeta = cp.Variable(A, name=f"zeta_{k}")  # eq. (P23_1): zeta_k >= l_k(q, z), the path loss
         if offsets is not None and offsets[k] > 0:
-            # worst case over the receiver's disk: zeta_k >= ((||q - w_k|| + r_k)^2 + z^2)^(alpha/2), convex
+            # worst case over the receiver's disk: the distance ((||q - w_k|| + r_k)^2 + z^2)^(1/2), convex
             t = cp.Variable(A, name=f"far_{k}")
             cons.append(t >= cp.norm(Xa[:, :2] - W[:, :2], 2, axis=1) + offsets[k])
             dist = cp.norm(cp.hstack([cp.reshape(t, (A, 1), order="C"), Xa[:, 2:3]]), 2, axis=1)
-            cons.append(zeta >= (cp.square(dist) if alpha == 2.0 else cp.power(dist, alpha, approx=False)))
-        elif alpha == 2.0:
-            cons.append(zeta >= cp.sum(cp.square(Xa - W), axis=1))
-        else:  # exact power cone (approx=False): a rational approximation would break the bound
-            cons.append(zeta >= cp.power(cp.norm(Xa - W, 2, axis=1), alpha, approx=False))
+        else:
+            dist = cp.norm(Xa - W, 2, axis=1)
+        cons.append(zeta >= model.dcp_path_loss(dist))
         legit = legit - cp.multiply(lin.legit_coef[:, k], zeta)
     J = problem.eavesdroppers.shape[0]
     if J == 0:
@@ -208,6 +221,7 @@ def sca_step(problem: TrajectoryProblem, trajectory: np.ndarray, power_w: np.nda
         non-finite result: ``success=False`` and the input trajectory.
     """
     t0 = time.perf_counter()
+    check_problem(problem)
     point = np.asarray(trajectory, dtype=float)
     lin = linearise(problem, point, power_w)
     if lin.idx.size == 0:

@@ -1,0 +1,177 @@
+"""The mobile problem (P2-i) in scaled units: :class:`TrajectoryProblem`, the type every mobile solver takes.
+
+Lengths are divided by :data:`LENGTH_UNIT_M` (100 m) so that the solvers stay well conditioned; the channel
+model is rescaled with them (:meth:`uav_secrecy.channels.ChannelModel.rescaled`), which leaves every SNR
+unchanged.
+
+Example
+-------
+>>> from uav_secrecy import load_scenario
+>>> prob = TrajectoryProblem.from_scenario(load_scenario("paper"))
+>>> prob.num_slots, prob.channel.name, round(float(prob.channel.rho), 3)
+(100, 'free-space', 10000.0)
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from dataclasses import dataclass
+
+import numpy as np
+
+from .channel import eavesdropper_offsets, receiver_offsets, secrecy_rate_from_gains
+from .channels import ChannelModel
+from .scenario import Scenario, ScenarioError
+
+__all__ = ["LENGTH_UNIT_M", "TrajectoryProblem"]
+
+#: Internal length unit (m). Distances are divided by it so solvers stay well conditioned.
+LENGTH_UNIT_M = 100.0
+
+
+@dataclass(frozen=True, eq=False)
+class TrajectoryProblem:
+    """Data of (P2-i) in scaled units (lengths in ``LENGTH_UNIT_M``).
+
+    Attributes
+    ----------
+    receivers, eavesdroppers : ``(K, 2)``, ``(J, 2)`` scaled horizontal positions.
+    channel : the gain law in scaled units (:mod:`uav_secrecy.channels`; ``rho`` per scaled length unit).
+    mode : ``"non-colluding"`` or ``"colluding"``.
+    start, end : ``(3,)`` fixed q[0], z[0] and q[N+1], z[N+1] (scaled).
+    num_slots : N.
+    max_step, max_climb, max_descent : V, V_up, V_down per slot (scaled), eqs. (13)-(14).
+    z_min, z_max : altitude window (scaled).
+    fixed_altitude : scaled altitude for the 2D scheme (z[n] fixed), or None.
+    average_power_w, peak_power_w : P_ave and P_peak (W), eq. (15).
+    receiver_offsets, eavesdropper_offsets : ``(K,)``, ``(J,)`` scaled worst-case distance offsets over the
+        nodes' uncertainty disks (``+r_k``, ``-r_j``; :func:`uav_secrecy.gains.sq_distance_offset`), or None
+        when every position is known (the paper's model). The objective is then the worst case per slot.
+    """
+
+    receivers: np.ndarray
+    eavesdroppers: np.ndarray
+    channel: ChannelModel
+    mode: str
+    start: np.ndarray
+    end: np.ndarray
+    num_slots: int
+    max_step: float
+    max_climb: float
+    max_descent: float
+    z_min: float
+    z_max: float
+    average_power_w: float
+    peak_power_w: float
+    fixed_altitude: float | None = None
+    receiver_offsets: np.ndarray | None = None
+    eavesdropper_offsets: np.ndarray | None = None
+
+    @property
+    def robust(self) -> bool:
+        """Whether the objective is the worst case over uncertainty disks."""
+        return self.receiver_offsets is not None or self.eavesdropper_offsets is not None
+
+    def nominal(self) -> "TrajectoryProblem":
+        """The same problem at the estimated node positions (no uncertainty)."""
+        return dataclasses.replace(self, receiver_offsets=None, eavesdropper_offsets=None)
+
+    def node_rows(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(K, 3)`` and ``(J, 3)`` rows ``(x, y, offset)`` for the compiled kernels (offset 0 when exact)."""
+        out = []
+        for nodes, off in ((self.receivers, self.receiver_offsets), (self.eavesdroppers, self.eavesdropper_offsets)):
+            nodes = np.asarray(nodes, dtype=float).reshape(-1, 2)
+            col = np.zeros(nodes.shape[0]) if off is None else np.asarray(off, dtype=float)
+            out.append(np.ascontiguousarray(np.column_stack([nodes, col])))
+        return out[0], out[1]
+
+    @classmethod
+    def from_scenario(cls, scenario: Scenario, mode: str | None = None,
+                      fixed_altitude_m: float | None = None) -> "TrajectoryProblem":
+        if scenario.mission is None:
+            raise ScenarioError("mission", "the scenario has no [mission] table; add one to plan a mobile flight")
+        m = scenario.mission
+        L = LENGTH_UNIT_M
+        return cls(
+            receivers=scenario.nodes.receivers / L,
+            eavesdroppers=scenario.nodes.eavesdroppers / L,
+            channel=scenario.channel.gain_model().rescaled(L),
+            mode=scenario.nodes.eavesdropper_mode if mode is None else mode,
+            start=np.asarray(m.start_m, dtype=float) / L,
+            end=np.asarray(m.end_m, dtype=float) / L,
+            num_slots=m.num_slots,
+            max_step=m.max_step_m / L,
+            max_climb=m.max_climb_step_m / L,
+            max_descent=m.max_descent_step_m / L,
+            z_min=scenario.uav.altitude_min_m / L,
+            z_max=scenario.uav.altitude_max_m / L,
+            average_power_w=m.average_power_w,
+            peak_power_w=m.peak_power_w,
+            fixed_altitude=None if fixed_altitude_m is None else fixed_altitude_m / L,
+            receiver_offsets=None if (o := receiver_offsets(scenario)) is None else o / L,
+            eavesdropper_offsets=None if (o := eavesdropper_offsets(scenario)) is None else o / L,
+        )
+
+    # -- the model ------------------------------------------------------------ #
+    def gains(self, trajectory: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(a, b)`` per slot: legitimate gain sum_k g_bk and eavesdropping gain (max or sum), 1/W; the worst
+        case over the uncertainty disks when the problem has offsets."""
+        a = self.channel.gain(trajectory, self.receivers, self.receiver_offsets).sum(axis=-1)
+        if self.eavesdroppers.shape[0] == 0:
+            return a, np.zeros_like(a)
+        g = self.channel.gain(trajectory, self.eavesdroppers, self.eavesdropper_offsets)
+        b = g.max(axis=-1) if self.mode == "non-colluding" else g.sum(axis=-1)
+        return a, b
+
+    def slot_rates(self, trajectory: np.ndarray, power_w: np.ndarray) -> np.ndarray:
+        """Per-slot secrecy rate with ``[.]^+`` (bps/Hz)."""
+        a, b = self.gains(trajectory)
+        return secrecy_rate_from_gains(a, b, power_w, clip=True)
+
+    def objective(self, trajectory: np.ndarray, power_w: np.ndarray) -> float:
+        """Average secrecy rate (P2-i objective), bps/Hz."""
+        return float(np.mean(self.slot_rates(trajectory, power_w)))
+
+    @functools.cached_property
+    def path_loss_negative_curvature(self) -> float:
+        """:meth:`~uav_secrecy.channels.ChannelModel.path_loss_negative_curvature` over this mission's region
+        (every altitude of the window, every horizontal position the UAV can reach): 0 when the path loss is
+        convex there, as the SCA back ends need."""
+        nodes = np.vstack([self.receivers, self.eavesdroppers])
+        reach = 0.5 * (self.num_slots + 1) * self.max_step
+        centre = 0.5 * (np.asarray(self.start[:2]) + np.asarray(self.end[:2]))
+        h_max = float(np.max(np.hypot(*(nodes - centre).T))) + reach + self.max_step
+        return float(self.channel.path_loss_negative_curvature(self.z_min, self.z_max, h_max))
+
+    # -- constraints -------------------------------------------------------- #
+    def with_endpoints(self, trajectory: np.ndarray) -> np.ndarray:
+        """``(N+2, 3)``: q[0], slots 1..N, q[N+1]."""
+        return np.vstack([self.start, trajectory, self.end])
+
+    def violations(self, trajectory: np.ndarray, power_w: np.ndarray | None = None) -> dict[str, float]:
+        """Largest violation of each constraint (eqs. (13)-(15)), in metres / watts; <= 0 means satisfied."""
+        L = LENGTH_UNIT_M
+        full = self.with_endpoints(np.asarray(trajectory, dtype=float))
+        step = np.diff(full, axis=0)
+        out = {
+            "speed_m": float(np.max(np.linalg.norm(step[:, :2], axis=1) - self.max_step) * L),
+            "climb_m": float(np.max(step[:, 2] - self.max_climb) * L),
+            "descent_m": float(np.max(-step[:, 2] - self.max_descent) * L),
+            "altitude_min_m": float(np.max(self.z_min - full[1:-1, 2]) * L),
+            "altitude_max_m": float(np.max(full[1:-1, 2] - self.z_max) * L),
+        }
+        if self.fixed_altitude is not None:
+            out["fixed_altitude_m"] = float(np.max(np.abs(full[1:-1, 2] - self.fixed_altitude)) * L)
+        if power_w is not None:
+            p = np.asarray(power_w, dtype=float)
+            out["power_negative_w"] = float(np.max(-p))
+            out["power_peak_w"] = float(np.max(p - self.peak_power_w))
+            out["power_average_w"] = float(np.mean(p) - self.average_power_w)
+        return out
+
+    def is_feasible(self, trajectory: np.ndarray, power_w: np.ndarray | None = None, tol_m: float = 1e-6,
+                    tol_w: float = 1e-9) -> bool:
+        """All constraints hold to ``tol_m`` metres (trajectory) and ``tol_w`` watts (power)."""
+        v = self.violations(trajectory, power_w)
+        return all(val <= (tol_w if key.endswith("_w") else tol_m) for key, val in v.items())
