@@ -17,6 +17,7 @@ Usage::
 
     git worktree add /tmp/old <commit>
     .venv/bin/python benchmarks/bench_kernels.py [--old-src /tmp/old/src] [--rounds 7]
+    BENCH_ENVIRONMENT=urban .venv/bin/python benchmarks/bench_kernels.py   # the probabilistic-LoS channel
 """
 
 from __future__ import annotations
@@ -45,14 +46,32 @@ def _cases() -> list[tuple[str, object]]:
     from uav_secrecy.bounds.kernels import dp_pass
     from uav_secrecy.bounds.rewards import refined_bound_rect
 
-    @njit(cache=False)
-    def rewards(cx, cy, cz, h, hz, recv, eav, colluding, alpha, rho, nu, pmax, depth, out):
-        for i in range(cx.shape[0]):
-            out[i] = refined_bound_rect(cx[i], cy[i], cz[i], h, h, hz, recv, eav, colluding, alpha, rho, nu, pmax,
-                                        2e-3, depth)
+    import inspect
+
+    if "law" in inspect.signature(refined_bound_rect.py_func).parameters:   # the gain law as a record
+        @njit(cache=False)
+        def rewards(cx, cy, cz, h, hz, recv, eav, colluding, law, nu, pmax, depth, out):
+            for i in range(cx.shape[0]):
+                out[i] = refined_bound_rect(cx[i], cy[i], cz[i], h, h, hz, recv, eav, colluding, law, nu, pmax,
+                                            2e-3, depth)
+
+        def law_of(grid):
+            return (grid.law,)
+    else:   # a tree from before the channel models: (alpha, rho)
+        @njit(cache=False)
+        def rewards(cx, cy, cz, h, hz, recv, eav, colluding, alpha, rho, nu, pmax, depth, out):
+            for i in range(cx.shape[0]):
+                out[i] = refined_bound_rect(cx[i], cy[i], cz[i], h, h, hz, recv, eav, colluding, alpha, rho, nu,
+                                            pmax, 2e-3, depth)
+
+        def law_of(grid):
+            return (grid.problem.alpha, grid.problem.rho)
 
     cases = []
     sc = load_scenario("paper")
+    environment = os.environ.get("BENCH_ENVIRONMENT")
+    if environment:   # the probabilistic-LoS channel of this environment (trees with channel models)
+        sc = sc.with_overrides({"channel.model": "probabilistic-los", "channel.environment": environment})
     for mode in ("non-colluding", "colluding"):
         _, pr = _problem_for(sc, mode, 50.0, "proposed", 200.0)
         grid = Grid.build(pr, 0.05)
@@ -61,7 +80,7 @@ def _cases() -> list[tuple[str, object]]:
             n = 40_000
             cx, cy, cz = rng.uniform(-3, 1, n), rng.uniform(-1, 8, n), rng.uniform(1.5, 2.5, n)
             out = np.empty(n)
-            args = (cx, cy, cz, h, hz, grid.recv, grid.eav, grid.colluding, grid.law, grid.nu, grid.pmax,
+            args = (cx, cy, cz, h, hz, grid.recv, grid.eav, grid.colluding, *law_of(grid), grid.nu, grid.pmax,
                     depth, out)
             cases.append((f"refined_bound_rect {mode} {100 * h:g} x {100 * hz:g} m depth {depth}",
                           lambda args=args: (rewards(*args), args[-1])[1]))

@@ -130,6 +130,8 @@ def slack(args) -> None:
 
     sc = load_scenario(args.preset).with_overrides({"mission.duration_s": args.duration,
                                                     "nodes.eavesdropper_mode": args.mode})
+    if args.environment:
+        sc = sc.with_overrides({"channel.model": "probabilistic-los", "channel.environment": args.environment})
     pr = TrajectoryProblem.from_scenario(sc)
     plan = np.asarray(solve_mobile(sc, "proposed").trajectory_m) / LENGTH_UNIT_M
     nu = plan_rate(pr, plan)[2]
@@ -173,6 +175,7 @@ def main() -> None:
     s.add_argument("--mode", default="non-colluding")
     s.add_argument("--box", default="1.37,1.0", help="box side and height (m)")
     s.add_argument("--boxes", type=int, default=200)
+    s.add_argument("--environment", default=None, help="probabilistic-LoS environment (default: the preset's channel)")
     args = ap.parse_args()
     {"motion": motion, "multiplier": multiplier, "chains": chains, "slack": slack}[args.what](args)
 

@@ -16,7 +16,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ..channels.compiled import box_gain_range, box_log_curvature, gain, log_gain_grad
+from ..channels.compiled import box_bounds, gain, log_gain_grad
 from ..gains_jit import rect_sq_distance_range as _rect_dist2
 from ..power_kernels import slot_power
 
@@ -145,10 +145,9 @@ def _summed_gains(cx, cy, cz, hx, hy, zlo, zhi, nodes, law):
     for k in range(nodes.shape[0]):
         n2, f2 = _rect_dist2(cx, cy, hx, hy, nodes[k, 0], nodes[k, 1])
         n2, f2 = _effective(n2, f2, _node_offset(nodes, k))
-        lo, hi = box_gain_range(law, n2, f2, zlo, zhi)
+        lo, hi, cu, cd, cn, cg = box_bounds(law, n2, f2, zlo, zhi)
         g_hi += hi
         g_lo += lo
-        cu, cd, cn, cg = box_log_curvature(law, n2, f2, zlo, zhi)
         up = max(up, cu)
         down = max(down, cd)
         norm = max(norm, cn)
@@ -223,25 +222,19 @@ def _bound_parts(cx, cy, cz, hx, hy, hz, recv, eav, colluding, law, nu, pmax):
     else:
         b_lo = 0.0
         b_hi = 0.0
-        jstar = 0
-        best = -1.0
-        for j in range(J):
+        b_c = -1.0
+        gbx = gby = gbz = hv = 0.0
+        for j in range(J):   # the box's range of the largest gain; the strongest eavesdropper at the centre
             n2, f2 = _rect_dist2(cx, cy, hx, hy, eav[j, 0], eav[j, 1])
             n2, f2 = _effective(n2, f2, _node_offset(eav, j))
-            gl, gh = box_gain_range(law, n2, f2, zlo, zhi)
+            gl, gh, _, down, _, _ = box_bounds(law, n2, f2, zlo, zhi)
             if gh > b_hi:
                 b_hi = gh
             if gl > b_lo:
                 b_lo = gl
-            ex = cx - eav[j, 0]
-            ey = cy - eav[j, 1]
-            g = gain(law, ex * ex + ey * ey, cz)
-            if g > best:
-                best = g
-                jstar = j
-        b_c, gbx, gby, gbz = _centre_gain(cx, cy, cz, eav, jstar, law)
-        n2, f2 = _rect_dist2(cx, cy, hx, hy, eav[jstar, 0], eav[jstar, 1])
-        hv = box_log_curvature(law, n2, f2, zlo, zhi)[1]
+            g, dx, dy, dz = _centre_gain(cx, cy, cz, eav, j, law)
+            if g > b_c:
+                b_c, gbx, gby, gbz, hv = g, dx, dy, dz, down
     b1 = phi(a_hi, b_lo, nu, pmax)
     # gradients of log a and log b~ at the centre, and the largest curvatures over the box of log a
     # (_log_sum_curvature) and of -log b~ (the largest of the nodes' own for a sum too: the covariance term of

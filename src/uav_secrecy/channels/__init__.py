@@ -25,7 +25,8 @@ from .base import ChannelModel
 __all__ = ["MODELS", "MODEL_NAMES", "PRIMITIVES", "ChannelModel", "code_of", "model_class", "model_modules"]
 
 #: the functions every model module provides (``law`` record first; see :mod:`.base`)
-PRIMITIVES: tuple[str, ...] = ("gain", "path_loss_terms", "log_gain_grad", "box_gain_range", "box_log_curvature")
+PRIMITIVES: tuple[str, ...] = ("gain", "path_loss_terms", "log_gain_grad", "box_gain_range", "box_log_curvature",
+                                "box_bounds")
 
 _INFRASTRUCTURE = {"base", "compiled"}
 

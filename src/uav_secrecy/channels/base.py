@@ -18,6 +18,7 @@ curvature of ``log g`` over a box          ``box_log_curvature(law, s_near, s_fa
                                            (up, down, norm, grad2)``: bounds of the largest eigenvalue of
                                            ``Hess log g`` and of ``-Hess log g``, of its spectral norm and of
                                            ``|grad log g|^2`` (the certificate's second-order bounds)
+both over a box                            ``box_bounds(law, ...) -> (lo, hi, up, down, norm, grad2)``
 =========================================  ==============================================================
 
 The primitives are plain functions of the model's module (NumPy operations that work on scalars and arrays

@@ -31,6 +31,10 @@ def _inline(fn):
     return njit(cache=True, inline="always", error_model="numpy")(fn)
 
 
+def _called(fn):
+    return njit(cache=True, error_model="numpy")(fn)
+
+
 def _chain2(fns, code: int = 0):
     """``f(law, s, z)`` dispatching to ``fns[law[0]]`` (compiled functions)."""
     first = fns[0]
@@ -70,9 +74,14 @@ def _compiled_functions(module) -> dict:
     namespace = dict(vars(module))
     local = [name for name, fn in namespace.items()
              if isinstance(fn, types.FunctionType) and fn.__module__ == module.__name__]
+    # a model whose primitives are long (transcendental functions, interval logic) keeps them out of line
+    # (``INLINE_PRIMITIVES = False``): inlined at every call site of every kernel they would bloat the
+    # kernels' code for the other models too
+    inline_primitives = getattr(module, "INLINE_PRIMITIVES", True)
     for name in local:
         fn = namespace[name]
-        namespace[name] = _inline(types.FunctionType(fn.__code__, namespace, name, fn.__defaults__, fn.__closure__))
+        copy = types.FunctionType(fn.__code__, namespace, name, fn.__defaults__, fn.__closure__)
+        namespace[name] = (_inline if inline_primitives or name not in PRIMITIVES else _called)(copy)
     return namespace
 
 
@@ -82,3 +91,4 @@ path_loss_terms = _chain2([c["path_loss_terms"] for c in _COMPILED])
 log_gain_grad = _chain2([c["log_gain_grad"] for c in _COMPILED])
 box_gain_range = _chain4([c["box_gain_range"] for c in _COMPILED])
 box_log_curvature = _chain4([c["box_log_curvature"] for c in _COMPILED])
+box_bounds = _chain4([c["box_bounds"] for c in _COMPILED])

@@ -30,7 +30,8 @@ import numpy as np
 
 from .base import ChannelModel
 
-__all__ = ["FreeSpace", "box_gain_range", "box_log_curvature", "gain", "log_gain_grad", "path_loss_terms"]
+__all__ = ["FreeSpace", "box_bounds", "box_gain_range", "box_log_curvature", "gain", "log_gain_grad",
+           "path_loss_terms"]
 
 
 # --------------------------------------------------------------------------- #
@@ -73,6 +74,13 @@ def box_log_curvature(law, s_near, s_far, z_lo, z_hi):
     """``(alpha / D_min,) * 3 + (alpha^2 / D_min,)`` with ``D_min = s_near + z_lo^2``."""
     k = law[2] / (s_near + z_lo * z_lo)
     return k, k, k, law[2] * k
+
+
+def box_bounds(law, s_near, s_far, z_lo, z_hi):
+    """:func:`box_gain_range` and :func:`box_log_curvature` in one: ``(lo, hi, up, down, norm, grad2)``."""
+    lo, hi = box_gain_range(law, s_near, s_far, z_lo, z_hi)
+    up, down, norm, grad2 = box_log_curvature(law, s_near, s_far, z_lo, z_hi)
+    return lo, hi, up, down, norm, grad2
 
 
 # --------------------------------------------------------------------------- #

@@ -73,8 +73,8 @@ import numpy as np
 from ..validation import ScenarioError, check_choice, check_number
 from .base import ChannelModel
 
-__all__ = ["DEFAULT_ENVIRONMENT", "ENVIRONMENTS", "ProbabilisticLoS", "box_gain_range", "box_log_curvature",
-           "gain", "log_gain_grad", "los_probability", "path_loss_terms"]
+__all__ = ["DEFAULT_ENVIRONMENT", "ENVIRONMENTS", "ProbabilisticLoS", "box_bounds", "box_gain_range",
+           "box_log_curvature", "gain", "log_gain_grad", "los_probability", "path_loss_terms"]
 
 #: ``environment -> (a, b, eta_LoS dB, eta_NLoS dB)`` (Al-Hourani et al. 2014, Table I at 2 GHz)
 ENVIRONMENTS: dict[str, tuple[float, float, float, float]] = {
@@ -86,6 +86,8 @@ ENVIRONMENTS: dict[str, tuple[float, float, float, float]] = {
 DEFAULT_ENVIRONMENT = "urban"
 
 _DEG = 180.0 / math.pi
+#: the primitives are compiled out of line (:mod:`uav_secrecy.channels.compiled`)
+INLINE_PRIMITIVES = False
 _S_FLOOR = 1e-300   # the horizontal distance's square root is taken of s >= this (a kink point, h = 0)
 
 
@@ -188,6 +190,12 @@ def _cubic_range(p_lo, p_hi):
 def box_log_curvature(law, s_near, s_far, z_lo, z_hi):
     """``(up, down, norm, grad2)`` over the box (module docstring); ``down`` (and ``norm``) infinite when the
     box reaches over the node (``s_near = 0``). Scalars."""
+    return box_bounds(law, s_near, s_far, z_lo, z_hi)[2:]
+
+
+def box_bounds(law, s_near, s_far, z_lo, z_hi):
+    """:func:`box_gain_range` and :func:`box_log_curvature` in one (the elevation range and the LoS
+    probabilities at its ends computed once): ``(lo, hi, up, down, norm, grad2)``. Scalars."""
     alpha = law[2]
     bk = law[4] * _DEG
     delta = law[5] - law[6]
@@ -196,6 +204,9 @@ def box_log_curvature(law, s_near, s_far, z_lo, z_hi):
     p_lo = los_probability(law, math.atan2(z_lo, math.sqrt(s_far)))
     f_lo = law[6] + delta * p_lo
     f_hi = law[6] + delta * p_hi
+    d2 = s_near + z_lo * z_lo
+    g_lo = law[1] * _free_space(law, s_far + z_hi * z_hi) * f_lo
+    g_hi = law[1] * _free_space(law, d2) * f_hi
     q_lo, q_hi = _quad_range(p_lo, p_hi)
     l1_hi = delta * bk * q_hi / f_lo
     l1_lo = delta * bk * q_lo / f_hi
@@ -203,11 +214,13 @@ def box_log_curvature(law, s_near, s_far, z_lo, z_hi):
     k2 = delta * bk * bk
     l2_hi = k2 * (c_hi / f_lo if c_hi >= 0.0 else c_hi / f_hi) - l1_lo * l1_lo
     l2_lo = k2 * (c_lo / f_hi if c_lo >= 0.0 else c_lo / f_lo) - l1_hi * l1_hi
-    d2 = s_near + z_lo * z_lo
-    up = (alpha + max(l2_hi, 0.0) + l1_hi) / d2
+    # the eigenvalues of D Hess log g: those of [[alpha, -L'], [-L', L'' - alpha]] (radial, elevation) and
+    # -(alpha + L' tan theta) (azimuth); the largest is increasing in |L'| and L'', the largest of the negated
+    # 2x2 block increasing in |L'| and decreasing in L''
+    up = (0.5 * l2_hi + math.sqrt((alpha - 0.5 * l2_hi) ** 2 + l1_hi * l1_hi)) / d2
     tan_hi = z_hi / h_near if h_near > 0.0 else math.inf
-    down = (alpha + max(-l2_lo, 0.0) + l1_hi * max(1.0, tan_hi)) / d2
-    return up, down, max(up, down), (alpha * alpha + l1_hi * l1_hi) / d2
+    down = max(-0.5 * l2_lo + math.sqrt((alpha - 0.5 * l2_lo) ** 2 + l1_hi * l1_hi), alpha + l1_hi * tan_hi) / d2
+    return g_lo, g_hi, up, down, max(up, down), (alpha * alpha + l1_hi * l1_hi) / d2
 
 
 def _unit_hessian_min(law, theta):
