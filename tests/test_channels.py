@@ -5,6 +5,7 @@ against the NumPy ones, the convexity the SCA relies on, and the scenario keys t
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -317,3 +318,132 @@ def test_misspelled_channel_key_gets_a_hint():
     data["channel"].update(model="probabilistic-los", enviroment="urban")
     with pytest.raises(ScenarioError, match="did you mean 'environment'"):
         Scenario.from_dict(data)
+
+
+# --------------------------------------------------------------------------- #
+# every solver under the probabilistic-LoS channel, checked independently
+# --------------------------------------------------------------------------- #
+def _plos(environment, **more):
+    return load_scenario("paper").with_overrides({"channel.model": "probabilistic-los",
+                                                  "channel.environment": environment, **more})
+
+
+def _grid_best(sc, mode, step_m=5.0, dz_m=1.0):
+    """The best secrecy rate over a ``step_m`` grid of horizontal positions (covering the GRs and eavesdroppers
+    padded by 400 m) and a ``dz_m`` grid of altitudes, at full power, from the independent transcription."""
+    model = sc.channel.gain_model()
+    nodes = np.vstack([sc.nodes.receivers, sc.nodes.eavesdroppers])
+    lo, hi = nodes.min(axis=0) - 400.0, nodes.max(axis=0) + 400.0
+    xs, ys = np.arange(lo[0], hi[0] + step_m, step_m), np.arange(lo[1], hi[1] + step_m, step_m)
+    zs = np.arange(sc.uav.altitude_min_m, sc.uav.altitude_max_m + 1e-9, dz_m)
+    p = sc.uav.max_power_w
+    best = -np.inf
+    for x in xs:
+        pts = np.array([[x, y, z] for y in ys for z in zs])
+        a = laws.node_gains(model, pts, sc.nodes.receivers).sum(axis=1)
+        g = laws.node_gains(model, pts, sc.nodes.eavesdroppers)
+        b = g.max(axis=1) if mode == "non-colluding" else g.sum(axis=1)
+        best = max(best, float(np.max(np.log2(1 + a * p) - np.log2(1 + b * p))))
+    return best
+
+
+@pytest.mark.parametrize("environment", ["urban", "highrise-urban"])
+@pytest.mark.parametrize("mode", ["non-colluding", "colluding"])
+def test_static_placement_beats_a_5m_grid_search_and_recomputes(environment, mode):
+    """P1-I / P1-II under PLoS: the certified placement is at least the best point of a 5 m x 1 m grid over the
+    region (the independent transcription of the law), its rate is the law's rate at its position (1e-6), and
+    its certified gap covers the grid's best."""
+    from uav_secrecy.static import solve_static
+
+    sc = _plos(environment)
+    res = solve_static(sc, mode)
+    grid = _grid_best(sc, mode)
+    assert res.secrecy_rate_bps_hz >= grid - 1e-9, (res.secrecy_rate_bps_hz, grid)
+    assert res.secrecy_rate_bps_hz + res.optimality_gap_bps_hz >= grid
+    model = sc.channel.gain_model()
+    pos = res.position_m[None, :]
+    a = laws.node_gains(model, pos, sc.nodes.receivers).sum()
+    g = laws.node_gains(model, pos, sc.nodes.eavesdroppers)
+    b = g.max() if mode == "non-colluding" else g.sum()
+    rate = max(math.log2(1 + a * res.power_w) - math.log2(1 + b * res.power_w), 0.0)
+    assert res.secrecy_rate_bps_hz == pytest.approx(rate, rel=1e-6)
+    assert res.channel_model == "probabilistic-los" and res.environment == environment
+    assert json_roundtrip(res)["environment"] == environment
+
+
+def json_roundtrip(result):
+    import json
+
+    return json.loads(result.to_json())
+
+
+def _recomputed_rate(sc, mode, traj, power):
+    model = sc.channel.gain_model()
+    a = laws.node_gains(model, traj, sc.nodes.receivers).sum(axis=1)
+    g = laws.node_gains(model, traj, sc.nodes.eavesdroppers)
+    b = g.max(axis=1) if mode == "non-colluding" else g.sum(axis=1)
+    return float(np.mean(np.maximum(np.log2(1 + a * power) - np.log2(1 + b * power), 0.0)))
+
+
+@pytest.mark.parametrize("environment, mode", [("urban", "non-colluding"), ("suburban", "colluding"),
+                                               ("dense-urban", "non-colluding")])
+def test_mobile_plans_under_plos_recompute_hold_every_constraint_and_match_ipopt(environment, mode):
+    """P2 under PLoS, all four schemes: the reported rate equals the independent recomputation (1e-6), every
+    constraint holds; the proposed design (default multi-start) is at least CasADi + IPOPT from the paper's
+    fly-hover-fly start less 1e-4 relative."""
+    import sys
+
+    from uav_secrecy.mobile import SCHEMES, solve_mobile
+    from uav_secrecy.trajectory import TrajectoryProblem
+
+    sc = _plos(environment, **{"mission.duration_s": 45.0})
+    pr = TrajectoryProblem.from_scenario(sc.with_mode(mode))
+    for scheme in SCHEMES:
+        res = solve_mobile(sc, scheme, mode)
+        assert res.average_secrecy_rate_bps_hz == pytest.approx(
+            _recomputed_rate(sc, mode, res.trajectory_m, res.power_w), rel=1e-6)
+        assert pr.is_feasible(res.trajectory_m / 100.0, res.power_w), pr.violations(res.trajectory_m / 100, res.power_w)
+        assert res.channel_model == "probabilistic-los" and res.environment == environment
+        if scheme == "proposed":
+            proposed = res.average_secrecy_rate_bps_hz
+    pytest.importorskip("casadi")
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    from peers import casadi_solve
+
+    ipopt, ok, _ = casadi_solve(pr)
+    assert ok and proposed >= ipopt * (1 - 1e-4), (proposed, ipopt)
+
+
+@pytest.mark.parametrize("mode", ["non-colluding", "colluding"])
+def test_certificate_under_plos_is_above_every_plan(mode):
+    """The certified bound (urban, T = 45 s, a small fixed work budget) is at least the rate of every scheme's
+    plan and of the default plan's random feasible perturbations' best power plans."""
+    from uav_secrecy.bounds import upper_bound
+    from uav_secrecy.mobile import SCHEMES, solve_mobile
+
+    sc = _plos("urban", **{"mission.duration_s": 45.0})
+    ub = upper_bound(sc, mode=mode, work_limit=1e8)
+    assert ub.channel_model == "probabilistic-los"
+    for scheme in SCHEMES:
+        res = solve_mobile(sc, scheme, mode)
+        assert ub.upper_bound_bps_hz >= res.average_secrecy_rate_bps_hz - 1e-9, scheme
+    assert ub.upper_bound_bps_hz >= ub.plan_rate_bps_hz
+
+
+def test_reference_back_end_declines_the_plos_channel_in_one_line():
+    from uav_secrecy.mobile import solve_mobile
+
+    with pytest.raises(ScenarioError, match=r"^method: the reference back end .* use method 'fast'$"):
+        solve_mobile(_plos("urban", **{"mission.duration_s": 45.0}), method="reference", init="fhf")
+
+
+def test_fast_back_end_declines_a_non_convex_path_loss_in_one_line():
+    """urban PLoS with alpha = 4 over a mission that reaches elevations below 2.5 degrees: the SCA surrogate
+    would not be a lower bound, and the back end says so instead of using it."""
+    from uav_secrecy.mobile import solve_mobile
+
+    far = _plos("urban", **{"channel.path_loss_exponent": 4.0, "nodes.receivers": [[0.0, 0.0], [100.0, 0.0]],
+                            "nodes.eavesdroppers": [[6000.0, 0.0]], "mission.start_m": [0.0, 0.0, 150.0],
+                            "mission.end_m": [100.0, 0.0, 150.0], "mission.duration_s": 40.0})
+    with pytest.raises(ScenarioError, match=r"^channel: the probabilistic-los path loss .* not convex"):
+        solve_mobile(far, init="fhf")

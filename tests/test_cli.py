@@ -115,3 +115,51 @@ def test_out_file_not_half_written(tmp_path):
     res = run_cli("mobile", "paper", "--scheme", "fhf-constant", "--duration", "41", "--out", str(target))
     assert res.returncode == 2 and "--out" in res.stderr
     assert not target.exists()
+
+
+# --------------------------------------------------------------------------- #
+# the channel model on the command line
+# --------------------------------------------------------------------------- #
+def test_channel_and_environment_options_select_the_model_and_reach_the_json(tmp_path):
+    res = run_cli("static", "paper", "--channel", "probabilistic-los", "--environment", "suburban", "--json")
+    assert res.returncode == 0, res.stderr
+    out = json.loads(res.stdout)
+    assert out["channel_model"] == "probabilistic-los" and out["environment"] == "suburban"
+    # --environment alone picks the model that has environments; the plain preset is free space
+    res = run_cli("mobile", "paper", "--environment", "urban", "--duration", "45", "--no-bound", "--init", "fhf",
+                  "--json", "--out", str(tmp_path / "plan.json"))
+    assert res.returncode == 0, res.stderr
+    plan = json.loads(res.stdout)
+    assert plan["channel_model"] == "probabilistic-los" and plan["environment"] == "urban"
+    assert json.loads((tmp_path / "plan.json").read_text()) == plan
+    out = json.loads(run_cli("static", "paper", "--json").stdout)
+    assert out["channel_model"] == "free-space" and "environment" not in out
+    res = run_cli("bound", "paper", "--environment", "urban", "--duration", "45", "--work-limit", "3e7", "--json")
+    assert res.returncode == 0, res.stderr
+    assert json.loads(res.stdout)["channel_model"] == "probabilistic-los"
+
+
+def test_show_prints_the_channel_model_and_round_trips_it(tmp_path):
+    scen = tmp_path / "plos.toml"
+    text = run_cli("show", "paper").stdout.replace("noise_power_dbm = -80.0",
+                                                   'noise_power_dbm = -80.0\nmodel = "probabilistic-los"\n'
+                                                   'environment = "dense-urban"\nlos_a = 12.5')
+    scen.write_text(text)
+    res = run_cli("show", str(scen))
+    assert res.returncode == 0, res.stderr
+    assert "# channel model: probabilistic-los (environment = dense-urban" in res.stdout and "los_a = 12.5" in res.stdout
+    again = tmp_path / "plos2.toml"
+    again.write_text(res.stdout)
+    assert run_cli("show", str(again)).stdout.split("\n", 1)[1] == res.stdout.split("\n", 1)[1]
+
+
+@pytest.mark.parametrize("args, flag", [
+    (("--environment", "city"), "--environment"),
+    (("--channel", "plos"), "--channel"),
+    (("--channel", "free-space", "--environment", "urban"), "--environment"),
+])
+def test_bad_channel_options_give_one_line_naming_the_option(args, flag):
+    res = run_cli("static", "paper", *args)
+    assert res.returncode == 2 and res.stdout == ""
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and flag in lines[0] and "Traceback" not in res.stderr
