@@ -4,7 +4,9 @@ against the NumPy ones, the convexity the SCA relies on, and the scenario keys t
 
 from __future__ import annotations
 
+import json
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -447,3 +449,47 @@ def test_fast_back_end_declines_a_non_convex_path_loss_in_one_line():
                             "mission.end_m": [100.0, 0.0, 150.0], "mission.duration_s": 40.0})
     with pytest.raises(ScenarioError, match=r"^channel: the probabilistic-los path loss .* not convex"):
         solve_mobile(far, init="fhf")
+
+
+# --------------------------------------------------------------------------- #
+# a third model is one new module (docs/channels.md's worked example, verbatim)
+# --------------------------------------------------------------------------- #
+def test_a_third_model_is_one_new_module(tmp_path):
+    """The worked example of docs/channels.md, written as the only new file of a copy of the package, is picked
+    up by the registry, the scenario schema, the CLI's --channel choices, the compiled dispatch and the solvers:
+    its static placement and its compiled gain equal free space's with rho scaled by the margin."""
+    import re
+    import shutil
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parents[1]
+    text = (root / "docs" / "channels.md").read_text()
+    example = re.search(r"## Adding a channel model.*?```python\n(.*?)```", text, re.S).group(1)
+    pkg = tmp_path / "src" / "uav_secrecy"
+    shutil.copytree(root / "src" / "uav_secrecy", pkg, ignore=shutil.ignore_patterns("__pycache__", "_aot_kernels_*"))
+    (pkg / "channels" / "free_space_margin.py").write_text(example)
+    script = r'''
+import json, numpy as np
+from uav_secrecy import load_scenario, solve_static
+from uav_secrecy.channels import MODEL_NAMES, compiled
+from uav_secrecy.cli import CHANNEL_MODELS
+sc = load_scenario("paper")
+m = sc.with_overrides({"channel.model": "free-space-margin", "channel.margin_db": 6.0})
+scaled = sc.with_overrides({"channel.reference_gain_db": -36.0})
+a, b = solve_static(m, "colluding"), solve_static(scaled, "colluding")
+law = m.channel.gain_model().law()
+print(json.dumps({"names": list(MODEL_NAMES), "cli": list(CHANNEL_MODELS), "rates": [a.secrecy_rate_bps_hz, b.secrecy_rate_bps_hz],
+                  "pos": [a.position_m.tolist(), b.position_m.tolist()], "model": a.channel_model,
+                  "compiled": [compiled.gain(law, 1e4, 150.0), float(scaled.channel.gain_model().gain_sz(1e4, 150.0))],
+                  "toml": "margin_db = 6.0" in m.to_toml()}))
+'''
+    env = dict(os.environ, PYTHONPATH=str(tmp_path / "src"), UAV_SECRECY_AOT="0", NUMBA_CACHE_DIR=str(tmp_path / "nb"))
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env, timeout=600)
+    assert out.returncode == 0, out.stderr[-2000:]
+    got = json.loads(out.stdout.strip().splitlines()[-1])
+    assert got["names"] == ["free-space", "free-space-margin", "probabilistic-los"] and got["cli"] == got["names"]
+    assert got["model"] == "free-space-margin" and got["toml"]
+    assert got["rates"][0] == pytest.approx(got["rates"][1], rel=1e-9)
+    np.testing.assert_allclose(got["pos"][0], got["pos"][1], atol=1e-6)
+    assert got["compiled"][0] == pytest.approx(got["compiled"][1], rel=1e-12)
