@@ -10,13 +10,15 @@ KERNELS := $(addprefix src/uav_secrecy/,aot.py power_kernels.py gains_jit.py tra
 
 .PHONY: demo test test-all bench clean
 
-$(STAMP): pyproject.toml
+# the install runs setup.py's build hook, which compiles the kernels ahead of time into src/uav_secrecy (uav_secrecy.aot)
+$(STAMP): pyproject.toml setup.py
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet -e ".[test]"
 	touch $(STAMP)
 
-# Ahead-of-time compiled kernels: CLI solves and certificates start without numba (about 25 s to build; without a C compiler
-# the build is skipped with a warning and numba's JIT is used, with the same results)
+# The same build as the hook's when a kernel source changes (nothing to do right after the install): CLI solves and
+# certificates then start without numba; without a C compiler it is skipped with a warning and numba's JIT is used,
+# with the same results
 $(AOT): $(STAMP) $(KERNELS)
 	-$(BIN)/python -m uav_secrecy.aot
 	touch $(AOT)

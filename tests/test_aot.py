@@ -1,7 +1,8 @@
-"""Ahead-of-time compiled kernels (issue #13's cold start): the compiled copies give bit-identical results to
-numba's JIT on every kernel call of real solves, their signatures are the ones the solver calls them with, a
-stale module is never loaded, and a CLI solve (with or without its certificate) with the compiled module does
-not import numba."""
+"""Compiled kernels: the ahead-of-time copies give bit-identical results to numba's JIT on every kernel call of
+real solves, their signatures are the ones the solver calls them with, a stale module is never loaded, a CLI
+solve (with or without its certificate) with the compiled module does not import numba, the package's build
+puts the module into the wheel, and without it numba compiles before a time limit's clock starts, into a
+user-writable cache."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ import os
 import shutil
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -18,7 +20,9 @@ import pytest
 from uav_secrecy import aot, load_scenario
 from uav_secrecy.mobile import solve_mobile
 
-from conftest import ROOT
+from conftest import ROOT, console_script
+
+NIGHTLY = os.environ.get("UAV_SECRECY_NIGHTLY") == "1"
 
 
 @pytest.fixture(scope="module")
@@ -45,20 +49,25 @@ def _copy(x):
 
 
 class _Recorder(aot._Kernels):
-    """Kernel namespace that calls numba's JIT and records each call's arguments before and after, and its
-    result (the first ``limit`` calls per kernel)."""
+    """Kernel namespace that calls numba's JIT and records the numba types of every call's arguments (in
+    ``types``) and, for the first ``limit`` calls per kernel, its arguments before and after and its result
+    (in ``log``)."""
 
-    def __init__(self, module, log, limit=25):
+    def __init__(self, module, log, types, limit=25):
         super().__init__(module)
-        self._log, self._limit = log, limit
+        self._log, self._types, self._limit = log, types, limit
 
     def __getattr__(self, function):
         if function.startswith("__"):
             raise AttributeError(function)
+        import numba
+
         jit = aot._jit(self._module, function)
+        seen = self._types.setdefault((self._module, function), set())
         count = [0]
 
         def call(*args):
+            seen.add(tuple(str(numba.typeof(a)) for a in args))
             before = [_copy(a) for a in args]
             out = jit(*args)
             if count[0] < self._limit:
@@ -97,7 +106,10 @@ def _bounds(upper_bound):
     upper_bound(load_scenario("paper"), duration_s=41.0, tolerance=0.0, work_limit=3e7)
 
 
-def test_compiled_kernels_are_bit_identical_to_numba(compiled, monkeypatch):
+@pytest.fixture(scope="module")
+def recorded():
+    """Every exported kernel's calls during :func:`_scenarios`' solves and :func:`_bounds`' certificates, on
+    numba's JIT: ``(log, types)`` of :class:`_Recorder`."""
     import uav_secrecy.bounds.chains as chains
     import uav_secrecy.bounds.dp as dp
     import uav_secrecy.bounds.incumbents as incumbents
@@ -106,22 +118,29 @@ def test_compiled_kernels_are_bit_identical_to_numba(compiled, monkeypatch):
     from uav_secrecy.bounds import upper_bound
 
     log: list = []
-    monkeypatch.setattr(power, "_kernels", _Recorder("uav_secrecy.power_kernels", log))
-    monkeypatch.setattr(fast, "_k", _Recorder("uav_secrecy.trajectory.fast_kernels", log))
-    monkeypatch.setattr(fast, "_ipm", _Recorder("uav_secrecy.trajectory.fast_ipm", log))
-    for sc, mode, T, scheme in _scenarios():
-        solve_mobile(sc, mode=mode, duration_s=T, scheme=scheme, init="fhf", max_iterations=6)
-    bound_kernels = _Recorder("uav_secrecy.bounds.kernels", log)
-    monkeypatch.setattr(dp, "_k", bound_kernels)
-    monkeypatch.setattr(chains, "_k", bound_kernels)
-    monkeypatch.setattr(incumbents, "_rewards", _Recorder("uav_secrecy.bounds.rewards", log))
-    # two threads' worth of splits (DP steps by layers, reward rows), run one after the other so that each
-    # recorded call sees exactly the arrays it wrote
-    monkeypatch.setenv("NUMBA_NUM_THREADS", "2")
-    serial = lambda calls: [c() for c in calls]  # noqa: E731
-    monkeypatch.setattr(dp, "run_all", serial)
-    monkeypatch.setattr(chains, "run_all", serial)
-    _bounds(upper_bound)
+    types: dict = {}
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(power, "_kernels", _Recorder("uav_secrecy.power_kernels", log, types))
+        mp.setattr(fast, "_k", _Recorder("uav_secrecy.trajectory.fast_kernels", log, types))
+        mp.setattr(fast, "_ipm", _Recorder("uav_secrecy.trajectory.fast_ipm", log, types))
+        for sc, mode, T, scheme in _scenarios():
+            solve_mobile(sc, mode=mode, duration_s=T, scheme=scheme, init="fhf", max_iterations=6)
+        bound_kernels = _Recorder("uav_secrecy.bounds.kernels", log, types)
+        mp.setattr(dp, "_k", bound_kernels)
+        mp.setattr(chains, "_k", bound_kernels)
+        mp.setattr(incumbents, "_rewards", _Recorder("uav_secrecy.bounds.rewards", log, types))
+        # two threads' worth of splits (DP steps by layers, reward rows), run one after the other so that each
+        # recorded call sees exactly the arrays it wrote
+        mp.setenv("NUMBA_NUM_THREADS", "2")
+        serial = lambda calls: [c() for c in calls]  # noqa: E731
+        mp.setattr(dp, "run_all", serial)
+        mp.setattr(chains, "run_all", serial)
+        _bounds(upper_bound)
+    return log, types
+
+
+def test_compiled_kernels_are_bit_identical_to_numba(compiled, recorded):
+    log, _ = recorded
     called = {(m, f) for m, f, *_ in log}
     assert called == {(m, f) for m, f, *_ in aot.EXPORTS}, "every exported kernel is exercised, and only those"
     for module, function, before, after, out in log:
@@ -133,32 +152,15 @@ def test_compiled_kernels_are_bit_identical_to_numba(compiled, monkeypatch):
             assert _same(a, b), f"{module}.{function}: argument {i} written differently"
 
 
-def test_exported_signatures_are_the_solver_calls():
-    """In a JIT-only process (``UAV_SECRECY_AOT=0``), the signatures numba compiles for the exported kernels
-    during solves and certificates are exactly the compiled ones (else the compiled copy would be bypassed)."""
-    code = """
-import json, sys
-from numba.core import sigutils
-from uav_secrecy import aot, load_scenario
-from uav_secrecy.mobile import solve_mobile
-from uav_secrecy.bounds import upper_bound
-from test_aot import _bounds, _scenarios
-for sc, mode, T, scheme in _scenarios():
-    solve_mobile(sc, mode=mode, duration_s=T, scheme=scheme, init="fhf", max_iterations=4)
-_bounds(upper_bound)
-out = {}
-for module, function, ret, types in aot.EXPORTS:
-    seen = [tuple(str(t) for t in s) for s in aot._jit(module, function).signatures]
-    args, _ = sigutils.normalize_signature(aot.signature(ret, types))
-    out[f"{module}.{function}"] = [seen, [str(t) for t in args]]
-print(json.dumps(out))
-"""
-    env = dict(os.environ, UAV_SECRECY_AOT="0", PYTHONPATH=str(ROOT / "tests"), NUMBA_NUM_THREADS="2")
-    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=ROOT,
-                         timeout=600)
-    assert res.returncode == 0, res.stderr[-2000:]
-    for name, (seen, declared) in json.loads(res.stdout).items():
-        assert seen == [declared], f"{name}: the solver calls {seen}, compiled for {declared}"
+def test_exported_signatures_are_the_solver_calls(recorded):
+    """Every call of an exported kernel during solves and certificates has exactly the compiled argument types
+    (else the compiled copy would be bypassed for numba)."""
+    from numba.core import sigutils
+
+    _, types = recorded
+    for module, function, ret, args in aot.EXPORTS:
+        declared = tuple(str(t) for t in sigutils.normalize_signature(aot.signature(ret, args))[0])
+        assert types[module, function] == {declared}, f"{module}.{function}: compiled for {declared}"
 
 
 def test_stale_sources_are_never_loaded(tmp_path, monkeypatch):
@@ -211,7 +213,7 @@ def test_cli_solve_without_numba_matches_jit(bound):
         assert res.returncode == 0, res.stderr[-2000:]
         assert res.stderr.strip().endswith("NO-NUMBA" if flag == "1" else "NUMBA")
         d = json.loads(res.stdout)
-        for key in ("solve_time_s", "wall_time_s", "bound_time_s"):
+        for key in ("solve_time_s", "wall_time_s", "bound_time_s", "compile_time_s"):
             d.pop(key, None)
         outs[flag] = d
     assert outs["1"] == outs["0"]
@@ -226,3 +228,88 @@ def test_makefile_rebuilds_the_module_when_any_kernel_source_changes():
     line = next(ln for ln in text.splitlines() if ln.startswith("KERNELS"))
     inner = line.split("$(addprefix src/uav_secrecy/,", 1)[1].rsplit(")", 1)[0]
     assert set(inner.split()) == {"aot.py", *aot.SOURCES}
+
+
+class _SlowDispatcher:
+    """Stands in for a numba dispatcher whose ``compile`` takes ``seconds`` (a cold cache)."""
+
+    def __init__(self, seconds, log):
+        self.seconds, self.log = seconds, log
+
+    def compile(self, sig):
+        self.log.append(sig)
+        time.sleep(self.seconds)
+
+
+@pytest.mark.parametrize("seconds,notice", [(0.4, True), (0.0, False)], ids=["compiling", "cached"])
+def test_prepare_compiles_every_export_once_and_says_so_only_while_compiling(monkeypatch, capsys, seconds, notice):
+    log: list = []
+    monkeypatch.setattr(aot, "compiled_module", lambda: None)
+    monkeypatch.setattr(aot, "_prepared", False)
+    monkeypatch.setattr(aot, "NOTICE_AFTER_S", 0.1)
+    monkeypatch.setattr(aot, "_jit", lambda module, function: _SlowDispatcher(seconds / len(aot.EXPORTS), log))
+    took = aot.prepare()
+    assert log == [aot.signature(ret, args) for _, _, ret, args in aot.EXPORTS]
+    assert took >= seconds
+    line = f"uav-secrecy: compiling kernels, first run only, about {aot.COMPILE_ESTIMATE_S} s\n"
+    assert capsys.readouterr().err == (line if notice else "")
+    assert aot.prepare() < 0.05 and len(log) == len(aot.EXPORTS), "a second call compiles nothing"
+
+
+@pytest.mark.parametrize("cache", ["user", pytest.param("empty", marks=pytest.mark.skipif(
+    not NIGHTLY, reason="nightly: numba compiles every kernel cold (about a minute and a half)"))])
+def test_time_limit_is_the_certificates_own_without_the_compiled_module(tmp_path, cache):
+    """On numba's JIT (no compiled module), even with an empty cache, ``--time-limit`` bounds the certificate's
+    work: compilation runs before its clock and is reported apart, as ``compile_time_s``."""
+    env = dict(os.environ, UAV_SECRECY_AOT="0", MPLBACKEND="Agg")
+    if cache == "empty":
+        env["NUMBA_CACHE_DIR"] = str(tmp_path / "numba")
+    limit = 2.0
+    res = subprocess.run([*console_script(), "bound", "paper", "--time-limit", str(limit), "--json"],
+                         capture_output=True, text=True, env=env, timeout=900)
+    assert res.returncode == 0, res.stderr[-2000:]
+    out = json.loads(res.stdout)
+    assert out["wall_time_s"] <= max(1.1 * limit, limit + 1.0)
+    assert out["compile_time_s"] > 0 and out["upper_bound_bps_hz"] >= out["plan_rate_bps_hz"]
+    if cache == "empty":
+        assert "compiling kernels, first run only" in res.stderr and out["compile_time_s"] > 5
+
+
+def test_numba_cache_goes_to_a_user_writable_directory(tmp_path):
+    """``import uav_secrecy`` points numba's cache at the platform's user cache directory (not the installed
+    package) unless ``NUMBA_CACHE_DIR`` is set, also when numba was imported first; kernels are cached there."""
+    code = ("import sys, os\nif sys.argv[1] == 'numba-first':\n    import numba\nimport uav_secrecy, numba\n"
+            "from uav_secrecy.power_kernels import _total_power\nimport numpy as np\n"
+            "_total_power(np.ones(2), np.zeros(2), 0.5, 4.0)\n"
+            "print(os.environ['NUMBA_CACHE_DIR'], numba.config.CACHE_DIR, sep='\\n')")
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    env["XDG_CACHE_HOME"] = str(tmp_path / "xdg")
+    want = tmp_path / "xdg" / "uav-secrecy" / "numba"
+    for order in ("package-first", "numba-first"):
+        res = subprocess.run([sys.executable, "-c", code, order], capture_output=True, text=True, env=env, timeout=300)
+        assert res.returncode == 0, res.stderr[-2000:]
+        assert res.stdout.split() == [str(want)] * 2, order
+    assert any(want.rglob("*power_kernels*.nbi")), "the kernel's cache index is in the user cache directory"
+    mine = str(tmp_path / "mine")
+    res = subprocess.run([sys.executable, "-c", code, "package-first"], capture_output=True, text=True,
+                         env=dict(env, NUMBA_CACHE_DIR=mine), timeout=300)
+    assert res.returncode == 0 and res.stdout.split() == [mine] * 2, res.stderr[-2000:]
+
+
+@pytest.mark.skipif(not NIGHTLY, reason="nightly: builds a wheel, compiling every kernel (about a minute and a half)")
+def test_pip_wheel_holds_the_compiled_module(tmp_path):
+    """``pip wheel`` runs the build hook (setup.py): the wheel is tagged for this platform and holds the compiled
+    module of the current sources, and none of numba's cache files."""
+    import zipfile
+
+    src = tmp_path / "src"
+    shutil.copytree(ROOT, src, ignore=shutil.ignore_patterns(".venv", ".git", "build", "*.egg-info", "_aot_kernels_*",
+                                                              "__pycache__", "reproduction", ".hypothesis"))
+    res = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-w",
+                          str(tmp_path / "dist"), str(src)], capture_output=True, text=True, timeout=1200)
+    assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
+    (wheel,) = (tmp_path / "dist").glob("*.whl")
+    assert not wheel.name.endswith("-none-any.whl"), wheel.name
+    names = zipfile.ZipFile(wheel).namelist()
+    assert any(n.startswith(f"uav_secrecy/{aot.module_name(aot.source_digest())}.") for n in names), names
+    assert not [n for n in names if n.endswith((".nbi", ".nbc"))]

@@ -25,8 +25,11 @@ Example
 
 
 from .lazy import lazy_attributes
+from .numba_cache import use_numba_cache
 from .validation import ScenarioError
 from .vocabulary import EAVESDROPPER_MODES, PRESETS, SCHEMES
+
+use_numba_cache()  # before any kernel module imports numba: its cache goes to a user-writable directory
 
 __version__ = "0.2.0"
 

@@ -1,16 +1,17 @@
-"""Ahead-of-time compiled kernels: a mobile solve and its certificate without numba at start-up (issues #13, #16).
+"""Ahead-of-time compiled kernels: a mobile solve and its certificate without numba at start-up.
 
 The fast solver's kernels (the power step, :mod:`uav_secrecy.power_kernels`; the SCA surrogate and its
 interior-point method, :mod:`uav_secrecy.trajectory.fast_kernels` and :mod:`~uav_secrecy.trajectory.fast_ipm`)
 and the certificate's level kernels (:mod:`uav_secrecy.bounds.kernels`, :mod:`uav_secrecy.bounds.rewards`)
-are numba functions. Loading them from numba's on-disk cache still costs about 0.6 s in every new process:
-importing numba, then its first dispatch loading the typing and lowering registries (which import
-``scipy.linalg``), 15 times the solve itself. ``python -m uav_secrecy.aot`` (run by ``make`` after the
-install) compiles the exported kernels ahead of time with numba's ``pycc`` into one extension module next to
-this file. Its name carries a digest of the kernel sources (:data:`SOURCES`), so a module built from other
-sources is never loaded: after an edit the kernels fall back to numba until it is rebuilt. The wrappers
-release the GIL around the compiled call (numba's ``nogil``), so the certificate's threads
-(:mod:`uav_secrecy.bounds.threads`) run the compiled kernels side by side.
+are numba functions. Loading them from numba's on-disk cache still costs every new process the import of
+numba and its first dispatch (which loads numba's typing and lowering registries), many times a solve.
+:func:`build` compiles the exported kernels ahead of time with numba's ``pycc`` into one extension module
+next to this file; the package's build (``setup.py``: ``pip install``, ``pip wheel``, and ``make`` through
+its editable install) runs it, and ``python -m uav_secrecy.aot`` runs it by hand. The module's name carries
+a digest of the kernel sources (:data:`SOURCES`), so a module built from other sources is never loaded:
+after an edit the kernels fall back to numba until it is rebuilt. The wrappers release the GIL around the
+compiled call (numba's ``nogil``), so the certificate's threads (:mod:`uav_secrecy.bounds.threads`) run the
+compiled kernels side by side.
 
 :func:`kernels` gives a namespace of one kernel module's functions: the compiled copy when the matching
 module is built, numba's dispatcher (imported on first use) otherwise, or always with the environment
@@ -18,6 +19,10 @@ variable ``UAV_SECRECY_AOT=0``. Both are compiled by numba from the same Python 
 so their results are bit-identical (``tests/test_aot.py`` checks it on full solves). A call whose argument
 types are not exactly the compiled signature (:data:`EXPORTS`; e.g. a strided array) goes to numba, as it
 would without the compiled module: the compiled wrapper itself does not check array layouts.
+
+Without the compiled module, :func:`prepare` has numba compile every export before a solve or a certificate
+starts its clock (once: numba caches the machine code in a user-writable directory,
+:func:`uav_secrecy.numba_cache.numba_cache_dir`), with a line on stderr while it compiles.
 
 Example
 -------
@@ -35,10 +40,13 @@ import hashlib
 import importlib
 import os
 import sys
+import threading
+import time
 from pathlib import Path
 from typing import Any, Callable
 
-__all__ = ["EXPORTS", "SOURCES", "build", "compiled_module", "kernels", "module_name", "signature", "source_digest"]
+__all__ = ["EXPORTS", "SOURCES", "build", "compiled_module", "kernels", "module_name", "prepare", "signature",
+           "source_digest"]
 
 _PKG = Path(__file__).resolve().parent
 _A1, _A2, _A3, _B1 = "f8[::1]", "f8[:,::1]", "f8[:,:,::1]", "b1[::1]"
@@ -190,19 +198,59 @@ def kernels(module: str) -> _Kernels:
     return _Kernels(module)
 
 
-def build(output_dir: Path | str | None = None, *, verbose: bool = False) -> Path:
+#: what the stderr line of :func:`prepare` quotes: about how long numba takes to compile every export without
+#: its cache on a 2-core machine (``benchmarks/bench_startup.py --cold``, docs/performance.md)
+COMPILE_ESTIMATE_S = 80
+#: :func:`prepare` prints its line when compiling has taken this long (loading numba's cache takes less)
+NOTICE_AFTER_S = 1.0
+_prepared = False
+_prepare_lock = threading.Lock()
+
+
+def prepare() -> float:
+    """Make every kernel of :data:`EXPORTS` callable without compiling, so that compilation never runs on a
+    solve's or a certificate's clock; returns the seconds it took. With the compiled module this only loads
+    it; without it numba compiles each exported signature, or loads it from its cache,
+    and when that takes more than a second (a cold cache: after an install without a C compiler, or an edited
+    kernel) one line on stderr says so while it runs. Later calls return at once."""
+    global _prepared
+    t0 = time.perf_counter()
+    with _prepare_lock:
+        if _prepared or compiled_module() is not None:
+            _prepared = True
+            return time.perf_counter() - t0
+        import numba  # noqa: F401 - its import is not compilation: the notice's clock starts after it
+
+        notice = threading.Timer(NOTICE_AFTER_S, lambda: print(f"uav-secrecy: compiling kernels, first run only, about "
+                                                    f"{COMPILE_ESTIMATE_S} s", file=sys.stderr, flush=True))
+        notice.daemon = True
+        notice.start()
+        try:
+            for module, function, ret, args in EXPORTS:
+                _jit(module, function).compile(signature(ret, args))
+        finally:
+            notice.cancel()
+        _prepared = True
+    return time.perf_counter() - t0
+
+
+def build(output_dir: Path | str | None = None, *, verbose: bool = False, force: bool = False) -> Path:
     """Compile :data:`EXPORTS` ahead of time into ``output_dir`` (default: this package), removing modules
-    built there from other sources; returns the extension's path. Needs a C compiler (numba's ``pycc``)."""
+    built there from other sources; returns the extension's path. A module of the current sources already
+    there is kept (``force``: rebuilt). Needs a C compiler (numba's ``pycc``)."""
+    out = _PKG if output_dir is None else Path(output_dir)
+    name = module_name(source_digest())
+    current = sorted(out.glob(f"{name}.*"))
+    if current and not force:
+        return current[0]
     import warnings
 
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # pycc is "pending deprecation" in numba 0.68; it is what builds this
+        warnings.simplefilter("ignore")  # pycc is "pending deprecation" (docs/architecture.md); it builds this
         from numba.pycc import CC
         from numba.pycc import compiler as pycc_compiler
 
-    out = _PKG if output_dir is None else Path(output_dir)
     out.mkdir(parents=True, exist_ok=True)
-    name = module_name(source_digest())
     cc = CC(name)
     cc.output_dir = str(out)
     cc.target_cpu = "host"  # as numba's JIT: the same code, hence bit-identical results
@@ -234,21 +282,23 @@ def build(output_dir: Path | str | None = None, *, verbose: bool = False) -> Pat
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m uav_secrecy.aot [--output-dir DIR]``: build the compiled kernels (about 25 s)."""
+    """``python -m uav_secrecy.aot [--output-dir DIR] [--force]``: build the compiled kernels unless a module of
+    the current sources is there; exit status 1 when they cannot be built (numba's JIT is then used)."""
     import argparse
-    import time
 
     ap = argparse.ArgumentParser(prog="python -m uav_secrecy.aot", description=main.__doc__)
-    ap.add_argument("--output-dir", type=Path, default=None)
+    ap.add_argument("--output-dir", type=Path, default=None, help="where to build (default: the package)")
+    ap.add_argument("--force", action="store_true", help="rebuild even when the current module is there")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     try:
-        path = build(args.output_dir)
+        path = build(args.output_dir, force=args.force)
     except Exception as exc:  # no C compiler, an unsupported platform: numba's JIT still works
-        print(f"uav_secrecy.aot: not built ({type(exc).__name__}: {exc}); the kernels will use numba's JIT "
-              f"(same results, about 0.6 s more per process start)", file=sys.stderr)
+        print(f"uav_secrecy.aot: not built ({type(exc).__name__}: {' '.join(str(exc).split())[:300]}); the "
+              "kernels will use numba's JIT (same results; compiled on first use, then loaded from numba's "
+              "cache at every process start)", file=sys.stderr)
         return 1
-    print(f"uav_secrecy.aot: built {path} in {time.perf_counter() - t0:.0f} s")
+    print(f"uav_secrecy.aot: {path} ({time.perf_counter() - t0:.0f} s)")
     return 0
 
 

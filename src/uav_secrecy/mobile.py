@@ -35,6 +35,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from .aot import prepare
 from .channel import secrecy_rate
 from .initial import check_feasibility, fly_hover_fly, hover_candidates, hover_point
 from .power import constant_power, optimal_power
@@ -130,7 +131,9 @@ class MobileResult(ResultBase):
         the plan is the last feasible iterate. ``success`` is ``status == 0``.
     message : one line explaining ``status``.
     wall_time_s : total time (solve and bound); ``solve_time_s`` the plan alone, ``bound_time_s`` the
-        certificate (None without one); conic_solves : number of convex programs solved.
+        certificate (None without one); ``compile_time_s`` the time spent before both clocks started making
+        the kernels callable (:func:`uav_secrecy.aot.prepare`: loading the compiled module, or numba compiling
+        on a first run); conic_solves : number of convex programs solved.
     history : ``[{"iteration", "step": "power" | "trajectory", "objective"}]``, true objective (bps/Hz)
         after each step; non-decreasing.
     fixed_altitude_m : altitude of the 2D scheme (None otherwise); tol : AO tolerance (bps/Hz).
@@ -180,6 +183,7 @@ class MobileResult(ResultBase):
     solve_time_s: float | None = None
     bound_time_s: float | None = None
     bound_budget: str | None = None
+    compile_time_s: float = 0.0
     nominal_average_secrecy_rate_bps_hz: float | None = field(default=None, metadata=ROBUST_FIELD)
     eavesdropper_uncertainty_m: list[float] | None = field(default=None, metadata=ROBUST_FIELD)
     receiver_uncertainty_m: list[float] | None = field(default=None, metadata=ROBUST_FIELD)
@@ -476,7 +480,8 @@ def solve_mobile(scenario: Scenario | str | Path, scheme: str = "proposed", mode
         fly-hover-fly start, Remark 1; also ``None``), ``"global"`` (dynamic-programming start,
         :func:`uav_secrecy.global_init.global_initial_trajectory`), ``"best"`` (solve from fhf and global, keep
         the better) or a feasible ``(N, 3)`` trajectory in m. Only the ``proposed`` and ``2d`` schemes use it.
-    bound : also compute the certified upper bound and the gap (costs up to ``bound_time_limit_s``).
+    bound : also compute the certified upper bound and the gap (costs up to ``bound_time_limit_s``, whose clock
+        starts after the kernels are compiled: ``compile_time_s``).
     bound_work_limit : deterministic budget of the bound instead of the time limit (see
         :func:`uav_secrecy.bounds.upper_bound`); use it where results must be reproducible.
     bound_tolerance : the bound stops refining once its relative gap to the plan is below this.
@@ -493,6 +498,7 @@ def solve_mobile(scenario: Scenario | str | Path, scheme: str = "proposed", mode
         The start and end cannot be connected within the duration (names the shortest feasible one),
         or the 2D altitude is unusable.
     """
+    compile_time_s = prepare()
     t0 = time.perf_counter()
     check_number("tol", tol, minimum=0.0)
     check_integer("max_iterations", max_iterations, minimum=0)
@@ -504,13 +510,17 @@ def solve_mobile(scenario: Scenario | str | Path, scheme: str = "proposed", mode
         kwargs = dict(method=method, fixed_altitude_m=fixed_altitude_m, tol=tol, max_iterations=max_iterations,
                       solver=solver)
         driver = _solve_best if init == "best" else _solve_multistart
-        return driver(scenario, scheme, mode, kwargs, bound, bound_time_limit_s, bound_work_limit, t0,
-                      bound_tolerance)
-    problem = TrajectoryProblem.from_scenario(scenario, mode=mode, fixed_altitude_m=fixed)
-    traj, init_name = _initial_trajectory(problem, scheme, init, fixed)
-    out = _SCHEME_STEPS[scheme](problem, traj, method=method, solver=solver, tol=tol, max_iterations=max_iterations)
-    result = _result(scenario, problem, scheme, method, fixed, tol, init_name, out, t0)
-    return _finish_bound(result, bound, bound_time_limit_s, bound_work_limit, t0, bound_tolerance)
+        result = driver(scenario, scheme, mode, kwargs, bound, bound_time_limit_s, bound_work_limit, t0,
+                        bound_tolerance)
+    else:
+        problem = TrajectoryProblem.from_scenario(scenario, mode=mode, fixed_altitude_m=fixed)
+        traj, init_name = _initial_trajectory(problem, scheme, init, fixed)
+        out = _SCHEME_STEPS[scheme](problem, traj, method=method, solver=solver, tol=tol,
+                                    max_iterations=max_iterations)
+        result = _finish_bound(_result(scenario, problem, scheme, method, fixed, tol, init_name, out, t0), bound,
+                               bound_time_limit_s, bound_work_limit, t0, bound_tolerance)
+    result.compile_time_s = compile_time_s
+    return result
 
 
 def _attach_bound(result: MobileResult, time_limit_s: float, work_limit: float | None = None,

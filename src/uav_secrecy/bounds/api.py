@@ -14,6 +14,7 @@ from typing import Any, Callable, Optional, Sequence
 
 import numpy as np
 
+from ..aot import prepare
 from ..initial import check_feasibility, fly_hover_fly
 from ..results import ResultBase
 from ..scenario import Scenario, ScenarioError, load_scenario
@@ -71,7 +72,9 @@ class BoundResult(ResultBase):
     chain_steps : chain length ``k`` of the chain relaxation at the finest level that used it (None: not used).
     trajectory_m : ``(N, 3)`` box centres of the DP maximiser (m, not necessarily feasible).
     plan_trajectory_m, plan_power_w : the best feasible plan (m, W).
-    wall_time_s : total time (s).
+    wall_time_s : time of the certificate's work (s), what ``time_limit_s`` bounds.
+    compile_time_s : time (s) spent before the certificate's clock started making its kernels callable
+        (:func:`uav_secrecy.aot.prepare`: loading the compiled module, or numba compiling on a first run).
     status : how refinement ended (SciPy convention; the bound is valid in both cases)
 
         * 0 -- the requested tolerance was reached (``gap <= tolerance``);
@@ -98,6 +101,7 @@ class BoundResult(ResultBase):
     plan_power_w: np.ndarray | None = None
     fixed_altitude_m: float | None = None
     chain_steps: int | None = None
+    compile_time_s: float = 0.0
     status: int = 0
     message: str = ""
 
@@ -180,7 +184,8 @@ def upper_bound(scenario: Scenario | str, mode: str | None = None, duration_s: f
     scheme : ``"2d"`` bounds the fixed-altitude problem (``fixed_altitude_m``); every other scheme is
         bounded by the proposed (free 3D) problem, which contains it.
     tolerance : stop refining once ``(bound - best plan) / best plan <= tolerance``.
-    time_limit_s : refinement stops when the next level is predicted to exceed this budget.
+    time_limit_s : refinement stops when the next level is predicted to exceed this budget; the clock starts
+        after the kernels are compiled (``compile_time_s``), so a first run has the same budget as any other.
     work_limit : deterministic budget instead of the time limit, in predicted cell operations
         (about :data:`WORK_PER_SECOND` per second on a 2-core machine); results are then reproducible
         across runs, machines and ``--jobs``.
@@ -196,6 +201,7 @@ def upper_bound(scenario: Scenario | str, mode: str | None = None, duration_s: f
     ------
     BoundResult (``status`` 0: tolerance reached; 1: the budget ran out first)
     """
+    compile_time_s = prepare()
     t0 = time.perf_counter()
     if not (isinstance(tolerance, (int, float)) and tolerance >= 0 and math.isfinite(tolerance)):
         raise ScenarioError("tolerance", f"expected a non-negative relative gap, got {tolerance!r}")
@@ -235,4 +241,4 @@ def upper_bound(scenario: Scenario | str, mode: str | None = None, duration_s: f
         plan_trajectory_m=res.plan * L, plan_power_w=res.plan_power_w,
         fixed_altitude_m=float(fixed_altitude_m) if scheme == "2d" else None,
         chain_steps=next((int(lv["chain_steps"]) for lv in reversed(res.levels) if lv.get("chain_steps")), None),
-        status=status, message=message)
+        compile_time_s=compile_time_s, status=status, message=message)
