@@ -16,10 +16,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from uav_secrecy import load_scenario
-from uav_secrecy.bounds import (BoundResult, _dilate, _offsets, _widths, altitude_box_base,
-                                altitude_intervals, altitude_moves, cell_bound, cell_bound_rect, chain_bound, dp_pass,
-                                dual_dp, lagrangian_value, lens_bboxes, phi, phi_vec, plan_rate, point_value,
-                                refined_bound_rect, relative_gap, upper_bound)
+from uav_secrecy.bounds import BoundResult, dual_dp, lagrangian_value, plan_rate, relative_gap, upper_bound
+from uav_secrecy.bounds.chains import chain_bound
+from uav_secrecy.bounds.geometry import _offsets, _widths, altitude_box_base, altitude_intervals, altitude_moves, lens_bboxes
+from uav_secrecy.bounds.kernels import _dilate, dp_pass
+from uav_secrecy.bounds.rewards import cell_bound, cell_bound_rect, phi, phi_vec, point_value, refined_bound_rect
 from uav_secrecy.global_init import global_initial_trajectory
 from uav_secrecy.initial import fly_hover_fly, shortest_feasible_duration, straight_line
 from uav_secrecy.scenario import ScenarioError

@@ -11,7 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from uav_secrecy.bounds import phi
+from uav_secrecy.bounds.rewards import phi
 from uav_secrecy.power import PowerAllocation, constant_power, optimal_power, power_for_multiplier, slot_power
 
 LN2 = math.log(2.0)

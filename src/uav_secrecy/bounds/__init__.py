@@ -1,4 +1,4 @@
-"""Provable upper bound on the mobile problem's average secrecy rate (issue #6), by dual dynamic programming.
+"""Provable upper bound on the mobile problem's average secrecy rate, by dual dynamic programming.
 
 Only the average-power constraint is dualised (multiplier ``nu >= 0``). For any ``nu`` weak duality gives
 
@@ -44,26 +44,11 @@ Example
 
 from __future__ import annotations
 
-from ..lazy import lazy_attributes
-from .api import TOLERANCE_STATEMENT, WORK_PER_SECOND, BoundResult, Polisher, _problem_for, relative_gap, upper_bound
-from .chains import chain_bound
-from .dp import (CHAIN_CANDIDATES, CHAIN_COST, CHAIN_MIN_GAIN, CHAIN_PRUNE, CHAIN_SELECT_CELLS, MAX_CELLS, PRUNE_TARGET,
-                 REWARD_DEPTH, REWARD_EPS, Z_WEIGHT, Budget, ChainChoice, DualDPResult, Grid, Level, LevelStats, dual_dp)
-from .geometry import (_offsets, _widths, _windows_from_bounds, altitude_box_base, altitude_intervals, altitude_moves,
-                       altitude_windows, disc_bboxes, lens_bboxes)
-from .incumbents import Incumbents, lagrangian_value, plan_rate
-from .projection import project as _project
-from .threads import run_all, split
+from .api import TOLERANCE_STATEMENT, WORK_PER_SECOND, BoundResult, Polisher, relative_gap, upper_bound
+from .dp import DualDPResult, dual_dp
+from .incumbents import lagrangian_value, plan_rate
 
-# The numba kernels (and numba itself) are imported on first use of one of these names: the certificate
-# calls the ahead-of-time compiled copies when they are built (``aot.kernels``), so a process that only
-# certifies need not load numba at all.
-_KERNEL_NAMES = {name: "kernels" for name in ("NEG", "_box_dist2", "_dilate", "_dilate_layers", "box_rewards",
-                                              "dp_pass", "gather", "slot_masks", "slot_masks_and_rewards",
-                                              "union_mask")}
-_KERNEL_NAMES.update({name: "rewards" for name in ("LN2", "_gain", "_rect_dist2", "cell_bound", "cell_bound_rect",
-                                                   "phi", "phi_vec", "point_value", "refined_bound_rect")})
-__getattr__ = lazy_attributes(__name__, _KERNEL_NAMES, globals())
-
+# The numba kernels (``rewards``, ``kernels``) are not imported here: the certificate calls the ahead-of-time
+# compiled copies when they are built (``aot.kernels``), so a process that only certifies need not load numba.
 __all__ = ["BoundResult", "upper_bound", "dual_dp", "DualDPResult", "lagrangian_value", "plan_rate", "Polisher",
            "relative_gap", "WORK_PER_SECOND", "TOLERANCE_STATEMENT"]
