@@ -1,6 +1,7 @@
-"""Upper bound (certificate) and global-search start, issue #6.
+"""Upper bound (certificate) and global-search start.
 
-The bound must never be below an achieved value; the per-box rewards must dominate the reward at
+The bound must never be below an achieved value (and a falsification campaign: on random topologies, AO
+solves from many random feasible starts never exceed it); the per-box rewards must dominate the reward at
 every point of the box; the box DP must dominate every feasible trajectory's Lagrangian; on tiny
 problems the bound must be close to a brute-force optimum (so the tests can fail both ways).
 """
@@ -8,6 +9,7 @@ problems the bound must be close to a brute-force optimum (so the tests can fail
 from __future__ import annotations
 
 import math
+import os
 import types
 
 import numpy as np
@@ -18,11 +20,13 @@ from hypothesis import strategies as st
 from uav_secrecy import load_scenario
 from uav_secrecy.bounds import BoundResult, dual_dp, lagrangian_value, plan_rate, relative_gap, upper_bound
 from uav_secrecy.bounds.chains import chain_bound
-from uav_secrecy.bounds.geometry import _offsets, _widths, altitude_box_base, altitude_intervals, altitude_moves, lens_bboxes
+from uav_secrecy.bounds.geometry import (_offsets, _widths, altitude_box_base, altitude_intervals, altitude_moves,
+                                         lens_bboxes)
 from uav_secrecy.bounds.kernels import _dilate, dp_pass
 from uav_secrecy.bounds.rewards import cell_bound, cell_bound_rect, phi, phi_vec, point_value, refined_bound_rect
 from uav_secrecy.global_init import global_initial_trajectory
-from uav_secrecy.initial import fly_hover_fly, shortest_feasible_duration, straight_line
+from uav_secrecy.initial import fly_hover_fly, restore_feasibility, shortest_feasible_duration, straight_line
+from uav_secrecy.mobile import solve_mobile
 from uav_secrecy.scenario import ScenarioError
 from uav_secrecy.trajectory import LENGTH_UNIT_M, TrajectoryProblem
 
@@ -970,3 +974,67 @@ def test_log_sum_curvature_bounds_the_hessian_over_the_box():
             assert bound == pytest.approx(alpha / d2 + min(alpha ** 2 / d2, 3 * (alpha / d2) ** 2 * float(hw @ hw)))
         below += bound < 0.5 * (alpha + alpha ** 2) / d2
     assert below >= 30, below
+
+
+# --- falsification: no feasible plan beats the certificate ---
+
+
+NIGHTLY = os.environ.get("UAV_SECRECY_NIGHTLY") == "1"
+TOPOLOGIES = 12 if NIGHTLY else 4
+STARTS = 40 if NIGHTLY else 12
+
+
+def _topology(seed: int):
+    rng = np.random.default_rng(seed)
+    k, j = int(rng.integers(2, 5)), int(rng.integers(1, 4))
+    rec = rng.uniform(-250, 250, (k, 2))
+    eav = rng.uniform(-250, 250, (j, 2))
+    mode = ("non-colluding", "colluding")[seed % 2]
+    sc = load_scenario("paper").with_overrides({
+        "nodes.receivers": rec.round(1).tolist(), "nodes.eavesdroppers": eav.round(1).tolist(),
+        "nodes.eavesdropper_mode": mode, "mission.slot_s": 1.0,
+        "mission.start_m": [-300.0, 500.0, 200.0], "mission.end_m": [200.0, -300.0, 200.0],
+        "mission.duration_s": 50.0})
+    t_min = shortest_feasible_duration(sc)
+    sc = sc.with_overrides({"mission.duration_s": float(t_min + rng.integers(2, 25))})
+    if seed % 3 == 0:   # some robust problems too: the certificate must bound the worst case as well
+        sc = sc.with_overrides({"nodes.eavesdropper_uncertainty_m": float(rng.uniform(5, 40))})
+    return sc, mode, rng
+
+
+def _random_starts(problem: TrajectoryProblem, rng, count: int):
+    lo = np.minimum(problem.start[:2], problem.end[:2]) - 3.0
+    hi = np.maximum(problem.start[:2], problem.end[:2]) + 3.0
+    base = [straight_line(problem), fly_hover_fly(problem)]
+    for i in range(count):
+        kind = i % 3
+        if kind == 0:
+            x = fly_hover_fly(problem, hover=rng.uniform(lo, hi))
+        elif kind == 1:
+            x = base[i % 2] + rng.normal(0, 0.2, base[0].shape) * np.array([1.0, 1.0, 0.02])
+            x = restore_feasibility(problem, x)
+        else:
+            x = straight_line(problem)
+            x[:, 2] = np.clip(x[:, 2] + rng.uniform(-0.3, 0.3), problem.z_min, problem.z_max)
+            x = restore_feasibility(problem, x)
+        if problem.is_feasible(x):
+            yield x * LENGTH_UNIT_M
+
+
+@pytest.mark.parametrize("seed", range(TOPOLOGIES))
+def test_no_plan_beats_the_certificate(seed):
+    sc, mode, rng = _topology(seed)
+    problem = TrajectoryProblem.from_scenario(sc, mode=mode)
+    ub = upper_bound(sc, mode=mode, work_limit=1.5e8)
+    best = 0.0
+    tried = 0
+    for start in _random_starts(problem, rng, STARTS):
+        res = solve_mobile(sc, mode=mode, init=start, max_iterations=60)
+        assert problem.is_feasible(res.trajectory_m / LENGTH_UNIT_M, res.power_w)
+        assert res.average_secrecy_rate_bps_hz <= ub.upper_bound_bps_hz + 1e-9, (
+            f"counterexample: plan {res.average_secrecy_rate_bps_hz} > bound {ub.upper_bound_bps_hz}")
+        best = max(best, res.average_secrecy_rate_bps_hz)
+        tried += 1
+    assert tried >= STARTS // 2
+    default = solve_mobile(sc, mode=mode)
+    assert default.average_secrecy_rate_bps_hz <= ub.upper_bound_bps_hz + 1e-9

@@ -3,10 +3,14 @@
 from __future__ import annotations
 
 import json
+import os
+import stat
 
 import pytest
 
 from conftest import run_cli
+
+import uav_secrecy as us
 
 
 def test_static_json_contract():
@@ -52,7 +56,7 @@ def test_mobile_json_contract(tmp_path):
                 "trajectory_m", "power_w", "secrecy_rate_bps_hz", "iterations", "converged", "wall_time_s"):
         assert key in out
     assert out["slots"] == 82 and len(out["trajectory_m"]) == 82 and len(out["power_w"]) == 82
-    assert out["average_secrecy_rate_bps_hz"] >= 1.4434 * 0.998  # issue 3 reference value minus 0.2 %
+    assert out["average_secrecy_rate_bps_hz"] >= 1.4434 * 0.998  # a reference implementation's value minus 0.2 %
     assert json.loads(out_file.read_text()) == out
     assert out["upper_bound_bps_hz"] >= out["average_secrecy_rate_bps_hz"]
     assert out["gap"] == pytest.approx(out["upper_bound_bps_hz"] / out["average_secrecy_rate_bps_hz"] - 1, rel=1e-9)
@@ -62,7 +66,7 @@ def test_bound_command_and_no_bound():
     res = run_cli("bound", "paper", "--duration", "41", "--eavesdroppers", "colluding", "--time-limit", "4", "--json")
     assert res.returncode == 0, res.stderr
     out = json.loads(res.stdout)
-    assert out["upper_bound_bps_hz"] >= 0.6570 * 0.998  # the reference plan's rate (issue 3 table)
+    assert out["upper_bound_bps_hz"] >= 0.6570 * 0.998  # the reference implementation's plan rate
     assert out["upper_bound_bps_hz"] >= out["plan_rate_bps_hz"]
     res = run_cli("mobile", "paper", "--scheme", "fhf-constant", "--duration", "41", "--no-bound", "--json")
     out = json.loads(res.stdout)
@@ -115,3 +119,26 @@ def test_out_file_not_half_written(tmp_path):
     res = run_cli("mobile", "paper", "--scheme", "fhf-constant", "--duration", "41", "--out", str(target))
     assert res.returncode == 2 and "--out" in res.stderr
     assert not target.exists()
+
+
+def test_mobile_out_respects_the_umask(tmp_path):
+    out = tmp_path / "plan.json"
+    r = run_cli("mobile", "paper", "--scheme", "fhf-constant", "--no-bound", "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    mask = os.umask(0o022)
+    os.umask(mask)
+    assert stat.S_IMODE(out.stat().st_mode) == 0o666 & ~mask
+    assert json.loads(out.read_text())["scheme"] == "fhf-constant"
+
+
+def test_work_limit_on_the_cli_is_deterministic_and_stated(tmp_path):
+    runs = [run_cli("bound", "paper", "--duration", "42", "--work-limit", "5e7", "--json") for _ in range(2)]
+    assert all(r.returncode == 0 for r in runs), runs[0].stderr
+    a, b = (json.loads(r.stdout) for r in runs)
+    assert a["upper_bound_bps_hz"] == b["upper_bound_bps_hz"] and "work limit" in a["budget"]
+    r = run_cli("mobile", "paper", "--duration", "42", "--work-limit", "5e7", "--init", "fhf")
+    assert r.returncode == 0, r.stderr
+    assert "budget work limit 5e+07 cell operations" in r.stdout and "(solve " in r.stdout
+    res = us.solve_mobile("paper", duration_s=42.0, init="fhf", bound=True, bound_work_limit=5e7)
+    assert res.bound_time_s > 0 and res.solve_time_s > 0 and res.wall_time_s >= res.bound_time_s
+    assert res.upper_bound_bps_hz >= res.average_secrecy_rate_bps_hz and res.bound_budget.startswith("work limit")

@@ -9,6 +9,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+import uav_secrecy as us
 from uav_secrecy import load_scenario
 from uav_secrecy.channel import average_secrecy_rate, secrecy_rate
 from uav_secrecy.initial import MissionInfeasibleError, fly_hover_fly, shortest_feasible_duration
@@ -286,3 +287,16 @@ def test_plot(paper):
     import matplotlib.pyplot as plt
 
     plt.close(fig)
+
+
+def test_bound_tolerance_reaches_the_certificate():
+    """``solve_mobile(bound_tolerance=...)``: a looser tolerance stops the bound earlier (a larger gap, within the
+    tolerance), a tighter one refines further; a tolerance outside [1e-4, 1] names the argument."""
+    loose = us.solve_mobile("paper", duration_s=50.0, init="fhf", bound=True, bound_work_limit=1e9,
+                            bound_tolerance=0.05)
+    tight = us.solve_mobile("paper", duration_s=50.0, init="fhf", bound=True, bound_work_limit=1e9,
+                            bound_tolerance=0.008)
+    assert tight.gap < 0.008 < loose.gap <= 0.05
+    assert tight.upper_bound_bps_hz >= tight.average_secrecy_rate_bps_hz
+    with pytest.raises(ScenarioError, match="bound_tolerance"):
+        us.solve_mobile("paper", duration_s=50.0, bound=True, bound_tolerance=0.0)

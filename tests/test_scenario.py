@@ -10,6 +10,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from conftest import run_cli
+
+import uav_secrecy as us
 from uav_secrecy import Scenario, ScenarioError, load_scenario
 from uav_secrecy.scenario import dbm_to_watt, watt_to_dbm
 
@@ -168,3 +171,12 @@ def test_random_valid_scenarios_round_trip(paper, alpha, zmin, dz, k, j, data):
     sc = Scenario.from_dict(d)
     assert Scenario.from_dict(sc.to_dict()) == sc
     assert sc.nodes.num_receivers == k and sc.nodes.num_eavesdroppers == j
+
+
+def test_unknown_top_level_key_is_called_a_key(tmp_path):
+    path = tmp_path / "s.toml"
+    path.write_text("bogus = 1\n" + us.load_scenario("paper").to_toml())
+    with pytest.raises(ScenarioError, match="bogus: unknown top-level key"):
+        us.load_scenario(path)
+    r = run_cli("show", str(path))
+    assert r.returncode == 2 and "unknown top-level key" in r.stderr and "table" not in r.stderr.split(";")[0]

@@ -10,6 +10,9 @@ import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
+from conftest import run_cli
+
+import uav_secrecy as us
 from uav_secrecy import Scenario, ScenarioError, load_scenario
 from uav_secrecy.channel import legitimate_gain, secrecy_rate
 from uav_secrecy.static import (AT_MAX, AT_MIN, INTERIOR, ZERO_RATE, AltitudeRegionMap, StaticResult,
@@ -372,3 +375,20 @@ def test_plots(paper):
     labels = [t.get_text() for t in ax2.get_legend().get_texts()]
     assert any("zero" in s for s in labels)
     plt.close("all")
+
+
+def test_solve_static_accepts_preset_names_and_paths(tmp_path):
+    by_name = us.solve_static("paper")
+    path = tmp_path / "p.toml"
+    path.write_text(us.load_scenario("paper").to_toml())
+    by_path = us.solve_static(str(path))
+    assert by_name.secrecy_rate_bps_hz == by_path.secrecy_rate_bps_hz == pytest.approx(2.4844, abs=1e-4)
+    assert us.altitude_region_map("paper", spacing_m=100.0).region.shape == (21, 21)
+
+
+def test_static_says_certified_within_when_the_gap_shows():
+    st = us.solve_static("paper")
+    if st.optimality_gap_bps_hz >= 5e-5:
+        assert st.message.startswith("certified within") and "optimal" not in st.message.split("(")[0]
+    r = run_cli("static", "paper")
+    assert r.returncode == 0 and "certified within" in r.stdout and "optimal (certified gap 1.36" not in r.stdout
