@@ -1,11 +1,11 @@
 """Bound benchmark: certified gap and time on the preset for every duration of Figs. 9-10, both modes.
 
-The issue #6 target: gap <= 1.5 % for each, each bound in at most 30 s. Prints one table row per bound,
+The target: gap <= 1.5 % for each, each bound in at most 30 s. Prints one table row per bound,
 then the count at or below 1.5 %, the largest gap, the median and the longest time.
 
 Usage: .venv/bin/python benchmarks/bench_bound.py [--time-limit 30] [--tolerance 0.01] [--out docs/bound_table.md]
 
-Issue #16's targets: ``--tolerance 0.015 --time-limit 2`` (every row <= 1.5 %, median time <= 1 s) and
+The interactive targets: ``--tolerance 0.015 --time-limit 2`` (every row <= 1.5 %, median time <= 1 s) and
 ``--tolerance 0.01 --time-limit 5`` (every row <= 1 %).
 
 Each row is one ``upper_bound(load_scenario("paper"), mode, T, time_limit_s=..., tolerance=...)`` call

@@ -1,4 +1,4 @@
-"""Robust vs nominal solve time (issue #14 target: a robust solve within 2x of the nominal one).
+"""Robust vs nominal solve time (target: a robust solve within 2x of the nominal one).
 
 Preset, T = 50 s, fast method, whole AO solve from fly-hover-fly; eavesdropper radius 25 m (and 10 m for
 the receivers in the second row). Prints the median wall time of each and the median of the paired ratios.

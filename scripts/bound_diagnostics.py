@@ -1,4 +1,4 @@
-"""Diagnostics of the certified bound quoted in docs/bounds.md and the issue #6 notes.
+"""Diagnostics of the certified bound quoted in docs/bounds.md.
 
     .venv/bin/python scripts/bound_diagnostics.py motion [--mode non-colluding] [--duration 42] [--time-limit 20]
         one-step box DP only (no chains): Lagrangian per slot of the plan, of phi at the box centres of the

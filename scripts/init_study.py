@@ -1,5 +1,5 @@
 #!/usr/bin/env python
-"""Global-search start vs fly-hover-fly start (issue #6): writes docs/global_search.md.
+"""Global-search start vs fly-hover-fly start: writes docs/global_search.md.
 
 For the preset at the Figs. 9-10 durations (both modes) and 50 random topologies with clustered GRs,
 runs the proposed AO from the fly-hover-fly start and from the global DP start

@@ -1,5 +1,5 @@
 #!/usr/bin/env python
-"""The default start (init='multistart') against the paper's start (fhf) and the global DP start (issue #16).
+"""The default start (init='multistart') against the paper's start (fhf) and the global DP start.
 
 Cases: the preset at the 10 durations of Figs. 9-10 in both modes, and the 50 random topologies of
 ``scripts/init_study.py`` (same generator). For each: the AO from fhf, from multistart and from the global

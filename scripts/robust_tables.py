@@ -1,5 +1,5 @@
 #!/usr/bin/env python
-"""Tables of the README's robust-design section (issue #14): preset, eavesdropper radius r.
+"""Tables of the README's robust-design section: preset, eavesdropper radius r.
 
 * quasi-stationary: the robust placement's worst-case rate and position, and the nominal placement
   (r = 0) scored at the worst case, for r = 0, 10, 25, 50 m;

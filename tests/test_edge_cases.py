@@ -1,4 +1,4 @@
-"""Numerical edge cases and determinism (issue #8).
+"""Numerical edge cases and determinism.
 
 Each edge case is solved with the static solver and the mobile solver (``method="reference"``, short
 missions) and checked with :meth:`TrajectoryProblem.violations` / ``is_feasible``: the plan never breaks

@@ -64,7 +64,7 @@ def test_quick_reproduction_writes_both_readings(quick_run):
 
 
 def test_interior_altitude_region_only_under_the_50db_reading(quick_run):
-    """Issue #12: the paper's Fig. 2 interior-altitude region appears under the 50 dB reading only."""
+    """The paper's Fig. 2 interior-altitude region appears under the 50 dB reading only."""
     _, res = quick_run
     readings = json.loads(res.stdout)["readings"]
     by_id = {r: {c["id"]: c for c in readings[r]["checks"]} for r in READINGS}

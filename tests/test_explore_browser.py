@@ -1,4 +1,4 @@
-"""The explorer in a real browser (issue #17): Playwright for Python driving Debian's Chromium against
+"""The explorer in a real browser: Playwright for Python driving Debian's Chromium against
 ``uav-secrecy explore`` started as a user would (a subprocess on a free port).
 
 Checks the displayed average secrecy rate against ``solve_mobile``, drags an eavesdropper and checks the

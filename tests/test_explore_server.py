@@ -1,4 +1,4 @@
-"""The explorer's server (issue #17) without a browser: the service functions, every endpoint over real
+"""The explorer's server without a browser: the service functions, every endpoint over real
 HTTP (uvicorn in a thread), stale-edit handling, the cancellable certificate worker, the command's
 bad-input errors, and a fuzz campaign of random and malformed payloads against every endpoint.
 """

@@ -1,4 +1,4 @@
-"""Fault injection and interruption (issue #8).
+"""Fault injection and interruption.
 
 * The SCA back end fails, returns NaN, an infeasible trajectory, a wrong shape or a worse point at a
   random step (seeded): ``solve_mobile`` must return the last verified-feasible iterate with the right
@@ -425,7 +425,7 @@ def _pid_gone(pid: int) -> bool:
 
 
 def test_ctrl_c_terminates_running_cases(tmp_path):
-    """Issue #15 item 1: Ctrl-C must not wait for the running cases (here: cases that never end). The
+    """Ctrl-C must not wait for the running cases (here: cases that never end). The
     parent exits soon after SIGINT, its workers are terminated, the finished case stays cached."""
     (tmp_path / "hangkind.py").write_text(HANG_MODULE)
     (tmp_path / "script.py").write_text(HANG_SCRIPT)

@@ -1,4 +1,4 @@
-"""Fuzzing the scenario loader, the study-spec loader and the CLI (issue #8).
+"""Fuzzing the scenario loader, the study-spec loader and the CLI.
 
 Property: every input gives either a valid result or ONE line ``error: ...`` with exit status 2 --
 never a traceback, an ``internal error`` (exit 1), a hang or a partial output file.

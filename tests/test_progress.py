@@ -1,4 +1,4 @@
-"""The shared progress reporter (issue #15, item 14): plain lines on stderr when it is not a terminal.
+"""The shared progress reporter: plain lines on stderr when it is not a terminal.
 
 ``sweep`` (and ``reproduce``) used to print nothing for minutes under CI / nohup / a log file: the rich
 bar is invisible there. Now a plain ``label: done/total cases, rate, elapsed, ETA`` line appears at most

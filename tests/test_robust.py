@@ -1,4 +1,4 @@
-"""Robust design under location uncertainty (issue #14): the closed-form worst case, the SCA surrogates as
+"""Robust design under location uncertainty: the closed-form worst case, the SCA surrogates as
 global lower bounds of it, radius 0 = the paper's model, feasible robust plans, the certificate above them,
 and the Monte Carlo evaluation."""
 

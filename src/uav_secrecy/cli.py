@@ -145,9 +145,10 @@ def static(scenario: str, eavesdroppers: str | None, power_dbm: float | None, ea
 @click.option("--bound/--no-bound", default=True, show_default=True,
               help="Certify the plan with an upper bound and report the gap.")
 @click.option("--bound-time", type=click.FloatRange(0.1, 3600), default=30.0, show_default=True,
-              help="Time limit of the bound computation (s); the bound then depends on the machine's load.")
+              help="Time limit of the bound computation (s), from after the kernels are compiled; the bound then "
+                   "depends on the machine's load.")
 @click.option("--work-limit", type=click.FloatRange(1e3, 1e15), default=None,
-              help="Deterministic budget of the bound in cell operations (about 2.5e8 per second here) instead "
+              help="Deterministic budget of the bound in cell operations (about 2.5e8 per second on 2 cores) instead "
                    "of --bound-time: the same input gives the same bound on any machine.")
 @_uncertainty_options
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of a summary.")
@@ -204,9 +205,10 @@ def mobile(scenario: str, scheme: str, eavesdroppers: str | None, duration: floa
 @click.option("--tolerance", type=click.FloatRange(1e-4, 1.0), default=0.01, show_default=True,
               help="Stop refining once the relative gap to the best plan found is below this.")
 @click.option("--time-limit", type=click.FloatRange(0.1, 3600), default=30.0, show_default=True,
-              help="Time limit (s); the bound then depends on the machine's load.")
+              help="Time limit (s), from after the kernels are compiled; the bound then depends on the machine's "
+                   "load.")
 @click.option("--work-limit", type=click.FloatRange(1e3, 1e15), default=None,
-              help="Deterministic budget in cell operations (about 2.5e8 per second here) instead of --time-limit: "
+              help="Deterministic budget in cell operations (about 2.5e8 per second on 2 cores) instead of --time-limit: "
                    "the same input gives the same bound on any machine.")
 @_uncertainty_options
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of a summary.")
@@ -270,8 +272,7 @@ def evaluate(scenario: str, plan: Path, samples: int, seed: int, eavesdroppers: 
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("reproduction"),
               show_default=True, help="Output directory (figures, CSV, report.md/html, cache/).")
 @click.option("--quick", is_flag=True,
-              help="Coarse smoke run (fewer points, coarser grids, no certified bounds); both readings took 19 s "
-                   "on this project's 2-core machine (load average 4).")
+              help="Coarse smoke run (fewer points, coarser grids, no certified bounds).")
 @click.option("--jobs", type=click.IntRange(1, 256), default=None, help="Worker processes [default: all cores].")
 @click.option("--method", default=None, help="Trajectory back end (default: fast when available).")
 @click.option("--no-cache", is_flag=True, help="Recompute every case (ignore OUT/cache; the fresh results replace it).")

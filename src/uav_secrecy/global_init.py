@@ -1,4 +1,4 @@
-"""Global-search initial trajectory for the AO/SCA solver (issue #6, "Global search").
+"""Global-search initial trajectory for the AO/SCA solver.
 
 The start does not depend on luck: for a fixed average-power multiplier ``nu`` the Lagrangian
 ``sum_n phi_nu(a(x_n), b(x_n))`` (per-slot reward with the optimal power in closed form) is maximised

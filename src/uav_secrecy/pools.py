@@ -51,9 +51,9 @@ def share_kernel_threads(jobs: int) -> int:
     """Give this (worker) process ``cores // jobs`` (at least 1) threads for the compiled parallel kernels.
 
     The certificate's kernels run on :func:`kernel_threads` threads, one per core by default; ``jobs``
-    workers each doing that would run ``jobs x cores`` threads on ``cores`` cores. On this project's
-    2-core machine, ``uav-secrecy reproduce --preset paper --jobs 2`` took 82 s with one thread per worker (``NUMBA_NUM_THREADS=1``) against 89 s without (same results:
-    the bounds use a deterministic work budget). Use in a pool initializer; returns the thread count set.
+    workers each doing that would run ``jobs x cores`` threads on ``cores`` cores, which is slower (the results
+    are the same: the bounds use a deterministic work budget). Use in a pool initializer; returns the thread
+    count set.
     """
     n = max(1, (os.cpu_count() or 1) // max(int(jobs), 1))
     os.environ["NUMBA_NUM_THREADS"] = str(n)   # read by kernel_threads, and by numba when first imported

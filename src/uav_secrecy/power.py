@@ -12,7 +12,7 @@ is solved exactly: ``p_n = 0`` where ``a_n <= b_n``; on the useful slots the KKT
 
 (water-filling ``[1/(nu ln2) - 1/a]^+`` when ``b = 0``), with the multiplier ``nu`` found by the paper's bisection
 (on ``log nu``, compiled) of ``(1/N) sum_n p_n(nu) = P_ave``; SciPy's ``brentq`` cross-checks it in the
-tests (it is not imported here: loading ``scipy.optimize`` costs 0.3 s of every CLI start). If all useful slots
+tests (it is not imported here: loading ``scipy.optimize`` would slow every CLI start). If all useful slots
 at ``P_peak`` already fit in the budget (the footnote case), ``nu = 0`` and ``p_n = P_peak`` there.
 
 Example

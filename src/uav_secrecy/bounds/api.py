@@ -38,7 +38,7 @@ Polisher = Callable[[TrajectoryProblem, np.ndarray], Optional[np.ndarray]]
 #: a deterministic ``work_limit``.
 WORK_PER_SECOND = 2.5e8
 #: work of the quick coarse pass whose DP maximiser the polisher starts from (when no plans are given): the
-#: tight box rewards make a coarse level enough to find the globally best region (about 0.1 s)
+#: tight box rewards make a coarse level enough to find the globally best region
 PREPASS_WORK = 2.5e7
 
 TOLERANCE_STATEMENT = (

@@ -2,7 +2,7 @@
 then :func:`uav_secrecy.trajectory.feasibility.restore_feasibility`.
 
 The problem is built in Clarabel's standard form (``min 1/2 x'Px + c'x`` s.t. ``Ax + s = b``, ``s`` in a
-product of cones) with SciPy sparse matrices, without a modelling layer: CVXPY's import (about 0.5 s) and
+product of cones) with SciPy sparse matrices, without a modelling layer: CVXPY's import and
 canonicalisation were most of the projection's cost inside the certificate. ``tests/test_bounds.py`` checks
 the solution against the same problem written in CVXPY. Clarabel and ``scipy.sparse`` are imported on first
 use only.

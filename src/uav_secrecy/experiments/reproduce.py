@@ -48,9 +48,8 @@ READINGS = {
 }
 
 #: deterministic budget of each certified bound, in seconds' worth of ``bounds.WORK_PER_SECOND`` cell
-#: operations (full plan): 10 s of nominal work; a bound took at most 8.5 s here with two reproduction workers
-#: sharing the cores, and both readings (40 bounds) 1 min 41 s. The quick plan computes no bound (0): a bound
-#: costs seconds even at the smallest budget.
+#: operations (full plan): 10 s of nominal work (docs/performance.md has what the reproduction takes). The quick
+#: plan computes no bound (0): a bound costs seconds even at the smallest budget.
 BOUND_SECONDS_FULL = 10.0
 BOUND_SECONDS_QUICK = 0.0
 #: the certified bounds stop refining at this relative gap (pruning at 80 % of it: gaps from about 0.48 %)
@@ -120,7 +119,7 @@ class ReproductionReport:
     compute_time_s: float = 0.0
     #: the largest difference between fly-hover-fly adaptive and constant power, per mode (bps/Hz)
     fhf_power_difference: dict[str, float] = field(default_factory=dict)
-    #: the robust-design extension (issue #14), on the preset reading only; its checks are not paper claims
+    #: the robust-design extension, on the preset reading only; its checks are not paper claims
     extension: RobustnessSection | None = None
 
     @property

@@ -1,4 +1,4 @@
-"""Extension beyond the paper (issue #14): robust design under eavesdropper location uncertainty.
+"""Extension beyond the paper: robust design under eavesdropper location uncertainty.
 
 On the preset (T = 50 s, proposed scheme, both modes), for eavesdropper radii 0..50 m:
 

@@ -24,9 +24,9 @@ __all__ = [
 ]
 
 FIXED_ALTITUDE_M = DEFAULT_2D_ALTITUDE_M     # altitude of the 2d scheme (the CLI's default --altitude-m)
-#: initial trajectory of the live solves: the paper's fly-hover-fly start (Remark 1), ~20 ms on the preset.
-#: The library's default, "multistart" (issue #16), is never worse but about 4x slower, too slow for the
-#: 300 ms edit-to-screen target; the certificate's gap says how far the shown plan can be from the best.
+#: initial trajectory of the live solves: the paper's fly-hover-fly start (Remark 1). The library's default,
+#: "multistart", is never worse but several solves long, too slow for the 300 ms edit-to-screen target; the
+#: certificate's gap says how far the shown plan can be from the best.
 LIVE_INIT = "fhf"
 MAX_SLOTS = 2000             # interactive limit: the solve must stay well under a second
 MAX_NODES = 50               # per kind (receivers, eavesdroppers)
