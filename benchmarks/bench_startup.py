@@ -1,25 +1,27 @@
-"""Cold-start process times of the CLI (issue #13 targets: `mobile paper --no-bound --json` <= 0.7 s,
-`--help` <= 0.3 s, `import uav_secrecy.mobile` without CVXPY; issue #16: `mobile paper`, plan and certificate,
-<= 2.5 s).
+"""Process times of the CLI: start-up, and the first run without the compiled kernels.
 
 Each command runs as a fresh process ``--repeats`` times after one warm-up (warm disk and numba caches);
-the median wall time is printed. The mobile solve runs with the ahead-of-time compiled kernels
-(``python -m uav_secrecy.aot``, which ``make`` runs; the last lines say whether they are current) and, as a
+the median wall time is printed. The mobile solve runs with the ahead-of-time compiled kernels (built by the
+package's install, or ``python -m uav_secrecy.aot``; the last lines say whether they are current) and, as a
 second row, with ``UAV_SECRECY_AOT=0`` (numba's JIT from its cache). With ``--old-src DIR`` (the ``src``
 folder of another checkout, e.g. ``git worktree add /tmp/old <commit>``) every command also runs against
 that code, alternating with the current one, and the table shows both medians and the median of the
-paired ratios.
+paired ratios. ``--cold N`` adds N runs of ``uav-secrecy bound paper --time-limit 5 --json`` on numba's JIT
+with an empty numba cache (a first run without the compiled module): the process time, the compilation
+before the certificate's clock (``compile_time_s``), the certificate's own time and its gap.
 
-    .venv/bin/python benchmarks/bench_startup.py [--repeats 5] [--old-src /tmp/old/src]
+    .venv/bin/python benchmarks/bench_startup.py [--repeats 5] [--old-src /tmp/old/src] [--cold 2]
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -57,10 +59,26 @@ def _compiled_current(src: Path) -> str:
     return subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True).stdout.strip()
 
 
+def _cold(runs: int) -> None:
+    """``bound paper --time-limit 5`` on numba's JIT, each run with an empty numba cache."""
+    print(f"\nuav-secrecy bound paper --time-limit 5 --json, UAV_SECRECY_AOT=0 and an empty NUMBA_CACHE_DIR ({runs} runs)")
+    print(f"{'process s':>10s} {'compile_time_s':>15s} {'wall_time_s':>12s} {'gap %':>7s}")
+    for _ in range(runs):
+        with tempfile.TemporaryDirectory() as cache:
+            env = dict(os.environ, PYTHONPATH=str(SRC), UAV_SECRECY_AOT="0", NUMBA_CACHE_DIR=cache)
+            t0 = time.perf_counter()
+            res = subprocess.run([sys.executable, "-m", "uav_secrecy.cli", "bound", "paper", "--time-limit", "5",
+                                  "--json"], env=env, capture_output=True, text=True, check=True)
+            wall = time.perf_counter() - t0
+        out = json.loads(res.stdout)
+        print(f"{wall:10.1f} {out['compile_time_s']:15.1f} {out['wall_time_s']:12.2f} {100 * out['gap']:7.2f}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--old-src", type=Path, default=None, help="src folder of the code to compare against")
+    ap.add_argument("--cold", type=int, default=0, metavar="N", help="runs of a certificate with an empty numba cache")
     args = ap.parse_args()
     srcs = [("current", SRC)] + ([("old", args.old_src)] if args.old_src else [])
     print(f"median process wall time of {args.repeats} runs (after a warm-up), s")
@@ -81,6 +99,8 @@ def main() -> None:
     for name, src in srcs:
         print(f"{name}: import uav_secrecy.mobile imports CVXPY: {_imports_cvxpy(src)}; "
               f"compiled kernels current: {_compiled_current(src)}")
+    if args.cold:
+        _cold(args.cold)
 
 
 if __name__ == "__main__":

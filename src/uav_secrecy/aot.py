@@ -199,7 +199,7 @@ def kernels(module: str) -> _Kernels:
 
 
 #: what the stderr line of :func:`prepare` quotes: about how long numba takes to compile every export without
-#: its cache on a 2-core machine (``benchmarks/bench_startup.py --cold``, docs/performance.md)
+#: its cache on a 2-core machine (``benchmarks/bench_startup.py --cold``, in docs/performance.md)
 COMPILE_ESTIMATE_S = 80
 #: :func:`prepare` prints its line when compiling has taken this long (loading numba's cache takes less)
 NOTICE_AFTER_S = 1.0
