@@ -207,22 +207,25 @@ _prepared = False
 _prepare_lock = threading.Lock()
 
 
+def _compiling_notice() -> None:
+    print(f"uav-secrecy: compiling kernels, first run only, about {COMPILE_ESTIMATE_S} s", file=sys.stderr, flush=True)
+
+
 def prepare() -> float:
     """Make every kernel of :data:`EXPORTS` callable without compiling, so that compilation never runs on a
-    solve's or a certificate's clock; returns the seconds it took. With the compiled module this only loads
-    it; without it numba compiles each exported signature, or loads it from its cache,
-    and when that takes more than a second (a cold cache: after an install without a C compiler, or an edited
-    kernel) one line on stderr says so while it runs. Later calls return at once."""
+    solve's or a certificate's clock; returns the seconds it took. With the compiled module this only loads it;
+    without it numba compiles each exported signature or loads it from its cache, and when that takes more than
+    :data:`NOTICE_AFTER_S` (a cold cache: an install without a C compiler, an edited kernel) one line on stderr
+    says so while it runs. Later calls return at once."""
     global _prepared
     t0 = time.perf_counter()
     with _prepare_lock:
         if _prepared or compiled_module() is not None:
             _prepared = True
             return time.perf_counter() - t0
-        import numba  # noqa: F401 - its import is not compilation: the notice's clock starts after it
+        import numba  # noqa: F401 - importing numba is not compiling: the notice's clock starts after it
 
-        notice = threading.Timer(NOTICE_AFTER_S, lambda: print(f"uav-secrecy: compiling kernels, first run only, about "
-                                                    f"{COMPILE_ESTIMATE_S} s", file=sys.stderr, flush=True))
+        notice = threading.Timer(NOTICE_AFTER_S, _compiling_notice)
         notice.daemon = True
         notice.start()
         try:
