@@ -67,7 +67,7 @@ def main() -> None:
                     f"{last.get('dp_bound_bps_hz', float('nan')):.4f} | {r.wall_time_s:.1f} |")
         gaps.append(100 * r.gap)
         times.append(r.wall_time_s)
-        print(rows[-1], flush=True)
+        print(rows[-1], file=sys.stderr, flush=True)   # progress; the table follows on stdout
     text = "\n".join([
         f"Measured {time.strftime('%Y-%m-%d')} on {platform.machine()} ({os.cpu_count()} cores) with "
         f"`.venv/bin/python benchmarks/bench_bound.py --time-limit {args.time_limit:g} --tolerance {args.tolerance:g}"

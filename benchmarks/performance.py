@@ -71,9 +71,17 @@ def _time(argv: list[str]) -> int:
     """``--time CMD ...``: run CMD with its output discarded and print its wall time."""
     t0 = time.perf_counter()
     rc = subprocess.run(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL).returncode
-    print(f"{' '.join(Path(argv[0]).name if i == 0 else a for i, a in enumerate(argv))}: "
-          f"{time.perf_counter() - t0:.1f} s wall (exit status {rc})")
+    print(f"{time.perf_counter() - t0:.1f} s wall (exit status {rc})")
     return rc
+
+
+def _shown(text: str, tmp: str) -> str:
+    """``text`` as a reader would type it: the interpreter, the CLI and the timing wrapper by name, temporary
+    paths as ``<tmp>``."""
+    for path, name in ((f"{PY} benchmarks/performance.py --time {CLI}", "uav-secrecy"), (str(CLI), "uav-secrecy"),
+                       (str(PY), "python"), (tmp, "<tmp>")):
+        text = text.replace(path, name)
+    return text
 
 
 def main() -> int:
@@ -94,12 +102,11 @@ def main() -> int:
             print(f"== {title}", file=sys.stderr, flush=True)
             t0 = time.perf_counter()
             res = subprocess.run(argv, cwd=ROOT, env=env, capture_output=True, text=True)
-            shown = " ".join(["python" if i == 0 else ("<tmp>/" + Path(a).name if a.startswith(tmp) else a)
-                              for i, a in enumerate(argv)])
-            page += [f"## {title}", "", what, "", f"`{shown}` ({time.perf_counter() - t0:.0f} s):", "", "```",
-                     (res.stdout.rstrip() or "(no output)") + ("" if res.returncode == 0 else
-                                                               f"\nexit status {res.returncode}: {res.stderr[-500:]}"),
-                     "```", ""]
+            output = (res.stdout.rstrip() or "(no output)") + ("" if res.returncode == 0 else
+                                                               f"\nexit status {res.returncode}: {res.stderr[-500:]}")
+            page += [f"## {title}", "", what, "", f"`{_shown(' '.join(argv), tmp)}` ({time.perf_counter() - t0:.0f} s):",
+                     "", "```", _shown(output, tmp), "```", ""]
+    page.append(f"Load average at the end: {os.getloadavg()[0]:.1f}.\n")
     args.out.write_text("\n".join(page))
     print(f"wrote {args.out}", file=sys.stderr)
     return 0

@@ -296,7 +296,8 @@ def test_numba_cache_goes_to_a_user_writable_directory(tmp_path):
     assert res.returncode == 0 and res.stdout.split() == [mine] * 2, res.stderr[-2000:]
 
 
-@pytest.mark.skipif(not NIGHTLY, reason="nightly: builds a wheel, compiling every kernel (about a minute and a half)")
+@pytest.mark.skipif(not NIGHTLY, reason="nightly: builds a wheel (its build requirements from the package index), "
+                                         "compiling every kernel (about a minute and a half)")
 def test_pip_wheel_holds_the_compiled_module(tmp_path):
     """``pip wheel`` runs the build hook (setup.py): the wheel is tagged for this platform and holds the compiled
     module of the current sources, and none of numba's cache files."""
@@ -305,8 +306,9 @@ def test_pip_wheel_holds_the_compiled_module(tmp_path):
     src = tmp_path / "src"
     shutil.copytree(ROOT, src, ignore=shutil.ignore_patterns(".venv", ".git", "build", "*.egg-info", "_aot_kernels_*",
                                                               "__pycache__", "reproduction", ".hypothesis"))
-    res = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-w",
-                          str(tmp_path / "dist"), str(src)], capture_output=True, text=True, timeout=1200)
+    # as a user would: pip installs the build requirements of pyproject.toml into an isolated environment
+    res = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-w", str(tmp_path / "dist"), str(src)],
+                         capture_output=True, text=True, timeout=1800)
     assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
     (wheel,) = (tmp_path / "dist").glob("*.whl")
     assert not wheel.name.endswith("-none-any.whl"), wheel.name

@@ -53,8 +53,10 @@ def test_mobile_json_contract(tmp_path):
     assert res.returncode == 0, res.stderr
     out = json.loads(res.stdout)
     for key in ("scheme", "eavesdropper_mode", "duration_s", "slots", "average_secrecy_rate_bps_hz",
-                "trajectory_m", "power_w", "secrecy_rate_bps_hz", "iterations", "converged", "wall_time_s"):
+                "trajectory_m", "power_w", "secrecy_rate_bps_hz", "iterations", "converged", "wall_time_s",
+                "solve_time_s", "bound_time_s", "compile_time_s"):
         assert key in out
+    assert out["bound_time_s"] <= 5 * 1.1 and out["compile_time_s"] >= 0
     assert out["slots"] == 82 and len(out["trajectory_m"]) == 82 and len(out["power_w"]) == 82
     assert out["average_secrecy_rate_bps_hz"] >= 1.4434 * 0.998  # a reference implementation's value minus 0.2 %
     assert json.loads(out_file.read_text()) == out
