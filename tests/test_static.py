@@ -387,8 +387,8 @@ def test_solve_static_accepts_preset_names_and_paths(tmp_path):
 
 
 def test_static_says_certified_within_when_the_gap_shows():
-    st = us.solve_static("paper")
-    if st.optimality_gap_bps_hz >= 5e-5:
-        assert st.message.startswith("certified within") and "optimal" not in st.message.split("(")[0]
+    res = us.solve_static("paper")
+    if res.optimality_gap_bps_hz >= 5e-5:
+        assert res.message.startswith("certified within") and "optimal" not in res.message.split("(")[0]
     r = run_cli("static", "paper")
     assert r.returncode == 0 and "certified within" in r.stdout and "optimal (certified gap 1.36" not in r.stdout
