@@ -1,11 +1,11 @@
 """Bound benchmark: certified gap and time on the preset for every duration of Figs. 9-10, both modes.
 
-The issue #6 target: gap <= 1.5 % for each, each bound in at most 30 s. Prints one table row per bound,
+The target: gap <= 1.5 % for each, each bound in at most 30 s. Prints one table row per bound,
 then the count at or below 1.5 %, the largest gap, the median and the longest time.
 
 Usage: .venv/bin/python benchmarks/bench_bound.py [--time-limit 30] [--tolerance 0.01] [--out docs/bound_table.md]
 
-Issue #16's targets: ``--tolerance 0.015 --time-limit 2`` (every row <= 1.5 %, median time <= 1 s) and
+The interactive targets: ``--tolerance 0.015 --time-limit 2`` (every row <= 1.5 %, median time <= 1 s) and
 ``--tolerance 0.01 --time-limit 5`` (every row <= 1 %).
 
 Each row is one ``upper_bound(load_scenario("paper"), mode, T, time_limit_s=..., tolerance=...)`` call
@@ -67,7 +67,7 @@ def main() -> None:
                     f"{last.get('dp_bound_bps_hz', float('nan')):.4f} | {r.wall_time_s:.1f} |")
         gaps.append(100 * r.gap)
         times.append(r.wall_time_s)
-        print(rows[-1], flush=True)
+        print(rows[-1], file=sys.stderr, flush=True)   # progress; the table follows on stdout
     text = "\n".join([
         f"Measured {time.strftime('%Y-%m-%d')} on {platform.machine()} ({os.cpu_count()} cores) with "
         f"`.venv/bin/python benchmarks/bench_bound.py --time-limit {args.time_limit:g} --tolerance {args.tolerance:g}"
