@@ -744,3 +744,40 @@ if __name__ == "__main__":  # pragma: no cover - measurement for the docs
     for i, t in enumerate(measure_orphan_exit()):
         print(f"trial {i}: pool workers gone {'more than 30 s' if t is None else f'{t:.2f} s'} after SIGKILL of the "
               "sweep's main process")
+
+
+# --------------------------------------------------------------------------- #
+# the channel model as a sweep parameter
+# --------------------------------------------------------------------------- #
+def test_channel_model_and_environment_are_sweep_parameters(tmp_path):
+    """A grid over channel.model x channel.environment: the environment applies to the model that has it (one
+    free-space case, not one per environment), every case is solved under its own law, and the store's rows
+    carry both parameters."""
+    spec_path = tmp_path / "plos.toml"
+    spec_path.write_text('[study]\nname = "plos"\nbase = "paper"\nschemes = ["fhf-adaptive"]\nmodes = ["colluding"]\n'
+                         'methods = ["fast"]\n[grid]\n"channel.model" = ["free-space", "probabilistic-los"]\n'
+                         '"channel.environment" = ["urban", "highrise-urban"]\n"mission.duration_s" = [45.0]\n')
+    spec = load_spec(spec_path)
+    cases = expand_cases(spec)
+    got = sorted((dict(c.params)["channel.model"], dict(c.params)["channel.environment"]) for c in cases)
+    assert got == [("free-space", None), ("probabilistic-los", "highrise-urban"), ("probabilistic-los", "urban")]
+    for c in cases:
+        ch = json.loads(c.scenario_json)["channel"]
+        assert ch.get("model", "free-space") == dict(c.params)["channel.model"]
+        assert ch.get("environment") == dict(c.params)["channel.environment"]
+    store = Store(tmp_path / "plos.sqlite")
+    run_study(spec, store, jobs=1)
+    path, _ = export_store(store, tmp_path / "plos.csv")
+    rows = list(csv.DictReader(open(path)))
+    rates = {(r["channel.model"], r["channel.environment"]): float(r["average_secrecy_rate_bps_hz"]) for r in rows}
+    assert len(rates) == 3 and len(set(rates.values())) == 3
+
+
+def test_a_channel_key_without_its_model_in_the_grid_is_one_line():
+    import tomllib
+
+    data = tomllib.loads('[study]\nname = "x"\nbase = "paper"\n[grid]\n"channel.environment" = ["urban"]\n')
+    from uav_secrecy.studies.spec import parse_spec
+
+    with pytest.raises(ScenarioError, match=r'grid\."channel\.environment": is a key of model .probabilistic-los.'):
+        parse_spec(data)

@@ -419,13 +419,42 @@ def _parse_grid(data: Mapping[str, Any], base: Scenario) -> list[tuple[str, tupl
         canon = [json.dumps(v, sort_keys=True) for v in values]
         if len(set(canon)) != len(canon):
             raise ScenarioError(gkey, f"has duplicate values {values!r:.60}; list each value once")
+        owners = _channel_key_owners(key)
+        models = data.get("grid", {}).get("channel.model", [base.channel.model])
+        fix: dict[str, Any] = {}
+        if owners and base.channel.model not in owners:
+            # a key of one channel model (e.g. channel.environment): validated with a swept model that has it,
+            # and applied only at the grid points of such a model (expand_cases)
+            usable = [m for m in models if m in owners] if isinstance(models, list) else []
+            if not usable:
+                raise ScenarioError(gkey, f"is a key of model {' or '.join(map(repr, sorted(owners)))}; sweep "
+                                          f"\"channel.model\" including it, or set it in the base scenario")
+            fix = {"channel.model": usable[0]}
         try:  # validates the key (unknown keys get a did-you-mean hint) and each value on its own
             for v in values:
-                base.with_overrides({key: v})
+                base.with_overrides({**fix, key: v})
         except ScenarioError as exc:
             raise ScenarioError(gkey, str(exc)) from None
         grid.append((key, tuple(values)))
     return grid
+
+
+def _channel_key_owners(key: str) -> set[str]:
+    """The channel models whose own scenario key ``key`` is (``"channel.environment"`` -> the PLoS model);
+    empty for every other key."""
+    section, _, name = key.partition(".")
+    if section != "channel":
+        return set()
+    from ..channels import MODELS
+
+    return {m.name for m in MODELS if name in m.config_keys}
+
+
+def _applicable(base: Scenario, params: tuple[tuple[str, Any], ...]) -> tuple[tuple[str, Any], ...]:
+    """The grid point's overrides with every key of another channel model than the point's set to None (not
+    applied: a free-space point of a grid over models and environments is one case, not one per environment)."""
+    model = dict(params).get("channel.model", base.channel.model)
+    return tuple((k, None if (owners := _channel_key_owners(k)) and model not in owners else v) for k, v in params)
 
 
 def _parse_topologies(tp: Mapping[str, Any]) -> TopologySpec:
@@ -545,9 +574,9 @@ def expand_cases(spec: StudySpec) -> list[StudyCase]:
             except ScenarioError as exc:
                 raise ScenarioError("topologies", f"topology {topo} (K={k}, J={j}): {exc}") from None
         for point in grid_points:
-            params = tuple(zip(grid_keys, point))
+            params = _applicable(base, tuple(zip(grid_keys, point)))
             try:
-                scen = base.with_overrides(dict(params)) if params else base
+                scen = base.with_overrides({k: v for k, v in params if v is not None}) if params else base
             except ScenarioError as exc:
                 where = ", ".join(f"{a}={b!r}" for a, b in params)
                 raise ScenarioError("grid", f"at {where}: {exc}") from None
