@@ -4,7 +4,8 @@ IPOPT, and the certificate's gap at a fixed time budget.
 For free space and the probabilistic-LoS channel in each environment, both eavesdropper modes:
 
 * the whole AO solve (``solve_mobile``, warm, in-process), from the paper's fly-hover-fly start and with the
-  default multi-start: median wall time over ``--repeats`` runs and the ratio to free space;
+  default multi-start: median wall time over ``--repeats`` rounds and the ratio to free space (each round solves
+  every channel once, in turn, so that all see the same machine: its speed drifts by up to 2x within minutes);
 * CasADi + IPOPT on the whole non-convex NLP from the same fly-hover-fly start (``peers.casadi_solve``, an
   independent transcription of each law; needs ``casadi``): its rate and the relative difference of ours;
 * the certified upper bound of the default plan with ``--bound-time`` seconds (``solve_mobile(bound=True)``):
@@ -41,13 +42,16 @@ def _scenario(environment: str | None):
     return sc.with_overrides({"channel.model": "probabilistic-los", "channel.environment": environment})
 
 
-def _median_time(fn, repeats: int):
-    times, out = [], None
+def _interleaved_medians(solves: dict, repeats: int) -> dict:
+    """``{name: (median wall time, last result)}``: ``repeats`` rounds, each calling every solve once in turn."""
+    times = {name: [] for name in solves}
+    last = {}
     for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), out
+        for name, fn in solves.items():
+            t0 = time.perf_counter()
+            last[name] = fn()
+            times[name].append(time.perf_counter() - t0)
+    return {name: (statistics.median(times[name]), last[name]) for name in solves}
 
 
 def main(argv=None) -> int:
@@ -66,23 +70,28 @@ def main(argv=None) -> int:
         have_casadi = False
     fast.warmup()
     rows = []
-    base = {}
+    scenarios = {env: _scenario(env) for env in CHANNELS}
+    timed = {}
+    for mode in MODES:
+        solves = {(env, init): (lambda sc=scenarios[env], init=init: solve_mobile(sc, "proposed", mode, init=init))
+                  for env in CHANNELS for init in ("fhf", "multistart")}
+        for fn in solves.values():
+            fn()   # warm: compile or load every kernel, fill the model caches
+        for (env, init), value in _interleaved_medians(solves, args.repeats).items():
+            timed[(env, mode, init)] = value
     print(f"== Preset T = 50 s (N = 100): AO solve (median of {args.repeats}, warm, in-process), CasADi + IPOPT "
           f"from fly-hover-fly, certificate with {args.bound_time:g} s ==")
     print(f"{'channel':16s} {'mode':14s} {'fhf ms':>8s} {'x free':>7s} {'multi ms':>9s} {'x free':>7s} "
           f"{'rate fhf':>9s} {'rate multi':>10s} {'ipopt':>9s} {'fhf-ipopt':>10s} {'multi-ipopt':>11s} "
           f"{'gap':>7s} {'bound s':>7s}")
     for env in CHANNELS:
-        sc = _scenario(env)
+        sc = scenarios[env]
         for mode in MODES:
-            solve = lambda init: solve_mobile(sc, "proposed", mode, init=init)  # noqa: E731
-            solve("fhf")
-            t_fhf, r_fhf = _median_time(lambda: solve("fhf"), args.repeats)
-            t_ms, r_ms = _median_time(lambda: solve("multistart"), args.repeats)
-            if env is None:
-                base[mode] = (t_fhf, t_ms)
+            t_fhf, r_fhf = timed[(env, mode, "fhf")]
+            t_ms, r_ms = timed[(env, mode, "multistart")]
+            base = (timed[(None, mode, "fhf")][0], timed[(None, mode, "multistart")][0])
             row = {"channel": env or "free-space", "mode": mode, "fhf_s": t_fhf, "multistart_s": t_ms,
-                   "fhf_ratio": t_fhf / base[mode][0], "multistart_ratio": t_ms / base[mode][1],
+                   "fhf_ratio": t_fhf / base[0], "multistart_ratio": t_ms / base[1],
                    "rate_fhf": r_fhf.average_secrecy_rate_bps_hz, "rate_multistart": r_ms.average_secrecy_rate_bps_hz}
             if have_casadi:
                 prob = TrajectoryProblem.from_scenario(sc.with_mode(mode))

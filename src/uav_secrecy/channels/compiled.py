@@ -74,14 +74,14 @@ def _compiled_functions(module) -> dict:
     namespace = dict(vars(module))
     local = [name for name, fn in namespace.items()
              if isinstance(fn, types.FunctionType) and fn.__module__ == module.__name__]
-    # a model whose primitives are long (transcendental functions, interval logic) keeps them out of line
-    # (``INLINE_PRIMITIVES = False``): inlined at every call site of every kernel they would bloat the
-    # kernels' code for the other models too
-    inline_primitives = getattr(module, "INLINE_PRIMITIVES", True)
+    # a model whose primitives are long (transcendental functions, interval logic) keeps some out of line
+    # (``INLINE_PRIMITIVES``, the names that stay inline; default all): inlined at every call site of every
+    # kernel they would bloat the kernels' code for the other models too
+    inline = getattr(module, "INLINE_PRIMITIVES", PRIMITIVES)
     for name in local:
         fn = namespace[name]
         copy = types.FunctionType(fn.__code__, namespace, name, fn.__defaults__, fn.__closure__)
-        namespace[name] = (_inline if inline_primitives or name not in PRIMITIVES else _called)(copy)
+        namespace[name] = (_inline if name in inline or name not in PRIMITIVES else _called)(copy)
     return namespace
 
 

@@ -86,8 +86,9 @@ ENVIRONMENTS: dict[str, tuple[float, float, float, float]] = {
 DEFAULT_ENVIRONMENT = "urban"
 
 _DEG = 180.0 / math.pi
-#: the primitives are compiled out of line (:mod:`uav_secrecy.channels.compiled`)
-INLINE_PRIMITIVES = False
+#: the primitives compiled inline (:mod:`uav_secrecy.channels.compiled`): none, they are long (transcendental
+#: functions, interval logic) and out of line they keep the kernels' code small for every model
+INLINE_PRIMITIVES = ()
 _S_FLOOR = 1e-300   # the horizontal distance's square root is taken of s >= this (a kink point, h = 0)
 
 
