@@ -38,6 +38,10 @@ def _sections(quick: bool, tmp: Path) -> list[tuple[str, str, list[str]]]:
         ("Mobile solver", "Whole AO solves from fly-hover-fly: the fast back end against the reference (CVXPY + "
          "Clarabel) and, when installed, CasADi + IPOPT; where the time goes; the slot scaling.",
          bench("bench_mobile.py", "--out", str(tmp / "mobile"), *(["--quick"] if quick else []))),
+        ("Channel models", "The preset at T = 50 s under free space and the probabilistic-LoS channel of each "
+         "environment: the mobile solve's time (interleaved medians) and its ratio to free space, the rate against "
+         "CasADi + IPOPT from the same fly-hover-fly start, and the certificate's gap within 10 s.",
+         bench("bench_channels.py", "--repeats", "3" if quick else "7", "--bound-time", "10")),
         ("Robust design", "Robust against nominal solve time (paired medians).",
          bench("bench_robust.py", *(["--repeats", "3"] if quick else []))),
         ("Certificate, default budget", "`uav-secrecy bound paper --duration T` at every duration of Figs. 9-10 "
