@@ -120,13 +120,13 @@ class ChannelModel(ABC):
     # -- NumPy API (vectorised) ---------------------------------------------- #
     def gain_sz(self, s: np.ndarray, z: np.ndarray, power: float = 1.0) -> np.ndarray:
         """``power * g`` at squared horizontal distance ``s`` and altitude ``z`` (broadcast)."""
-        with np.errstate(divide="ignore", invalid="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             g = self.primitives.gain(self.law(), np.asarray(s, dtype=float), np.asarray(z, dtype=float))
         return g * power if power != 1.0 else g
 
     def gain_and_dz(self, s: np.ndarray, z: np.ndarray, power: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
         """``(power g, power dg/dz)`` at ``(s, z)`` (the quasi-stationary altitude search)."""
-        with np.errstate(divide="ignore", invalid="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             g, _, c = self.primitives.log_gain_grad(self.law(), np.asarray(s, dtype=float),
                                                     np.asarray(z, dtype=float))
         g = g * power
@@ -159,7 +159,7 @@ class ChannelModel(ABC):
                        power: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
         """(smallest, largest) gain times ``power`` over boxes whose squared horizontal distances to a node
         lie in ``[s_near, s_far]`` and whose altitudes lie in ``[z_lo, z_hi]`` (a sound enclosure)."""
-        with np.errstate(divide="ignore", invalid="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             lo, hi = self.primitives.box_gain_range(self.law(), np.asarray(s_near, dtype=float),
                                                     np.asarray(s_far, dtype=float), np.asarray(z_lo, dtype=float),
                                                     np.asarray(z_hi, dtype=float))
@@ -173,13 +173,13 @@ class ChannelModel(ABC):
 
     def path_loss_terms(self, s: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, ...]:
         """``(l, A, B, l_z, C, l_zz)`` of the path loss ``l = rho / g`` (see the module docstring)."""
-        with np.errstate(divide="ignore", invalid="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             return self.primitives.path_loss_terms(self.law(), np.asarray(s, dtype=float),
                                                    np.asarray(z, dtype=float))
 
     def log_gain_grad(self, s: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(g, a, c)`` with ``grad log g = (a dx, a dy, c)``."""
-        with np.errstate(divide="ignore", invalid="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             return self.primitives.log_gain_grad(self.law(), np.asarray(s, dtype=float),
                                                  np.asarray(z, dtype=float))
 

@@ -110,8 +110,9 @@ def _excess(law, theta):
     q = e * p * p                       # P (1 - P)
     delta = law[5] - law[6]
     f = law[6] + delta * p
-    l1 = delta * bk * q / f
-    l2 = delta * bk * bk * q * (1.0 - 2.0 * p) / f - l1 * l1
+    dq = delta * bk * q / f
+    l1 = dq
+    l2 = dq * bk * (1.0 - 2.0 * p) - l1 * l1
     return f, l1, l2
 
 
@@ -136,14 +137,17 @@ def path_loss_terms(law, s, z):
     d2 = s + z * z
     f, l1, l2 = _excess(law, np.arctan2(z, h))
     pl = 1.0 / (_free_space(law, d2) * f)
-    zh = z / h
-    a = pl * (alpha + l1 * zh) / d2
-    b = pl * (4.0 * beta * (beta - 1.0) + (4.0 * beta - 2.0) * l1 * zh + (l1 * l1 - l2) * zh * zh
-              - l1 * zh * d2 / s) / (d2 * d2)
-    lz = pl * (alpha * z - l1 * h) / d2
-    c = pl * (4.0 * beta * (beta - 1.0) * z + (l2 - l1 * l1) * z + l1 * (2.0 * beta - 1.0) * (z * zh - h)) / (d2 * d2)
-    lzz = pl * (2.0 * beta * s + 2.0 * beta * (2.0 * beta - 1.0) * z * z + (2.0 - 4.0 * beta) * l1 * h * z
-                + (l1 * l1 - l2) * s) / (d2 * d2)
+    inv_h = 1.0 / h
+    zh = z * inv_h
+    u = pl / d2                         # l / D
+    w = u / d2                          # l / D^2
+    k = 4.0 * beta * (beta - 1.0)
+    m = l1 * l1 - l2
+    a = u * (alpha + l1 * zh)
+    b = w * (k + (4.0 * beta - 2.0) * l1 * zh + m * zh * zh) - u * l1 * zh * inv_h * inv_h
+    lz = u * (alpha * z - l1 * h)
+    c = w * ((k - m) * z + l1 * (2.0 * beta - 1.0) * (z * zh - h))
+    lzz = w * ((2.0 * beta + m) * s + 2.0 * beta * (2.0 * beta - 1.0) * z * z + (2.0 - 4.0 * beta) * l1 * h * z)
     return pl, a, b, lz, c, lzz
 
 
@@ -154,7 +158,8 @@ def log_gain_grad(law, s, z):
     h = np.sqrt(np.maximum(s, _S_FLOOR))
     d2 = s + z * z
     f, l1, _ = _excess(law, np.arctan2(z, h))
-    return (law[1] * _free_space(law, d2) * f, -(alpha + l1 * z / h) / d2, -(alpha * z - l1 * h) / d2)
+    inv_d2 = 1.0 / d2
+    return (law[1] * _free_space(law, d2) * f, -(alpha + l1 * z / h) * inv_d2, -(alpha * z - l1 * h) * inv_d2)
 
 
 def box_gain_range(law, s_near, s_far, z_lo, z_hi):
@@ -205,23 +210,27 @@ def box_bounds(law, s_near, s_far, z_lo, z_hi):
     p_lo = los_probability(law, math.atan2(z_lo, math.sqrt(s_far)))
     f_lo = law[6] + delta * p_lo
     f_hi = law[6] + delta * p_hi
+    inv_lo = 1.0 / f_lo
+    inv_hi = 1.0 / f_hi
     d2 = s_near + z_lo * z_lo
     g_lo = law[1] * _free_space(law, s_far + z_hi * z_hi) * f_lo
     g_hi = law[1] * _free_space(law, d2) * f_hi
     q_lo, q_hi = _quad_range(p_lo, p_hi)
-    l1_hi = delta * bk * q_hi / f_lo
-    l1_lo = delta * bk * q_lo / f_hi
+    k1 = delta * bk
+    l1_hi = k1 * q_hi * inv_lo
+    l1_lo = k1 * q_lo * inv_hi
     c_lo, c_hi = _cubic_range(p_lo, p_hi)
-    k2 = delta * bk * bk
-    l2_hi = k2 * (c_hi / f_lo if c_hi >= 0.0 else c_hi / f_hi) - l1_lo * l1_lo
-    l2_lo = k2 * (c_lo / f_hi if c_lo >= 0.0 else c_lo / f_lo) - l1_hi * l1_hi
+    k2 = k1 * bk
+    l2_hi = k2 * c_hi * (inv_lo if c_hi >= 0.0 else inv_hi) - l1_lo * l1_lo
+    l2_lo = k2 * c_lo * (inv_hi if c_lo >= 0.0 else inv_lo) - l1_hi * l1_hi
     # the eigenvalues of D Hess log g: those of [[alpha, -L'], [-L', L'' - alpha]] (radial, elevation) and
     # -(alpha + L' tan theta) (azimuth); the largest is increasing in |L'| and L'', the largest of the negated
     # 2x2 block increasing in |L'| and decreasing in L''
-    up = (0.5 * l2_hi + math.sqrt((alpha - 0.5 * l2_hi) ** 2 + l1_hi * l1_hi)) / d2
+    inv_d2 = 1.0 / d2
+    up = (0.5 * l2_hi + math.sqrt((alpha - 0.5 * l2_hi) ** 2 + l1_hi * l1_hi)) * inv_d2
     tan_hi = z_hi / h_near if h_near > 0.0 else math.inf
-    down = max(-0.5 * l2_lo + math.sqrt((alpha - 0.5 * l2_lo) ** 2 + l1_hi * l1_hi), alpha + l1_hi * tan_hi) / d2
-    return g_lo, g_hi, up, down, max(up, down), (alpha * alpha + l1_hi * l1_hi) / d2
+    down = max(-0.5 * l2_lo + math.sqrt((alpha - 0.5 * l2_lo) ** 2 + l1_hi * l1_hi), alpha + l1_hi * tan_hi) * inv_d2
+    return g_lo, g_hi, up, down, max(up, down), (alpha * alpha + l1_hi * l1_hi) * inv_d2
 
 
 def _unit_hessian_min(law, theta):
@@ -351,7 +360,7 @@ class ProbabilisticLoS(ChannelModel):
         s_near = np.asarray(s_near, dtype=float)
         s_far = np.broadcast_to(np.asarray(s_far, dtype=float), s_near.shape)
         _, hi = self.box_gain_range(s_near, s_far, z_lo, z_hi, power)
-        with np.errstate(divide="ignore", invalid="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             p_hi = los_probability(law, np.arctan2(z_hi, np.sqrt(s_near)))
             p_lo = los_probability(law, np.arctan2(z_lo, np.sqrt(s_far)))
             q_hi = np.where((p_lo <= 0.5) & (p_hi >= 0.5), 0.25, np.maximum(p_lo * (1.0 - p_lo), p_hi * (1.0 - p_hi)))
