@@ -113,6 +113,38 @@ def test_preset_and_scenario_are_exclusive(tmp_path):
     assert "Traceback" not in res.stderr and not (tmp_path / "x").exists()
 
 
+def _one_line_exit_2(res, needle: str) -> str:
+    lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
+    assert res.returncode == 2 and len(lines) == 1, (res.returncode, res.stderr)
+    assert lines[0].startswith("error: ") and needle in lines[0] and "Traceback" not in res.stderr, lines
+    return lines[0]
+
+
+@pytest.mark.parametrize("jobs", ["1", "2"])
+def test_bad_options_fail_before_any_worker_starts(tmp_path, jobs):
+    """Issue #29 item 1: an input error found by a worker killed the pool (BrokenProcessPool, exit 1, DIR/cache
+    left behind) or garbled its key; every option is now checked before the first case runs."""
+    out = tmp_path / "out"
+    res = run_cli("reproduce", "--quick", "--method", "foo", "--out", str(out), "--jobs", jobs)
+    _one_line_exit_2(res, "--method")
+    assert "'fast'" in res.stderr and "'reference'" in res.stderr
+    # a scenario whose altitude window excludes the 2d benchmark's 200 m: found by the 2d cases' workers before
+    text = run_cli("show", "paper").stdout.replace("altitude_min_m = 150.0", "altitude_min_m = 210.0") \
+        .replace("200.0]", "220.0]")
+    scenario = tmp_path / "high.toml"
+    scenario.write_text(text, encoding="utf-8")
+    assert run_cli("static", str(scenario), "--json").returncode == 0  # a valid scenario
+    res = run_cli("reproduce", "--quick", "--scenario", str(scenario), "--out", str(out), "--jobs", jobs)
+    line = _one_line_exit_2(res, "200 m")
+    assert "mission.duration_s" not in line, line
+    file_out = tmp_path / "a-file"
+    file_out.write_text("keep me", encoding="utf-8")
+    _one_line_exit_2(run_cli("reproduce", "--quick", "--out", str(file_out), "--jobs", jobs), "--out")
+    _one_line_exit_2(run_cli("reproduce", "--quick", "--out", str(out), "--figures-dir", str(file_out)),
+                     "--figures-dir")
+    assert not out.exists() and file_out.read_text(encoding="utf-8") == "keep me"
+
+
 # --------------------------------------------------------------------------- #
 # cache: code fingerprint, compute times, --no-cache
 # --------------------------------------------------------------------------- #

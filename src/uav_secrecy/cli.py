@@ -273,7 +273,9 @@ def evaluate(scenario: str, plan: Path, samples: int, seed: int, eavesdroppers: 
               help="Coarse smoke run (fewer points, coarser grids, no certified bounds); both readings took 19 s "
                    "on this project's 2-core machine (load average 4).")
 @click.option("--jobs", type=click.IntRange(1, 256), default=None, help="Worker processes [default: all cores].")
-@click.option("--method", default=None, help="Trajectory back end (default: fast when available).")
+@click.option("--method", type=click.Choice(METHODS), default=None,
+              help="Trajectory back end: fast (banded interior point) or reference (paper's CVXPY model) "
+                   "[default: fast when available].")
 @click.option("--no-cache", is_flag=True, help="Recompute every case (ignore OUT/cache; the fresh results replace it).")
 @click.option("--figures-dir", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Also copy the PNG figures here (e.g. docs/figures for the README); readings other than "
@@ -290,6 +292,9 @@ def reproduce(preset: str | None, scenario: str | None, out: Path, quick: bool, 
 
     if preset is not None and scenario is not None:
         raise ScenarioError("--preset", "cannot be combined with --scenario; give one of them")
+    for flag, path in (("--out", out), ("--figures-dir", figures_dir)):
+        if path is not None and path.exists() and not path.is_dir():
+            raise ScenarioError(flag, f"'{path}' is a file; give a directory (it is created if missing)")
     sc = load_scenario(scenario) if scenario is not None else None
     names = ("paper", "paper-50db") if preset in (None, "both") else (preset,)
     jobs = jobs or os.cpu_count() or 1

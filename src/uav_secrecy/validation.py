@@ -21,10 +21,27 @@ import math
 import numbers
 from typing import Any, Iterable, Sequence
 
-__all__ = ["ScenarioError", "check_choice", "check_integer", "check_number", "did_you_mean"]
+__all__ = ["PicklableError", "ScenarioError", "check_choice", "check_integer", "check_number", "did_you_mean"]
 
 
-class ScenarioError(ValueError):
+def _rebuild_error(cls: type, args: tuple, state: dict) -> BaseException:
+    exc = cls.__new__(cls, *args)
+    exc.args = args
+    exc.__dict__.update(state)
+    return exc
+
+
+class PicklableError:
+    """Mixin for exception classes whose ``__init__`` does not take their ``args``: they pickle (to and from
+    worker processes) by their ``args`` and fields, without calling ``__init__`` again. Default exception
+    pickling calls ``cls(*args)``, which fails or garbles the message for such classes.
+    """
+
+    def __reduce__(self):
+        return _rebuild_error, (type(self), self.args, dict(vars(self)))
+
+
+class ScenarioError(PicklableError, ValueError):
     """Invalid input. ``str(err)`` is a single line naming the key and the fix."""
 
     def __init__(self, key: str | None, message: str):

@@ -29,6 +29,7 @@ from .. import __version__
 from ..fileio import atomic_write_text
 from ..pools import share_kernel_threads, terminate_pool, watch_parent
 from ..scenario import Scenario
+from ..validation import PicklableError
 
 __all__ = ["Case", "CaseCache", "CasesInterrupted", "RunStats", "code_fingerprint", "run_case", "run_cases"]
 
@@ -174,7 +175,7 @@ class CaseCache:
         atomic_write_text(self.path(case), text)
 
 
-class CasesInterrupted(KeyboardInterrupt):
+class CasesInterrupted(PicklableError, KeyboardInterrupt):
     """Ctrl-C during :func:`run_cases`: ``cached`` of ``total`` cases are in ``directory``."""
 
     def __init__(self, cached: int, total: int, directory: Path):

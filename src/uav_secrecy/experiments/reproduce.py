@@ -28,8 +28,9 @@ import numpy as np
 
 from ..bounds import WORK_PER_SECOND
 from ..fileio import atomic_write_text
-from ..scenario import Scenario, load_scenario
-from ..vocabulary import EAVESDROPPER_MODES, SCHEMES
+from ..scenario import Scenario, ScenarioError, load_scenario
+from ..validation import check_choice, check_integer
+from ..vocabulary import DEFAULT_2D_ALTITUDE_M, EAVESDROPPER_MODES, SCHEMES
 from .cases import Case, CaseCache, RunStats, run_cases
 from .checks import THRESHOLDS, Check, all_checks
 from .robustness import RobustnessSection, robustness_section
@@ -75,15 +76,26 @@ class ReproductionPlan:
 
 
 def make_plan(scenario: Scenario, quick: bool = False, method: str | None = None) -> ReproductionPlan:
-    """Durations start at the shortest feasible one and reach 100 s (at least 8 points in full mode)."""
-    from ..initial import shortest_feasible_duration
+    """Durations start at the shortest feasible one and reach 100 s (at least 8 points in full mode).
+
+    Everything the cases need is checked here, before any case runs (a worker would otherwise find it):
+    the method, the mission and the altitude of the 2d benchmark scheme. Raises a one-line ScenarioError.
+    """
+    from ..initial import MissionInfeasibleError, shortest_feasible_duration
+    from ..mobile import available_methods
 
     t_min = shortest_feasible_duration(scenario)
+    try:  # the 2d scheme flies at the paper's fixed altitude
+        shortest_feasible_duration(scenario, fixed_altitude_m=DEFAULT_2D_ALTITUDE_M)
+    except MissionInfeasibleError as exc:
+        problem = str(exc).split(": ", 1)[-1].split(";", 1)[0]
+        raise ScenarioError("scenario", f"the 2d benchmark scheme flies at {DEFAULT_2D_ALTITUDE_M:g} m, which this "
+                                        f"scenario does not allow ({problem}); give the scenario an altitude window "
+                                        f"and climb limits that allow {DEFAULT_2D_ALTITUDE_M:g} m") from None
     slot = scenario.mission.slot_s
-    if method is None:
-        from ..mobile import available_methods
-
-        method = "fast" if "fast" in available_methods() else "reference"
+    methods = available_methods()
+    method = ("fast" if "fast" in methods else "reference") if method is None else check_choice("method", method,
+                                                                                                  methods)
 
     def on_grid(values):
         return tuple(sorted({max(t_min, math.ceil(v / slot - 1e-9) * slot) for v in values}))
@@ -258,9 +270,10 @@ def reproduce(scenario: Scenario | str = "paper", out_dir: Path | str = "reprodu
     t0 = time.perf_counter()
     name = scenario if isinstance(scenario, str) else getattr(scenario, "name", "scenario")
     scenario = load_scenario(scenario)
+    jobs = check_integer("jobs", jobs, minimum=1)
+    plan = make_plan(scenario, quick=quick, method=method)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    plan = make_plan(scenario, quick=quick, method=method)
     per, _, results, stats = _run([(name, scenario, plan)], out, jobs, use_cache, progress)
     report = _reading(str(name), scenario, plan, per[name], results, out, stats)
     report.wall_time_s = time.perf_counter() - t0
@@ -279,12 +292,13 @@ def reproduce_readings(readings: Mapping[str, Scenario | str] | None = None, out
     """
     t0 = time.perf_counter()
     readings = dict(readings) if readings is not None else {n: n for n in READINGS}
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    jobs = check_integer("jobs", jobs, minimum=1)
     items = []
     for name, sc in readings.items():
         scenario = load_scenario(sc)
         items.append((name, scenario, make_plan(scenario, quick=quick, method=method)))
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
     per, flat, results, stats = _run(items, out, jobs, use_cache, progress)
     reports = {name: _reading(name, sc, plan, per[name], results, out / name, stats) for name, sc, plan in items}
     wall = time.perf_counter() - t0

@@ -37,13 +37,14 @@ from starlette.routing import Mount, Route
 from starlette.staticfiles import StaticFiles
 
 from ..scenario import Scenario, ScenarioError
+from ..validation import PicklableError
 from . import service
 
 MAX_BODY_BYTES = 1 << 20
 _MAX_CLIENTS = 1000
 
 
-class _BadRequest(Exception):
+class _BadRequest(PicklableError, Exception):
     def __init__(self, message: str, status: int = 400):
         super().__init__(message)
         self.status = status
