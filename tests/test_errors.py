@@ -38,7 +38,7 @@ def _samples() -> dict[str, BaseException]:
         "uav_secrecy.validation.ScenarioError": ScenarioError("nodes.receivers", "is empty; give one [x, y]"),
         "uav_secrecy.initial.MissionInfeasibleError": MissionInfeasibleError(
             "200 m is outside [250, 300] m; choose a fixed altitude inside the window", key="fixed_altitude_m"),
-        "uav_secrecy.experiments.cases.CasesInterrupted": CasesInterrupted(3, 10, Path("/tmp/cache")),
+        "uav_secrecy.experiments.cases.CasesInterrupted": CasesInterrupted(3, 10, Path("/tmp/cache"), phase="figures"),
         "uav_secrecy.explore.server._BadRequest": _BadRequest("request body is too large", 413),
     }
 

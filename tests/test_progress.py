@@ -135,3 +135,32 @@ def test_sweep_with_stderr_on_a_pipe_prints_plain_progress_lines(tmp_path, as_js
     assert lines[0].startswith("sweep: 1/8 cases"), lines  # the first finished case shows at once
     assert lines[-1].startswith("sweep: 8/8 cases") and "done in" in lines[-1], lines
     assert "\x1b[" not in res.stderr  # no terminal control codes in a log
+
+
+def test_eta_comes_from_the_remaining_work():
+    """Issue #29 item 8: cases of very different cost (a certified bound against a static solve) made the ETA
+    swing from 11 min to 3 min to 6 min; with the work of each item the ETA is that of the remaining work."""
+    clock, buf = FakeClock(), io.StringIO()
+    with ProgressReporter("reproducing", stream=buf, terminal=False, interval_s=0.0, heartbeat_s=1e9,
+                          clock=clock) as advance:
+        clock.step(8.0)
+        advance(2, 10, "mobile", work=(80.0, 100.0))  # the two slow cases first: 80 % of the work in 8 s
+    first = buf.getvalue().splitlines()[0]
+    assert first == "reproducing: 2/10 cases, -- cases/s, 8 s elapsed, ETA 2 s", first  # not 32 s
+
+
+def test_phases_end_with_their_own_final_line():
+    clock, buf = FakeClock(), io.StringIO()
+    with ProgressReporter("reproducing", stream=buf, terminal=False, interval_s=0.0, heartbeat_s=1e9,
+                          clock=clock) as advance:
+        clock.step(2.0)
+        advance(4, 4, "static")
+        advance.start_phase("drawing figures and reports", unit="steps")
+        clock.step(3.0)
+        advance(1, 3, "fig2a", work=(2.0, 4.0))
+        clock.step(3.0)
+        advance(3, 3, "report", work=(4.0, 4.0))
+    lines = buf.getvalue().splitlines()
+    assert lines[0].startswith("reproducing: 4/4 cases") and "done in 2 s" in lines[1], lines
+    assert lines[2] == "drawing figures and reports: 1/3 steps, -- steps/s, 3 s elapsed, ETA 3 s", lines
+    assert lines[-1].startswith("drawing figures and reports: 3/3 steps") and "done in 6 s" in lines[-1], lines

@@ -15,6 +15,7 @@ import click
 
 # Only the standard library, click and the two vocabulary modules at start-up: `uav-secrecy --help` must not
 # pay for NumPy, numba or SciPy. Every command imports the library modules it runs (heavy dependencies).
+from .interrupts import catch_interrupts
 from .validation import ScenarioError
 from .vocabulary import DEFAULT_2D_ALTITUDE_M, DEFAULT_INIT, DEFAULT_METHOD, EAVESDROPPER_MODES, INIT_CHOICES, \
     METHODS, PRESETS, SCHEMES
@@ -299,7 +300,15 @@ def reproduce(preset: str | None, scenario: str | None, out: Path, quick: bool, 
     names = ("paper", "paper-50db") if preset in (None, "both") else (preset,)
     jobs = jobs or os.cpu_count() or 1
     try:
-        with _progress_bar("reproducing", enabled=not as_json) as advance:
+        with _progress_bar("reproducing", enabled=not as_json) as bar:
+            current = ["cases"]
+
+            def advance(done: int, total: int, label: str, *, phase: str = "cases", work=None) -> None:
+                if phase != current[0]:  # the cases are done: the figures, the extension section, the reports
+                    current[0] = phase
+                    bar.start_phase("drawing figures and reports", unit="steps")
+                bar(done, total, label, work=work)
+
             if sc is not None:
                 single = run_reproduction(sc, out, quick=quick, jobs=jobs, method=method, use_cache=not no_cache,
                                           progress=advance)
@@ -309,8 +318,10 @@ def reproduce(preset: str | None, scenario: str | None, out: Path, quick: bool, 
                                                 use_cache=not no_cache, progress=advance)
                 readings = comparison.readings
     except CasesInterrupted as exc:
-        click.echo(f"interrupted: {exc.cached} of {exc.total} cases are cached in {exc.directory}; "
-                   "rerun the same command to resume", err=True)
+        where = {"figures": " while drawing the figures", "report": " while writing the reports"}.get(exc.phase, "")
+        redraw = " (the figures and reports are drawn again from the cache)" if exc.phase != "cases" else ""
+        click.echo(f"interrupted{where}: {exc.cached} of {exc.total} cases are cached in {exc.directory}; "
+                   f"rerun the same command to resume{redraw}", err=True)
         raise click.Abort() from None  # the CLI prints "error: interrupted" and exits 130
     if figures_dir is not None:
         for name, rep in readings.items():
@@ -389,7 +400,9 @@ def main(argv: list[str] | None = None) -> int:
     command = app
     args = sys.argv[1:] if argv is None else argv
     try:
-        command.main(args=args, prog_name="uav-secrecy", standalone_mode=False)
+        with catch_interrupts():  # a Ctrl-C is never swallowed (uav_secrecy.interrupts)
+            # without standalone mode, click returns the code of a click.exceptions.Exit instead of raising it
+            code = command.main(args=args, prog_name="uav-secrecy", standalone_mode=False)
     except ScenarioError as exc:
         click.echo(f"error: {exc}", err=True)
         return _exit(EXIT_BAD_INPUT, argv)
@@ -417,7 +430,7 @@ def main(argv: list[str] | None = None) -> int:
         click.echo(f"error: internal error {type(exc).__name__}: {' '.join(str(exc).split())[:300]} "
                    "(set UAV_SECRECY_DEBUG=1 for the traceback and please report it)", err=True)
         return _exit(1, argv)
-    return _exit(0, argv)
+    return _exit(code if isinstance(code, int) else 0, argv)
 
 
 def _exit(code: int, argv: list[str] | None) -> int:

@@ -111,6 +111,7 @@ def terminate_pool(pool: ProcessPoolExecutor, grace_s: float = 5.0) -> None:
     """Cancel the queued tasks and end the running workers now: SIGTERM, then SIGKILL for any worker still
     alive after ``grace_s`` (``0``: no waiting)."""
     procs = list((getattr(pool, "_processes", None) or {}).values())
+    manager = getattr(pool, "_executor_manager_thread", None)
     pool.shutdown(wait=False, cancel_futures=True)
     for proc in procs:
         try:
@@ -128,3 +129,7 @@ def terminate_pool(pool: ProcessPoolExecutor, grace_s: float = 5.0) -> None:
                 proc.join(1.0)
         except Exception:  # pragma: no cover
             pass
+    # the pool's manager thread sees its workers gone and closes its wake-up pipe; wait for that here, or the
+    # interpreter's exit hook may write to the pipe while it closes (CPython 3.11: "OSError: Bad file descriptor")
+    if manager is not None and manager.is_alive():
+        manager.join(max(0.5, deadline - time.monotonic()))

@@ -8,6 +8,12 @@
   finished, and a final line at the end (``..., done in 33 s`` or ``..., stopped after 33 s``);
 * disabled (``--json``, ``--no-progress``): nothing at all.
 
+The ETA comes from the rate of finished items, or, when the caller says how much work each item is
+(``advance(..., work=(done, total))`` in any unit, e.g. predicted seconds), from the rate of finished work:
+items of very different cost (a certified bound against a static solve) then give an ETA that does not
+swing with the order they finish in. :meth:`ProgressReporter.start_phase` ends one phase (its final line)
+and starts the next under a new label and unit (``reproduce``: the cases, then the figures).
+
 Use it as a context manager; the object it returns is called as ``advance(done, total, label)``:
 
 >>> import io
@@ -60,19 +66,23 @@ def _format_rate(rate: float | None, unit: str) -> str:
     return f"{rate:.2f} {unit}/s" if rate >= 0.1 else f"{60 * rate:.2f} {unit}/min"
 
 
+_FROM_RATE = object()
+
+
 def plain_line(label: str, done: int, total: int | None, elapsed_s: float, rate: float | None, *,
-               unit: str = "cases", final: str | None = None) -> str:
-    """One plain progress line: ``label: done/total unit, rate, elapsed[, ETA | final]``."""
+               unit: str = "cases", final: str | None = None, eta_s: float | None | object = _FROM_RATE) -> str:
+    """One plain progress line: ``label: done/total unit, rate, elapsed[, ETA | final]``; the ETA is
+    ``eta_s`` when given (None: unknown), else ``(total - done) / rate``."""
     count = f"{done}/{total}" if total is not None else f"{done}"
     parts = [f"{label}: {count} {unit}", _format_rate(rate, unit)]
     if final is not None:
         parts.append(f"{final} {format_duration(elapsed_s)}")
     else:
         parts.append(f"{format_duration(elapsed_s)} elapsed")
-        if total is not None and rate and done < total:
-            parts.append(f"ETA {format_duration((total - done) / rate)}")
-        elif total is not None and done < total:
-            parts.append("ETA --")
+        if eta_s is _FROM_RATE:
+            eta_s = (total - done) / rate if total is not None and rate else None
+        if total is not None and done < total:
+            parts.append("ETA --" if eta_s is None else f"ETA {format_duration(eta_s)}")
     return ", ".join(parts)
 
 
@@ -111,6 +121,7 @@ class ProgressReporter:
         self._done0: int | None = None  # first count seen (items already done when the run started)
         self._t_first: float | None = None
         self._total: int | None = None
+        self._work: tuple[float, float] | None = None  # (done, total) work of this phase, when the caller gives it
         self._printed_done: int | None = None
         self._last_line: float | None = None
         self._stop = threading.Event()
@@ -150,11 +161,14 @@ class ProgressReporter:
         return False
 
     # -- updates --------------------------------------------------------------- #
-    def __call__(self, done: int, total: int | None, label: str = "") -> None:
-        self.advance(done, total, label)
+    def __call__(self, done: int, total: int | None, label: str = "", *,
+                 work: tuple[float, float] | None = None) -> None:
+        self.advance(done, total, label, work=work)
 
-    def advance(self, done: int, total: int | None, label: str = "") -> None:
-        """``done`` of ``total`` items finished; ``label`` names the last one (shown on the bar only)."""
+    def advance(self, done: int, total: int | None, label: str = "", *,
+                work: tuple[float, float] | None = None) -> None:
+        """``done`` of ``total`` items finished; ``label`` names the last one (shown on the bar only);
+        ``work``: (finished, total) work of this phase in any unit, for the ETA."""
         if not self.enabled:
             return
         now = self._clock()
@@ -162,14 +176,46 @@ class ProgressReporter:
             if self._done0 is None:
                 self._done0, self._t_first = done, now
             self._done, self._total = done, total
+            if work is not None:
+                self._work = (float(work[0]), float(work[1]))
             if self._progress is not None:
                 if self._task is None:
-                    self._task = self._progress.add_task(self.label, total=total, label="")
+                    self._task = self._progress.add_task(self.label, total=total, label="", unit=self.unit)
                 self._progress.update(self._task, completed=done, total=total, label=str(label)[:40])
                 return
             if self._plain and done != self._printed_done and done > 0 and (
                     self._last_line is None or now - self._last_line >= self.interval_s):
                 self._write(self._line())
+
+    def start_phase(self, label: str, unit: str = "steps") -> None:
+        """End the current phase (its final line, or its finished bar) and count ``unit`` under ``label``."""
+        if not self.enabled:
+            return
+        with self._lock:
+            if self._plain and self._total is not None:
+                self._write(self._line(final="done in"))
+            self.label, self.unit = label, unit
+            self._t0 = self._clock()
+            self._done, self._done0, self._t_first, self._total, self._work = 0, None, None, None, None
+            self._printed_done = self._last_line = None
+            self._task = None  # the rich bar: the next advance adds a new line
+
+    def _eta(self) -> float | None:
+        """Seconds left: from the work rate of this phase when known, else from the item rate."""
+        if self._work is not None:
+            done, total = self._work
+            elapsed = self._clock() - (self._t0 if self._t0 is not None else self._clock())
+            if done <= 0 or elapsed <= 0:
+                return None
+            return max(0.0, total - done) * elapsed / done
+        rate = self._rate()
+        return (self._total - self._done) / rate if rate and self._total is not None else None
+
+    def _eta_text(self) -> str:
+        if self._total is None or self._done >= self._total:
+            return ""
+        eta = self._eta()
+        return "ETA --" if eta is None else f"ETA {format_duration(eta)}"
 
     def _rate(self) -> float | None:
         now = self._clock()
@@ -183,7 +229,8 @@ class ProgressReporter:
 
     def _line(self, final: str | None = None) -> str:
         elapsed = self._clock() - (self._t0 if self._t0 is not None else self._clock())
-        return plain_line(self.label, self._done, self._total, elapsed, self._rate(), unit=self.unit, final=final)
+        return plain_line(self.label, self._done, self._total, elapsed, self._rate(), unit=self.unit, final=final,
+                          eta_s=self._eta())
 
     def _write(self, line: str) -> None:
         stream = self._stream if self._stream is not None else sys.stderr
@@ -220,19 +267,23 @@ class ProgressReporter:
     # -- rich bar ---------------------------------------------------------------- #
     def _start_rich(self) -> None:
         from rich.console import Console
-        from rich.progress import (BarColumn, MofNCompleteColumn, Progress, ProgressColumn, TextColumn,
-                                   TimeElapsedColumn, TimeRemainingColumn)
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, ProgressColumn, TextColumn, TimeElapsedColumn
         from rich.text import Text
 
-        unit = self.unit
+        reporter = self
 
         class RateColumn(ProgressColumn):
             def render(self, task):  # noqa: D401 - rich API
-                return Text(_format_rate(task.finished_speed or task.speed, unit), style="progress.data.speed")
+                return Text(_format_rate(task.finished_speed or task.speed, task.fields["unit"]),
+                            style="progress.data.speed")
+
+        class EtaColumn(ProgressColumn):  # the reporter's ETA (work-based when known), for the current phase
+            def render(self, task):  # noqa: D401 - rich API
+                return Text("" if task.id != reporter._task else reporter._eta_text(), style="progress.remaining")
 
         console = Console(stderr=True, file=self._stream) if self._stream is not None else Console(stderr=True)
         self._progress = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), RateColumn(),
-                                  TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(),
+                                  TimeElapsedColumn(), EtaColumn(),
                                   TextColumn("{task.fields[label]}"), console=console, transient=False,
                                   speed_estimate_period=120.0)
         self._progress.__enter__()

@@ -27,11 +27,13 @@ from typing import Any, Callable, Iterable
 
 from .. import __version__
 from ..fileio import atomic_write_text
+from ..interrupts import checkpoint
 from ..pools import share_kernel_threads, terminate_pool, watch_parent
 from ..scenario import Scenario
 from ..validation import PicklableError
 
-__all__ = ["Case", "CaseCache", "CasesInterrupted", "RunStats", "code_fingerprint", "run_case", "run_cases"]
+__all__ = ["Case", "CaseCache", "CasesInterrupted", "RunStats", "code_fingerprint", "predicted_seconds", "run_case",
+           "run_cases"]
 
 #: cache file layout version (a file of another layout is recomputed)
 CACHE_FORMAT = 2
@@ -176,11 +178,12 @@ class CaseCache:
 
 
 class CasesInterrupted(PicklableError, KeyboardInterrupt):
-    """Ctrl-C during :func:`run_cases`: ``cached`` of ``total`` cases are in ``directory``."""
+    """Ctrl-C during a reproduction: ``cached`` of ``total`` cases are in ``directory``; ``phase`` is what was
+    running: ``"cases"`` (:func:`run_cases`), ``"figures"`` or ``"report"`` (drawn from the cache on a rerun)."""
 
-    def __init__(self, cached: int, total: int, directory: Path):
+    def __init__(self, cached: int, total: int, directory: Path, phase: str = "cases"):
         super().__init__(f"{cached} of {total} cases are cached in {directory}")
-        self.cached, self.total, self.directory = cached, total, Path(directory)
+        self.cached, self.total, self.directory, self.phase = cached, total, Path(directory), phase
 
 
 @dataclass
@@ -198,6 +201,21 @@ class RunStats:
     times: dict = field(default_factory=dict)
     #: the cases read from the cache
     hits: set = field(default_factory=set)
+    #: the cases to compute in this run (known before the first of them finishes)
+    pending: list = field(default_factory=list)
+
+
+def predicted_seconds(case: Case) -> float:
+    """Rough compute time of ``case`` (s of one worker): the progress ETA weighs the cases by it, since a certified
+    bound costs about its budget and a static solve a fraction of a second."""
+    if case.kind == "mobile":
+        from ..bounds import WORK_PER_SECOND
+
+        return float(case.param("bound_work", 0.0) or 0.0) / WORK_PER_SECOND + \
+            (0.05 if case.param("method") == "fast" else 1.0)
+    if case.kind == "region":
+        return (2000.0 / float(case.param("spacing_m", 5.0))) ** 2 * 8e-6  # ~1.3 s for the 401 x 401 map
+    return 0.25
 
 
 def _worker_init(parent_pid: int, deathsig: bool, jobs: int = 1) -> None:
@@ -241,6 +259,7 @@ def run_cases(cases: Iterable[Case], cache: CaseCache, *, jobs: int = 1,
             todo.append(case)
     order = {"mobile": 0, "region": 1, "static": 2}
     todo.sort(key=lambda c: (order.get(c.kind, 3), -float(c.param("duration_s", 0) or 0)))
+    stats.pending = list(todo)
 
     def finish(case: Case, result: dict[str, Any], seconds: float) -> None:
         cache.put(case, result, seconds)
@@ -257,6 +276,7 @@ def run_cases(cases: Iterable[Case], cache: CaseCache, *, jobs: int = 1,
     if jobs <= 1:
         try:
             for case in todo:
+                checkpoint()
                 finish(case, *_timed(runner, case))
         except KeyboardInterrupt as exc:
             raise CasesInterrupted(stats.cached + stats.computed, stats.total, cache.directory) from exc
@@ -269,6 +289,7 @@ def run_cases(cases: Iterable[Case], cache: CaseCache, *, jobs: int = 1,
         while pending:
             # wake up regularly so a Ctrl-C is handled at once, whichever thread the signal reached
             done, _ = wait(pending, timeout=0.25, return_when=FIRST_COMPLETED)
+            checkpoint()
             for fut in done:
                 case = pending.pop(fut)
                 finish(case, *fut.result())

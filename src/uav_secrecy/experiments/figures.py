@@ -14,6 +14,7 @@ from typing import Any, Iterable, Sequence
 
 import numpy as np
 
+from ..fileio import atomic_write
 from ..plotting import draw_nodes
 from ..scenario import Scenario
 
@@ -69,10 +70,10 @@ def _plt():
 
 
 def _save(fig, out: Path, name: str) -> list[str]:
+    """``name.png`` and ``name.pdf``, each written atomically (a Ctrl-C never leaves half a file)."""
     files = []
     for ext in ("png", "pdf"):
-        path = out / f"{name}.{ext}"
-        fig.savefig(path, bbox_inches="tight")
+        path = atomic_write(out / f"{name}.{ext}", lambda tmp: fig.savefig(tmp, format=ext, bbox_inches="tight"))
         files.append(path.name)
     import matplotlib.pyplot as plt
 
@@ -81,13 +82,14 @@ def _save(fig, out: Path, name: str) -> list[str]:
 
 
 def _write_csv(out: Path, name: str, header: Sequence[str], rows: Iterable[Sequence[Any]]) -> str:
-    path = out / f"{name}.csv"
-    with path.open("w", newline="", encoding="utf-8") as fh:
-        writer = csv.writer(fh)
-        writer.writerow(header)
-        for row in rows:
-            writer.writerow([f"{v:.6g}" if isinstance(v, float) else v for v in row])
-    return path.name
+    def write(tmp: Path) -> None:
+        with tmp.open("w", newline="", encoding="utf-8") as fh:
+            writer = csv.writer(fh)
+            writer.writerow(header)
+            for row in rows:
+                writer.writerow([f"{v:.6g}" if isinstance(v, float) else v for v in row])
+
+    return atomic_write(out / f"{name}.csv", write).name
 
 
 # --------------------------------------------------------------------------- #

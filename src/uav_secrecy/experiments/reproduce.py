@@ -20,6 +20,7 @@ from __future__ import annotations
 import html
 import math
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping
@@ -28,12 +29,13 @@ import numpy as np
 
 from ..bounds import WORK_PER_SECOND
 from ..fileio import atomic_write_text
+from ..interrupts import checkpoint
 from ..scenario import Scenario, ScenarioError, load_scenario
 from ..validation import check_choice, check_integer
 from ..vocabulary import DEFAULT_2D_ALTITUDE_M, EAVESDROPPER_MODES, SCHEMES
-from .cases import Case, CaseCache, RunStats, run_cases
+from .cases import Case, CaseCache, CasesInterrupted, RunStats, predicted_seconds, run_cases
 from .checks import THRESHOLDS, Check, all_checks
-from .robustness import RobustnessSection, robustness_section
+from .robustness import RobustnessSection, robustness_section, section_steps
 from .figures import (Figure, fig2_region_map, fig3_locations, fig4_rate_vs_power, fig56_trajectories,
                       fig78_altitude_power, fig910_rate_vs_duration)
 
@@ -187,8 +189,60 @@ def _checks(scenario: Scenario, plan: ReproductionPlan, static: dict, region: di
     return all_checks(scenario, plan.powers_dbm, plan.rate_durations_s, static, region, rates, trajectories)
 
 
+class _Steps:
+    """The steps after the cases (figures, the extension section, the reports): before each, a Ctrl-C
+    checkpoint and a progress report ``progress(done, total, label, phase="figures", work=(done, total))`` with
+    the work in predicted seconds."""
+
+    def __init__(self, items: list[tuple[str, Scenario, ReproductionPlan]],
+                 progress: Callable[..., None] | None) -> None:
+        self.progress = progress
+        self.total = self.total_work = 0.0
+        for name, scenario, plan in items:
+            n, work = _reading_steps(scenario, plan)
+            self.total += n
+            self.total_work += work
+        if len(items) > 1:
+            self.total += 1
+            self.total_work += STEP_SECONDS["report"]
+        self.done = self.work = 0.0
+        self.last = 0.0
+
+    def __call__(self, label: str, kind: str = "figure") -> None:
+        checkpoint()
+        self.work += self.last  # the previous step has finished
+        self.last = STEP_SECONDS[kind]
+        if self.progress is not None:
+            self.progress(int(self.done), int(self.total), label, phase="figures", work=(self.work, self.total_work))
+        self.done += 1
+
+    def finish(self) -> None:
+        checkpoint()
+        if self.progress is not None:
+            self.progress(int(self.total), int(self.total), "done", phase="figures",
+                          work=(self.total_work, self.total_work))
+
+
+#: predicted seconds of each kind of step after the cases (the ETA of the figure phase weighs them by it)
+STEP_SECONDS = {"figure": 1.0, "map": 2.0, "design": 1.0, "extension-figure": 1.0, "monte-carlo": 3.0, "report": 0.2}
+
+
+def _has_extension(scenario: Scenario) -> bool:
+    return scenario.to_dict() == load_scenario("paper").to_dict()   # the extension is defined on the preset
+
+
+def _reading_steps(scenario: Scenario, plan: ReproductionPlan) -> tuple[int, float]:
+    """Steps of one reading after its cases and their predicted seconds (see :class:`_Steps`)."""
+    n, work = 11, 8 * STEP_SECONDS["figure"] + 2 * STEP_SECONDS["map"] + STEP_SECONDS["report"]
+    if _has_extension(scenario):
+        k = section_steps(plan.quick)
+        n += k
+        work += (k - 3) * STEP_SECONDS["design"] + 2 * STEP_SECONDS["extension-figure"] + STEP_SECONDS["monte-carlo"]
+    return n, work
+
+
 def _reading(name: str, scenario: Scenario, plan: ReproductionPlan, cases: dict, results: dict, out: Path,
-             stats: RunStats) -> ReproductionReport:
+             stats: RunStats, step: _Steps) -> ReproductionReport:
     """Figures and checks of one reading from its finished cases (the report is written by the caller)."""
     out.mkdir(parents=True, exist_ok=True)
     static = {m: [results[c] for c in cases["static"][m]] for m in MODES}
@@ -201,21 +255,27 @@ def _reading(name: str, scenario: Scenario, plan: ReproductionPlan, cases: dict,
               for m in MODES}
     fhf_diff = {m: max(abs(rates[m]["fhf-adaptive"][T] - rates[m]["fhf-constant"][T]) for T in plan.rate_durations_s)
                 for m in MODES}
-    tag = f" [{name}]"
-    figures = [
-        fig2_region_map(out, scenario, region["non-colluding"], "non-colluding", "fig2a"),
-        fig2_region_map(out, scenario, region["colluding"], "colluding", "fig2b"),
-        fig3_locations(out, scenario, static, plan.powers_dbm),
-        fig4_rate_vs_power(out, static, plan.powers_dbm),
-        fig56_trajectories(out, scenario, trajectories["non-colluding"], "non-colluding", "fig5"),
-        fig56_trajectories(out, scenario, trajectories["colluding"], "colluding", "fig6"),
-        fig78_altitude_power(out, trajectories["non-colluding"], "non-colluding", "fig7"),
-        fig78_altitude_power(out, trajectories["colluding"], "colluding", "fig8"),
-        fig910_rate_vs_duration(out, rates["non-colluding"], "non-colluding", "fig9", bound=bounds["non-colluding"]),
-        fig910_rate_vs_duration(out, rates["colluding"], "colluding", "fig10", bound=bounds["colluding"]),
+    drawings = [
+        ("fig2a", "map", lambda: fig2_region_map(out, scenario, region["non-colluding"], "non-colluding", "fig2a")),
+        ("fig2b", "map", lambda: fig2_region_map(out, scenario, region["colluding"], "colluding", "fig2b")),
+        ("fig3", "figure", lambda: fig3_locations(out, scenario, static, plan.powers_dbm)),
+        ("fig4", "figure", lambda: fig4_rate_vs_power(out, static, plan.powers_dbm)),
+        ("fig5", "figure", lambda: fig56_trajectories(out, scenario, trajectories["non-colluding"], "non-colluding",
+                                                      "fig5")),
+        ("fig6", "figure", lambda: fig56_trajectories(out, scenario, trajectories["colluding"], "colluding", "fig6")),
+        ("fig7", "figure", lambda: fig78_altitude_power(out, trajectories["non-colluding"], "non-colluding", "fig7")),
+        ("fig8", "figure", lambda: fig78_altitude_power(out, trajectories["colluding"], "colluding", "fig8")),
+        ("fig9", "figure", lambda: fig910_rate_vs_duration(out, rates["non-colluding"], "non-colluding", "fig9",
+                                                           bound=bounds["non-colluding"])),
+        ("fig10", "figure", lambda: fig910_rate_vs_duration(out, rates["colluding"], "colluding", "fig10",
+                                                            bound=bounds["colluding"])),
     ]
+    figures = []
+    for fig_name, kind, draw in drawings:
+        step(f"{name} {fig_name}", kind)
+        figures.append(draw())
     for fig in figures:
-        fig.title += tag
+        fig.title += f" [{name}]"
     checks = _checks(scenario, plan, static, region, rates, trajectories)
     headline = _headline(scenario, plan, static, rates)
     gaps = [{"mode": m, "duration_s": T, "proposed": rates[m]["proposed"][T], "upper_bound": bounds[m][T],
@@ -223,8 +283,10 @@ def _reading(name: str, scenario: Scenario, plan: ReproductionPlan, cases: dict,
             for m in MODES for T in plan.rate_durations_s]
     flat = _flat(cases)
     extension = None
-    if scenario.to_dict() == load_scenario("paper").to_dict():   # the extension is defined on the preset
-        extension = robustness_section(scenario, out, quick=plan.quick)
+    if _has_extension(scenario):
+        kinds = iter(["design"] * (section_steps(plan.quick) - 3) + ["extension-figure"] * 2 + ["monte-carlo"])
+        extension = robustness_section(scenario, out, quick=plan.quick,
+                                       step=lambda label: step(f"{name} {label}", next(kinds)))
     return ReproductionReport(out, plan, figures, checks, headline, 0.0, len(flat),
                               sum(c in stats.hits for c in flat), gaps=gaps, name=name,
                               compute_time_s=float(sum(stats.times.get(c, 0.0) for c in flat)),
@@ -232,24 +294,41 @@ def _reading(name: str, scenario: Scenario, plan: ReproductionPlan, cases: dict,
 
 
 def _run(items: list[tuple[str, Scenario, ReproductionPlan]], out: Path, jobs: int, use_cache: bool,
-         progress: Callable[[int, int, str], None] | None):
+         progress: Callable[..., None] | None):
     per = {name: _cases(sc, plan) for name, sc, plan in items}
     flat = list(dict.fromkeys(c for cases in per.values() for c in _flat(cases)))
+    stats = RunStats()
     done = [0]
+    work = [0.0, None]  # predicted seconds finished in this run, and of all the cases to compute
 
     def on_case(case: Case, cached: bool) -> None:
         done[0] += 1
+        if not cached:
+            if work[1] is None:
+                work[1] = sum(predicted_seconds(c) for c in stats.pending)
+            work[0] += predicted_seconds(case)
         if progress:
-            progress(done[0], len(flat), case.label)
+            progress(done[0], len(flat), case.label, phase="cases",
+                     work=None if work[1] is None else (work[0], work[1]))
 
-    stats = RunStats()
     results = run_cases(flat, CaseCache(out / "cache", read=use_cache), jobs=jobs, progress=on_case, stats=stats)
     return per, flat, results, stats
 
 
+@contextmanager
+def _resumable(stats: RunStats, out: Path, phase: str):
+    """A Ctrl-C after the cases: :class:`CasesInterrupted` saying what is cached and what was running."""
+    try:
+        yield
+    except CasesInterrupted:
+        raise
+    except KeyboardInterrupt as exc:
+        raise CasesInterrupted(stats.cached + stats.computed, stats.total, out / "cache", phase=phase) from exc
+
+
 def reproduce(scenario: Scenario | str = "paper", out_dir: Path | str = "reproduction", *, quick: bool = False,
               jobs: int = 1, method: str | None = None, use_cache: bool = True,
-              progress: Callable[[int, int, str], None] | None = None) -> ReproductionReport:
+              progress: Callable[..., None] | None = None) -> ReproductionReport:
     """Compute, draw and check Figs. 2-10 for one scenario, written into ``out_dir``.
 
     Parameters
@@ -260,12 +339,14 @@ def reproduce(scenario: Scenario | str = "paper", out_dir: Path | str = "reprodu
     jobs : worker processes
     method : trajectory back end (default: ``fast`` when available)
     use_cache : False recomputes every case (and rewrites its cache file)
-    progress : ``progress(done, total, label)`` after each finished case
+    progress : ``progress(done, total, label, *, phase, work)`` after each finished case (``phase="cases"``) and
+        before each step after them (``phase="figures"``: figures, the extension section, the report); ``work`` is
+        None or (finished, total) predicted seconds of the phase, for an ETA that weighs slow and quick items
 
     Output
     ------
     ReproductionReport with the figures, the PASS/FAIL checks and the headline numbers. Ctrl-C raises
-    :class:`~uav_secrecy.experiments.cases.CasesInterrupted` (finished cases stay cached).
+    :class:`~uav_secrecy.experiments.cases.CasesInterrupted` (finished cases stay cached) in any phase.
     """
     t0 = time.perf_counter()
     name = scenario if isinstance(scenario, str) else getattr(scenario, "name", "scenario")
@@ -274,21 +355,27 @@ def reproduce(scenario: Scenario | str = "paper", out_dir: Path | str = "reprodu
     plan = make_plan(scenario, quick=quick, method=method)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    per, _, results, stats = _run([(name, scenario, plan)], out, jobs, use_cache, progress)
-    report = _reading(str(name), scenario, plan, per[name], results, out, stats)
+    items = [(str(name), scenario, plan)]
+    per, _, results, stats = _run(items, out, jobs, use_cache, progress)
+    step = _Steps(items, progress)
+    with _resumable(stats, out, "figures"):
+        report = _reading(str(name), scenario, plan, per[str(name)], results, out, stats, step)
     report.wall_time_s = time.perf_counter() - t0
-    report.files = [f for fig in report.figures for f in fig.files] + _write_reports(report, scenario)
+    with _resumable(stats, out, "report"):
+        step(f"{name} report", "report")
+        report.files = [f for fig in report.figures for f in fig.files] + _write_reports(report, scenario)
+        step.finish()
     return report
 
 
 def reproduce_readings(readings: Mapping[str, Scenario | str] | None = None, out_dir: Path | str = "reproduction",
                        *, quick: bool = False, jobs: int = 1, method: str | None = None, use_cache: bool = True,
-                       progress: Callable[[int, int, str], None] | None = None) -> ComparisonReport:
+                       progress: Callable[..., None] | None = None) -> ComparisonReport:
     """Reproduce several readings (default: the presets ``paper`` and ``paper-50db``) in one process pool.
 
     Each reading's figures, CSV data and report go to ``<out>/<name>/``; the shared cache is
     ``<out>/cache``; ``<out>/report.md`` and ``report.html`` hold the claims side by side, which claims
-    hold under which reading, and the conclusion.
+    hold under which reading, and the conclusion. ``progress`` as in :func:`reproduce`.
     """
     t0 = time.perf_counter()
     readings = dict(readings) if readings is not None else {n: n for n in READINGS}
@@ -300,14 +387,21 @@ def reproduce_readings(readings: Mapping[str, Scenario | str] | None = None, out
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     per, flat, results, stats = _run(items, out, jobs, use_cache, progress)
-    reports = {name: _reading(name, sc, plan, per[name], results, out / name, stats) for name, sc, plan in items}
+    step = _Steps(items, progress)
+    with _resumable(stats, out, "figures"):
+        reports = {name: _reading(name, sc, plan, per[name], results, out / name, stats, step)
+                   for name, sc, plan in items}
     wall = time.perf_counter() - t0
-    for (name, sc, _), rep in zip(items, reports.values()):
-        rep.wall_time_s = wall
-        rep.files = [f for fig in rep.figures for f in fig.files] + _write_reports(rep, sc)
-    comparison = ComparisonReport(out, reports, wall, len(flat), stats.cached, stats.compute_time_s,
-                                  stats.compute_time_this_run_s, _conclusion(reports))
-    comparison.files = _write_comparison(comparison)
+    with _resumable(stats, out, "report"):
+        for (name, sc, _), rep in zip(items, reports.values()):
+            step(f"{name} report", "report")
+            rep.wall_time_s = wall
+            rep.files = [f for fig in rep.figures for f in fig.files] + _write_reports(rep, sc)
+        step("comparison report", "report")
+        comparison = ComparisonReport(out, reports, wall, len(flat), stats.cached, stats.compute_time_s,
+                                      stats.compute_time_this_run_s, _conclusion(reports))
+        comparison.files = _write_comparison(comparison)
+        step.finish()
     return comparison
 
 

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
@@ -31,7 +31,7 @@ from ..vocabulary import EAVESDROPPER_MODES
 from .checks import Check
 from .figures import COLUMN_WIDTH_IN, Figure, _plt, _save, _write_csv
 
-__all__ = ["RobustnessSection", "robustness_section"]
+__all__ = ["RobustnessSection", "robustness_section", "section_steps"]
 
 RADII_M = tuple(float(r) for r in range(0, 55, 5))
 QUICK_RADII_M = (0.0, 25.0, 50.0)
@@ -50,13 +50,14 @@ class RobustnessSection:
     radii_m: tuple[float, ...]
 
 
-def _designs(scenario: Scenario, radii: tuple[float, ...]) -> dict[str, Any]:
+def _designs(scenario: Scenario, radii: tuple[float, ...], step: Callable[[str], None]) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for mode in EAVESDROPPER_MODES:
         nominal = solve_mobile(scenario, mode=mode, init="fhf")
         robust, at_worst, nominal_rate = [], [], []
         plans = {}
         for r in radii:
+            step(f"robust design, {mode}, r = {r:g} m")
             sc = scenario.with_overrides({"nodes.eavesdropper_uncertainty_m": r})
             plan = solve_mobile(sc, mode=mode, init="fhf")
             if r > 0:   # the AO from the nominal plan as a second start: never below the nominal design's worst case
@@ -181,15 +182,26 @@ def _checks(data: dict, radii: tuple[float, ...], mc: dict) -> list[Check]:
     return checks
 
 
-def robustness_section(scenario: Scenario, out: Path | str, *, quick: bool = False) -> RobustnessSection:
-    """Compute, draw and check the robust-design extension into ``out`` (the preset's reading folder)."""
+def section_steps(quick: bool) -> int:
+    """How many times :func:`robustness_section` calls its ``step``."""
+    return len(EAVESDROPPER_MODES) * len(QUICK_RADII_M if quick else RADII_M) + 3
+
+
+def robustness_section(scenario: Scenario, out: Path | str, *, quick: bool = False,
+                       step: Callable[[str], None] = lambda label: None) -> RobustnessSection:
+    """Compute, draw and check the robust-design extension into ``out`` (the preset's reading folder).
+    ``step(label)`` is called before each of its :func:`section_steps` steps (progress, Ctrl-C checkpoints)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     radii = QUICK_RADII_M if quick else RADII_M
     samples = 400 if quick else MC_SAMPLES
     base = scenario.with_overrides({"mission.duration_s": 50.0})
-    data = _designs(base, radii)
-    figures = [_rate_figure(out, data, radii), _trajectory_figure(out, base, data, SHOW_RADIUS_M)]
+    data = _designs(base, radii, step)
+    step("robust design: rate figure")
+    figures = [_rate_figure(out, data, radii)]
+    step("robust design: trajectory figure")
+    figures.append(_trajectory_figure(out, base, data, SHOW_RADIUS_M))
+    step("robust design: Monte Carlo")
     mc_fig, mc = _mc_figure(out, base, data, SHOW_RADIUS_M, samples)
     figures.append(mc_fig)
     rates = {m: {"robust": list(map(float, data[m]["robust"])),
