@@ -8,6 +8,7 @@ from __future__ import annotations
 import copy
 import http.client
 import json
+import os
 import socket
 import subprocess
 import sys
@@ -316,6 +317,92 @@ def test_bound_runner_cancel_ends_the_running_job(paper):
 # --------------------------------------------------------------------------- #
 # The command
 # --------------------------------------------------------------------------- #
+def _children(pid: int) -> list[int]:
+    """Processes whose parent is ``pid`` (from /proc)."""
+    out = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/stat") as fh:
+                    fields = fh.read().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid:
+                out.append(int(entry))
+    return out
+
+
+def _cpu_ticks(pid: int) -> int:
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            fields = fh.read().rsplit(")", 1)[1].split()
+        return int(fields[11]) + int(fields[12])
+    except OSError:
+        return -1
+
+
+def _alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return not fh.read().rsplit(")", 1)[1].split()[0] == "Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.parametrize("when", ["starting", "idle", "certifying"])
+def test_ctrl_c_stops_the_explorer_cleanly(paper, when):
+    """Issue #29 item 3: Ctrl-C in a terminal printed the certificate workers' KeyboardInterrupt tracebacks and
+    exited 0. Now: no traceback, status 130, no worker left behind -- at start-up, idle and while certifying."""
+    import signal
+    import urllib.request
+
+    from conftest import console_script
+
+    proc = subprocess.Popen([*console_script(), "explore", "--no-browser", "--port", "0"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    try:
+        url = proc.stdout.readline().split(" on ", 1)[1].split(" ", 1)[0]
+        body = json.dumps(base_body(paper, edit=1)).encode()
+
+        def bound() -> None:
+            req = urllib.request.Request(url + "api/bound", body, {"Content-Type": "application/json"})
+            try:
+                urllib.request.urlopen(req, timeout=300).read()
+            except OSError:
+                pass  # the server went away: that is the point
+
+        if when in ("idle", "certifying"):
+            bound()  # a certificate completed: both workers are up
+        if when == "certifying":
+            body = json.dumps(base_body(paper, edit=2, overrides={"mission.duration_s": 60.0})).encode()
+            before = {pid: _cpu_ticks(pid) for pid in _children(proc.pid)}
+            pending = threading.Thread(target=bound, daemon=True)
+            pending.start()
+            deadline = time.monotonic() + 120  # event: a worker process is computing
+            while time.monotonic() < deadline and not any(
+                    _cpu_ticks(pid) > ticks + 5 for pid, ticks in before.items()):
+                time.sleep(0.05)
+            assert pending.is_alive(), "the certificate finished before the Ctrl-C"
+        workers = _children(proc.pid)
+        t0 = time.monotonic()
+        os.killpg(proc.pid, signal.SIGINT)
+        out, err = proc.communicate(timeout=120)
+        took = time.monotonic() - t0
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.communicate()
+    assert proc.returncode == 130, (proc.returncode, err)
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
+    assert out.strip().endswith("explorer stopped") and err.strip() == "", (out, err)
+    assert took < 30, took  # about 0.3 s here
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline and any(_alive(pid) for pid in workers):
+        time.sleep(0.1)
+    assert not [pid for pid in workers if _alive(pid)], workers
+
+
 def test_command_bad_input_is_one_line(tmp_path, capsys):
     busy = socket.socket()
     busy.bind(("127.0.0.1", 0))

@@ -11,8 +11,10 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import signal
 import threading
 import time
+from multiprocessing import resource_tracker
 from typing import Any
 
 RESPAWN_IDLE_S = 0.25  # after a cancel, start the replacement worker once edits have paused this long
@@ -75,7 +77,15 @@ class BoundRunner:
     def _start(self) -> tuple:
         parent, child = self._ctx.Pipe()
         proc = self._ctx.Process(target=_worker_main, args=(child,), daemon=True, name="uav-secrecy-bound")
-        proc.start()
+        # the worker starts with SIGINT blocked (a signal mask survives fork and exec): Ctrl-C in a terminal
+        # reaches the whole process group, and the server, not its workers, handles it (it ends them on shutdown).
+        # Starting multiprocessing's resource tracker unblocks SIGINT, so it must be running before the block.
+        resource_tracker.ensure_running()
+        mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        try:
+            proc.start()
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, mask)
         child.close()
         return proc, parent
 
@@ -179,6 +189,7 @@ class BoundRunner:
         return None if self._active is None else self._active[0]
 
     def close(self) -> None:
+        """End both workers (a running job's :meth:`run` returns None); safe to call more than once."""
         with self._lock:
             self._closed = True
             busy = self._busy_token is not None

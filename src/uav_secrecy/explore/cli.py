@@ -68,7 +68,13 @@ def explore(scenario: str, port: int, host: str, no_browser: bool) -> None:
     url = f"http://{shown_host}:{bound_port}/"
     app = create_app(sc)
     config = uvicorn.Config(app, log_level="warning", access_log=False, lifespan="on")
-    server = uvicorn.Server(config)
+
+    class Server(uvicorn.Server):
+        async def shutdown(self, sockets=None) -> None:
+            app.state.stop_workers()  # first: a running certificate must not hold the exit
+            await super().shutdown(sockets=sockets)
+
+    server = Server(config)
     click.echo(f"uav-secrecy explorer on {url} (scenario '{sc.name}'; Ctrl+C to stop)")
     if host not in ("127.0.0.1", "localhost", "::1"):
         click.echo(f"note: listening on {host}: anyone who can reach this address can use the explorer", err=True)
@@ -87,10 +93,13 @@ def explore(scenario: str, port: int, host: str, no_browser: bool) -> None:
                 time.sleep(0.05)
 
         threading.Thread(target=_open_when_ready, daemon=True).start()
+    interrupted = False
     try:
-        server.run(sockets=[sock])
-    except KeyboardInterrupt:  # Ctrl+C is how a server is stopped: not an error
-        pass
+        server.run(sockets=[sock])  # returns, or re-raises the Ctrl+C, once the server has shut down
+    except KeyboardInterrupt:
+        interrupted = True
     finally:
         sock.close()
     click.echo("explorer stopped")
+    if interrupted:
+        raise click.exceptions.Exit(130)  # Ctrl+C is how the server is stopped: status 130, no error line

@@ -243,6 +243,14 @@ class _Explorer:
             except ScenarioError:
                 pass
 
+    def stop_workers(self) -> None:
+        """End the certificate's worker processes (a running certificate's request answers "stale" at once) and
+        the queued work: the server calls this when it starts shutting down, so that nothing holds the exit."""
+        if self.runner is not None:
+            self.runner.close()
+        for pool in (self.solve_pool, self.heat_pool, self.misc_pool):
+            pool.shutdown(wait=False, cancel_futures=True)
+
     @asynccontextmanager
     async def lifespan(self, app: Starlette):
         if self.bound_process:
@@ -253,10 +261,7 @@ class _Explorer:
         try:
             yield
         finally:
-            if self.runner is not None:
-                self.runner.close()
-            for pool in (self.solve_pool, self.heat_pool, self.misc_pool):
-                pool.shutdown(wait=False, cancel_futures=True)
+            self.stop_workers()
 
     def routes(self) -> list:
         static_dir = resources.files("uav_secrecy.explore").joinpath("static")
@@ -282,4 +287,6 @@ def create_app(scenario: Scenario, *, bound_seconds: float = service.BOUND_SECON
     ``bound_seconds``: deterministic budget of each certificate; ``bound_process=False`` computes it in a
     thread instead of the cancellable worker process (tests)."""
     explorer = _Explorer(scenario, bound_seconds, bound_process)
-    return Starlette(routes=explorer.routes(), lifespan=explorer.lifespan)
+    app = Starlette(routes=explorer.routes(), lifespan=explorer.lifespan)
+    app.state.stop_workers = explorer.stop_workers
+    return app
