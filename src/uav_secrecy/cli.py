@@ -246,13 +246,17 @@ def evaluate(scenario: str, plan: Path, samples: int, seed: int, eavesdroppers: 
     sc = _load_with_uncertainty(scenario, eavesdropper_radius, receiver_radius)
     from .evaluation import evaluate_plan
 
-    result = evaluate_plan(sc, plan, samples=samples, seed=seed, mode=eavesdroppers)
+    result = evaluate_plan(sc, plan, samples=samples, seed=seed, mode=eavesdroppers, mode_source="--eavesdroppers")
+    if result.violations:  # still scored, but never silently
+        click.echo("warning: the plan violates the scenario (" + "; ".join(v["message"] for v in result.violations)
+                   + "); scored anyway", err=True)
     if as_json:
         _echo_json(result.to_dict())
         return
     mc = result.monte_carlo
+    source = {"plan": "the plan's mode", "scenario": "the scenario's mode"}.get(result.mode_source, result.mode_source)
     click.echo(f"Plan {plan} ({result.slots} slots) against scenario '{sc.name}', {result.eavesdropper_mode} "
-               f"eavesdroppers, radii: eavesdroppers {result.eavesdropper_uncertainty_m} m, receivers "
+               f"eavesdroppers ({source}), radii: eavesdroppers {result.eavesdropper_uncertainty_m} m, receivers "
                f"{result.receiver_uncertainty_m} m")
     click.echo(f"  worst case (exact)     {result.worst_case_average_secrecy_rate_bps_hz:.4f} bps/Hz "
                "(every node at its worst point in every slot)")

@@ -1,7 +1,8 @@
 """Score any mobile plan against a scenario with location uncertainty: exact worst case and Monte Carlo.
 
 A plan (trajectory ``(N, 3)`` m and power ``(N,)`` W, e.g. the output of ``uav-secrecy mobile --json``) is
-scored three ways against the scenario's nodes, channel and eavesdropper mode:
+scored three ways against the scenario's nodes and channel, in the plan's own eavesdropper mode (recorded in
+its JSON; else the scenario's; ``mode=`` overrides both):
 
 * **worst case** (exact, closed form): every receiver at the farthest point of its disk and every
   eavesdropper at the nearest one, *per slot* (:func:`uav_secrecy.channel.secrecy_rate` with its default
@@ -13,6 +14,10 @@ scored three ways against the scenario's nodes, channel and eavesdropper mode:
   minimum, and the fraction of draws below the exact worst case (0 up to rounding: the worst case is a
   lower bound per slot, hence for any fixed positions). The gap between the minimum and the worst case
   shows how conservative the per-slot guarantee is for nodes that do not move.
+
+A plan that breaks the scenario's constraints (slot count, start and end, altitude window, horizontal speed,
+climb and descent, peak and average power) is still scored, and each broken constraint is listed in
+``violations`` (empty for a feasible plan), so a plan made for another scenario cannot pass unnoticed.
 
 Example
 -------
@@ -37,12 +42,13 @@ from .channel import secrecy_rate, secrecy_rate_from_gains
 from .gains import LoSGainModel
 from .results import ResultBase
 from .scenario import Scenario, ScenarioError, load_scenario
-from .validation import check_choice, check_integer
+from .validation import check_choice, check_integer, check_number
 from .vocabulary import EAVESDROPPER_MODES
 
-__all__ = ["PlanEvaluation", "evaluate_plan", "load_plan", "sample_disk"]
+__all__ = ["PlanEvaluation", "evaluate_plan", "load_plan", "plan_violations", "sample_disk"]
 
 _CHUNK = 1 << 21  # elements per temporary array of the Monte Carlo
+_FEAS_TOL = 1e-6  # relative slack of the constraint checks (the solvers meet them to about 1e-9)
 
 
 @dataclass
@@ -59,6 +65,10 @@ class PlanEvaluation(ResultBase):
     slots: int
     status: int = 0
     message: str = ""
+    #: where ``eavesdropper_mode`` came from: ``"plan"`` (recorded in it), ``"scenario"`` or the override
+    mode_source: str = "scenario"
+    #: the scenario constraints the plan breaks: ``{"constraint", "key", "limit", "worst", "slots", "message"}``
+    violations: list[dict[str, Any]] = field(default_factory=list)
     scenario: Scenario | None = field(default=None, repr=False, metadata={"json": False})
 
     @property
@@ -68,6 +78,15 @@ class PlanEvaluation(ResultBase):
 
 def load_plan(plan: Any) -> tuple[np.ndarray, np.ndarray]:
     """``(trajectory (N, 3) m, power (N,) W)`` from a MobileResult, a ``mobile --json`` dict, or a JSON file."""
+    record = _plan_record(plan)
+    return record["trajectory_m"], record["power_w"]
+
+
+_RECORDED = ("eavesdropper_mode", "slot_s", "start_m", "end_m")  # what a plan may say about its own problem
+
+
+def _plan_record(plan: Any) -> dict[str, Any]:
+    """The validated plan: ``trajectory_m``, ``power_w`` and whichever of :data:`_RECORDED` it records."""
     if isinstance(plan, (str, Path)):
         path = Path(plan)
         if not path.is_file():
@@ -79,7 +98,7 @@ def load_plan(plan: Any) -> tuple[np.ndarray, np.ndarray]:
             raise ScenarioError("PLAN", f"'{path}' is not JSON ({' '.join(str(exc).split())[:80]}); give the output "
                                         "of `uav-secrecy mobile --json`") from None
     if hasattr(plan, "trajectory_m") and hasattr(plan, "power_w"):
-        plan = {"trajectory_m": plan.trajectory_m, "power_w": plan.power_w}
+        plan = {k: getattr(plan, k) for k in ("trajectory_m", "power_w", *_RECORDED) if hasattr(plan, k)}
     if not isinstance(plan, Mapping) or "trajectory_m" not in plan or "power_w" not in plan:
         raise ScenarioError("PLAN", "needs the keys trajectory_m and power_w (the `uav-secrecy mobile --json` format)")
     try:
@@ -93,7 +112,67 @@ def load_plan(plan: Any) -> tuple[np.ndarray, np.ndarray]:
         raise ScenarioError("PLAN.power_w", f"expected {traj.shape[0]} powers (one per slot), got shape {power.shape}")
     if not (np.all(np.isfinite(traj)) and np.all(np.isfinite(power))) or np.any(power < 0) or np.any(traj[:, 2] <= 0):
         raise ScenarioError("PLAN", "positions must be finite with altitude > 0 and powers finite and >= 0")
-    return traj, power
+    record: dict[str, Any] = {"trajectory_m": traj, "power_w": power}
+    if plan.get("eavesdropper_mode") is not None:
+        record["eavesdropper_mode"] = check_choice("PLAN.eavesdropper_mode", plan["eavesdropper_mode"],
+                                                   EAVESDROPPER_MODES)
+    if plan.get("slot_s") is not None:
+        record["slot_s"] = check_number("PLAN.slot_s", plan["slot_s"], minimum=0.0, strict_minimum=True, unit="s")
+    for key in ("start_m", "end_m"):
+        if plan.get(key) is not None:
+            point = np.asarray(plan[key], dtype=float) if isinstance(plan[key], (list, tuple, np.ndarray)) else None
+            if point is None or point.shape != (3,) or not np.all(np.isfinite(point)):
+                raise ScenarioError(f"PLAN.{key}", "expected [x, y, z] in m (the `uav-secrecy mobile --json` format)")
+            record[key] = point
+    return record
+
+
+def plan_violations(scenario: Scenario | str | Path, plan: Any) -> list[dict[str, Any]]:
+    """The constraints of ``scenario`` that ``plan`` breaks (empty for a feasible plan), each as
+    ``{"constraint", "key", "limit", "worst", "slots", "message"}`` (``slots``: how many slots or moves break it;
+    lengths in m, powers in W). Without a ``[mission]`` only the altitude window is checked."""
+    return _violations(load_scenario(scenario), _plan_record(plan))
+
+
+def _violations(scenario: Scenario, record: dict[str, Any]) -> list[dict[str, Any]]:
+    traj, power = record["trajectory_m"], record["power_w"]
+    out: list[dict[str, Any]] = []
+
+    def check(constraint: str, key: str, values: np.ndarray, limit: float, text: str) -> None:
+        bad = values > limit + _FEAS_TOL * max(1.0, abs(limit))
+        if bad.any():
+            worst, n = float(values.max()), int(bad.sum())
+            out.append({"constraint": constraint, "key": key, "limit": float(limit), "worst": worst, "slots": n,
+                        "message": f"{constraint}: " + text.format(worst=worst, n=n, limit=limit)})
+
+    uav, m = scenario.uav, scenario.mission
+    z = traj[:, 2]
+    check("altitude", "uav.altitude_min_m", np.maximum(uav.altitude_min_m - z, z - uav.altitude_max_m), 0.0,
+          f"{{n}} slot(s) up to {{worst:.4g}} m outside [{uav.altitude_min_m:g}, {uav.altitude_max_m:g}] m")
+    if m is None:
+        return out
+    slot_s = record.get("slot_s", m.slot_s)
+    if traj.shape[0] != m.num_slots or abs(slot_s - m.slot_s) > 1e-9 * m.slot_s:
+        out.append({"constraint": "slots", "key": "mission.duration_s", "limit": float(m.num_slots),
+                    "worst": float(traj.shape[0]), "slots": abs(traj.shape[0] - m.num_slots),
+                    "message": f"slots: the plan has {traj.shape[0]} slots of {slot_s:g} s, the mission "
+                               f"{m.num_slots} of {m.slot_s:g} s"})
+    for name, point in (("start", m.start_m), ("end", m.end_m)):
+        if f"{name}_m" in record:
+            check(name, f"mission.{name}_m", np.array([np.linalg.norm(record[f"{name}_m"] - np.asarray(point))]), 0.0,
+                  f"the plan's {name} point is {{worst:.4g}} m from the mission's")
+    moves = np.diff(np.vstack([np.asarray(m.start_m, dtype=float), traj, np.asarray(m.end_m, dtype=float)]), axis=0)
+    check("horizontal speed", "mission.max_speed_mps", np.hypot(moves[:, 0], moves[:, 1]), m.max_step_m,
+          "{n} move(s) of up to {worst:.4g} m in one slot, limit {limit:.4g} m")
+    check("climb", "mission.max_climb_mps", moves[:, 2], m.max_climb_step_m,
+          "{n} climb(s) of up to {worst:.4g} m in one slot, limit {limit:.4g} m")
+    check("descent", "mission.max_descent_mps", -moves[:, 2], m.max_descent_step_m,
+          "{n} descent(s) of up to {worst:.4g} m in one slot, limit {limit:.4g} m")
+    check("peak power", "mission.peak_power_dbm", power, m.peak_power_w,
+          "{n} slot(s) at up to {worst:.4g} W, peak {limit:.4g} W")
+    check("average power", "mission.average_power_dbm", np.array([power.mean()]), m.average_power_w,
+          "mean {worst:.4g} W, limit {limit:.4g} W")
+    return out
 
 
 def sample_disk(rng: np.random.Generator, centres: np.ndarray, radii: np.ndarray, samples: int) -> np.ndarray:
@@ -134,8 +213,9 @@ def _monte_carlo(scenario: Scenario, traj: np.ndarray, power: np.ndarray, mode: 
 
 
 def evaluate_plan(scenario: Scenario | str | Path, plan: Any, *, samples: int = 1000, seed: int = 0,
-                  mode: str | None = None) -> PlanEvaluation:
-    """Score ``plan`` against ``scenario`` (its nodes, radii, channel; ``mode`` overrides its eavesdropper mode).
+                  mode: str | None = None, mode_source: str = "override") -> PlanEvaluation:
+    """Score ``plan`` against ``scenario`` (its nodes, radii, channel) in the plan's recorded eavesdropper mode (else
+    the scenario's); ``mode`` overrides it (``mode_source`` names the override in the result, e.g. a CLI flag).
 
     Parameters
     ----------
@@ -145,15 +225,22 @@ def evaluate_plan(scenario: Scenario | str | Path, plan: Any, *, samples: int = 
 
     Output
     ------
-    PlanEvaluation: ``worst_case_average_secrecy_rate_bps_hz``, ``nominal_average_secrecy_rate_bps_hz`` and
+    PlanEvaluation: ``worst_case_average_secrecy_rate_bps_hz``, ``nominal_average_secrecy_rate_bps_hz``,
     ``monte_carlo = {"samples", "mean", "p5", "min", "below_worst_case", "seed"}`` (``below_worst_case``: the
-    fraction of draws whose rate is below the exact worst case by more than 1e-9 relative).
+    fraction of draws whose rate is below the exact worst case by more than 1e-9 relative), the mode scored
+    and where it came from, and the scenario constraints the plan violates (:func:`plan_violations`).
     """
     scenario = load_scenario(scenario)
-    mode = check_choice("mode", scenario.nodes.eavesdropper_mode if mode is None else mode, EAVESDROPPER_MODES)
+    record = _plan_record(plan)
+    if mode is not None:
+        mode, source = check_choice("mode", mode, EAVESDROPPER_MODES), mode_source
+    elif "eavesdropper_mode" in record:
+        mode, source = record["eavesdropper_mode"], "plan"
+    else:
+        mode, source = scenario.nodes.eavesdropper_mode, "scenario"
     samples = check_integer("samples", samples, minimum=1)
     seed = check_integer("seed", seed, minimum=0)
-    traj, power = load_plan(plan)
+    traj, power = record["trajectory_m"], record["power_w"]
     worst = float(np.mean(secrecy_rate(scenario, traj, power, mode, robust=True)))
     nominal = float(np.mean(secrecy_rate(scenario, traj, power, mode, robust=False)))
     mc = _monte_carlo(scenario, traj, power, mode, samples, seed)
@@ -162,5 +249,9 @@ def evaluate_plan(scenario: Scenario | str | Path, plan: Any, *, samples: int = 
              "below_worst_case": below, "seed": seed}
     msg = (f"worst case {worst:.4f} bps/Hz (guaranteed per slot), nominal {nominal:.4f}; Monte Carlo over {samples} "
            f"fixed node placements: mean {stats['mean']:.4f}, 5th percentile {stats['p5']:.4f}, min {stats['min']:.4f}")
+    violations = _violations(scenario, record)
+    if violations:
+        msg += f"; the plan violates the scenario ({', '.join(v['constraint'] for v in violations)})"
     return PlanEvaluation(worst, nominal, stats, mode, scenario.nodes.eavesdropper_uncertainty_m.tolist(),
-                          scenario.nodes.receiver_uncertainty_m.tolist(), int(traj.shape[0]), 0, msg, scenario)
+                          scenario.nodes.receiver_uncertainty_m.tolist(), int(traj.shape[0]), 0, msg, source,
+                          violations, scenario)
