@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 import shutil
+from html import escape as html_escape
 from pathlib import Path
 
 import numpy as np
@@ -145,6 +147,88 @@ def test_bad_options_fail_before_any_worker_starts(tmp_path, jobs):
     assert not out.exists() and file_out.read_text(encoding="utf-8") == "keep me"
 
 
+def test_report_says_why_each_claim_fails_and_renders_the_conclusion(quick_run):
+    """Issue #29 item 7: report.html showed the conclusion's Markdown backticks literally, listed claims by id
+    only, and gave no reason for a FAIL."""
+    out, res = quick_run
+    summary = json.loads(res.stdout)
+    top_md, top_html = (out / "report.md").read_text(), (out / "report.html").read_text()
+    assert "`" not in top_html and "<code>paper-50db</code>" in top_html
+    assert "2.3 (an interior-altitude region between them)" in summary["conclusion"], summary["conclusion"]
+    for reading in READINGS:
+        md = (out / reading / "report.md").read_text()
+        html = (out / reading / "report.html").read_text()
+        assert "`" not in html
+        for c in summary["readings"][reading]["checks"]:
+            assert c["verdict"] in ("PASS", "FAIL", "N/A") and c["topic"], c
+            if c["verdict"] == "FAIL":  # one line: the paper's claim, what was measured and by how much it misses
+                line = f"* **{c['id']}** ({c['figure']}), the paper: {c['topic']}; measured: {c['why']}"
+                assert c["why"] and line in md and line in top_md, (line, c)
+                assert html_escape(c["why"], quote=False) in html, c["why"]
+            if c["verdict"] == "N/A":
+                assert c["na"] and c["na"] in md, c
+
+
+def test_every_figure_title_names_its_reading(quick_run, monkeypatch):
+    """Issue #29 item 7: the figures of the two readings looked alike (no reading in their titles; Fig. 4 had no
+    title at all)."""
+    from uav_secrecy.experiments import figures, reproduce_readings, robustness
+
+    titles = []
+    save = figures._save
+
+    def spy(fig, out, name):
+        titles.append((out.name, name, fig._suptitle.get_text() if fig._suptitle else fig.axes[0].get_title()))
+        return save(fig, out, name)
+
+    monkeypatch.setattr(figures, "_save", spy)
+    monkeypatch.setattr(robustness, "_save", spy)
+    out, _ = quick_run
+    reproduce_readings(None, out, quick=True, jobs=1)  # every case is cached: figures and reports only
+    assert len(titles) == 2 * len(FIGURES) + 3, titles
+    for reading, name, title in titles:
+        number = name[3:].rstrip("ab") if name.startswith("fig") else None
+        expected = f"Fig. {number}{name[-1] if name.startswith('fig2') else ''} ({reading}): " if number else \
+            f"Extension ({reading}): "
+        assert title.startswith(expected) and len(title) > len(expected) + 5, (name, title)
+
+
+def test_claims_that_cannot_be_measured_are_na_and_name_the_durations_measured(tmp_path):
+    """Issue #29 item 5: on a scenario whose shortest feasible mission is 64.5 s, claim 5.3 (T = 41 and 42 s)
+    was PASS with an empty measurement ('T =  s') and claim 7.3 still said T = 41 s while it measured 64.5 s."""
+    text = run_cli("show", "paper").stdout.replace("start_m = [-305.0, 800.0", "start_m = [-305.0, 1400.0")
+    scenario = tmp_path / "far.toml"
+    scenario.write_text(text, encoding="utf-8")
+    res = run_cli("reproduce", "--quick", "--scenario", str(scenario), "--out", str(tmp_path / "out"), "--jobs", "2",
+                  "--json", timeout=900)
+    assert res.returncode == 0, res.stderr[-2000:]
+    checks = {c["id"]: c for c in json.loads(res.stdout)["checks"]}
+    assert checks["5.3"]["verdict"] == "N/A" and not checks["5.3"]["passed"], checks["5.3"]
+    assert "64.5 s" in checks["5.3"]["na"], checks["5.3"]
+    assert "here measured at T = 64.5 s" in checks["7.3"]["claim"], checks["7.3"]["claim"]
+    for c in checks.values():
+        assert not re.search(r"T = +s|T=,|= s\b", c["claim"] + c["measured"] + c["reading"]), c
+        assert c["verdict"] != "PASS" or c["measured"], c
+    md = (tmp_path / "out" / "report.md").read_text()
+    assert "| 5.3 |" in md and "**N/A** |" in md and checks["5.3"]["na"] in md
+
+
+def test_claim_9_2_is_measured_where_t_is_small_not_where_every_path_is_forced(paper):
+    """Issue #29 item 6: 9.2 passed with 0.0 % at the shortest feasible T = 40.5 s, where 2D and fly-hover-fly
+    fly the same forced straight line; it is measured at the small T above it (41, 42 s here)."""
+    durations = (40.5, 41.0, 42.0, 50.0, 70.0, 100.0)
+    rates = _rates(durations)
+    for m in MODES:
+        rates[m]["2d"][40.5] = rates[m]["fhf-adaptive"][40.5]          # forced: identical
+        for T in (41.0, 42.0):
+            rates[m]["2d"][T] = rates[m]["fhf-adaptive"][T] * 1.05     # 5 % apart where it means something
+    c = {c.id: c for c in _rate_checks(durations, rates)}["9.2"]
+    assert c.verdict == "FAIL" and "T=41 s" in c.measured and "forced" in c.measured, c
+    assert "3.0 points above the 2 % reading" in c.why, c.why
+    quick = {c.id: c for c in _rate_checks((40.5, 50.0, 70.0, 100.0), _rates((40.5, 50.0, 70.0, 100.0)))}["9.2"]
+    assert quick.verdict == "N/A" and "forced" in quick.na, quick
+
+
 # --------------------------------------------------------------------------- #
 # cache: code fingerprint, compute times, --no-cache
 # --------------------------------------------------------------------------- #
@@ -265,7 +349,7 @@ def _rates(durations, *, gap=0.2, similar=True):
 
 
 def test_rate_checks(paper):
-    durations = (40.5, 50.0, 70.0, 100.0)
+    durations = (40.5, 41.0, 42.0, 50.0, 70.0, 100.0)
     good = {c.id: c for c in _rate_checks(durations, _rates(durations))}
     assert all(c.passed for c in good.values()), good
     bad = {c.id: c for c in _rate_checks(durations, _rates(durations, gap=0.02, similar=False))}

@@ -294,6 +294,7 @@ def reproduce(preset: str | None, scenario: str | None, out: Path, quick: bool, 
     from .experiments import reproduce as run_reproduction
     from .experiments import reproduce_readings
     from .experiments.cases import CasesInterrupted
+    from .experiments.reproduce import claims_holding
 
     if preset is not None and scenario is not None:
         raise ScenarioError("--preset", "cannot be combined with --scenario; give one of them")
@@ -354,10 +355,10 @@ def reproduce(preset: str | None, scenario: str | None, out: Path, quick: bool, 
     width = max(len(n) for n in readings)
     click.echo("  " + "  ".join(n.ljust(max(width, 4)) for n in readings) + "  claim")
     for i, c in enumerate(first.checks):
-        marks = "  ".join(("PASS" if rep.checks[i].passed else "FAIL").ljust(max(width, 4)) for rep in readings.values())
+        marks = "  ".join(rep.checks[i].verdict.ljust(max(width, 4)) for rep in readings.values())
         click.echo(f"  {marks}  {c.id} {c.figure}: {c.claim[:90]}{'...' if len(c.claim) > 90 else ''}")
-    click.echo("  claims holding: " + ", ".join(f"{n} {sum(c.passed for c in r.checks)}/{len(r.checks)}"
-                                                for n, r in readings.items()))
+    click.echo("  claims holding: " + ", ".join(f"{n} {claims_holding(r.checks)}" for n, r in readings.items())
+               + f" (why each FAIL fails: {out / 'report.md'})")
     if comparison is not None and len(readings) > 1:
         click.echo("  " + comparison.conclusion.split("Conclusion: ", 1)[-1])
     for name, rep in readings.items():

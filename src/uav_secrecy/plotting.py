@@ -1,4 +1,5 @@
-"""Shared plotting conventions: one look for ground nodes and mission end points in every figure."""
+"""Shared plotting conventions: one look for ground nodes and mission end points, one colour per scheme and per
+eavesdropper mode, in every figure (the paper's figures, the study figures, ``MobileResult.plot``)."""
 
 from __future__ import annotations
 
@@ -9,7 +10,17 @@ import numpy as np
 from .results import save_figure
 from .scenario import Scenario
 
-__all__ = ["draw_nodes", "plot_mobile_result"]
+__all__ = ["MODE_COLOURS", "SCHEME_STYLE", "draw_nodes", "plot_mobile_result"]
+
+#: each scheme's colour, marker and line style: distinct, so coinciding curves stay distinguishable
+SCHEME_STYLE: dict[str, dict] = {
+    "proposed": dict(color="C3", marker="o", ls="-"),
+    "2d": dict(color="C0", marker="s", ls="--"),
+    "fhf-adaptive": dict(color="C2", marker="^", ls="-", ms=4.5),
+    "fhf-constant": dict(color="k", marker="x", ls=":", ms=3.5),
+}
+#: each eavesdropper mode's colour (placement and robust-design figures, study CDFs)
+MODE_COLOURS: dict[str, str] = {"non-colluding": "C2", "colluding": "C4"}
 
 
 def draw_nodes(ax, scenario: Scenario, *, start_end: bool = False, start_m: Sequence[float] | None = None,
@@ -51,8 +62,9 @@ def plot_mobile_result(result, ax=None, *, save=None):
     full = result.full_trajectory_m()
     t_full = np.arange(result.slots + 2) * result.slot_s
     label = f"{result.scheme} ({result.eavesdropper_mode})"
-    ax_xy.plot(full[:, 0], full[:, 1], "-", color="C0", lw=1.2, label="trajectory")
-    ax_xy.plot(result.trajectory_m[:, 0], result.trajectory_m[:, 1], ".", color="C0", ms=3)
+    colour = SCHEME_STYLE.get(result.scheme, {}).get("color", "C0")
+    ax_xy.plot(full[:, 0], full[:, 1], "-", color=colour, lw=1.2, label="trajectory")
+    ax_xy.plot(result.trajectory_m[:, 0], result.trajectory_m[:, 1], ".", color=colour, ms=3)
     if result.scenario is not None:
         draw_nodes(ax_xy, result.scenario, start_end=True, start_m=result.start_m, end_m=result.end_m, scale=1.6)
     ax_xy.set_xlabel("x (m)")

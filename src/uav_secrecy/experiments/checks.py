@@ -2,8 +2,11 @@
 
 Each :class:`Check` quotes the paper's sentence, states the reading that is measured (with its
 threshold: where the paper is vague -- "significantly", "similar", "large" -- the threshold is this
-module's reading, named in the check), the measured value, and PASS or FAIL. Nothing is hidden: a claim
-that fails is reported as FAIL.
+module's reading, named in the check), the measured value, and PASS, FAIL or N/A. Nothing is hidden: a
+claim that fails is reported as FAIL with a one-line ``why`` (what was measured, by how much it misses);
+a claim that cannot be measured on the scenario (e.g. no feasible duration short enough) is N/A with its
+reason, never PASS. Where the paper names a duration (T = 41 s, 50 s) and the scenario measures another,
+the claim says which one was measured.
 
 Inputs are plain result dicts (``to_dict()`` of the solver results), so the checks can be tested with
 hand-made data.
@@ -38,6 +41,8 @@ THRESHOLDS = {
     "reach_m": 5.0,          # "cannot exactly reach" the hovering point: closest approach above this
     "altitude_range_m": 10.0,  # "still can adjust its altitude": altitude range at least this
     "silent_w": 1e-9,        # transmit power at or below this is zero
+    "small_t": 0.10,         # "when T is small": above the shortest feasible T by at most this share (at the
+                             # shortest feasible T itself every path is the forced straight line)
 }
 TOL = 1e-6
 
@@ -52,6 +57,17 @@ class Check:
     reading: str    # what is measured and the threshold
     measured: str   # the measured values
     passed: bool
+    topic: str = ""            # the claim in a few words (conclusions, lists)
+    why: str = ""              # for a FAIL: what was measured and by how much it misses the reading
+    na: str | None = None      # not measurable on this scenario: the reason (then passed is False)
+
+    def __post_init__(self) -> None:
+        if self.passed or self.na is not None:
+            self.why = ""
+
+    @property
+    def verdict(self) -> str:
+        return "N/A" if self.na is not None else "PASS" if self.passed else "FAIL"
 
     @property
     def detail(self) -> str:
@@ -59,7 +75,31 @@ class Check:
 
     def to_dict(self) -> dict[str, Any]:
         return {"id": self.id, "figure": self.figure, "claim": self.claim, "reading": self.reading,
-                "measured": self.measured, "passed": self.passed}
+                "measured": self.measured, "passed": self.passed, "verdict": self.verdict, "topic": self.topic,
+                "why": self.why, "na": self.na}
+
+
+def not_measurable(cid: str, figure: str, claim: str, topic: str, reason: str) -> Check:
+    """An N/A check: the claim cannot be measured on this scenario, for ``reason``."""
+    return Check(cid, figure, claim, "-", f"not measured: {reason}", False, topic=topic, na=reason)
+
+
+def _thr(x: float) -> str:
+    """A threshold share as the readings state it: ``"10 %"``."""
+    return f"{100 * x:g} %"
+
+
+def _short_of(value: float, threshold: float) -> str:
+    """``"7.7 points short of the 10 % reading"`` for shares and relative gains."""
+    return f"{100 * (threshold - value):.1f} points short of the {_thr(threshold)} reading"
+
+
+def _at_duration(paper_t: str, measured: Sequence[float], why: str = "") -> str:
+    """The note appended to a claim whose duration differs from the paper's example (``""`` if the same)."""
+    text = ", ".join(f"{T:g}" for T in measured)
+    if text in ("", paper_t):  # nothing measured (the check is N/A and says why), or the paper's durations
+        return ""
+    return f" [here measured at T = {text} s{': ' + why if why else ''}; the paper: T = {paper_t} s]"
 
 
 # --------------------------------------------------------------------------- #
@@ -101,20 +141,24 @@ def _fig2_checks(scenario: Scenario, region: dict[str, dict[str, Any]]) -> list[
     geo = {m: _region_geometry(scenario, region[m]) for m in MODES}
     checks = []
 
-    ok, parts = True, []
+    ok, parts, miss = True, [], []
     for m in MODES:
         codes, d_gr, d_ev = geo[m]
         mask = (d_gr < d_ev) & (codes != ZERO)
         share = float(np.mean(codes[mask] == LOW)) if mask.any() else 0.0
         ok &= share >= t["majority"]
         parts.append(f"{m}: {_pct(share)} of {int(mask.sum())} cells")
+        if share < t["majority"]:
+            miss.append(f"{m}: {_pct(share)} of the cells nearer to a GR are at z_min, "
+                        f"{_short_of(share, t['majority'])}")
     checks.append(Check(
         "2.1", "Fig. 2", "when the UAV is located closer to GRs than eavesdroppers, the UAV should stay at the "
         "lowest altitude (both figures)",
         f"share of the cells nearer to a GR than to any eavesdropper (and with a positive rate) whose optimal "
-        f"altitude is z_min; PASS if >= {_pct(t['majority'])} in both modes", "; ".join(parts), ok))
+        f"altitude is z_min; PASS if >= {_pct(t['majority'])} in both modes", "; ".join(parts), ok,
+        topic="z_min nearer to the GRs", why="; ".join(miss)))
 
-    ok, parts = True, []
+    ok, parts, miss = True, [], []
     for m in MODES:
         codes, d_gr, d_ev = geo[m]
         high = codes == HIGH
@@ -122,17 +166,21 @@ def _fig2_checks(scenario: Scenario, region: dict[str, dict[str, Any]]) -> list[
         if n == 0:
             ok = False
             parts.append(f"{m}: no cell at z_max")
+            miss.append(f"{m}: no location has its optimum at z_max")
             continue
         share = float(np.mean(d_ev[high] < d_gr[high]))
         ok &= share >= t["majority"]
         parts.append(f"{m}: {n} cells, {_pct(share)} nearer to an eavesdropper, at {d_ev[high].min():.0f}-"
                      f"{d_ev[high].max():.0f} m from the nearest one")
+        if share < t["majority"]:
+            miss.append(f"{m}: {_pct(share)} of the z_max cells are nearer to an eavesdropper, "
+                        f"{_short_of(share, t['majority'])}")
     checks.append(Check(
         "2.2", "Fig. 2", "when the UAV is located closer to eavesdroppers than GRs with medium distance, the UAV "
         "should be deployed at the highest altitude (both figures)",
         f"the z_max region is non-empty and >= {_pct(t['majority'])} of its cells are nearer to an eavesdropper "
         "than to any GR, in both modes ('medium distance' is not measured: the range of distances is reported)",
-        "; ".join(parts), ok))
+        "; ".join(parts), ok, topic="z_max nearer to the eavesdroppers", why="; ".join(miss)))
 
     counts = {m: int((geo[m][0] == INTERIOR).sum()) for m in MODES}
     total = {m: int(geo[m][0].size) for m in MODES}
@@ -140,7 +188,9 @@ def _fig2_checks(scenario: Scenario, region: dict[str, dict[str, Any]]) -> list[
         "2.3", "Fig. 2", "between the regions with lowest and highest altitudes, there exists a region where the UAV "
         "should stay at an altitude between the lowest and highest values",
         "number of cells with z_min < z* < z_max; PASS if > 0 in both modes",
-        "; ".join(f"{m}: {counts[m]} of {total[m]} cells" for m in MODES), all(v > 0 for v in counts.values())))
+        "; ".join(f"{m}: {counts[m]} of {total[m]} cells" for m in MODES), all(v > 0 for v in counts.values()),
+        topic="an interior-altitude region between them",
+        why="; ".join(f"{m}: none of the {total[m]} cells has z_min < z* < z_max" for m in MODES if counts[m] == 0)))
 
     codes, _, d_ev = geo["non-colluding"]
     rate = np.asarray(region["non-colluding"]["secrecy_rate_bps_hz"], dtype=float)
@@ -151,7 +201,9 @@ def _fig2_checks(scenario: Scenario, region: dict[str, dict[str, Any]]) -> list[
         "UAV is located close to eavesdroppers",
         "zero-rate cells and the smallest rate on the non-colluding map; PASS if no zero-rate cell",
         f"{zeros} zero-rate cells; smallest rate {np.nanmin(rate):.4f} bps/Hz, {float(rate[near].min()):.4f} bps/Hz "
-        "at the cell nearest to an eavesdropper", zeros == 0 and float(np.nanmin(rate)) > 0))
+        "at the cell nearest to an eavesdropper", zeros == 0 and float(np.nanmin(rate)) > 0,
+        topic="a positive rate everywhere (non-colluding)",
+        why=f"{zeros} of {codes.size} cells of the non-colluding map have a zero secrecy rate"))
 
     codes, _, d_ev = geo["colluding"]
     zero = codes == ZERO
@@ -160,7 +212,9 @@ def _fig2_checks(scenario: Scenario, region: dict[str, dict[str, Any]]) -> list[
         "2.5", "Fig. 2b", "with the colluding eavesdroppers, there exists a region where the secrecy rate becomes "
         "zero due to the collaborative interception",
         "zero-rate cells on the colluding map; PASS if > 0",
-        f"{n} zero-rate cells" + (f", all within {d_ev[zero].max():.0f} m of an eavesdropper" if n else ""), n > 0))
+        f"{n} zero-rate cells" + (f", all within {d_ev[zero].max():.0f} m of an eavesdropper" if n else ""), n > 0,
+        topic="a zero-rate region (colluding)", why=f"none of the {codes.size} cells of the colluding map has a "
+                                                    "zero secrecy rate"))
     return checks
 
 
@@ -180,12 +234,15 @@ def _static_checks(scenario: Scenario, powers: Sequence[float], static: dict[str
     if p_ref in powers:
         i = list(powers).index(p_ref)
         at_ref = f"; at P={p_ref:g} dBm z* = {z['non-colluding'][i]:.1f} / {z['colluding'][i]:.1f} m"
+    highest = max(abs(zz - zmin) for m in MODES for zz in z[m])
     checks.append(Check(
         "3.1", "Fig. 3", "the optimal vertical locations are obtained as z* = z** = z_min under this setup",
         f"optimal altitude of the joint placement at every P of the sweep ({min(powers):g}..{max(powers):g} dBm); "
         "PASS if z* = z_min (within 1 mm) in both modes at every P",
         (", ".join(bad[:6]) + (f" (+{len(bad) - 6} more)" if len(bad) > 6 else "") if bad else
-         f"z* = {zmin:g} m for all {2 * len(powers)} solves") + at_ref, not bad))
+         f"z* = {zmin:g} m for all {2 * len(powers)} solves") + at_ref, not bad,
+        topic="the optimum at z_min", why=f"{len(bad)} of {2 * len(powers)} optima are above z_min, by up to "
+                                          f"{highest:.1f} m"))
 
     def farther(dist, name: str, cid: str, which: str) -> Check:
         nc = [dist(r["position_m"]) for r in static["non-colluding"]]
@@ -200,26 +257,33 @@ def _static_checks(scenario: Scenario, powers: Sequence[float], static: dict[str
             f"{name} of the colluding optimum minus that of the non-colluding optimum at every P; PASS if > 0 at every P",
             (f"fails at {len(bad)} of {len(powers)} powers: " + ", ".join(bad[:4]) + ("..." if len(bad) > 4 else "")
              if bad else f"holds at all {len(powers)} powers") +
-            f"; smallest margin {margin[i]:+.1f} m at P={powers[i]:g} dBm", not bad)
+            f"; smallest margin {margin[i]:+.1f} m at P={powers[i]:g} dBm", not bad,
+            topic=f"the colluding optimum farther from the eavesdroppers, by {name}",
+            why=f"the colluding optimum is not farther at {len(bad)} of {len(powers)} powers; at P = {powers[i]:g} dBm "
+                f"it is {-margin[i]:.1f} m nearer")
 
     checks.append(farther(lambda q: float(_nearest(np.asarray(q[:2]), eves)), "distance to the nearest eavesdropper",
                           "3.2a", "reading a: nearest eavesdropper"))
     checks.append(farther(lambda q: _mean_to(q, eves), "mean distance to the eavesdroppers", "3.2b",
                           "reading b: mean distance to the eavesdroppers"))
 
-    ok, parts = True, []
+    ok, parts, miss = True, [], []
     for m in MODES:
         for name, nodes in (("GR", grs), ("eavesdropper", eves)):
             d = [float(_nearest(np.asarray(r["position_m"][:2]), nodes)) for r in static[m]]
             mono = all(d[i + 1] >= d[i] - 1e-2 for i in range(len(d) - 1))
             ok &= mono and d[-1] > d[0] + 1.0
             parts.append(f"{m}, nearest {name}: {d[0]:.1f} -> {d[-1]:.1f} m{'' if mono else ' (not monotone)'}")
+            if not (mono and d[-1] > d[0] + 1.0):
+                drop = max(d[i] - d[i + 1] for i in range(len(d) - 1)) if len(d) > 1 else 0.0
+                miss.append(f"{m}, nearest {name}: {d[0]:.1f} -> {d[-1]:.1f} m" +
+                            (f", falling by up to {drop:.1f} m between two powers" if not mono else ", not farther"))
     checks.append(Check(
         "3.3", "Fig. 3", "as the transmit power increases, the optimal horizontal locations move farther away from "
         "both GRs and eavesdroppers",
         f"distance of the optimum to the nearest GR and to the nearest eavesdropper over P = {min(powers):g}.."
         f"{max(powers):g} dBm; PASS if non-decreasing (1 cm tolerance) and larger at the highest P, in both modes",
-        "; ".join(parts), ok))
+        "; ".join(parts), ok, topic="the optimum moves away from all nodes as P grows", why="; ".join(miss)))
 
     gains = []
     for m in MODES:
@@ -238,7 +302,10 @@ def _static_checks(scenario: Scenario, powers: Sequence[float], static: dict[str
         "outperform the benchmark schemes",
         f"relative gain of the optimal placement over the SNR-maximising placement; reading of 'significantly': "
         f">= {_pct(t['significant'])} at every P in both modes",
-        f"smallest gain {_pct(g)} ({m}, P={p:g} dBm); largest {_pct(max(gains)[0])}{at_ref}", g >= t["significant"]))
+        f"smallest gain {_pct(g)} ({m}, P={p:g} dBm); largest {_pct(max(gains)[0])}{at_ref}", g >= t["significant"],
+        topic="the optimal placement significantly above the SNR benchmark",
+        why=f"the smallest gain is {_pct(g)} ({m}, P = {p:g} dBm), {_short_of(g, t['significant'])} of "
+            "'significantly'"))
 
     diff = [(a["secrecy_rate_bps_hz"] - b["secrecy_rate_bps_hz"], p)
             for p, a, b in zip(powers, static["non-colluding"], static["colluding"])]
@@ -247,7 +314,9 @@ def _static_checks(scenario: Scenario, powers: Sequence[float], static: dict[str
         "4.2", "Fig. 4", "the achieved secrecy rate under non-colluding eavesdroppers is always larger than that under "
         "colluding eavesdroppers",
         "non-colluding minus colluding optimal secrecy rate at every P; PASS if > 0 at every P",
-        f"smallest difference {d:+.4f} bps/Hz (P={p:g} dBm)", d > TOL))
+        f"smallest difference {d:+.4f} bps/Hz (P={p:g} dBm)", d > TOL,
+        topic="non-colluding above colluding", why=f"at P = {p:g} dBm the non-colluding rate is {-d:.4f} bps/Hz "
+                                                   "below the colluding one"))
     return checks
 
 
@@ -308,25 +377,33 @@ def _hover_checks(paths: dict[str, dict[float, Any]], durations: list[float],
                   static_ref: dict[str, dict[str, Any] | None]) -> list[Check]:
     """Claim 5.1: a long hover at the longest duration."""
     t = THRESHOLDS
-    checks = []
     t_long = durations[-1]
-    ok, parts = True, []
+    claim = ("When T is large (e.g., T = 50 s), the UAV is observed to hover at an optimized point with longest "
+             "duration" + _at_duration("50", [t_long]))
+    if len(durations) < 2:
+        return [not_measurable("5.1", "Figs. 5-6", claim, "a long hover when T is large",
+                               f"the only duration measured is the scenario's shortest feasible one, T = {t_long:g} s, "
+                               "where the path is forced: there is no large T")]
+    ok, parts, miss = True, [], []
     for m in MODES:
         p = paths[m][t_long]
         hover_s = p.hover_slots * p.slot
         ok &= hover_s >= t["hover_min_s"]
+        if hover_s < t["hover_min_s"]:
+            miss.append(f"{m}: the longest stay is {hover_s:.1f} s, {t['hover_min_s'] - hover_s:.1f} s short of "
+                        f"the {t['hover_min_s']:g} s reading")
         extra = ""
         if p.hover_point is not None and static_ref.get(m):
             extra = (f", {np.linalg.norm(p.hover_point - np.asarray(static_ref[m]['position_m'][:2])):.0f} m from "
                      "the quasi-stationary optimum")
         parts.append(f"{m}: {hover_s:.1f} s" + (f" at ({p.hover_point[0]:.0f}, {p.hover_point[1]:.0f}) m{extra}"
                                                if p.hover_point is not None else ""))
-    checks.append(Check(
-        "5.1", "Figs. 5-6", f"When T is large (e.g., T = 50 s), the UAV is observed to hover at an optimized point with "
-        "longest duration",
+    return [Check(
+        "5.1", "Figs. 5-6", claim,
         f"T = {t_long:g} s: longest stay at one point (consecutive slots with horizontal speed < "
-        f"{t['hover_speed']:g} V); PASS if >= {t['hover_min_s']:g} s in both modes", "; ".join(parts), ok))
-    return checks
+        f"{t['hover_speed']:g} V); PASS if >= {t['hover_min_s']:g} s in both modes", "; ".join(parts), ok,
+        topic="a long hover when T is large", why="; ".join(miss))]
+
 
 def _final_leg_checks(paths: dict[str, dict[float, Any]], durations: list[float],
                       v: float, eves: np.ndarray) -> list[Check]:
@@ -334,6 +411,7 @@ def _final_leg_checks(paths: dict[str, dict[float, Any]], durations: list[float]
     t = THRESHOLDS
     checks = []
     t_long = durations[-1]
+    note = _at_duration("50", [t_long])
 
     def final_leg(m: str):
         p = paths[m][t_long]
@@ -345,79 +423,118 @@ def _final_leg_checks(paths: dict[str, dict[float, Any]], durations: list[float]
         chord = leg[0] + np.linspace(0, 1, 400)[:, None] * (leg[-1] - leg[0])
         return dev, length, speed, float(_nearest(leg, eves).min()), float(_nearest(chord, eves).min())
 
+    def no_hover(mode: str) -> str:
+        return (f"the {mode} plan at T = {t_long:g} s does not hover (see claim 5.1), so it has no leg from a hovering "
+                "location")
+
+    claim = ("under non-colluding eavesdroppers, the UAV is observed to fly straightly at the maximum speed from the "
+             "hovering location to the final location" + note)
+    topic = "a straight final leg at full speed (non-colluding)"
     leg = final_leg("non-colluding")
     nc_rel = leg[0] / leg[1] if leg is not None and leg[1] > 0 else 0.0
     if leg is None:
-        checks.append(Check("5.2", "Fig. 5", "under non-colluding eavesdroppers, the UAV is observed to fly straightly "
-                            "at the maximum speed from the hovering location to the final location", "-", "no hover",
-                            False))
+        checks.append(not_measurable("5.2", "Fig. 5", claim, topic, no_hover("non-colluding")))
     else:
         dev, length, speed, _, _ = leg
+        rel = dev / length if length > 0 else 0.0
+        miss = []
+        if rel > t["straight"]:
+            miss.append(f"the leg deviates {_pct(rel)} of its length from the straight line, "
+                        f"{100 * (rel - t['straight']):.1f} points above the {_thr(t['straight'])} reading of "
+                        "'straightly'")
+        if speed < t["max_speed"]:
+            miss.append(f"its mean speed is {speed:.3f} V, below {t['max_speed']:g} V")
         checks.append(Check(
-            "5.2", "Fig. 5", "under non-colluding eavesdroppers, the UAV is observed to fly straightly at the maximum "
-            "speed from the hovering location to the final location",
+            "5.2", "Fig. 5", claim,
             f"T = {t_long:g} s, leg from the end of the hover to the final location: largest deviation from the "
             f"straight line / its length <= {_pct(t['straight'])} and mean speed >= {t['max_speed']:g} V",
-            f"deviation {dev:.1f} m over {length:.0f} m ({_pct(dev / length)}), mean speed {speed:.3f} V",
-            dev / length <= t["straight"] and speed >= t["max_speed"]))
+            f"deviation {dev:.1f} m over {length:.0f} m ({_pct(rel)}), mean speed {speed:.3f} V",
+            rel <= t["straight"] and speed >= t["max_speed"], topic=topic, why="; ".join(miss)))
 
+    claim = ("under colluding eavesdroppers, the UAV is observed to fly to the final location following arc paths "
+             "that are away from the eavesdroppers" + note)
+    topic = "an arc away from the eavesdroppers (colluding)"
     leg = final_leg("colluding")
     if leg is None:
-        checks.append(Check("6.1", "Fig. 6", "under colluding eavesdroppers, the UAV is observed to fly to the final "
-                            "location following arc paths that are away from the eavesdroppers", "-", "no hover", False))
+        checks.append(not_measurable("6.1", "Fig. 6", claim, topic, no_hover("colluding")))
     else:
         dev, length, speed, d_path, d_chord = leg
+        rel = dev / length if length > 0 else 0.0
+        miss = []
+        if rel < t["arc"]:
+            miss.append(f"the leg deviates only {_pct(rel)} from the straight line, "
+                        f"{100 * (t['arc'] - rel):.1f} points short of the {_thr(t['arc'])} reading of 'arc'")
+        if rel <= nc_rel:
+            miss.append(f"no more than the non-colluding leg ({_pct(nc_rel)})")
+        if d_path <= d_chord + 1e-6:
+            miss.append(f"it passes {d_path:.1f} m from an eavesdropper, not farther than the straight line "
+                        f"({d_chord:.1f} m)")
         checks.append(Check(
-            "6.1", "Fig. 6", "under colluding eavesdroppers, the UAV is observed to fly to the final location "
-            "following arc paths that are away from the eavesdroppers",
+            "6.1", "Fig. 6", claim,
             f"T = {t_long:g} s, leg from the end of the hover to the final location: largest deviation from the "
             f"straight line / its length >= {_pct(t['arc'])} and larger than the non-colluding leg's, and the path "
             "passes farther from the nearest eavesdropper than the straight line",
-            f"deviation {dev:.1f} m over {length:.0f} m ({_pct(dev / length)}; non-colluding {_pct(nc_rel)}); "
+            f"deviation {dev:.1f} m over {length:.0f} m ({_pct(rel)}; non-colluding {_pct(nc_rel)}); "
             f"closest approach to an eavesdropper {d_path:.1f} m (straight line: {d_chord:.1f} m)",
-            dev / length >= t["arc"] and dev / length > nc_rel and d_path > d_chord + 1e-6))
+            rel >= t["arc"] and rel > nc_rel and d_path > d_chord + 1e-6, topic=topic, why="; ".join(miss)))
     return checks
+
 
 def _short_mission_checks(paths: dict[str, dict[float, Any]], durations: list[float],
                           v: float) -> list[Check]:
     """Claim 5.3: short missions fly at full speed towards the hover point without reaching it."""
     t = THRESHOLDS
-    checks = []
     t_long, short = durations[-1], durations[:-1]
-    ok, parts = True, []
+    claim = ("When T is small (e.g., T = 41 s and T = 42 s), the UAV is observed to fly at the maximum speed towards "
+             "the hovering location as close as possible, but they cannot exactly reach there" +
+             _at_duration("41, 42", short))
+    topic = "short missions at full speed towards the hover point"
+    if not short:
+        return [not_measurable("5.3", "Figs. 5-6", claim, topic,
+                               f"no feasible duration is shorter than the T = {t_long:g} s of the hovering mission "
+                               f"(the scenario's shortest feasible duration is {durations[0]:g} s)")]
+    if any(paths[m][t_long].hover_point is None for m in MODES):
+        return [not_measurable("5.3", "Figs. 5-6", claim, topic, f"a T = {t_long:g} s plan does not hover (claim 5.1), "
+                                                                 "so there is no hovering location to fly towards")]
+    ok, parts, miss = True, [], []
     for m in MODES:
         ref = paths[m][t_long].hover_point
         closest = []
         for T in short:
             p = paths[m][T]
             speed = float(np.mean(p.steps) / (v * p.slot))
-            d = float(np.min(np.linalg.norm(p.points - ref, axis=1))) if ref is not None else math.nan
+            d = float(np.min(np.linalg.norm(p.points - ref, axis=1)))
             closest.append(d)
-            ok &= speed >= t["max_speed"] and p.hover_slots * p.slot < t["hover_min_s"] and d > t["reach_m"]
+            hover_s = p.hover_slots * p.slot
+            ok &= speed >= t["max_speed"] and hover_s < t["hover_min_s"] and d > t["reach_m"]
             parts.append(f"{m} T={T:g}: mean speed {speed:.3f} V, closest {d:.1f} m")
-        ok &= all(b <= a + 1e-6 for a, b in zip(closest, closest[1:]))
-    checks.append(Check(
-        "5.3", "Figs. 5-6", "When T is small (e.g., T = 41 s and T = 42 s), the UAV is observed to fly at the maximum "
-        "speed towards the hovering location as close as possible, but they cannot exactly reach there",
+            if speed < t["max_speed"]:
+                miss.append(f"{m} T={T:g}: mean speed {speed:.3f} V, below {t['max_speed']:g} V")
+            if hover_s >= t["hover_min_s"]:
+                miss.append(f"{m} T={T:g}: hovers {hover_s:.1f} s")
+            if not d > t["reach_m"]:
+                miss.append(f"{m} T={T:g}: comes within {d:.1f} m of the hover point (reading: > {t['reach_m']:g} m)")
+        if not all(b <= a + 1e-6 for a, b in zip(closest, closest[1:])):
+            ok = False
+            miss.append(f"{m}: a longer mission ends farther from the hover point")
+    return [Check(
+        "5.3", "Figs. 5-6", claim,
         f"T = {', '.join(f'{T:g}' for T in short)} s: mean horizontal speed >= {t['max_speed']:g} V, no hover, "
         f"closest approach to the T = {t_long:g} s hover point > {t['reach_m']:g} m and not farther for larger T",
-        "; ".join(parts), ok))
-    return checks
+        "; ".join(parts), ok, topic=topic, why="; ".join(miss))]
+
 
 def _altitude_power_checks(paths: dict[str, dict[float, Any]], durations: list[float],
                            eves: np.ndarray, grs: np.ndarray) -> list[Check]:
     """Claims 7.1 and 7.2: higher and quieter near the eavesdroppers."""
-    t = THRESHOLDS
-    checks = []
-    ok_z, ok_p, parts_z, parts_p = True, True, [], []
+    ok_z, ok_p, parts_z, parts_p, miss_z, miss_p, unsplit = True, True, [], [], [], [], []
     for m in MODES:
         for T in durations:
             p = paths[m][T]
             slots = p.points[1:-1]
             near_ev = _nearest(slots, eves) < _nearest(slots, grs)
             if near_ev.all() or not near_ev.any():
-                ok_z = ok_p = False
-                parts_z.append(f"{m} T={T:g}: no split")
+                unsplit.append(f"{m} T={T:g}")
                 continue
             z_ev, z_gr = float(p.z[near_ev].mean()), float(p.z[~near_ev].mean())
             p_ev, p_gr = float(p.power[near_ev].mean()), float(p.power[~near_ev].mean())
@@ -425,36 +542,54 @@ def _altitude_power_checks(paths: dict[str, dict[float, Any]], durations: list[f
             ok_p &= p_ev < p_gr
             parts_z.append(f"{m} T={T:g}: {z_gr:.1f} vs {z_ev:.1f} m")
             parts_p.append(f"{m} T={T:g}: {p_gr:.3f} vs {p_ev:.3f} W")
-    checks.append(Check(
-        "7.1", "Figs. 7-8", "when the UAV is closer to the GRs than the eavesdroppers, it drops its altitude ...; by "
-        "contrast, when UAV is closer to the eavesdroppers than the GRs, it lifts its altitude",
-        "mean altitude over the slots nearer to a GR vs over the slots nearer to an eavesdropper (horizontal "
-        "distance); PASS if the latter is higher for every T in both modes", "; ".join(parts_z), ok_z))
-    checks.append(Check(
-        "7.2", "Figs. 7-8", "when UAV is closer to the eavesdroppers than the GRs, it ... decreases the transmit power",
-        "mean power over the slots nearer to a GR vs over the slots nearer to an eavesdropper; PASS if the latter "
-        "is lower for every T in both modes", "; ".join(parts_p), ok_p))
-    return checks
+            if not z_ev > z_gr:
+                miss_z.append(f"{m} T={T:g}: {z_gr - z_ev:.1f} m lower near the eavesdroppers")
+            if not p_ev < p_gr:
+                miss_p.append(f"{m} T={T:g}: {p_ev - p_gr:.3f} W more near the eavesdroppers")
+    skipped = f" (not measured at {', '.join(unsplit)}: every slot is nearer to one kind of node)" if unsplit else ""
+    claim_z = ("when the UAV is closer to the GRs than the eavesdroppers, it drops its altitude ...; by contrast, when "
+               "UAV is closer to the eavesdroppers than the GRs, it lifts its altitude")
+    claim_p = "when UAV is closer to the eavesdroppers than the GRs, it ... decreases the transmit power"
+    if not parts_z:
+        reason = "no plan has slots both nearer to a GR and nearer to an eavesdropper"
+        return [not_measurable("7.1", "Figs. 7-8", claim_z, "higher near the eavesdroppers", reason),
+                not_measurable("7.2", "Figs. 7-8", claim_p, "quieter near the eavesdroppers", reason)]
+    return [
+        Check("7.1", "Figs. 7-8", claim_z,
+              "mean altitude over the slots nearer to a GR vs over the slots nearer to an eavesdropper (horizontal "
+              "distance); PASS if the latter is higher for every T in both modes", "; ".join(parts_z) + skipped, ok_z,
+              topic="higher near the eavesdroppers", why="; ".join(miss_z)),
+        Check("7.2", "Figs. 7-8", claim_p,
+              "mean power over the slots nearer to a GR vs over the slots nearer to an eavesdropper; PASS if the "
+              "latter is lower for every T in both modes", "; ".join(parts_p) + skipped, ok_p,
+              topic="quieter near the eavesdroppers", why="; ".join(miss_p))]
+
 
 def _short_altitude_checks(paths: dict[str, dict[float, Any]], durations: list[float],
                            v: float) -> list[Check]:
     """Claim 7.3: the shortest mission still adjusts its altitude."""
     t = THRESHOLDS
-    checks = []
     t_short = durations[0]
-    ok, parts = True, []
+    ok, parts, miss = True, [], []
     for m in MODES:
         p = paths[m][t_short]
         speed = float(np.mean(p.steps) / (v * p.slot))
         rng = float(p.z.max() - p.z.min())
         ok &= speed >= t["max_speed"] and rng >= t["altitude_range_m"]
         parts.append(f"{m}: mean speed {speed:.3f} V, altitude {p.z.min():.1f}..{p.z.max():.1f} m")
-    checks.append(Check(
+        if speed < t["max_speed"]:
+            miss.append(f"{m}: mean speed {speed:.3f} V, below {t['max_speed']:g} V")
+        if rng < t["altitude_range_m"]:
+            miss.append(f"{m}: the altitude varies by {rng:.1f} m, {t['altitude_range_m'] - rng:.1f} m short of the "
+                        f"{t['altitude_range_m']:g} m reading")
+    return [Check(
         "7.3", "Figs. 7-8", "when the mission duration is short with T = 41 s, ... there is no additional time for the "
-        "UAV to adjust its horizontal trajectory, but it still can adjust its altitude",
+        "UAV to adjust its horizontal trajectory, but it still can adjust its altitude" +
+        _at_duration("41", [t_short], "the shortest duration of this scenario's trajectory figures"),
         f"T = {t_short:g} s: mean horizontal speed >= {t['max_speed']:g} V and altitude range >= "
-        f"{t['altitude_range_m']:g} m in both modes", "; ".join(parts), ok))
-    return checks
+        f"{t['altitude_range_m']:g} m in both modes", "; ".join(parts), ok,
+        topic="a short mission still adjusts its altitude", why="; ".join(miss))]
+
 
 def _silence_checks(paths: dict[str, dict[float, Any]], durations: list[float],
                     eves: np.ndarray) -> list[Check]:
@@ -462,13 +597,16 @@ def _silence_checks(paths: dict[str, dict[float, Any]], durations: list[float],
     t = THRESHOLDS
     checks = []
     pmin = {T: float(paths["non-colluding"][T].power.min()) for T in durations}
+    silent_nc = {T: int((paths["non-colluding"][T].power <= t["silent_w"]).sum()) for T in durations}
     checks.append(Check(
         "7.4", "Fig. 7", "under non-colluding eavesdroppers, the UAV always has positive transmit power (thus positive "
         "secrecy rate) during its flight",
         f"smallest slot power of the non-colluding plans; PASS if > {t['silent_w']:g} W for every T",
-        ", ".join(f"T={T:g}: {v:.3g} W" for T, v in pmin.items()), all(v > t["silent_w"] for v in pmin.values())))
+        ", ".join(f"T={T:g}: {v:.3g} W" for T, v in pmin.items()), all(v > t["silent_w"] for v in pmin.values()),
+        topic="always transmitting (non-colluding)",
+        why="; ".join(f"T={T:g}: {n} silent slot(s)" for T, n in silent_nc.items() if n)))
 
-    ok, parts = True, []
+    ok, parts, miss = True, [], []
     for T in durations:
         p = paths["colluding"][T]
         silent = p.power <= t["silent_w"]
@@ -476,76 +614,109 @@ def _silence_checks(paths: dict[str, dict[float, Any]], durations: list[float],
         if not silent.any():
             ok = False
             parts.append(f"T={T:g}: no silent slot")
+            miss.append(f"T={T:g}: no silent slot")
             continue
         d_sil = float(d[silent].mean())
         d_on = float(d[~silent].mean()) if (~silent).any() else math.inf
         ok &= d_sil < d_on
         parts.append(f"T={T:g}: {int(silent.sum())} silent slots at {d_sil:.0f} m (others {d_on:.0f} m)")
+        if not d_sil < d_on:
+            miss.append(f"T={T:g}: the silent slots are {d_sil - d_on:.0f} m farther from the eavesdroppers")
     checks.append(Check(
         "8.1", "Fig. 8", "under colluding eavesdroppers, the UAV sets its transmit power to be zero ... at certain "
         "points during its flight, especially when the UAV flies close to the eavesdroppers",
         "silent slots (power <= 1e-9 W) of the colluding plans and their mean distance to the nearest eavesdropper; "
         "PASS if every T has silent slots and they are nearer to the eavesdroppers than the other slots",
-        "; ".join(parts), ok))
+        "; ".join(parts), ok, topic="silent near the eavesdroppers (colluding)", why="; ".join(miss)))
     return checks
+
 
 # --------------------------------------------------------------------------- #
 # Figs. 9-10: average secrecy rate vs T
 # --------------------------------------------------------------------------- #
 def _rate_checks(durations: Sequence[float], rates: dict[str, dict[str, dict[float, float]]]) -> list[Check]:
+    """Claims 9.1-9.5; ``durations`` start at the shortest feasible one (where every path is forced)."""
     t = THRESHOLDS
     checks = []
     t0, t1 = durations[0], durations[-1]
 
-    bad = []
-    for m in MODES:
-        for s in SCHEMES:
-            series = [rates[m][s][T] for T in durations]
-            if any(series[i + 1] < series[i] - TOL for i in range(len(series) - 1)) or series[-1] <= series[0]:
-                bad.append(f"{m} {s}: " + ", ".join(f"{x:.4f}" for x in series))
-    checks.append(Check(
-        "9.1", "Figs. 9-10", "as T increases, the secrecy rates achieved by all the four schemes increase under both "
-        "non-colluding and colluding eavesdroppers",
-        f"every scheme's rate over T = {t0:g}..{t1:g} s; PASS if non-decreasing (1e-6) and higher at the end",
-        "; ".join(bad) if bad else f"holds for all 4 schemes in both modes ({len(durations)} durations)", not bad))
+    claim = ("as T increases, the secrecy rates achieved by all the four schemes increase under both non-colluding "
+             "and colluding eavesdroppers")
+    if len(durations) < 2:
+        checks.append(not_measurable("9.1", "Figs. 9-10", claim, "every rate grows with T",
+                                     f"only one duration (T = {t0:g} s) is feasible in the plan's range"))
+    else:
+        bad = []
+        for m in MODES:
+            for s in SCHEMES:
+                series = [rates[m][s][T] for T in durations]
+                if any(series[i + 1] < series[i] - TOL for i in range(len(series) - 1)) or series[-1] <= series[0]:
+                    bad.append(f"{m} {s}: " + ", ".join(f"{x:.4f}" for x in series))
+        checks.append(Check(
+            "9.1", "Figs. 9-10", claim,
+            f"every scheme's rate over T = {t0:g}..{t1:g} s; PASS if non-decreasing (1e-6) and higher at the end",
+            "; ".join(bad) if bad else f"holds for all 4 schemes in both modes ({len(durations)} durations)", not bad,
+            topic="every rate grows with T",
+            why=f"{len(bad)} of {len(MODES) * len(SCHEMES)} series fall somewhere or do not end higher: "
+                + "; ".join(b.split(':')[0] for b in bad)))
 
-    ok, parts = True, []
-    for m in MODES:
-        rel0 = abs(rates[m]["2d"][t0] - rates[m]["fhf-adaptive"][t0]) / rates[m]["fhf-adaptive"][t0]
-        rel1 = abs(rates[m]["2d"][t1] - rates[m]["fhf-adaptive"][t1]) / rates[m]["fhf-adaptive"][t1]
-        ok &= rel0 <= t["similar"]
-        parts.append(f"{m}: {_pct(rel0)} at T={t0:g} s ({rates[m]['2d'][t0]:.4f} vs {rates[m]['fhf-adaptive'][t0]:.4f}); "
-                     f"{_pct(rel1)} at T={t1:g} s")
-    checks.append(Check(
-        "9.2", "Figs. 9-10", "When T is small (e.g. T = 40 s), the 2D trajectory design with adaptive power allocation "
-        "is observed to have a similar performance as the fly-hover-fly trajectory with adaptive power allocation",
-        f"|2D - FHF adaptive| / FHF adaptive at the shortest feasible T = {t0:g} s; reading of 'similar': "
-        f"<= {_pct(t['similar'])} in both modes", "; ".join(parts), ok))
+    def rel(m: str, T: float) -> float:
+        return abs(rates[m]["2d"][T] - rates[m]["fhf-adaptive"][T]) / rates[m]["fhf-adaptive"][T]
 
-    ok, parts = True, []
+    small = [T for T in durations if t0 < T <= t0 * (1 + t["small_t"]) + 1e-9]
+    claim = ("When T is small (e.g. T = 40 s), the 2D trajectory design with adaptive power allocation is observed "
+             "to have a similar performance as the fly-hover-fly trajectory with adaptive power allocation" +
+             _at_duration("40", small or [t0]))
+    forced = ("; at the shortest feasible T = %g s, where every path is the forced straight line, the difference is "
+              "%s (meaningless there)" % (t0, " / ".join(_pct(rel(m, t0)) for m in MODES)))
+    if not small:
+        checks.append(not_measurable(
+            "9.2", "Figs. 9-10", claim, "2D similar to fly-hover-fly when T is small",
+            f"no duration of the plan is small but above the shortest feasible one (in ({t0:g}, "
+            f"{t0 * (1 + t['small_t']):.4g}] s){forced}"))
+    else:
+        worst = {m: max(small, key=lambda T: rel(m, T)) for m in MODES}
+        ok = all(rel(m, worst[m]) <= t["similar"] for m in MODES)
+        parts = [f"{m}: " + ", ".join(f"{_pct(rel(m, T))} at T={T:g} s" for T in small) for m in MODES]
+        checks.append(Check(
+            "9.2", "Figs. 9-10", claim,
+            f"|2D - FHF adaptive| / FHF adaptive at the small T = {', '.join(f'{T:g}' for T in small)} s (above the "
+            f"shortest feasible {t0:g} s by at most {_pct(t['small_t'])}); reading of 'similar': <= "
+            f"{_pct(t['similar'])} in both modes", "; ".join(parts) + forced, ok,
+            topic="2D similar to fly-hover-fly when T is small",
+            why="; ".join(f"{m}: {_pct(rel(m, worst[m]))} at T = {worst[m]:g} s, "
+                          f"{100 * (rel(m, worst[m]) - t['similar']):.1f} points above the {_thr(t['similar'])} "
+                          "reading of 'similar'" for m in MODES if rel(m, worst[m]) > t["similar"])))
+
+    ok, parts, miss = True, [], []
     for m in MODES:
         r = rates[m]
         gain = min(r["proposed"][t1], r["2d"][t1]) / max(r["fhf-adaptive"][t1], r["fhf-constant"][t1]) - 1
         ok &= gain >= t["significant"]
         parts.append(f"{m}: {_pct(gain)} (3D {r['proposed'][t1]:.4f}, 2D {r['2d'][t1]:.4f}, FHF "
                      f"{r['fhf-adaptive'][t1]:.4f} / {r['fhf-constant'][t1]:.4f})")
+        if gain < t["significant"]:
+            miss.append(f"{m}: {_pct(gain)} at T = {t1:g} s, {_short_of(gain, t['significant'])} of 'significantly'")
     checks.append(Check(
         "9.3", "Figs. 9-10", "When T becomes large, the two schemes of 3D and 2D trajectory design with adaptive power "
         "allocation are observed to significantly outperform the other two benchmark schemes with fly-hover-fly "
         "trajectory",
         f"at T = {t1:g} s, min(3D, 2D) / max(FHF adaptive, FHF constant) - 1; reading of 'significantly': "
-        f">= {_pct(t['significant'])} in both modes", "; ".join(parts), ok))
+        f">= {_pct(t['significant'])} in both modes", "; ".join(parts), ok,
+        topic="3D and 2D significantly above fly-hover-fly when T is large", why="; ".join(miss)))
 
-    ok, parts = True, []
+    ok, parts, miss = True, [], []
     for m in MODES:
         g = [rates[m]["proposed"][T] / rates[m]["2d"][T] - 1 for T in durations]
         ok &= g[-1] >= t["significant"]
         parts.append(f"{m}: {_pct(g[-1])} at T={t1:g} s (range {_pct(min(g))}..{_pct(max(g))} over T)")
+        if g[-1] < t["significant"]:
+            miss.append(f"{m}: {_pct(g[-1])} at T = {t1:g} s, {_short_of(g[-1], t['significant'])} of 'large'")
     checks.append(Check(
         "9.4", "Figs. 9-10", "there is a large performance gap between the proposed 3D trajectory design with adaptive "
         "power allocation versus the 2D trajectory design with adaptive power allocation",
         f"3D / 2D - 1 at T = {t1:g} s; reading of 'large': >= {_pct(t['significant'])} in both modes",
-        "; ".join(parts), ok))
+        "; ".join(parts), ok, topic="a large 3D-2D gap", why="; ".join(miss)))
 
     bad = []
     for m in MODES:
@@ -557,7 +728,10 @@ def _rate_checks(durations: Sequence[float], rates: dict[str, dict[str, dict[flo
         "9.5", "Figs. 9-10", "ranking of the schemes: proposed 3D >= 2D >= fly-hover-fly adaptive >= fly-hover-fly "
         "constant (the figures' order; the text states 3D > 2D > fly-hover-fly)",
         "order of the four rates at every T (1e-6 tolerance)",
-        "; ".join(bad) if bad else f"ordered at all {len(MODES) * len(durations)} (mode, T) pairs", not bad))
+        "; ".join(bad) if bad else f"ordered at all {len(MODES) * len(durations)} (mode, T) pairs", not bad,
+        topic="the ranking 3D >= 2D >= fly-hover-fly",
+        why=f"the order is broken at {len(bad)} of {len(MODES) * len(durations)} (mode, T) pairs: "
+            + "; ".join(bad[:3]) + ("..." if len(bad) > 3 else "")))
     return checks
 
 

@@ -15,24 +15,13 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 
 from ..fileio import atomic_write
-from ..plotting import draw_nodes
+from ..plotting import MODE_COLOURS, SCHEME_STYLE, draw_nodes
 from ..scenario import Scenario
+from ..vocabulary import SCHEME_LABELS
 
-__all__ = ["Figure", "COLUMN_WIDTH_IN", "SCHEME_LABELS", "MODE_LABELS"]
+__all__ = ["Figure", "COLUMN_WIDTH_IN", "SCHEME_LABELS", "MODE_LABELS"]  # SCHEME_LABELS: from the vocabulary
 
 COLUMN_WIDTH_IN = 3.5
-SCHEME_LABELS = {
-    "proposed": "3D trajectory, adaptive power (proposed)",
-    "2d": "2D trajectory, adaptive power",
-    "fhf-adaptive": "Fly-hover-fly, adaptive power",
-    "fhf-constant": "Fly-hover-fly, constant power",
-}
-SCHEME_STYLE = {  # distinct colour, marker and line style: coinciding curves stay distinguishable
-    "proposed": dict(color="C3", marker="o", ls="-"),
-    "2d": dict(color="C0", marker="s", ls="--"),
-    "fhf-adaptive": dict(color="C2", marker="^", ls="-", ms=4.5),
-    "fhf-constant": dict(color="k", marker="x", ls=":", ms=3.5),
-}
 MODE_LABELS = {"non-colluding": "non-colluding", "colluding": "colluding"}
 DURATION_STYLE = ["C0", "C1", "C3", "C4", "C5"]
 DURATION_LINES = ["-", "--", "-.", ":", (0, (5, 1, 1, 1))]
@@ -41,6 +30,13 @@ DURATION_LINES = ["-", "--", "-.", ":", (0, (5, 1, 1, 1))]
 def _legend_below(ax, ncol: int = 2, **kw):
     """Legend under the axes (never on top of the data)."""
     return ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=ncol, frameon=False, **kw)
+
+
+def _titles(number: str, reading: str, text: str) -> tuple[str, str]:
+    """(the drawn title naming the figure, its reading of the link budget and what it shows; the record's title)."""
+    if not reading:
+        return f"{number}: {text}", number
+    return f"{number} ({reading}): {text}", f"{number} [{reading}]"
 
 
 @dataclass
@@ -98,7 +94,8 @@ REGION_NAMES = {0: "zero secrecy rate", 1: r"$z^* = z_{\min}$", 2: r"$z_{\min} <
 REGION_COLOURS = {0: "#d9d9d9", 1: "#9ecae1", 2: "#ffffff", 3: "#fdae6b"}
 
 
-def fig2_region_map(out: Path, scenario: Scenario, region: dict[str, Any], mode: str, name: str) -> Figure:
+def fig2_region_map(out: Path, scenario: Scenario, region: dict[str, Any], mode: str, name: str, *,
+                    reading: str = "") -> Figure:
     """Fig. 2a/2b: optimal altitude region for every horizontal location (P1-I.2 / P1-II.2)."""
     plt = _plt()
     from matplotlib.colors import ListedColormap
@@ -124,7 +121,9 @@ def fig2_region_map(out: Path, scenario: Scenario, region: dict[str, Any], mode:
     _legend_below(ax, handles=handles + node_handles)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    ax.set_title(f"Optimal altitude region, {MODE_LABELS[mode]} eavesdroppers")
+    drawn, title = _titles(f"Fig. 2{'a' if mode == 'non-colluding' else 'b'}", reading,
+                           f"optimal altitude, {MODE_LABELS[mode]} eavesdroppers")
+    ax.set_title(drawn)
     files = _save(fig, out, name)
     X, Y = np.meshgrid(x, y)
     files.append(_write_csv(out, name, ["x_m", "y_m", "region", "optimal_altitude_m", "secrecy_rate_bps_hz"],
@@ -134,19 +133,19 @@ def fig2_region_map(out: Path, scenario: Scenario, region: dict[str, Any], mode:
     caption = (f"Optimal altitude per horizontal location ({MODE_LABELS[mode]}): "
                f"{counts[REGION_NAMES[1]]} cells at z_min, {counts[REGION_NAMES[2]]} interior, "
                f"{counts[REGION_NAMES[3]]} at z_max, {counts[REGION_NAMES[0]]} with zero secrecy rate.")
-    return Figure(name, f"Fig. 2{'a' if mode == 'non-colluding' else 'b'}", caption, files)
+    return Figure(name, title, caption, files)
 
 
 def fig3_locations(out: Path, scenario: Scenario, static: dict[str, list[dict[str, Any]]],
-                   powers: Sequence[float], name: str = "fig3") -> Figure:
+                   powers: Sequence[float], name: str = "fig3", *, reading: str = "") -> Figure:
     """Fig. 3: optimal horizontal UAV location vs the maximum power P, both modes."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(COLUMN_WIDTH_IN, COLUMN_WIDTH_IN * 0.8))
     draw_nodes(ax, scenario)
     rows = []
-    for mode, marker, colour in (("non-colluding", "o", "C2"), ("colluding", "s", "C4")):
+    for mode, marker in (("non-colluding", "o"), ("colluding", "s")):
         pos = np.array([r["position_m"] for r in static[mode]])
-        ax.plot(pos[:, 0], pos[:, 1], "-", color=colour, marker=marker, label=f"optimum, {mode}")
+        ax.plot(pos[:, 0], pos[:, 1], "-", color=MODE_COLOURS[mode], marker=marker, label=f"optimum, {mode}")
         for p, (xx, yy, _) in zip(powers, pos):
             if p in (min(powers), max(powers)):  # lowest power below its marker, highest above
                 ax.annotate(f"{p:g} dBm", (xx, yy), textcoords="offset points",
@@ -155,22 +154,24 @@ def fig3_locations(out: Path, scenario: Scenario, static: dict[str, list[dict[st
                   float(r["secrecy_rate_bps_hz"])] for p, r in zip(powers, static[mode])]
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    ax.set_title("Optimal horizontal location vs P")
+    drawn, title = _titles("Fig. 3", reading, "optimal horizontal location vs P")
+    ax.set_title(drawn)
     _legend_below(ax)
     ax.set_aspect("equal", adjustable="datalim")
     files = _save(fig, out, name)
     files.append(_write_csv(out, name, ["mode", "power_dbm", "x_m", "y_m", "z_m", "secrecy_rate_bps_hz"], rows))
-    return Figure(name, "Fig. 3", f"Optimal quasi-stationary horizontal location for P = {min(powers):g}..{max(powers):g} "
+    return Figure(name, title, f"Optimal quasi-stationary horizontal location for P = {min(powers):g}..{max(powers):g} "
                                  "dBm; the altitude is z_min throughout.", files)
 
 
 def fig4_rate_vs_power(out: Path, static: dict[str, list[dict[str, Any]]], powers: Sequence[float],
-                       name: str = "fig4") -> Figure:
+                       name: str = "fig4", *, reading: str = "") -> Figure:
     """Fig. 4: secrecy rate vs P, proposed placement vs the SNR-maximising benchmark."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(COLUMN_WIDTH_IN, COLUMN_WIDTH_IN * 0.72))
     cols = {}
-    for mode, colour in (("non-colluding", "C2"), ("colluding", "C4")):
+    for mode in ("non-colluding", "colluding"):
+        colour = MODE_COLOURS[mode]
         opt = [r["secrecy_rate_bps_hz"] for r in static[mode]]
         bench = [r["benchmark_secrecy_rate_bps_hz"] for r in static[mode]]
         ax.plot(powers, opt, "-o", color=colour, label=f"proposed, {mode}")
@@ -179,11 +180,13 @@ def fig4_rate_vs_power(out: Path, static: dict[str, list[dict[str, Any]]], power
         cols[f"benchmark_{mode}"] = bench
     ax.set_xlabel("maximum transmit power P (dBm)")
     ax.set_ylabel("secrecy rate (bps/Hz)")
+    drawn, title = _titles("Fig. 4", reading, "secrecy rate vs P, optimal vs SNR-maximising placement")
+    ax.set_title(drawn)
     _legend_below(ax)
     files = _save(fig, out, name)
     header = ["power_dbm"] + [k.replace("-", "_") for k in cols]
     files.append(_write_csv(out, name, header, zip(list(map(float, powers)), *cols.values())))
-    return Figure(name, "Fig. 4", "Secrecy rate vs P: optimal placement against the SNR-maximising location, "
+    return Figure(name, title, "Secrecy rate vs P: optimal placement against the SNR-maximising location, "
                                  "both eavesdropper modes.", files)
 
 
@@ -192,7 +195,7 @@ def _stride(slot_s: float, every_s: float = 2.5) -> int:
 
 
 def fig56_trajectories(out: Path, scenario: Scenario, mobile: dict[float, dict[str, Any]], mode: str,
-                       name: str) -> Figure:
+                       name: str, *, reading: str = "") -> Figure:
     """Figs. 5-6: horizontal trajectories of the proposed design for several T (markers every 2.5 s)."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(COLUMN_WIDTH_IN, COLUMN_WIDTH_IN * 0.95))
@@ -210,17 +213,19 @@ def fig56_trajectories(out: Path, scenario: Scenario, mobile: dict[float, dict[s
         rows += [[float(T), int(n), float(t[n]), *map(float, full[n]), float(p[n])] for n in range(len(full))]
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    ax.set_title(f"Horizontal trajectories, {mode} eavesdroppers")
+    drawn, title = _titles("Fig. 5" if mode == "non-colluding" else "Fig. 6", reading,
+                           f"horizontal trajectories, {mode} eavesdroppers")
+    ax.set_title(drawn)
     ax.legend(loc="best")
     ax.set_aspect("equal", adjustable="datalim")
     files = _save(fig, out, name)
     files.append(_write_csv(out, name, ["duration_s", "slot", "time_s", "x_m", "y_m", "z_m", "power_w"], rows))
     Ts = ", ".join(f"{T:g}" for T in sorted(mobile))
-    return Figure(name, "Fig. 5" if mode == "non-colluding" else "Fig. 6",
-                  f"Proposed horizontal trajectories ({mode}) for T = {Ts} s, markers every 2.5 s.", files)
+    return Figure(name, title, f"Proposed horizontal trajectories ({mode}) for T = {Ts} s, markers every 2.5 s.", files)
 
 
-def fig78_altitude_power(out: Path, mobile: dict[float, dict[str, Any]], mode: str, name: str) -> Figure:
+def fig78_altitude_power(out: Path, mobile: dict[float, dict[str, Any]], mode: str, name: str, *,
+                         reading: str = "") -> Figure:
     """Figs. 7-8: altitude and transmit power over time for several T."""
     plt = _plt()
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(COLUMN_WIDTH_IN, COLUMN_WIDTH_IN * 1.05), sharex=True)
@@ -237,15 +242,16 @@ def fig78_altitude_power(out: Path, mobile: dict[float, dict[str, Any]], mode: s
     ax2.set_ylabel("transmit power p (W)")
     ax2.set_xlabel("time t (s)")
     ax1.legend(loc="best")
-    ax1.set_title(f"Altitude and power, {mode} eavesdroppers")
+    drawn, title = _titles("Fig. 7" if mode == "non-colluding" else "Fig. 8", reading,
+                           f"altitude and power, {mode} eavesdroppers")
+    ax1.set_title(drawn)
     files = _save(fig, out, name)
     files.append(_write_csv(out, name, ["duration_s", "time_s", "altitude_m", "power_w"], rows))
-    return Figure(name, "Fig. 7" if mode == "non-colluding" else "Fig. 8",
-                  f"Altitude and transmit power of the proposed design over time ({mode}).", files)
+    return Figure(name, title, f"Altitude and transmit power of the proposed design over time ({mode}).", files)
 
 
 def fig910_rate_vs_duration(out: Path, rates: dict[str, dict[float, float]], mode: str, name: str,
-                            bound: dict[float, float] | None = None) -> Figure:
+                            bound: dict[float, float] | None = None, *, reading: str = "") -> Figure:
     """Figs. 9-10: average secrecy rate vs the mission duration T, four schemes."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(COLUMN_WIDTH_IN, COLUMN_WIDTH_IN * 0.95))
@@ -263,7 +269,9 @@ def fig910_rate_vs_duration(out: Path, rates: dict[str, dict[float, float]], mod
         columns.append([bound[T] for T in durations])
     ax.set_xlabel("mission duration T (s)")
     ax.set_ylabel("average secrecy rate (bps/Hz)")
-    ax.set_title(f"{mode.capitalize()} eavesdroppers")
+    drawn, title = _titles("Fig. 9" if mode == "non-colluding" else "Fig. 10", reading,
+                           f"average secrecy rate vs T, {mode}")
+    ax.set_title(drawn)
     note = ""
     handles, labels = ax.get_legend_handles_labels()
     if "fhf-adaptive" in rates and "fhf-constant" in rates:
@@ -279,6 +287,5 @@ def fig910_rate_vs_duration(out: Path, rates: dict[str, dict[float, float]], mod
     _legend_below(ax, ncol=1, handles=handles, labels=labels)
     files = _save(fig, out, name)
     files.append(_write_csv(out, name, header, zip(list(map(float, durations)), *columns)))
-    return Figure(name, "Fig. 9" if mode == "non-colluding" else "Fig. 10",
-                  f"Average secrecy rate vs T for the four schemes ({mode}), T = {durations[0]:g}..{durations[-1]:g} s."
+    return Figure(name, title, f"Average secrecy rate vs T for the four schemes ({mode}), T = {durations[0]:g}..{durations[-1]:g} s."
                   + note, files)

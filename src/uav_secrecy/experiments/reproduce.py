@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import html
 import math
+import re
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -255,27 +256,28 @@ def _reading(name: str, scenario: Scenario, plan: ReproductionPlan, cases: dict,
               for m in MODES}
     fhf_diff = {m: max(abs(rates[m]["fhf-adaptive"][T] - rates[m]["fhf-constant"][T]) for T in plan.rate_durations_s)
                 for m in MODES}
+    kw = {"reading": name}
     drawings = [
-        ("fig2a", "map", lambda: fig2_region_map(out, scenario, region["non-colluding"], "non-colluding", "fig2a")),
-        ("fig2b", "map", lambda: fig2_region_map(out, scenario, region["colluding"], "colluding", "fig2b")),
-        ("fig3", "figure", lambda: fig3_locations(out, scenario, static, plan.powers_dbm)),
-        ("fig4", "figure", lambda: fig4_rate_vs_power(out, static, plan.powers_dbm)),
+        ("fig2a", "map", lambda: fig2_region_map(out, scenario, region["non-colluding"], "non-colluding", "fig2a", **kw)),
+        ("fig2b", "map", lambda: fig2_region_map(out, scenario, region["colluding"], "colluding", "fig2b", **kw)),
+        ("fig3", "figure", lambda: fig3_locations(out, scenario, static, plan.powers_dbm, **kw)),
+        ("fig4", "figure", lambda: fig4_rate_vs_power(out, static, plan.powers_dbm, **kw)),
         ("fig5", "figure", lambda: fig56_trajectories(out, scenario, trajectories["non-colluding"], "non-colluding",
-                                                      "fig5")),
-        ("fig6", "figure", lambda: fig56_trajectories(out, scenario, trajectories["colluding"], "colluding", "fig6")),
-        ("fig7", "figure", lambda: fig78_altitude_power(out, trajectories["non-colluding"], "non-colluding", "fig7")),
-        ("fig8", "figure", lambda: fig78_altitude_power(out, trajectories["colluding"], "colluding", "fig8")),
+                                                      "fig5", **kw)),
+        ("fig6", "figure", lambda: fig56_trajectories(out, scenario, trajectories["colluding"], "colluding", "fig6",
+                                                      **kw)),
+        ("fig7", "figure", lambda: fig78_altitude_power(out, trajectories["non-colluding"], "non-colluding", "fig7",
+                                                        **kw)),
+        ("fig8", "figure", lambda: fig78_altitude_power(out, trajectories["colluding"], "colluding", "fig8", **kw)),
         ("fig9", "figure", lambda: fig910_rate_vs_duration(out, rates["non-colluding"], "non-colluding", "fig9",
-                                                           bound=bounds["non-colluding"])),
+                                                           bound=bounds["non-colluding"], **kw)),
         ("fig10", "figure", lambda: fig910_rate_vs_duration(out, rates["colluding"], "colluding", "fig10",
-                                                            bound=bounds["colluding"])),
+                                                            bound=bounds["colluding"], **kw)),
     ]
     figures = []
     for fig_name, kind, draw in drawings:
         step(f"{name} {fig_name}", kind)
         figures.append(draw())
-    for fig in figures:
-        fig.title += f" [{name}]"
     checks = _checks(scenario, plan, static, region, rates, trajectories)
     headline = _headline(scenario, plan, static, rates)
     gaps = [{"mode": m, "duration_s": T, "proposed": rates[m]["proposed"][T], "upper_bound": bounds[m][T],
@@ -285,7 +287,7 @@ def _reading(name: str, scenario: Scenario, plan: ReproductionPlan, cases: dict,
     extension = None
     if _has_extension(scenario):
         kinds = iter(["design"] * (section_steps(plan.quick) - 3) + ["extension-figure"] * 2 + ["monte-carlo"])
-        extension = robustness_section(scenario, out, quick=plan.quick,
+        extension = robustness_section(scenario, out, quick=plan.quick, reading=name,
                                        step=lambda label: step(f"{name} {label}", next(kinds)))
     return ReproductionReport(out, plan, figures, checks, headline, 0.0, len(flat),
                               sum(c in stats.hits for c in flat), gaps=gaps, name=name,
@@ -446,12 +448,46 @@ def _thresholds_text() -> str:
             f"relative; 'similar' = within {100 * t['similar']:g} %; 'hover' = horizontal speed below "
             f"{t['hover_speed']:g} V; 'straight' = deviation from the chord at most {100 * t['straight']:g} % of its "
             f"length, 'arc' = at least {100 * t['arc']:g} %; 'at the maximum speed' = mean speed at least "
-            f"{t['max_speed']:g} V. Each check names its own measurement.")
+            f"{t['max_speed']:g} V; 'when T is small' = above the shortest feasible T by at most "
+            f"{100 * t['small_t']:g} % (at the shortest feasible T itself every path is forced). Each check names its "
+            "own measurement; N/A: the claim cannot be measured on this scenario (the reason is given).")
+
+
+def _tally(checks: list[Check]) -> str:
+    """``"18 of 25 PASS, 6 FAIL, 1 N/A"``."""
+    n = {v: sum(c.verdict == v for c in checks) for v in ("PASS", "FAIL", "N/A")}
+    return f"{n['PASS']} of {len(checks)} PASS, {n['FAIL']} FAIL" + (f", {n['N/A']} N/A" if n["N/A"] else "")
+
+
+def claims_holding(checks: list[Check]) -> str:
+    """``"18/25"`` claims holding, with the N/A ones named: ``"18/25 (1 N/A)"``."""
+    na = sum(c.verdict == "N/A" for c in checks)
+    return f"{sum(c.passed for c in checks)}/{len(checks)}" + (f" ({na} N/A)" if na else "")
+
+
+def _why_lines(checks: list[Check]) -> list[str]:
+    """Markdown bullets: one line for each FAIL (what was measured, by how much it misses) and each N/A (why)."""
+    return ([f"* **{c.id}** ({c.figure}), the paper: {c.topic}; measured: {c.why}" for c in checks
+             if c.verdict == "FAIL"] +
+            [f"* **{c.id}** ({c.figure}), the paper: {c.topic}; not measurable: {c.na}" for c in checks
+             if c.verdict == "N/A"])
+
+
+def _inline_html(text: str) -> str:
+    """One line of the reports' Markdown as HTML: escaped, with its `code` and **bold** spans rendered."""
+    out = re.sub(r"`([^`]+)`", r"<code>\1</code>", html.escape(text, quote=False))
+    return re.sub(r"\*\*([^*]+)\*\*", r"<strong>\1</strong>", out)
+
+
+def _html_list(lines: list[str]) -> str:
+    return "<ul>" + "".join(f"<li>{_inline_html(ln[2:])}</li>" for ln in lines) + "</ul>" if lines else ""
+
+
+_WHY_TITLE = "Why the failing claims fail (and which cannot be measured)"
 
 
 def _write_reports(report: ReproductionReport, scenario: Scenario) -> list[str]:
     plan = report.plan
-    n_pass = sum(c.passed for c in report.checks)
     esc_md = lambda s: str(s).replace("|", "\\|")  # noqa: E731
     timing = (f"{report.cases_total} cases ({report.cases_cached} from cache); compute time of the cases "
               f"{report.compute_time_s:.1f} s (sum of the stored case times, worker seconds); wall time of this run "
@@ -462,7 +498,7 @@ def _write_reports(report: ReproductionReport, scenario: Scenario) -> list[str]:
         f"Scenario `{scenario.name}`: {_link_budget(scenario)}. {'Quick' if plan.quick else 'Full'} plan; trajectory "
         f"method `{plan.method}`; {timing}.",
         "",
-        f"## Checks of the paper's claims: {n_pass}/{len(report.checks)} PASS",
+        f"## Checks of the paper's claims: {_tally(report.checks)}",
         "",
         _thresholds_text(),
         "",
@@ -470,7 +506,10 @@ def _write_reports(report: ReproductionReport, scenario: Scenario) -> list[str]:
         "|---|---|---|---|---|---|",
     ]
     lines += [f"| {c.id} | {c.figure} | \"{esc_md(c.claim)}\" | {esc_md(c.reading)} | {esc_md(c.measured)} | "
-              f"**{'PASS' if c.passed else 'FAIL'}** |" for c in report.checks]
+              f"**{c.verdict}** |" for c in report.checks]
+    why = _why_lines(report.checks)
+    if why:
+        lines += ["", f"### {_WHY_TITLE}", "", *why]
     lines += ["", "## Headline numbers", "", "| quantity | value | benchmark / columns |", "|---|---|---|"]
     lines += [f"| {r['quantity']} | {r['value']} | {r['benchmark']} |" for r in report.headline]
     lines += ["", f"Fly-hover-fly, adaptive vs constant power: largest difference over T "
@@ -492,9 +531,10 @@ def _write_reports(report: ReproductionReport, scenario: Scenario) -> list[str]:
     atomic_write_text(report.out_dir / "report.md", "\n".join(lines) + "\n")
 
     esc = html.escape
-    rows = "".join(f"<tr class='{'pass' if c.passed else 'fail'}'><td>{esc(c.id)}</td><td>{esc(c.figure)}</td>"
+    rows = "".join(f"<tr class='{_CLASS[c.verdict]}'><td>{esc(c.id)}</td><td>{esc(c.figure)}</td>"
                    f"<td>&ldquo;{esc(c.claim)}&rdquo;</td><td>{esc(c.reading)}</td><td>{esc(c.measured)}</td>"
-                   f"<td class='r'>{'PASS' if c.passed else 'FAIL'}</td></tr>" for c in report.checks)
+                   f"<td class='r'>{c.verdict}</td></tr>" for c in report.checks)
+    why_html = f"<h3>{_WHY_TITLE}</h3>{_html_list(why)}" if why else ""
     head = "".join(f"<tr><td>{esc(r['quantity'])}</td><td>{esc(r['value'])}</td><td>{esc(r['benchmark'])}</td></tr>"
                    for r in report.headline)
     figs = "".join(f"<figure><h3>{esc(f.title)}</h3><img src='{esc(f.name)}.png' alt='{esc(f.title)}'>"
@@ -509,9 +549,9 @@ def _write_reports(report: ReproductionReport, scenario: Scenario) -> list[str]:
 <h1>Reproduction of Yao &amp; Xu, Section V &ndash; reading <code>{esc(report.name)}</code></h1>
 <p>Scenario <code>{esc(scenario.name)}</code>: {esc(_link_budget(scenario))}. {'Quick' if plan.quick else 'Full'} plan;
 method <code>{esc(plan.method)}</code>; {esc(timing)}.</p>
-<h2>Checks: {n_pass}/{len(report.checks)} PASS</h2><p>{esc(_thresholds_text())}</p>
+<h2>Checks: {esc(_tally(report.checks))}</h2><p>{esc(_thresholds_text())}</p>
 <table><tr><th>id</th><th>figure</th><th>the paper says</th><th>measured quantity and threshold</th><th>measured</th>
-<th>result</th></tr>{rows}</table>
+<th>result</th></tr>{rows}</table>{why_html}
 <h2>Headline numbers</h2><table><tr><th>quantity</th><th>value</th><th>benchmark / columns</th></tr>{head}</table>
 <h2>Optimality gap of the proposed design</h2><p>Gap range {esc(_gap_range(report))}.</p>
 <table><tr><th>mode</th><th>T (s)</th><th>proposed</th><th>upper bound</th><th>gap</th></tr>{gap_rows}</table>
@@ -537,7 +577,7 @@ def _extension_md(ext: RobustnessSection | None, esc_md) -> list[str]:
              f"Checks: {n}/{len(ext.checks)} PASS", "", "| id | the extension claims | measured quantity and threshold | "
              "measured | result |", "|---|---|---|---|---|"]
     lines += [f"| {c.id} | {esc_md(c.claim)} | {esc_md(c.reading)} | {esc_md(c.measured)} | "
-              f"**{'PASS' if c.passed else 'FAIL'}** |" for c in ext.checks]
+              f"**{c.verdict}** |" for c in ext.checks]
     lines += ["", "| r (m) | " + " | ".join(f"{m}: robust / nominal at worst case" for m in ext.rates) + " |",
               "|---|" + "---|" * len(ext.rates)]
     for i, r in enumerate(ext.radii_m):
@@ -554,8 +594,8 @@ def _extension_html(ext: RobustnessSection | None) -> str:
     if ext is None:
         return ""
     esc = html.escape
-    rows = "".join(f"<tr class='{'pass' if c.passed else 'fail'}'><td>{esc(c.id)}</td><td>{esc(c.claim)}</td>"
-                   f"<td>{esc(c.reading)}</td><td>{esc(c.measured)}</td><td class='r'>{'PASS' if c.passed else 'FAIL'}"
+    rows = "".join(f"<tr class='{_CLASS[c.verdict]}'><td>{esc(c.id)}</td><td>{esc(c.claim)}</td>"
+                   f"<td>{esc(c.reading)}</td><td>{esc(c.measured)}</td><td class='r'>{c.verdict}"
                    "</td></tr>" for c in ext.checks)
     figs = "".join(f"<figure><h3>{esc(f.title)}</h3><img src='{esc(f.name)}.png' alt='{esc(f.title)}'>"
                    f"<figcaption>{esc(f.caption)}</figcaption></figure>" for f in ext.figures)
@@ -564,9 +604,11 @@ def _extension_html(ext: RobustnessSection | None) -> str:
             f"<th>result</th></tr>{rows}</table>{figs}")
 
 
+_CLASS = {"PASS": "pass", "FAIL": "fail", "N/A": "na"}
 _CSS = ("body{font-family:sans-serif;max-width:70em;margin:auto;padding:1em}table{border-collapse:collapse}"
         "td,th{border:1px solid #ccc;padding:.3em .5em;font-size:.85em;vertical-align:top}"
         "tr.pass td.r,td.pass{color:#070;font-weight:bold}tr.fail td.r,td.fail{color:#b00;font-weight:bold}"
+        "tr.na td.r,td.na{color:#666;font-weight:bold}"
         "figure{display:inline-block;width:28em;vertical-align:top;margin:.5em}img{width:100%}")
 
 
@@ -576,23 +618,36 @@ def _short(name: str) -> str:
 
 
 def _conclusion(reports: Mapping[str, ReproductionReport]) -> str:
-    """One paragraph: which reading the paper's figures most likely used, from the claim table."""
+    """One paragraph: which reading the paper's figures most likely used, from the claim table; each claim it
+    names is given with its topic."""
     names = list(reports)
     n = {k: sum(c.passed for c in r.checks) for k, r in reports.items()}
-    total = len(next(iter(reports.values())).checks)
-    counts = "; ".join(f"`{k}` ({_short(k)}): {n[k]}/{total} claims hold" for k in names)
+    first = next(iter(reports.values())).checks
+    total = len(first)
+    counts = "; ".join(f"`{k}` ({_short(k)}): {n[k]}/{total} claims hold"
+                       + (f" ({sum(c.verdict == 'N/A' for c in reports[k].checks)} N/A)"
+                          if any(c.verdict == "N/A" for c in reports[k].checks) else "") for k in names)
     if len(names) < 2:
         return counts + ". Run both readings (`--preset both`) to compare them."
-    ids = [c.id for c in reports[names[0]].checks]
+    ids = [c.id for c in first]
+    topic = {c.id: c.topic for c in first}
     passed = {k: {c.id: c.passed for c in r.checks} for k, r in reports.items()}
+    na = {k: {c.id: c.verdict == "N/A" for c in r.checks} for k, r in reports.items()}
     only = {k: [i for i in ids if passed[k][i] and not any(passed[o][i] for o in names if o != k)] for k in names}
-    none = [i for i in ids if not any(passed[k][i] for k in names)]
+    none = [i for i in ids if not any(passed[k][i] or na[k][i] for k in names)]
+    unmeasured = [i for i in ids if all(na[k][i] for k in names)]
+
+    def listed(claims: list[str]) -> str:
+        return ", ".join(f"{i} ({topic[i]})" for i in claims)
+
     parts = [counts + "."]
     for k in names:
         if only[k]:
-            parts.append(f"Only under `{k}`: {', '.join(only[k])}.")
+            parts.append(f"Only under `{k}`: {listed(only[k])}.")
     if none:
-        parts.append(f"Under neither: {', '.join(none)}.")
+        parts.append(f"Under neither: {listed(none)}.")
+    if unmeasured:
+        parts.append(f"Not measurable under either: {listed(unmeasured)}.")
     fhf = "; ".join(f"`{k}` " + ", ".join(f"{v:.4f}" for v in r.fhf_power_difference.values()) + " bps/Hz"
                     for k, r in reports.items())
     parts.append(f"Fly-hover-fly with adaptive vs constant power differ by at most: {fhf} (non-colluding, colluding); "
@@ -634,34 +689,40 @@ def _write_comparison(comp: ComparisonReport) -> list[str]:
               "## Claims side by side", "", _thresholds_text(), "",
               f"| id | figure | the paper says | {head} |", "|---|---|---|" + "---|" * len(names)]
     for c in first.checks:
-        cells = " | ".join(f"**{'PASS' if by_id[k][c.id].passed else 'FAIL'}**: {esc_md(by_id[k][c.id].measured)}"
-                           for k in names)
+        cells = " | ".join(f"**{by_id[k][c.id].verdict}**: {esc_md(by_id[k][c.id].measured)}" for k in names)
         lines.append(f"| {c.id} | {c.figure} | \"{esc_md(c.claim)}\" | {cells} |")
     lines += ["", "| | " + head + " |", "|---|" + "---|" * len(names),
-              "| claims holding | " + " | ".join(f"{sum(c.passed for c in r.checks)}/{len(r.checks)}"
-                                                for r in comp.readings.values()) + " |",
+              "| claims holding | " + " | ".join(claims_holding(r.checks) for r in comp.readings.values()) + " |",
               "| certified gap of the proposed design | " + " | ".join(_gap_range(r) for r in comp.readings.values())
               + " |", "", "The measured quantity and threshold of each check: "
               + ", ".join(f"[{k}/report.md]({k}/report.md)" for k in names) + "."]
+    why = {k: _why_lines(r.checks) for k, r in comp.readings.items()}
+    if any(why.values()):
+        lines += ["", f"## {_WHY_TITLE}"]
+        for k in names:
+            lines += ["", f"Under `{k}`:", "", *(why[k] or ["* every claim holds"])]
     atomic_write_text(comp.out_dir / "report.md", "\n".join(lines) + "\n")
 
     esc = html.escape
     rows = ""
     for c in first.checks:
-        cells = "".join(f"<td class='{'pass' if by_id[k][c.id].passed else 'fail'}'>"
-                        f"{'PASS' if by_id[k][c.id].passed else 'FAIL'}<br><small style='font-weight:normal;color:#333'>"
+        cells = "".join(f"<td class='{_CLASS[by_id[k][c.id].verdict]}'>"
+                        f"{by_id[k][c.id].verdict}<br><small style='font-weight:normal;color:#333'>"
                         f"{esc(by_id[k][c.id].measured)}</small></td>" for k in names)
         rows += f"<tr><td>{esc(c.id)}</td><td>{esc(c.figure)}</td><td>&ldquo;{esc(c.claim)}&rdquo;</td>{cells}</tr>"
+    why_html = "" if not any(why.values()) else f"<h2>{_WHY_TITLE}</h2>" + "".join(
+        f"<p>Under <code>{esc(k)}</code>:</p>{_html_list(why[k]) or '<ul><li>every claim holds</li></ul>'}"
+        for k in names)
     items = "".join(f"<li><code>{esc(k)}</code>: {esc(READINGS.get(k, 'custom scenario'))}; "
                     f"<a href='{esc(k)}/report.html'>figures and data</a></li>" for k in names)
     page = f"""<!doctype html><html lang="en"><head><meta charset="utf-8">
 <title>Reproduction of Yao &amp; Xu, Section V: two readings</title><style>{_CSS}</style></head><body>
 <h1>Reproduction of Yao &amp; Xu, Section V: the claims under each reading of the link budget</h1>
 <p>The paper writes beta_0 = -30 dBm and sigma^2 = -80 dBm. The readings compared here:</p><ul>{items}</ul>
-<p>{esc(timing)}.</p><h2>Conclusion</h2><p>{esc(comp.conclusion)}</p>
+<p>{esc(timing)}.</p><h2>Conclusion</h2><p>{_inline_html(comp.conclusion)}</p>
 <h2>Claims side by side</h2><p>{esc(_thresholds_text())}</p>
 <table><tr><th>id</th><th>figure</th><th>the paper says</th>{''.join(f'<th>{esc(k)}</th>' for k in names)}</tr>{rows}
-</table></body></html>
+</table>{why_html}</body></html>
 """
     atomic_write_text(comp.out_dir / "report.html", page)
     return ["report.md", "report.html"]

@@ -25,11 +25,11 @@ import numpy as np
 
 from ..evaluation import _monte_carlo, evaluate_plan
 from ..mobile import solve_mobile
-from ..plotting import draw_nodes
+from ..plotting import MODE_COLOURS, SCHEME_STYLE, draw_nodes
 from ..scenario import Scenario
 from ..vocabulary import EAVESDROPPER_MODES
 from .checks import Check
-from .figures import COLUMN_WIDTH_IN, Figure, _plt, _save, _write_csv
+from .figures import COLUMN_WIDTH_IN, Figure, _plt, _save, _titles, _write_csv
 
 __all__ = ["RobustnessSection", "robustness_section", "section_steps"]
 
@@ -38,6 +38,7 @@ QUICK_RADII_M = (0.0, 25.0, 50.0)
 SHOW_RADIUS_M = 25.0
 MC_SAMPLES = 2000
 _TOL = 1e-9
+_ROBUST = SCHEME_STYLE["proposed"]["color"]  # the robust plans are of the proposed scheme
 
 
 @dataclass
@@ -72,11 +73,12 @@ def _designs(scenario: Scenario, radii: tuple[float, ...], step: Callable[[str],
     return out
 
 
-def _rate_figure(out: Path, data: dict, radii: tuple[float, ...]) -> Figure:
+def _rate_figure(out: Path, data: dict, radii: tuple[float, ...], reading: str) -> Figure:
     plt = _plt()
     fig, ax = plt.subplots(figsize=(COLUMN_WIDTH_IN, COLUMN_WIDTH_IN * 0.8))
     rows = []
-    for mode, colour in (("non-colluding", "C2"), ("colluding", "C4")):
+    for mode in EAVESDROPPER_MODES:
+        colour = MODE_COLOURS[mode]
         d = data[mode]
         ax.plot(radii, d["robust"], "-o", color=colour, label=f"robust design, {mode}")
         ax.plot(radii, d["nominal_at_worst"], "--s", color=colour, mfc="white",
@@ -84,16 +86,18 @@ def _rate_figure(out: Path, data: dict, radii: tuple[float, ...]) -> Figure:
         rows += [[mode, r, a, b] for r, a, b in zip(radii, d["robust"], d["nominal_at_worst"])]
     ax.set_xlabel("eavesdropper location uncertainty r (m)")
     ax.set_ylabel("worst-case average secrecy rate (bps/Hz)")
+    drawn, title = _titles("Extension", reading, "robust design vs location uncertainty")
+    ax.set_title(drawn)
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.22), ncol=1, frameon=False)
     files = _save(fig, out, "ext_robust_rate")
     files.append(_write_csv(out, "ext_robust_rate", ["mode", "radius_m", "robust_bps_hz",
                                                       "nominal_at_worst_case_bps_hz"], rows))
-    return Figure("ext_robust_rate", "Extension: robust design",
+    return Figure("ext_robust_rate", f"{title}: robust design",
                   "Worst-case average secrecy rate vs the eavesdroppers' location uncertainty (preset, T = 50 s): "
                   "the robust design and the nominal design scored at its worst case.", files)
 
 
-def _trajectory_figure(out: Path, scenario: Scenario, data: dict, radius: float) -> Figure:
+def _trajectory_figure(out: Path, scenario: Scenario, data: dict, radius: float, reading: str) -> Figure:
     plt = _plt()
     from matplotlib.patches import Circle
 
@@ -104,7 +108,7 @@ def _trajectory_figure(out: Path, scenario: Scenario, data: dict, radius: float)
         for w in scenario.nodes.eavesdroppers:
             ax.add_patch(Circle(w, radius, facecolor="tab:red", alpha=0.12, edgecolor="tab:red", lw=0.6))
         for name, plan, style in (("nominal", data[mode]["nominal"], dict(color="0.4", ls="--")),
-                                  ("robust", data[mode]["plans"][radius], dict(color="C3", ls="-"))):
+                                  ("robust", data[mode]["plans"][radius], dict(color=_ROBUST, ls="-"))):
             full = plan.full_trajectory_m()
             ax.plot(full[:, 0], full[:, 1], lw=1.0, label=f"{name} ({plan.average_secrecy_rate_bps_hz:.3f})", **style)
             rows += [[mode, name, i, *map(float, full[i])] for i in range(len(full))]
@@ -113,21 +117,24 @@ def _trajectory_figure(out: Path, scenario: Scenario, data: dict, radius: float)
         ax.set_aspect("equal", adjustable="datalim")
         ax.legend(loc="lower left", fontsize=5.5)
     axes[0].set_ylabel("y (m)")
+    drawn, title = _titles("Extension", reading, "robust and nominal trajectories")
+    fig.suptitle(drawn, y=1.02)
     files = _save(fig, out, "ext_robust_trajectories")
     files.append(_write_csv(out, "ext_robust_trajectories", ["mode", "design", "slot", "x_m", "y_m", "z_m"], rows))
-    return Figure("ext_robust_trajectories", "Extension: robust trajectories",
+    return Figure("ext_robust_trajectories", f"{title}: robust trajectories",
                   f"Robust (solid) vs nominal (dashed) trajectories with the eavesdroppers' uncertainty disks "
                   f"(r = {radius:g} m); legends give each plan's own objective (worst case for the robust one).", files)
 
 
-def _mc_figure(out: Path, scenario: Scenario, data: dict, radius: float, samples: int) -> tuple[Figure, dict]:
+def _mc_figure(out: Path, scenario: Scenario, data: dict, radius: float, samples: int,
+               reading: str) -> tuple[Figure, dict]:
     plt = _plt()
     fig, axes = plt.subplots(1, 2, figsize=(2 * COLUMN_WIDTH_IN, COLUMN_WIDTH_IN * 0.75))
     rows, stats = [], {}
     sc = scenario.with_overrides({"nodes.eavesdropper_uncertainty_m": radius})
     for ax, mode in zip(axes, EAVESDROPPER_MODES):
         for name, plan, colour in (("nominal", data[mode]["nominal"], "0.45"),
-                                   ("robust", data[mode]["plans"][radius], "C3")):
+                                   ("robust", data[mode]["plans"][radius], _ROBUST)):
             draws = _monte_carlo(sc, plan.trajectory_m, plan.power_w, mode, samples, seed=0)
             worst = evaluate_plan(sc, plan, samples=1, mode=mode).worst_case_average_secrecy_rate_bps_hz
             stats[(mode, name)] = {"min": float(draws.min()), "mean": float(draws.mean()), "worst": worst,
@@ -141,9 +148,11 @@ def _mc_figure(out: Path, scenario: Scenario, data: dict, radius: float, samples
         ax.set_xlabel("average secrecy rate (bps/Hz)")
         ax.legend(loc="upper left", fontsize=5.2)
     axes[0].set_ylabel("empirical CDF over fixed placements")
+    drawn, title = _titles("Extension", reading, "achieved rate over fixed eavesdropper placements")
+    fig.suptitle(drawn, y=1.02)
     files = _save(fig, out, "ext_robust_mc")
     files.append(_write_csv(out, "ext_robust_mc", ["mode", "design", "draw", "average_secrecy_rate_bps_hz"], rows))
-    return Figure("ext_robust_mc", "Extension: Monte Carlo",
+    return Figure("ext_robust_mc", f"{title}: Monte Carlo",
                   f"Achieved average secrecy rate over {samples} eavesdropper placements uniform in the disks and "
                   f"fixed over the mission (r = {radius:g} m), with each plan's exact per-slot worst case.", files), stats
 
@@ -188,9 +197,10 @@ def section_steps(quick: bool) -> int:
 
 
 def robustness_section(scenario: Scenario, out: Path | str, *, quick: bool = False,
-                       step: Callable[[str], None] = lambda label: None) -> RobustnessSection:
-    """Compute, draw and check the robust-design extension into ``out`` (the preset's reading folder).
-    ``step(label)`` is called before each of its :func:`section_steps` steps (progress, Ctrl-C checkpoints)."""
+                       step: Callable[[str], None] = lambda label: None, reading: str = "paper") -> RobustnessSection:
+    """Compute, draw and check the robust-design extension into ``out`` (the preset's reading folder; ``reading``
+    names it in the figure titles). ``step(label)`` is called before each of its :func:`section_steps` steps
+    (progress, Ctrl-C checkpoints)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     radii = QUICK_RADII_M if quick else RADII_M
@@ -198,11 +208,11 @@ def robustness_section(scenario: Scenario, out: Path | str, *, quick: bool = Fal
     base = scenario.with_overrides({"mission.duration_s": 50.0})
     data = _designs(base, radii, step)
     step("robust design: rate figure")
-    figures = [_rate_figure(out, data, radii)]
+    figures = [_rate_figure(out, data, radii, reading)]
     step("robust design: trajectory figure")
-    figures.append(_trajectory_figure(out, base, data, SHOW_RADIUS_M))
+    figures.append(_trajectory_figure(out, base, data, SHOW_RADIUS_M, reading))
     step("robust design: Monte Carlo")
-    mc_fig, mc = _mc_figure(out, base, data, SHOW_RADIUS_M, samples)
+    mc_fig, mc = _mc_figure(out, base, data, SHOW_RADIUS_M, samples, reading)
     figures.append(mc_fig)
     rates = {m: {"robust": list(map(float, data[m]["robust"])),
                  "nominal_at_worst_case": list(map(float, data[m]["nominal_at_worst"]))} for m in EAVESDROPPER_MODES}

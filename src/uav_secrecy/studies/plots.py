@@ -21,13 +21,12 @@ from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
+from ..plotting import MODE_COLOURS, SCHEME_STYLE
 from ..scenario import EAVESDROPPER_MODES, ScenarioError
 from ..validation import did_you_mean
 
 __all__ = ["matched_gains", "plot_gain_cdf", "plot_rate_cdf", "plot_rate_vs", "plot_study", "x_value"]
 
-_SCHEME_STYLE = {"proposed": ("C0", "-"), "2d": ("C1", "--"), "fhf-adaptive": ("C2", "-."),
-                 "fhf-constant": ("C3", ":")}
 TOPOLOGY_KEYS = ("topology.receivers", "topology.eavesdroppers")
 
 
@@ -111,7 +110,8 @@ def plot_gain_cdf(rows: Sequence[Mapping[str, Any]], path: str | Path) -> Path |
     for i, (mode, items) in enumerate(sorted(gains.items(), key=lambda kv: _mode_order(gains).index(kv[0]))):
         raw = [float(x["gain"]) for x in items]
         g, y = _ecdf(raw)
-        ax.step(g, y, where="post", color=f"C{i}", label=f"{mode} (n={len(raw)}, median {_median_text(raw)})")
+        ax.step(g, y, where="post", color=MODE_COLOURS.get(mode, f"C{i}"),
+                label=f"{mode} (n={len(raw)}, median {_median_text(raw)})")
     ax.axvline(0.0, color="0.5", lw=0.8)
     ax.set_xlabel("3D gain over 2D: R(proposed) - R(2d)  [bps/Hz]")
     ax.set_ylabel("empirical CDF")
@@ -128,13 +128,14 @@ def plot_rate_cdf(rows: Sequence[Mapping[str, Any]], path: str | Path) -> Path |
     modes = _mode_order({r["mode"] for r in ok})
     plt, fig, axes = _figure(len(modes))
     for ax, mode in zip(axes, modes):
-        schemes = [s for s in _SCHEME_STYLE if any(r["scheme"] == s and r["mode"] == mode for r in ok)]
+        schemes = [s for s in SCHEME_STYLE if any(r["scheme"] == s and r["mode"] == mode for r in ok)]
         schemes += sorted({r["scheme"] for r in ok if r["mode"] == mode} - set(schemes))
         for s in schemes:
             raw = [float(r["average_secrecy_rate_bps_hz"]) for r in ok if r["mode"] == mode and r["scheme"] == s]
             v, y = _ecdf(raw)  # the step points repeat the smallest value: never take statistics of them
-            color, ls = _SCHEME_STYLE.get(s, (None, "-"))
-            ax.step(v, y, where="post", color=color, ls=ls, label=f"{s} (median {_median_text(raw)})")
+            style = SCHEME_STYLE.get(s, {})
+            ax.step(v, y, where="post", color=style.get("color"), ls=style.get("ls", "-"),
+                    label=f"{s} (median {_median_text(raw)})")
         ax.set_title(f"{mode} eavesdroppers", fontsize=10)
         ax.set_xlabel("average secrecy rate [bps/Hz]")
         ax.grid(alpha=0.3)
@@ -158,15 +159,16 @@ def plot_rate_vs(rows: Sequence[Mapping[str, Any]], key: str, path: str | Path, 
         for r, x in pts:
             if r["mode"] == mode:
                 data[r["scheme"]][float(x)].append(r["average_secrecy_rate_bps_hz"])
-        order = [s for s in _SCHEME_STYLE if s in data] + sorted(set(data) - set(_SCHEME_STYLE))
+        order = [s for s in SCHEME_STYLE if s in data] + sorted(set(data) - set(SCHEME_STYLE))
         for s in order:
             xs = sorted(data[s])
             vals = [np.asarray(data[s][x]) for x in xs]
             med = [np.median(v) for v in vals]
             lo = [np.percentile(v, low) for v in vals]
             hi = [np.percentile(v, high) for v in vals]
-            color, ls = _SCHEME_STYLE.get(s, (None, "-"))
-            line, = ax.plot(xs, med, marker="o", ms=3, color=color, ls=ls, label=s)
+            style = SCHEME_STYLE.get(s, {})
+            line, = ax.plot(xs, med, marker=style.get("marker", "o"), ms=3, color=style.get("color"),
+                            ls=style.get("ls", "-"), label=s)
             ax.fill_between(xs, lo, hi, color=line.get_color(), alpha=0.15, lw=0)
         ax.set_title(f"{mode} eavesdroppers (median, {low:g}-{high:g}% band)", fontsize=10)
         ax.set_xlabel(key)
