@@ -22,6 +22,34 @@ def test_solve_static_accepts_preset_names_and_paths(tmp_path):
     assert us.altitude_region_map("paper", spacing_m=100.0).region.shape == (21, 21)
 
 
+def test_every_result_plot_returns_a_figure_and_saves(tmp_path):
+    """Issue #29 item 10: StaticResult.plot (and AltitudeRegionMap.plot) returned an Axes where MobileResult.plot
+    returned a Figure, so .savefig() worked on one only; BoundResult had no plot() though the README says so."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
+
+    results = {
+        "static": (us.solve_static("paper"), {"resolution": 41}),
+        "region": (us.altitude_region_map("paper", spacing_m=100.0), {}),
+        "mobile": (us.solve_mobile("paper", "fhf-adaptive", duration_s=41.0), {}),
+        "bound": (us.upper_bound("paper", duration_s=41.0, work_limit=5e7), {}),
+    }
+    for name, (res, kwargs) in results.items():
+        fig = res.plot(save=tmp_path / f"{name}.png", **kwargs)
+        assert isinstance(fig, Figure), (name, type(fig))
+        assert (tmp_path / f"{name}.png").stat().st_size > 0, name
+        fig.savefig(tmp_path / f"{name}-again.png")
+    bound_fig = results["bound"][0].plot()
+    titles = " ".join(ax.get_title() for ax in bound_fig.axes)
+    assert "certified" in titles and len(bound_fig.axes) == 2, titles
+    _, ax = plt.subplots()
+    assert results["static"][0].plot(ax, resolution=21) is ax.figure  # drawn into the given axes
+    plt.close("all")
+
+
 def test_every_plot_takes_save_and_follows_one_convention(tmp_path):
     import matplotlib
 
@@ -29,8 +57,8 @@ def test_every_plot_takes_save_and_follows_one_convention(tmp_path):
     import matplotlib.pyplot as plt
 
     st = us.solve_static("paper")
-    ax = st.plot(save=tmp_path / "static.png", resolution=41)
-    assert ax.figure is not None and (tmp_path / "static.png").stat().st_size > 0
+    fig = st.plot(save=tmp_path / "static.png", resolution=41)
+    assert fig.axes and (tmp_path / "static.png").stat().st_size > 0
     region = us.altitude_region_map("paper", spacing_m=100.0)
     assert region.plot(save=tmp_path / "region.png") is not None and (tmp_path / "region.png").exists()
     mob = us.solve_mobile("paper", "fhf-adaptive", duration_s=41.0)

@@ -362,13 +362,13 @@ def test_plots(paper):
     import matplotlib.pyplot as plt
 
     res = solve_static(paper, "colluding")
-    ax = res.plot()
+    ax = res.plot().axes[0]
     assert "(m)" in ax.get_xlabel() and "(m)" in ax.get_ylabel()
     labels = [t.get_text() for t in ax.get_legend().get_texts()]
     assert any("optimum" in s for s in labels) and any("benchmark" in s for s in labels)
     m = altitude_region_map(paper, "colluding", spacing_m=50.0)
     fig, ax2 = plt.subplots()
-    assert m.plot(ax2) is ax2
+    assert m.plot(ax2) is fig
     labels = [t.get_text() for t in ax2.get_legend().get_texts()]
     assert any("zero" in s for s in labels)
     plt.close("all")

@@ -209,7 +209,7 @@ class MobileResult(ResultBase):
 
         Output
         ------
-        matplotlib.figure.Figure (a multi-panel result returns its Figure; :mod:`uav_secrecy.results`).
+        matplotlib.figure.Figure (the convention of :mod:`uav_secrecy.results`).
         """
         return plot_mobile_result(self, ax, save=save)
 

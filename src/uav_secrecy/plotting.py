@@ -10,7 +10,7 @@ import numpy as np
 from .results import save_figure
 from .scenario import Scenario
 
-__all__ = ["MODE_COLOURS", "SCHEME_STYLE", "draw_nodes", "plot_mobile_result"]
+__all__ = ["MODE_COLOURS", "SCHEME_STYLE", "draw_nodes", "plot_bound_result", "plot_mobile_result"]
 
 #: each scheme's colour, marker and line style: distinct, so coinciding curves stay distinguishable
 SCHEME_STYLE: dict[str, dict] = {
@@ -89,4 +89,44 @@ def plot_mobile_result(result, ax=None, *, save=None):
     ax_r.set_xlabel("time (s)")
     ax_r.set_ylabel("secrecy rate (bps/Hz)")
     ax_r.legend(loc="best", fontsize=8)
+    return save_figure(fig, save)
+
+
+def plot_bound_result(result, ax=None, *, save=None):
+    """The figure of a certificate (``BoundResult.plot``): the upper bound and the best plan's rate per refinement
+    level against the cumulative time, and the best plan's horizontal path with the bound's maximiser. ``ax``:
+    optional pair of axes; ``save``: optional file name. Returns the figure."""
+    import matplotlib.pyplot as plt  # lazy: heavy and optional for solving
+
+    if ax is None:
+        fig, axes = plt.subplots(1, 2, figsize=(11, 4.6), constrained_layout=True)
+    else:
+        axes = np.asarray(ax).ravel()
+        fig = axes[0].figure
+    ax_gap, ax_xy = axes[:2]
+    levels = result.levels
+    t = np.cumsum([lv.get("time_s", 0.0) for lv in levels])
+    ax_gap.plot(t, [lv["bound_bps_hz"] for lv in levels], "-o", color="0.3", ms=4, label="certified upper bound")
+    ax_gap.plot(t, [lv["plan_bps_hz"] for lv in levels], "-s", color=SCHEME_STYLE["proposed"]["color"], ms=4,
+                label="best plan found")
+    ax_gap.set_xlabel("time (s, cumulative over the refinement levels)")
+    ax_gap.set_ylabel("average secrecy rate (bps/Hz)")
+    ax_gap.set_title(f"certified within {100 * result.gap:.2f} % of the best possible "
+                     f"(tolerance {100 * result.tolerance:g} %)")
+    ax_gap.legend(loc="best", fontsize=8)
+    colour = SCHEME_STYLE.get(result.scheme, {}).get("color", "C0")
+    if result.plan_trajectory_m is not None:
+        ax_xy.plot(result.plan_trajectory_m[:, 0], result.plan_trajectory_m[:, 1], "-", color=colour, lw=1.2,
+                   label=f"best plan ({result.plan_rate_bps_hz:.4f} bps/Hz)")
+    if result.trajectory_m is not None:
+        ax_xy.plot(result.trajectory_m[:, 0], result.trajectory_m[:, 1], ".", color="0.45", ms=3,
+                   label=f"bound's maximiser (boxes of {result.cell_m:.3g} m)")
+    if result.scenario is not None:
+        draw_nodes(ax_xy, result.scenario, start_end=True, scale=1.4)
+    ax_xy.set_xlabel("x (m)")
+    ax_xy.set_ylabel("y (m)")
+    ax_xy.set_aspect("equal", adjustable="datalim")
+    ax_xy.set_title(f"{result.scheme} ({result.eavesdropper_mode}), T = {result.duration_s:g} s: bound "
+                    f"{result.upper_bound_bps_hz:.4f} bps/Hz")
+    ax_xy.legend(loc="upper right", fontsize=8)
     return save_figure(fig, save)

@@ -9,7 +9,7 @@ Conventions shared by every result (``StaticResult``, ``MobileResult``, ``BoundR
 * ``success``: whether the returned solution answers the request (a field or a property).
 * ``to_dict()`` / ``to_json()``: strict JSON (non-finite floats become ``null``).
 * ``plot(ax=None, *, save=None)``: draws into ``ax`` (or new axes), writes the figure to ``save`` when
-  given, and returns the Axes of a one-panel result or the Figure of a multi-panel one.
+  given, and returns the matplotlib Figure (``.savefig()`` works on every result's plot).
 """
 
 from __future__ import annotations
@@ -75,8 +75,8 @@ class ResultBase:
 
 
 def save_figure(artist: Any, save: Any = None) -> Any:
-    """Write the figure of ``artist`` (an Axes or a Figure) to ``save`` when given; return ``artist``."""
+    """The Figure of ``artist`` (an Axes or a Figure), written to ``save`` when given."""
+    fig = artist if not hasattr(artist, "get_figure") or artist.get_figure() is None else artist.get_figure()
     if save is not None:
-        fig = artist if not hasattr(artist, "get_figure") or artist.get_figure() is None else artist.get_figure()
         fig.savefig(save)
-    return artist
+    return fig

@@ -72,6 +72,7 @@ class BoundResult(ResultBase):
     trajectory_m : ``(N, 3)`` box centres of the DP maximiser (m, not necessarily feasible).
     plan_trajectory_m, plan_power_w : the best feasible plan (m, W).
     wall_time_s : total time (s).
+    scenario : the (overridden) scenario, not serialised.
     status : how refinement ended (SciPy convention; the bound is valid in both cases)
 
         * 0 -- the requested tolerance was reached (``gap <= tolerance``);
@@ -100,11 +101,20 @@ class BoundResult(ResultBase):
     chain_steps: int | None = None
     status: int = 0
     message: str = ""
+    scenario: Scenario | None = field(default=None, repr=False, metadata={"json": False})
 
     @property
     def success(self) -> bool:
         """``status == 0``: the certified gap is within the requested tolerance."""
         return self.status == 0
+
+    def plot(self, ax=None, *, save=None):
+        """Two panels: the bound and the best plan's rate over the refinement levels (the certified gap closing),
+        and the best plan's horizontal path with the bound's maximiser (box centres) and the nodes. ``ax``:
+        optional pair of axes; ``save``: optional file name. Returns the Figure (:mod:`uav_secrecy.results`)."""
+        from ..plotting import plot_bound_result
+
+        return plot_bound_result(self, ax, save=save)
 
     def summary(self) -> str:
         chain = f", {self.chain_steps}-step chains" if self.chain_steps else ""
@@ -235,4 +245,4 @@ def upper_bound(scenario: Scenario | str, mode: str | None = None, duration_s: f
         plan_trajectory_m=res.plan * L, plan_power_w=res.plan_power_w,
         fixed_altitude_m=float(fixed_altitude_m) if scheme == "2d" else None,
         chain_steps=next((int(lv["chain_steps"]) for lv in reversed(res.levels) if lv.get("chain_steps")), None),
-        status=status, message=message)
+        status=status, message=message, scenario=sc)

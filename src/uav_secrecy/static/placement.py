@@ -86,7 +86,7 @@ class StaticResult(ResultBase):
 
         Output
         ------
-        matplotlib.axes.Axes (the convention of :mod:`uav_secrecy.results`)
+        matplotlib.figure.Figure (the convention of :mod:`uav_secrecy.results`)
         """
         import matplotlib.pyplot as plt
 

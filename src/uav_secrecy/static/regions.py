@@ -68,7 +68,7 @@ class AltitudeRegionMap(ResultBase):
 
         Output
         ------
-        matplotlib.axes.Axes (the convention of :mod:`uav_secrecy.results`)
+        matplotlib.figure.Figure (the convention of :mod:`uav_secrecy.results`)
         """
         import matplotlib.pyplot as plt
 
