@@ -80,9 +80,9 @@ def explorer_url():
     match = re.search(r"(http://127\.0\.0\.1:\d+/)", line)
     assert match, line
     yield match.group(1)
-    proc.send_signal(signal.SIGINT)  # Ctrl+C: the server stops cleanly
+    proc.send_signal(signal.SIGINT)  # Ctrl+C: the server stops cleanly (status 130, as an interrupt)
     try:
-        assert proc.wait(timeout=60) == 0
+        assert proc.wait(timeout=60) == 130
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -164,6 +164,9 @@ def test_explorer_in_the_browser(page, artifacts, tmp_path):
     assert pg.locator("#traj-layer line").count() == ref.slots + 1
     wait_for_certificate(pg)  # the certificate lands
     assert re.search(r"within \d+\.\d\d %", pg.inner_text("#bound-text"))
+    # the budget says what it is (item 9 of issue #29: "budget 2.5 s" took 8-15 s under load)
+    assert re.search(r"fixed budget of [\d.e+]+ cell operations, 2\.5 s at the reference speed: the same bound on "
+                     r"any machine; it took \d+\.\d s here", pg.inner_text("#bound-text")), pg.inner_text("#bound-text")
     pg.screenshot(path=str(artifacts / "explorer.png"), full_page=True)
 
     # 2. drag an eavesdropper towards the receivers: the plan and the number move to the new optimum
@@ -211,7 +214,14 @@ def test_explorer_in_the_browser(page, artifacts, tmp_path):
     set_field(pg, "#duration", "20")
     pg.wait_for_selector("#message[data-kind=infeasible]", timeout=WAIT_MS)
     assert pg.inner_text("#message").startswith(cli.stderr.strip())
-    assert "40.5 s" in pg.inner_text("#message") and pg.inner_text("#avg-rate") == "infeasible"
+    assert "40.5 s" in pg.inner_text("#message")
+    # issue #29 item 9: the reason in place of the number (not "infeasible bps/Hz"), a status that says so (not
+    # "up to date"), and no certificate pending for a plan that does not exist
+    assert pg.inner_text("#avg-rate") == cli.stderr.strip().removeprefix("error: ") and \
+        pg.locator("#avg-unit").is_hidden()
+    assert pg.inner_text("#status") == "no feasible plan: T is too short"
+    assert pg.get_attribute("#bound", "data-state") == "infeasible", pg.inner_text("#bound-text")
+    assert pg.inner_text("#bound-text") == "not computed: there is no feasible plan to certify"
     assert pg.locator("#traj-layer line").count() == 0  # no plan, the shortest feasible duration instead
     pg.click("#use-shortest")
     settle(pg)

@@ -274,6 +274,7 @@ def bound_payload(scenario_dict: Mapping[str, Any], name: str, scheme: str, edit
         "best_plan_rate_bps_hz": res.plan_rate_bps_hz,
         "cell_m": res.cell_m,
         "budget_s": seconds,
+        "work_limit": seconds * bounds.WORK_PER_SECOND,   # the deterministic budget, in cell operations
         "bound_ms": 1000 * (time.perf_counter() - t0),
     })
 

@@ -122,6 +122,10 @@ const kickSolve = channel("/api/solve", () => true, (edit, res, sentAt) => {
     E.error = null;
     E.solve = res.j; E.solveEdit = edit;
   }
+  if (!E.solve || E.solve.status !== "ok") {   // nothing to certify: no pending bound
+    clearTimeout(boundTimer);
+    E.bound = null; E.boundState = E.error ? "none" : "infeasible";
+  }
   render();
   // the heat map runs after the plan: the plan (~20 ms of solving) never waits behind it
   if (!E.error && heatKeyNow() !== E.heatKey) kickHeat(); else if (!E.error) { E.heatEdit = edit; markStale(); kickStatic(); }
@@ -216,6 +220,9 @@ function setStatus() {
   const st = document.getElementById("status");
   if (E.solveEdit !== E.edit) { st.textContent = "solving…"; st.dataset.state = "busy"; return; }
   if (E.error) { st.textContent = "edit refused"; st.dataset.state = "error"; return; }
+  if (E.solve && E.solve.status === "infeasible") {
+    st.textContent = "no feasible plan: T is too short"; st.dataset.state = "error"; return;
+  }
   const last = E.latency.length ? E.latency[E.latency.length - 1] : null;
   const s = E.solve;
   let t = "up to date";
@@ -476,9 +483,12 @@ function renderNumbers() {
   const avg = document.getElementById("avg-rate");
   const tb = document.querySelector("#rates tbody");
   clear(tb);
+  const infeasible = !!s && s.status === "infeasible";
+  avg.classList.toggle("message", infeasible);          // the reason in place of the number
+  document.getElementById("avg-unit").hidden = infeasible;
   if (!s || s.status !== "ok") {
     document.getElementById("nominal-rate").textContent = "";
-    avg.textContent = s && s.status === "infeasible" ? "infeasible" : "–";
+    avg.textContent = infeasible ? s.message : "–";
     avg.dataset.value = ""; avg.dataset.edit = String(E.solveEdit);
     return;
   }
@@ -502,11 +512,16 @@ function renderBound() {
   const b = document.getElementById("bound"), t = document.getElementById("bound-text");
   b.dataset.state = E.boundState;
   if (E.boundState === "ok" && E.bound && E.boundEdit === E.edit) {
-    t.textContent = `${fmt(E.bound.upper_bound_bps_hz, 4)} bps/Hz; the ${E.bound.scheme} plan is within ` +
-                    `${fmt(100 * E.bound.gap, 2)} % of the best possible (budget ${E.bound.budget_s} s)`;
+    const b_ = E.bound;
+    t.textContent = `${fmt(b_.upper_bound_bps_hz, 4)} bps/Hz; the ${b_.scheme} plan is within ` +
+                    `${fmt(100 * b_.gap, 2)} % of the best possible (a fixed budget of ` +
+                    `${Number(b_.work_limit).toPrecision(2)} cell operations, ${b_.budget_s} s at the reference ` +
+                    `speed: the same bound on any machine; it took ${fmt(b_.bound_ms / 1000, 1)} s here)`;
     b.dataset.edit = String(E.boundEdit);
   } else if (E.boundState === "running" || E.boundState === "waiting") {
     t.textContent = "certifying…"; b.dataset.edit = "-1";
+  } else if (E.boundState === "infeasible") {
+    t.textContent = "not computed: there is no feasible plan to certify"; b.dataset.edit = "-1";
   } else if (E.boundState === "failed") {
     t.textContent = "not available" + (E.boundError ? ` (${E.boundError})` : ""); b.dataset.edit = "-1";
   } else { t.textContent = "–"; b.dataset.edit = "-1"; }
