@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 import pytest
 
@@ -115,3 +116,58 @@ def test_out_file_not_half_written(tmp_path):
     res = run_cli("mobile", "paper", "--scheme", "fhf-constant", "--duration", "41", "--out", str(target))
     assert res.returncode == 2 and "--out" in res.stderr
     assert not target.exists()
+
+
+# --------------------------------------------------------------------------- #
+# Issue #29 item 11: the CLI's wording
+# --------------------------------------------------------------------------- #
+def test_fly_hover_fly_schemes_do_not_read_as_failures():
+    res = run_cli("mobile", "paper", "--scheme", "fhf-adaptive", "--no-bound")
+    assert res.returncode == 0, res.stderr
+    assert "method none" not in res.stdout and "not converged" not in res.stdout, res.stdout
+    assert "fly-hover-fly path (Remark 1) with adaptive power: no trajectory to optimise" in res.stdout, res.stdout
+
+
+def test_static_states_its_certified_gap_and_can_tighten_it():
+    res = run_cli("static", "paper")
+    assert res.returncode == 0, res.stderr
+    assert "certified              within 0.014 bps/Hz (0.55 %) of the best possible placement" in res.stdout, \
+        res.stdout
+    assert "--gap" in res.stdout and "survived" not in res.stdout  # the search's details are in --json
+    tight = json.loads(run_cli("static", "paper", "--gap", "0.004", "--json").stdout)
+    assert tight["optimality_gap_bps_hz"] <= 0.004 and "survived" in tight["message"], tight["message"]
+    assert tight["secrecy_rate_bps_hz"] >= 2.4844 - 1e-4
+    res = run_cli("static", "paper", "--gap", "0")
+    assert res.returncode == 2 and "--gap" in res.stderr
+
+
+def test_bound_says_whether_the_tolerance_was_reached():
+    short = run_cli("bound", "paper", "--duration", "50", "--tolerance", "0.001", "--work-limit", "2e8")
+    assert short.returncode == 0, short.stderr
+    assert "tolerance              0.1 %: not reached, the budget ran out first at a certified gap of" in short.stdout, \
+        short.stdout
+    easy = run_cli("bound", "paper", "--duration", "50", "--tolerance", "0.2", "--work-limit", "2e8")
+    assert "tolerance              20 %: reached" in easy.stdout and "certified within" in easy.stdout, easy.stdout
+    res = run_cli("bound", "paper", "--duration", "20")
+    lines = res.stderr.strip().splitlines()
+    assert res.returncode == 2 and len(lines) == 1 and "40.5 s" in lines[0] and "slots are" not in lines[0], lines
+
+
+@pytest.mark.parametrize("args,flag", [
+    (["mobile", "paper", "--scheme", "2d", "--altitude-m", "1000", "--no-bound"], "--altitude-m"),
+    (["bound", "paper", "--scheme", "2d", "--altitude-m", "1000"], "--altitude-m"),
+    (["static", "paper", "--power-dbm", "200"], "--power-dbm"),
+])
+def test_option_errors_name_the_option(args, flag):
+    res = run_cli(*args)
+    lines = res.stderr.strip().splitlines()
+    assert res.returncode == 2 and len(lines) == 1 and lines[0].startswith(f"error: {flag}: "), lines
+
+
+def test_mobile_status_in_the_users_language():
+    res = run_cli("mobile", "paper", "--duration", "41", "--work-limit", "3e8")
+    assert res.returncode == 0, res.stderr
+    assert re.search(r"certified              within \d\.\d\d % of the best possible \(upper bound \d\.\d{4} bps/Hz\)",
+                     res.stdout), res.stdout
+    assert re.search(r"optimisation           converged after \d+ AO iterations", res.stdout), res.stdout
+    assert "tol=" not in res.stdout and "cell operations" in res.stdout

@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import os
 import sys
+from contextlib import contextmanager
 from pathlib import Path
 
 import click
@@ -18,7 +19,7 @@ import click
 from .interrupts import catch_interrupts
 from .validation import ScenarioError
 from .vocabulary import DEFAULT_2D_ALTITUDE_M, DEFAULT_INIT, DEFAULT_METHOD, EAVESDROPPER_MODES, INIT_CHOICES, \
-    METHODS, PRESETS, SCHEMES
+    METHODS, PRESETS, SCHEMES, TRAJECTORY_SCHEMES
 
 EXIT_BAD_INPUT = 2
 MODES = EAVESDROPPER_MODES
@@ -43,6 +44,20 @@ def _uncertainty_options(command):
                              "nodes.eavesdropper_uncertainty_m (the design is then the worst case).")(command)
 
 
+@contextmanager
+def _named_options(keys: dict[str, str]):
+    """A ScenarioError about one of ``keys`` (the library's name of an option's value, e.g. ``fixed_altitude_m``)
+    names the option the user typed instead (``--altitude-m``)."""
+    try:
+        yield
+    except ScenarioError as exc:
+        key = (exc.key or "").split("[", 1)[0]
+        if key not in keys:
+            raise
+        text = str(exc)
+        raise ScenarioError(keys[key], text[len(exc.key) + 2:] if text.startswith(f"{exc.key}: ") else text) from None
+
+
 def _load_with_uncertainty(scenario: str, eavesdropper_radius: float | None, receiver_radius: float | None):
     """The scenario with the command line's uncertainty radii applied (validated like the TOML keys)."""
     sc = load_scenario(scenario)
@@ -50,11 +65,14 @@ def _load_with_uncertainty(scenario: str, eavesdropper_radius: float | None, rec
                                                ("nodes.receiver_uncertainty_m", receiver_radius)) if value is not None}
     if not overrides:
         return sc
-    try:
+    with _named_options({"nodes.eavesdropper_uncertainty_m": "--eavesdropper-uncertainty",
+                         "nodes.receiver_uncertainty_m": "--receiver-uncertainty"}):
         return sc.with_overrides(overrides)
-    except ScenarioError as exc:  # name the option the user typed
-        flag = "--eavesdropper-uncertainty" if "eavesdropper_uncertainty" in str(exc) else "--receiver-uncertainty"
-        raise ScenarioError(flag, str(exc).split(": ", 1)[-1]) from None
+
+
+def _gap_text(gap: float) -> str:
+    """``"within 0.86 % of the best possible"`` (a relative certified gap, in the user's words)."""
+    return f"within {100 * gap:.2f} % of the best possible"
 
 
 def _atomic_write(path: Path, text: str) -> None:
@@ -103,15 +121,19 @@ def show(scenario: str) -> None:
 @click.argument("scenario")
 @click.option("--eavesdroppers", type=click.Choice(MODES), default=None, help="Override nodes.eavesdropper_mode.")
 @click.option("--power-dbm", type=float, default=None, help="Override uav.max_power_dbm (P, dBm).")
+@click.option("--gap", "gap", type=click.FloatRange(1e-5, 1.0), default=None, metavar="BPS",
+              help="Refine the certified search until the optimum is certified within BPS bps/Hz [default: about "
+                   "0.01 bps/Hz; each halving costs about four times the time].")
 @_uncertainty_options
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of a summary.")
-def static(scenario: str, eavesdroppers: str | None, power_dbm: float | None, eavesdropper_radius: float | None,
-           receiver_radius: float | None, as_json: bool) -> None:
+def static(scenario: str, eavesdroppers: str | None, power_dbm: float | None, gap: float | None,
+           eavesdropper_radius: float | None, receiver_radius: float | None, as_json: bool) -> None:
     """Optimal quasi-stationary 3D placement and power (P1-I / P1-II) and the SNR benchmark."""
     sc = _load_with_uncertainty(scenario, eavesdropper_radius, receiver_radius)
     from .static import solve_static
 
-    result = solve_static(sc, mode=eavesdroppers, power_dbm=power_dbm)
+    with _named_options({"power_dbm": "--power-dbm", "gap_bps_hz": "--gap"}):
+        result = solve_static(sc, mode=eavesdroppers, power_dbm=power_dbm, gap_bps_hz=gap)
     if as_json:
         _echo_json(result.to_dict())
         return
@@ -126,7 +148,15 @@ def static(scenario: str, eavesdroppers: str | None, power_dbm: float | None, ea
     click.echo(f"  SNR-max benchmark      {result.benchmark_secrecy_rate_bps_hz:.4f} bps/Hz at "
                f"{_fmt_pos(result.benchmark_position_m)}")
     click.echo(f"  gain over benchmark    {gain:+.4f} bps/Hz")
-    click.echo(f"  status                 {result.message} ({result.wall_time_s:.2f} s)")
+    cert = result.optimality_gap_bps_hz
+    if result.status == 1:
+        click.echo("  certified              no location has a positive secrecy rate: the best is not to transmit")
+    elif cert < 5e-5:  # below half a unit of the printed 4th decimal
+        click.echo(f"  certified              optimal to the printed decimals (within {cert:.1g} bps/Hz)")
+    else:
+        click.echo(f"  certified              within {cert:.2g} bps/Hz ({100 * cert / result.secrecy_rate_bps_hz:.2f} %) "
+                   "of the best possible placement (--gap BPS tightens it)")
+    click.echo(f"  time                   {result.wall_time_s:.2f} s")
 
 
 @app.command()
@@ -163,17 +193,19 @@ def mobile(scenario: str, scheme: str, eavesdroppers: str | None, duration: floa
         _check_out_dir(out)
     from .mobile import solve_mobile
 
-    result = solve_mobile(sc, scheme=scheme, mode=eavesdroppers, duration_s=duration, method=method,
-                          fixed_altitude_m=altitude_m, init=init, bound=bound, bound_time_limit_s=bound_time,
-                          bound_work_limit=work_limit)
+    with _named_options({"fixed_altitude_m": "--altitude-m"}):
+        result = solve_mobile(sc, scheme=scheme, mode=eavesdroppers, duration_s=duration, method=method,
+                              fixed_altitude_m=altitude_m, init=init, bound=bound, bound_time_limit_s=bound_time,
+                              bound_work_limit=work_limit)
     payload = result.to_dict()
     if out is not None:
         _atomic_write(out, json.dumps(payload, indent=2, allow_nan=False) + "\n")
     if as_json:
         _echo_json(payload)
         return
+    optimised = result.scheme in TRAJECTORY_SCHEMES
     click.echo(f"Mobile UAV, scenario '{sc.name}', scheme {result.scheme}, {result.eavesdropper_mode} eavesdroppers, "
-               f"T = {result.duration_s:g} s ({result.slots} slots), method {result.method}")
+               f"T = {result.duration_s:g} s ({result.slots} slots)" + (f", method {result.method}" if optimised else ""))
     click.echo(f"  average secrecy rate   {result.average_secrecy_rate_bps_hz:.4f} bps/Hz" +
                (" (worst case per slot over the uncertainty disks)"
                 if result.nominal_average_secrecy_rate_bps_hz is not None else ""))
@@ -181,15 +213,18 @@ def mobile(scenario: str, scheme: str, eavesdroppers: str | None, duration: floa
         click.echo(f"  at the estimates       {result.nominal_average_secrecy_rate_bps_hz:.4f} bps/Hz "
                    "(nominal node positions)")
     if result.upper_bound_bps_hz is not None:
-        click.echo(f"  certified upper bound  {result.upper_bound_bps_hz:.4f} bps/Hz (gap {100 * result.gap:.2f} %; "
-                   f"budget {result.bound_budget}, {result.bound_time_s:.2f} s)")
+        click.echo(f"  certified              {_gap_text(result.gap)} (upper bound "
+                   f"{result.upper_bound_bps_hz:.4f} bps/Hz)")
     p = result.power_w
     click.echo(f"  power                  mean {p.mean():.4g} W, peak {p.max():.4g} W, "
                f"{int((p <= 1e-12).sum())} silent slots")
     z = result.trajectory_m[:, 2]
     click.echo(f"  altitude               {z.min():.1f} .. {z.max():.1f} m")
-    click.echo(f"  iterations             {result.iterations} ({'converged' if result.converged else 'not converged'})")
-    click.echo(f"  status                 {result.message} (solve {result.solve_time_s:.2f} s)")
+    click.echo(f"  optimisation           {_optimisation_text(result)}")
+    click.echo(f"  time                   solve {result.solve_time_s:.2f} s" +
+               (f"; certificate {result.bound_time_s:.2f} s ({result.bound_budget}"
+                f"{'' if result.bound_budget.startswith('work') else ', load-dependent'})"
+                if result.bound_time_s is not None else ""))
     if out is not None:
         click.echo(f"  written                {out}")
 
@@ -219,15 +254,24 @@ def bound(scenario: str, scheme: str, eavesdroppers: str | None, duration: float
     from .bounds import upper_bound
     from .mobile import ao_polisher
 
-    result = upper_bound(sc, mode=eavesdroppers, duration_s=duration, scheme=scheme, fixed_altitude_m=altitude_m,
-                         tolerance=tolerance, time_limit_s=time_limit, work_limit=work_limit,
-                         polish=ao_polisher(sc, scheme, altitude_m, duration))
+    with _named_options({"fixed_altitude_m": "--altitude-m"}):
+        result = upper_bound(sc, mode=eavesdroppers, duration_s=duration, scheme=scheme, fixed_altitude_m=altitude_m,
+                             tolerance=tolerance, time_limit_s=time_limit, work_limit=work_limit,
+                             polish=ao_polisher(sc, scheme, altitude_m, duration))
     budget = (f"work limit {work_limit:.3g} cell operations" if work_limit is not None
               else f"time limit {time_limit:g} s, load-dependent")
     if as_json:
         _echo_json({**result.to_dict(), "budget": budget})
         return
-    click.echo(f"{result.summary()}; budget: {budget}")
+    click.echo(f"Certified upper bound, scenario '{sc.name}', scheme {result.scheme}, {result.eavesdropper_mode} "
+               f"eavesdroppers, T = {result.duration_s:g} s ({result.slots} slots)")
+    click.echo(f"  upper bound            {result.upper_bound_bps_hz:.4f} bps/Hz: no feasible plan does better")
+    click.echo(f"  best plan found        {result.plan_rate_bps_hz:.4f} bps/Hz, certified {_gap_text(result.gap)}")
+    click.echo(f"  tolerance              {100 * result.tolerance:g} %: " +
+               ("reached" if result.success else
+                f"not reached, the budget ran out first at a certified gap of {100 * result.gap:.2f} % "
+                "(raise --time-limit or --work-limit)"))
+    click.echo(f"  time                   {result.wall_time_s:.1f} s (budget: {budget})")
 
 
 @app.command()
@@ -367,6 +411,21 @@ def reproduce(preset: str | None, scenario: str | None, out: Path, quick: bool, 
             click.echo(f"  extension beyond the paper (robust design, {name}): {sum(c.passed for c in ext)}/{len(ext)} "
                        "checks PASS" + "".join(f"; FAIL {c.id}: {c.measured}" for c in ext if not c.passed))
     click.echo(f"  report: {out / 'report.md'}, {out / 'report.html'}")
+
+
+def _optimisation_text(result) -> str:
+    """How the plan came about, in a user's words (the solver's one-line ``message`` is in --json)."""
+    if result.scheme not in TRAJECTORY_SCHEMES:
+        power = "adaptive" if result.scheme == "fhf-adaptive" else "constant"
+        return f"fly-hover-fly path (Remark 1) with {power} power: no trajectory to optimise"
+    start = {"fhf": "the paper's fly-hover-fly start", "multistart": "a fly-hover-fly start to a peak of the rate map",
+             "global": "the global (DP) start"}.get(result.init, "the given start")
+    ended = {0: f"converged after {result.iterations} AO iterations",
+             1: f"stopped at the iteration limit ({result.iterations} AO iterations)",
+             2: "stopped early: an SCA step lowered the objective (solver inaccuracy)",
+             3: "stopped early: the convex solver failed",
+             4: "stopped early: an SCA step broke a constraint"}.get(result.status, result.message)
+    return f"{ended} from {start}" + ("" if result.status in (0, 1) else "; the plan is the last feasible iterate")
 
 
 class _progress_bar:

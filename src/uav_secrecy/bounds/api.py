@@ -139,8 +139,9 @@ def _problem_for(scenario: Scenario, mode, duration_s, scheme, fixed_altitude_m)
     check_choice("scheme", scheme, SCHEMES)
     if mode is not None:
         check_choice("mode", mode, EAVESDROPPER_MODES)
-    problem = TrajectoryProblem.from_scenario(sc, mode=mode, fixed_altitude_m=fixed_altitude_m if scheme == "2d" else None)
-    check_feasibility(problem)
+    fixed = fixed_altitude_m if scheme == "2d" else None
+    check_feasibility(sc, fixed_altitude_m=fixed)  # durations in seconds, as solve_mobile reports them
+    problem = TrajectoryProblem.from_scenario(sc, mode=mode, fixed_altitude_m=fixed)
     return sc, problem
 
 def _given_plans(problem: TrajectoryProblem, plans: Sequence[np.ndarray]) -> list[np.ndarray]:

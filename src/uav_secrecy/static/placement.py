@@ -17,6 +17,7 @@ from ..channel import secrecy_rate
 from ..plotting import draw_nodes
 from ..results import ROBUST_FIELD, ResultBase, save_figure
 from ..scenario import Scenario, dbm_to_watt, load_scenario
+from ..validation import check_number
 from .altitude import _check_mode, _check_power_dbm, optimal_altitude
 from .search import (_branch_and_bound, _check_tol, _Counter, _far_probe_points, _pick, _probe_points,
                      _rate_cell_bound, _refine, _rstar_func, _snr_benchmark_location)
@@ -25,6 +26,8 @@ __all__ = ["StaticResult", "solve_static"]
 
 _LN2 = math.log(2.0)
 _PRINTED_BPS = 5e-5  # half a unit of the 4th decimal: a smaller certified gap does not show in printed rates
+_MAX_CELLS = 1 << 17         # cells of the branch and bound (default search)
+_MAX_CELLS_TARGET = 1 << 21  # ... when a gap is requested (about 2e-4 bps/Hz on the preset, some 20 s)
 
 
 # --------------------------------------------------------------------------- #
@@ -125,10 +128,13 @@ class StaticResult(ResultBase):
 
 
 
-def _search_horizontal(scenario: Scenario, pw: float, mode: str, tol: float, counter: _Counter):
+def _search_horizontal(scenario: Scenario, pw: float, mode: str, tol: float, counter: _Counter,
+                       gap_target: float | None = None):
     """(P1-i.1): the certified 2D search over the horizontal location. Returns ``(q, gap, box, status, message)``:
     a first achievable rate from probe points, the disc-union region that provably contains every optimum,
-    the branch and bound over it and the grid zoom of the best surviving cells (``.search``)."""
+    the branch and bound over it and the grid zoom of the best surviving cells (``.search``). With
+    ``gap_target`` the branch and bound is rerun on finer cells until the certified gap is at most that (the
+    gap shrinks about linearly with the cell size; a cell limit stops it)."""
     f = _rstar_func(scenario, pw, mode, counter)
     zmin = scenario.uav.altitude_min_m
     c = 0.5 * scenario.channel.path_loss_exponent
@@ -154,12 +160,18 @@ def _search_horizontal(scenario: Scenario, pw: float, mode: str, tol: float, cou
     r_max = math.sqrt(max(r2, 0.0)) + 1e-6
     lo, hi = w.min(axis=0) - r_max, w.max(axis=0) + r_max
     box = [lo.tolist(), hi.tolist()]
-    # 3. branch and bound, then the zoom
-    bb = _branch_and_bound(f, lo, hi, _rate_cell_bound(scenario, pw, mode), min(1.0, zmin / 20.0), incumbent=r0)
-    if bb["best_pt"] is None or bb["best"] < r0:
-        bb["best_pt"], bb["best"] = probes[i0], r0
-    q, v, ncand = _refine(f, bb, tol)
-    gap = max(0.0, float(bb["ub"].max()) - v) if bb["ub"].size else 0.0
+    # 3. branch and bound, then the zoom (again on finer cells while a requested gap is not reached)
+    h_stop, best = min(1.0, zmin / 20.0), r0
+    while True:
+        bb = _branch_and_bound(f, lo, hi, _rate_cell_bound(scenario, pw, mode), h_stop, incumbent=best,
+                               max_cells=_MAX_CELLS if gap_target is None else _MAX_CELLS_TARGET)
+        if bb["best_pt"] is None or bb["best"] < r0:
+            bb["best_pt"], bb["best"] = probes[i0], r0
+        q, v, ncand = _refine(f, bb, tol)
+        gap = max(0.0, float(bb["ub"].max()) - v) if bb["ub"].size else 0.0
+        if gap_target is None or gap <= gap_target or bb["h"] > h_stop:  # reached, or the cell limit stopped it
+            break
+        h_stop, best = bb["h"] * max(0.9 * gap_target / gap, 1.0 / 16.0), max(best, v)
     # "optimal" only when the certified gap is below the 4 decimals the CLI prints
     search = f"{bb['centers'].shape[0]} cells of {bb['h']:.3g} m survived, {ncand} refined"
     message = (f"optimal (certified gap {gap:.2e} bps/Hz; {search})" if gap < _PRINTED_BPS else
@@ -168,7 +180,7 @@ def _search_horizontal(scenario: Scenario, pw: float, mode: str, tol: float, cou
 
 
 def solve_static(scenario: Scenario | str | Path, mode: str | None = None, power_dbm: float | None = None, *,
-                 tol_m: float = 1e-2) -> StaticResult:
+                 tol_m: float = 1e-2, gap_bps_hz: float | None = None) -> StaticResult:
     """Optimal 3D placement and power of a quasi-stationary UAV, problems (P1-I) and (P1-II).
 
     Per location, (P1-i.2) is solved by :func:`optimal_altitude` at ``p = P`` (P1-I.3 / P1-II.3)
@@ -187,6 +199,10 @@ def solve_static(scenario: Scenario | str | Path, mode: str | None = None, power
         Maximum transmit power ``P`` (eq. (5)) in dBm; None uses ``scenario.uav.max_power_dbm``.
     tol_m : float, keyword-only
         Location accuracy in m (default 0.01).
+    gap_bps_hz : float or None, keyword-only
+        Refine the certified search until the optimality gap is at most this (bps/Hz); None: the default
+        search (cells of about 1 m, a gap of about 0.01 bps/Hz on the preset). Each halving of the gap costs
+        about four times the time.
 
     Output
     ------
@@ -213,9 +229,11 @@ def solve_static(scenario: Scenario | str | Path, mode: str | None = None, power
     mode = _check_mode(scenario, mode)
     pdbm = _check_power_dbm(scenario, power_dbm)
     tol = _check_tol(tol_m)
+    if gap_bps_hz is not None:
+        gap_bps_hz = check_number("gap_bps_hz", gap_bps_hz, minimum=0.0, strict_minimum=True)
     pw = float(dbm_to_watt(pdbm))
     counter = _Counter()
-    q, gap, box, status, message = _search_horizontal(scenario, pw, mode, tol, counter)
+    q, gap, box, status, message = _search_horizontal(scenario, pw, mode, tol, counter, gap_bps_hz)
     zmin = scenario.uav.altitude_min_m
 
     z_star, rb = optimal_altitude(scenario, q[None], pw, mode)
