@@ -11,18 +11,22 @@ KERNELS := $(addprefix src/uav_secrecy/,aot.py power_kernels.py gains_jit.py tra
 .PHONY: demo test test-all bench clean
 
 $(STAMP): pyproject.toml
+	@echo "make: [1/3] creating the virtual environment $(VENV) (once)"
 	$(PYTHON) -m venv $(VENV)
+	@echo "make: [2/3] installing uav-secrecy and its dependencies into $(VENV) (a few minutes the first time)"
 	$(BIN)/python -m pip install --quiet -e ".[test]"
 	touch $(STAMP)
 
 # Ahead-of-time compiled kernels: CLI solves and certificates start without numba (about 25 s to build; without a C compiler
 # the build is skipped with a warning and numba's JIT is used, with the same results)
 $(AOT): $(STAMP) $(KERNELS)
+	@echo "make: [3/3] compiling the solver's kernels ahead of time (a minute or two; again only when they change)"
 	-$(BIN)/python -m uav_secrecy.aot
 	touch $(AOT)
 
 ## Main job: reproduce every figure of the paper (figures, CSV data, checked report) into ./reproduction
 demo: $(AOT)
+	@echo "make: reproducing every figure of the paper into reproduction/ (progress on stderr)"
 	MPLBACKEND=Agg $(BIN)/uav-secrecy reproduce --out reproduction
 
 ## Whole test suite

@@ -164,3 +164,54 @@ def test_phases_end_with_their_own_final_line():
     assert lines[0].startswith("reproducing: 4/4 cases") and "done in 2 s" in lines[1], lines
     assert lines[2] == "drawing figures and reports: 1/3 steps, -- steps/s, 3 s elapsed, ETA 3 s", lines
     assert lines[-1].startswith("drawing figures and reports: 3/3 steps") and "done in 6 s" in lines[-1], lines
+
+
+def test_the_certificate_shows_a_progress_bar_in_a_terminal():
+    """Issue #29 item 8: the default `uav-secrecy mobile paper` spent almost all its time in the certificate with
+    no progress shown. On a terminal a bar now follows it; in a pipe nothing is added to stderr."""
+    import os
+    import pty
+
+    from conftest import console_script
+
+    args = [*console_script(), "mobile", "paper", "--duration", "41", "--work-limit", "3e8"]
+    env = dict(os.environ, MPLBACKEND="Agg", COLUMNS="120")
+    pid, fd = pty.fork()
+    if pid == 0:  # the child: stdout and stderr are the terminal
+        os.execvpe(args[0], args, env)
+    chunks = []
+    while True:
+        try:
+            data = os.read(fd, 65536)
+        except OSError:  # EIO: the child closed the terminal
+            break
+        if not data:
+            break
+        chunks.append(data)
+    _, status = os.waitpid(pid, 0)
+    out = b"".join(chunks).decode("utf-8", "replace")
+    assert os.waitstatus_to_exitcode(status) == 0, out
+    assert "certifying" in out and "certified gap" in out and "100/100" in out, out
+    assert "certified              within" in out
+    piped = subprocess.run(args, capture_output=True, text=True, env=env, timeout=300)
+    assert piped.returncode == 0 and piped.stderr == "", piped.stderr
+
+
+def test_make_demo_announces_each_set_up_step(tmp_path):
+    """Issue #29 item 8: `make demo` on a fresh clone was silent for minutes (the environment, then the kernel
+    build). Each set-up step now prints a line first (checked on make's dry run of a fresh environment)."""
+    import shutil
+
+    from conftest import ROOT
+
+    if shutil.which("make") is None:
+        pytest.skip("make is not installed")
+    venv = tmp_path / "fresh-venv"
+    res = subprocess.run(["make", "-n", "demo", f"VENV={venv}"], cwd=ROOT, capture_output=True, text=True,
+                         timeout=60)
+    assert res.returncode == 0, res.stderr
+    lines = res.stdout.splitlines()
+    steps = [(i, ln) for i, ln in enumerate(lines) if ln.startswith('echo "make: ')]
+    assert [ln.split("]")[0] for _, ln in steps[:3]] == ['echo "make: [1/3', 'echo "make: [2/3', 'echo "make: [3/3']
+    for (i, _), command in zip(steps, ("-m venv", "pip install", "uav_secrecy.aot", "reproduce")):
+        assert command in lines[i + 1], (lines[i], lines[i + 1])  # each line comes right before its step

@@ -193,10 +193,10 @@ def mobile(scenario: str, scheme: str, eavesdroppers: str | None, duration: floa
         _check_out_dir(out)
     from .mobile import solve_mobile
 
-    with _named_options({"fixed_altitude_m": "--altitude-m"}):
+    with _named_options({"fixed_altitude_m": "--altitude-m"}), _certificate_bar(bound and not as_json) as bar:
         result = solve_mobile(sc, scheme=scheme, mode=eavesdroppers, duration_s=duration, method=method,
                               fixed_altitude_m=altitude_m, init=init, bound=bound, bound_time_limit_s=bound_time,
-                              bound_work_limit=work_limit)
+                              bound_work_limit=work_limit, bound_progress=bar)
     payload = result.to_dict()
     if out is not None:
         _atomic_write(out, json.dumps(payload, indent=2, allow_nan=False) + "\n")
@@ -254,10 +254,10 @@ def bound(scenario: str, scheme: str, eavesdroppers: str | None, duration: float
     from .bounds import upper_bound
     from .mobile import ao_polisher
 
-    with _named_options({"fixed_altitude_m": "--altitude-m"}):
+    with _named_options({"fixed_altitude_m": "--altitude-m"}), _certificate_bar(not as_json) as bar:
         result = upper_bound(sc, mode=eavesdroppers, duration_s=duration, scheme=scheme, fixed_altitude_m=altitude_m,
                              tolerance=tolerance, time_limit_s=time_limit, work_limit=work_limit,
-                             polish=ao_polisher(sc, scheme, altitude_m, duration))
+                             polish=ao_polisher(sc, scheme, altitude_m, duration), progress=bar)
     budget = (f"work limit {work_limit:.3g} cell operations" if work_limit is not None
               else f"time limit {time_limit:g} s, load-dependent")
     if as_json:
@@ -411,6 +411,22 @@ def reproduce(preset: str | None, scenario: str | None, out: Path, quick: bool, 
             click.echo(f"  extension beyond the paper (robust design, {name}): {sum(c.passed for c in ext)}/{len(ext)} "
                        "checks PASS" + "".join(f"; FAIL {c.id}: {c.measured}" for c in ext if not c.passed))
     click.echo(f"  report: {out / 'report.md'}, {out / 'report.html'}")
+
+
+@contextmanager
+def _certificate_bar(enabled: bool):
+    """On a terminal, a progress bar for the certificate (the share of its budget used, the certified gap so far):
+    ``with _certificate_bar(on) as bar: upper_bound(..., progress=bar)``. Elsewhere (a pipe, a log) ``bar`` is
+    None and nothing is printed: the command's output is its summary."""
+    from rich.console import Console
+
+    if not (enabled and Console(stderr=True).is_terminal):
+        yield None
+        return
+    from .progress import ProgressReporter
+
+    with ProgressReporter("certifying: % of the budget", unit="%", terminal=True, rate=False) as bar:
+        yield lambda share, state: bar(round(100 * share), 100, state)
 
 
 def _optimisation_text(result) -> str:

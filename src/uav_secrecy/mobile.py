@@ -396,11 +396,12 @@ def _result(scenario: Scenario, problem: TrajectoryProblem, scheme: str, method:
 
 
 def _finish_bound(result: MobileResult, bound: bool, time_limit_s: float, work_limit: float | None,
-                  t0: float, tolerance: float = 0.01) -> MobileResult:
+                  t0: float, tolerance: float = 0.01, progress: Callable[[float, str], None] | None = None
+                  ) -> MobileResult:
     """Attach the certificate when asked (timed separately from the solve)."""
     if bound:
         tb = time.perf_counter()
-        _attach_bound(result, time_limit_s, work_limit, tolerance)
+        _attach_bound(result, time_limit_s, work_limit, tolerance, progress)
         result.bound_time_s = time.perf_counter() - tb
         result.bound_budget = (f"work limit {work_limit:.3g} cell operations" if work_limit is not None
                                else f"time limit {time_limit_s:g} s")
@@ -409,7 +410,7 @@ def _finish_bound(result: MobileResult, bound: bool, time_limit_s: float, work_l
 
 
 def _solve_multistart(scenario, scheme, mode, kwargs, bound, bound_time_limit_s, bound_work_limit,
-                      t0, bound_tolerance) -> MobileResult:
+                      t0, bound_tolerance, bound_progress=None) -> MobileResult:
     """``init="multistart"``: the AO from fly-hover-fly and from fly-hover-fly to every peak of the
     quasi-stationary rate map (:func:`uav_secrecy.initial.hover_candidates`); the best plan is kept, so it is
     never worse than ``init="fhf"``."""
@@ -433,11 +434,11 @@ def _solve_multistart(scenario, scheme, mode, kwargs, bound, bound_time_limit_s,
                          f"{'the paper' if best.init == 'fhf' else 'a rate-map peak'}'s hover point)")
         best.init = "multistart" if best.init == "custom" else best.init
     best.solve_time_s = best.wall_time_s = time.perf_counter() - t0
-    return _finish_bound(best, bound, bound_time_limit_s, bound_work_limit, t0, bound_tolerance)
+    return _finish_bound(best, bound, bound_time_limit_s, bound_work_limit, t0, bound_tolerance, bound_progress)
 
 
 def _solve_best(scenario, scheme, mode, kwargs, bound, bound_time_limit_s, bound_work_limit, t0,
-                bound_tolerance) -> MobileResult:
+                bound_tolerance, bound_progress=None) -> MobileResult:
     """``init="best"``: solve from fly-hover-fly and (for the trajectory schemes) from the global start."""
     best = solve_mobile(scenario, scheme, mode, None, init="fhf", **kwargs)
     if scheme in TRAJECTORY_SCHEMES:
@@ -448,7 +449,7 @@ def _solve_best(scenario, scheme, mode, kwargs, bound, bound_time_limit_s, bound
         best.conic_solves = solves
     best.message += f" (init=best kept the {best.init} start)"
     best.solve_time_s = best.wall_time_s = time.perf_counter() - t0
-    return _finish_bound(best, bound, bound_time_limit_s, bound_work_limit, t0, bound_tolerance)
+    return _finish_bound(best, bound, bound_time_limit_s, bound_work_limit, t0, bound_tolerance, bound_progress)
 
 
 def solve_mobile(scenario: Scenario | str | Path, scheme: str = "proposed", mode: str | None = None,
@@ -456,7 +457,8 @@ def solve_mobile(scenario: Scenario | str | Path, scheme: str = "proposed", mode
                  fixed_altitude_m: float = DEFAULT_2D_ALTITUDE_M, tol: float = 1e-5, max_iterations: int = 200,
                  solver: str = "CLARABEL", init: str | np.ndarray | None = DEFAULT_INIT, bound: bool = False,
                  bound_time_limit_s: float = 30.0, bound_work_limit: float | None = None,
-                 bound_tolerance: float = 0.01) -> MobileResult:
+                 bound_tolerance: float = 0.01,
+                 bound_progress: Callable[[float, str], None] | None = None) -> MobileResult:
     """Plan the mobile mission (P2-I / P2-II) with one of :data:`SCHEMES`.
 
     Parameters
@@ -480,6 +482,7 @@ def solve_mobile(scenario: Scenario | str | Path, scheme: str = "proposed", mode
     bound_work_limit : deterministic budget of the bound instead of the time limit (see
         :func:`uav_secrecy.bounds.upper_bound`); use it where results must be reproducible.
     bound_tolerance : the bound stops refining once its relative gap to the plan is below this.
+    bound_progress : ``bound_progress(share, state)`` while the bound refines (:func:`uav_secrecy.bounds.upper_bound`).
 
     Output
     ------
@@ -505,23 +508,23 @@ def solve_mobile(scenario: Scenario | str | Path, scheme: str = "proposed", mode
                       solver=solver)
         driver = _solve_best if init == "best" else _solve_multistart
         return driver(scenario, scheme, mode, kwargs, bound, bound_time_limit_s, bound_work_limit, t0,
-                      bound_tolerance)
+                      bound_tolerance, bound_progress)
     problem = TrajectoryProblem.from_scenario(scenario, mode=mode, fixed_altitude_m=fixed)
     traj, init_name = _initial_trajectory(problem, scheme, init, fixed)
     out = _SCHEME_STEPS[scheme](problem, traj, method=method, solver=solver, tol=tol, max_iterations=max_iterations)
     result = _result(scenario, problem, scheme, method, fixed, tol, init_name, out, t0)
-    return _finish_bound(result, bound, bound_time_limit_s, bound_work_limit, t0, bound_tolerance)
+    return _finish_bound(result, bound, bound_time_limit_s, bound_work_limit, t0, bound_tolerance, bound_progress)
 
 
 def _attach_bound(result: MobileResult, time_limit_s: float, work_limit: float | None = None,
-                  tolerance: float = 0.01) -> None:
+                  tolerance: float = 0.01, progress: Callable[[float, str], None] | None = None) -> None:
     """Fill ``upper_bound_bps_hz`` and ``gap`` from :func:`uav_secrecy.bounds.upper_bound`."""
     from .bounds import relative_gap, upper_bound  # the certificate's kernels: numba, imported only when used
     ub = upper_bound(result.scenario, mode=result.eavesdropper_mode, scheme=result.scheme,
                      fixed_altitude_m=result.fixed_altitude_m if result.fixed_altitude_m is not None
                      else DEFAULT_2D_ALTITUDE_M,
                      plans=[result.trajectory_m], polish=None, time_limit_s=time_limit_s, work_limit=work_limit,
-                     tolerance=tolerance)
+                     tolerance=tolerance, progress=progress)
     result.upper_bound_bps_hz = float(ub.upper_bound_bps_hz)
     result.gap = float(relative_gap(ub.upper_bound_bps_hz, result.average_secrecy_rate_bps_hz))
 

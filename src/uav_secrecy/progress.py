@@ -99,11 +99,13 @@ class ProgressReporter:
     stream : where plain lines go [default: ``sys.stderr`` at the time of writing].
     terminal : force the rich bar (True) or plain lines (False) [default: rich's terminal detection].
     clock : monotonic clock (tests).
+    rate : show the rate and the ETA [True]; False for a bar whose total is a budget rather than work (a
+        certificate stops at its tolerance, usually well before its budget).
     """
 
     def __init__(self, label: str, enabled: bool = True, *, unit: str = "cases", interval_s: float | None = None,
                  heartbeat_s: float | None = None, stream: TextIO | None = None, terminal: bool | None = None,
-                 clock: Callable[[], float] = time.monotonic):
+                 clock: Callable[[], float] = time.monotonic, rate: bool = True):
         self.label = label
         self.enabled = enabled
         self.unit = unit
@@ -112,6 +114,7 @@ class ProgressReporter:
         self._stream = stream
         self._terminal = terminal
         self._clock = clock
+        self._show_rate = rate
         self._lock = threading.Lock()
         self._progress = None  # rich Progress on a terminal
         self._task = None
@@ -282,8 +285,8 @@ class ProgressReporter:
                 return Text("" if task.id != reporter._task else reporter._eta_text(), style="progress.remaining")
 
         console = Console(stderr=True, file=self._stream) if self._stream is not None else Console(stderr=True)
-        self._progress = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), RateColumn(),
-                                  TimeElapsedColumn(), EtaColumn(),
+        rate_eta = (RateColumn(), TimeElapsedColumn(), EtaColumn()) if self._show_rate else (TimeElapsedColumn(),)
+        self._progress = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), *rate_eta,
                                   TextColumn("{task.fields[label]}"), console=console, transient=False,
                                   speed_estimate_period=120.0)
         self._progress.__enter__()

@@ -181,7 +181,8 @@ def _polished(problem: TrajectoryProblem, polish: Polisher, trajectory: np.ndarr
 def upper_bound(scenario: Scenario | str, mode: str | None = None, duration_s: float | None = None, *,
                 scheme: str = "proposed", fixed_altitude_m: float = DEFAULT_2D_ALTITUDE_M, tolerance: float = 0.01,
                 time_limit_s: float = 30.0, plans: Sequence[np.ndarray] = (), polish: Polisher | None = None,
-                multiplier: float | None = None, work_limit: float | None = None) -> BoundResult:
+                multiplier: float | None = None, work_limit: float | None = None,
+                progress: Callable[[float, str], None] | None = None) -> BoundResult:
     """Provable upper bound on the average secrecy rate of the mobile problem.
 
     Parameters
@@ -202,6 +203,8 @@ def upper_bound(scenario: Scenario | str, mode: str | None = None, duration_s: f
         budget), on that pass's plan to get a strong incumbent (more pruning) and its multiplier. The AO
         polisher is :func:`uav_secrecy.mobile.ao_polisher`.
     multiplier : fixed ``nu`` (1/W); default: the power multiplier of the best incumbent.
+    progress : ``progress(share, state)`` after each refinement level: the share of the budget used (0..1) and a
+        one-line state (the certified gap and the tolerance); ``progress(1.0, message)`` at the end.
 
     Output
     ------
@@ -216,11 +219,21 @@ def upper_bound(scenario: Scenario | str, mode: str | None = None, duration_s: f
     rates = [plan_rate(problem, x) for x in incumbents]
     best = int(np.argmax([r[0] for r in rates]))
     nu = rates[best][2] if multiplier is None else float(multiplier)
+    spent = [0.0]  # work of the finished passes
+
+    def on_level(level: dict[str, Any]) -> None:
+        used = ((spent[0] + level.get("work", 0.0)) / work_limit if work_limit is not None
+                else (time.perf_counter() - t0) / time_limit_s)
+        progress(min(1.0, used), f"certified gap {100 * level['gap']:.2f} %, tolerance {100 * tolerance:g} %")
+
+    report = on_level if progress is not None else None
     if polish is not None and not plans:
         # quick coarse pass for a global plan, then polish it: a strong incumbent and multiplier
         pre = dual_dp(problem, nu, incumbents, tolerance=max(tolerance, 0.03),
                       time_limit_s=min(0.15 * time_limit_s, PREPASS_WORK / WORK_PER_SECOND),
-                      work_limit=None if work_limit is None else min(0.15 * work_limit, PREPASS_WORK), chains=False)
+                      work_limit=None if work_limit is None else min(0.15 * work_limit, PREPASS_WORK), chains=False,
+                      on_level=report)
+        spent[0] = pre.levels[-1].get("work", 0.0) if pre.levels else 0.0
         cand = _polished(problem, polish, pre.plan)
         if cand is not None:
             incumbents.append(cand)
@@ -230,12 +243,14 @@ def upper_bound(scenario: Scenario | str, mode: str | None = None, duration_s: f
         incumbents.append(pre.plan)
     remaining = max(time_limit_s - (time.perf_counter() - t0), 0.2 * time_limit_s)
     res = dual_dp(problem, nu, incumbents, tolerance=tolerance, time_limit_s=remaining,
-                  work_limit=None if work_limit is None else 0.85 * work_limit)
+                  work_limit=None if work_limit is None else 0.85 * work_limit, on_level=report)
     bound = res.bound(problem)
     gap = relative_gap(bound, res.plan_rate)
     status = 0 if gap <= tolerance else 1
     message = (f"tolerance reached: certified gap {gap:.2%} <= {tolerance:.2%}" if status == 0 else
                res.message if res.status else f"certified gap {gap:.2%} > tolerance {tolerance:.2%}")
+    if progress is not None:
+        progress(1.0, message)
     L = LENGTH_UNIT_M
     return BoundResult(
         scheme=scheme, eavesdropper_mode=problem.mode, duration_s=float(sc.mission.duration_s),

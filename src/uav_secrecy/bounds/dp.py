@@ -408,7 +408,8 @@ class DualDPResult:
 def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] = (), *, tolerance: float = 0.01,
             time_limit_s: float = 30.0, base_cells: int = 24, max_levels: int = 12,
             max_cells: int | None = None, z_weight: float | None = None, verbose: bool = False,
-            work_limit: float | None = None, chains: bool = True, prune_target: float | None = None) -> DualDPResult:
+            work_limit: float | None = None, chains: bool = True, prune_target: float | None = None,
+            on_level: Callable[[dict[str, Any]], None] | None = None) -> DualDPResult:
     """Coarse-to-fine dual DP at a fixed multiplier ``nu`` (scaled units).
 
     ``plans`` are feasible trajectories (scaled) used for pruning and as incumbents. Refinement stops
@@ -420,6 +421,7 @@ def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] =
     ratio when choosing what to refine (None: :data:`Z_WEIGHT`). ``chains`` adds the chain relaxation
     (:func:`~uav_secrecy.bounds.chains.chain_bound`) to every level. ``prune_target`` (None:
     :data:`PRUNE_TARGET`) times ``tolerance`` is the gap above the best plan below which boxes are pruned.
+    ``on_level(stats)`` is called after each level with its statistics (progress reporting).
     """
     t0 = time.perf_counter()
     grid = Grid.build(problem, nu)
@@ -481,6 +483,8 @@ def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] =
         stats.append(_level_stats(grid, lev, level, out, incumbents, dp_value, floor, chain,
                                   time.perf_counter() - tl))
         stats[-1].work = float(work)
+        if on_level is not None:
+            on_level(stats[-1].as_dict())
         if verbose:
             print(stats[-1].as_dict())
         gap = stats[-1].gap
