@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import math
+import tomllib
 
 import numpy as np
 import pytest
@@ -168,3 +169,38 @@ def test_random_valid_scenarios_round_trip(paper, alpha, zmin, dz, k, j, data):
     sc = Scenario.from_dict(d)
     assert Scenario.from_dict(sc.to_dict()) == sc
     assert sc.nodes.num_receivers == k and sc.nodes.num_eavesdroppers == j
+
+
+# --------------------------------------------------------------------------- #
+# Issue #29 item 12: `show paper > my.toml` gives TOML with the units and ranges as comments
+# --------------------------------------------------------------------------- #
+def test_show_prints_commented_toml_that_loads_back(tmp_path):
+    from conftest import run_cli
+
+    res = run_cli("show", "paper")
+    assert res.returncode == 0, res.stderr
+    lines = res.stdout.splitlines()
+    alpha = next(ln for ln in lines if ln.startswith("path_loss_exponent"))
+    assert alpha.split("#", 1)[1].strip() == "number in [2, 4]", alpha
+    assert any(ln.startswith("# eavesdropper_uncertainty_m") for ln in lines), "optional keys are listed"
+    path = tmp_path / "my.toml"
+    path.write_text(res.stdout, encoding="utf-8")
+    assert load_scenario(path).to_dict() == load_scenario("paper").to_dict()
+
+
+@settings(max_examples=60, deadline=None)
+@given(alpha=st.floats(2.0, 4.0), gain=st.floats(-100.0, 0.0), zmin=st.floats(10.0, 300.0),
+       dz=st.floats(0.0, 200.0), radius=st.one_of(st.just(0.0), st.floats(0.0, 500.0)),
+       mission=st.booleans(), mode=st.sampled_from(["non-colluding", "colluding"]))
+def test_commented_toml_round_trips(alpha, gain, zmin, dz, radius, mission, mode):
+    sc = load_scenario("paper").with_overrides({
+        "channel.path_loss_exponent": alpha, "channel.reference_gain_db": gain, "uav.altitude_min_m": zmin,
+        "uav.altitude_max_m": zmin + dz, "nodes.eavesdropper_uncertainty_m": radius, "nodes.eavesdropper_mode": mode,
+        "mission.start_m": [-305.0, 800.0, zmin], "mission.end_m": [-80.0, -200.0, zmin + dz]})
+    if not mission:
+        data = sc.to_dict()
+        del data["mission"]
+        sc = Scenario.from_dict(data, name="static-only")
+    text = sc.to_toml(comments=True)
+    assert Scenario.from_dict(tomllib.loads(text)).to_dict() == sc.to_dict()
+    assert text.count("#") > len(sc.to_dict()["uav"]) + len(sc.to_dict()["channel"])

@@ -354,3 +354,56 @@ def test_pool_workers_share_the_cores_kernel_threads(init):
         fn = cases_init if init == "experiments" else study_init
         with ProcessPoolExecutor(max_workers=1, initializer=fn, initargs=(os.getpid(), False, jobs)) as pool:
             assert pool.submit(_kernel_threads).result() == max(1, cores // jobs)
+
+
+# --------------------------------------------------------------------------- #
+# Issue #29 item 12: the examples, and the study figures' axes
+# --------------------------------------------------------------------------- #
+def test_examples_ship_with_the_package_and_sweep_writes_one(tmp_path, capsys):
+    """`examples/` was not in the wheel, yet sweep's error pointed pip users to examples/study_quick.toml; the
+    quick example used the slow reference back end (147 s for 32 cases)."""
+    from importlib import resources
+
+    shipped = sorted(p.name for p in resources.files("uav_secrecy.studies").joinpath("examples").iterdir()
+                     if p.name.endswith(".toml"))
+    assert shipped == ["study_quick.toml", "study_random_topologies.toml", "study_uncertainty.toml"], shipped
+    import fnmatch
+    import tomllib
+
+    from conftest import ROOT
+
+    globs = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]["uav_secrecy"]
+    assert all(any(fnmatch.fnmatch(f"studies/examples/{name}", g) for g in globs) for name in shipped), globs  # in the wheel
+    assert studies_main(["sweep", "--example", "quick"]) == 0
+    text = capsys.readouterr().out
+    path = tmp_path / "study.toml"
+    path.write_text(text, encoding="utf-8")
+    spec = load_spec(path)  # a valid spec wherever it is written
+    assert spec.name == "quick" and spec.methods == ("fast",) and "examples/" not in text
+    assert "uav-secrecy sweep --example quick > study_quick.toml" in text
+    assert studies_main(["sweep", str(tmp_path / "missing.toml")]) == 2
+    err = capsys.readouterr().err
+    assert "uav-secrecy sweep --example quick > study.toml" in err and err.count("\n") == 1, err
+    assert studies_main(["sweep"]) == 2 and "--example" in capsys.readouterr().err
+    assert studies_main(["sweep", "--example", "nosuch"]) == 2
+
+
+def test_study_figures_label_their_axes_for_people(tmp_path, monkeypatch):
+    from uav_secrecy.studies import plots
+
+    labels = []
+    save = plots._save
+
+    def spy(plt, fig, path):
+        labels.extend(ax.get_xlabel() for ax in fig.axes)
+        return save(plt, fig, path)
+
+    monkeypatch.setattr(plots, "_save", spy)
+    rows = [{"status": "ok", "scheme": s, "mode": "colluding", "method": "fast", "average_secrecy_rate_bps_hz": r,
+             "params": {"mission.duration_s": T}} for s, r in (("proposed", 1.0), ("2d", 0.9)) for T in (42.0, 50.0)]
+    plots.plot_rate_vs(rows, "mission.duration_s", tmp_path / "t.png")
+    plots.plot_rate_vs(rows, "mission.max_climb_mps", tmp_path / "c.png")  # not swept: nothing to draw
+    assert labels == ["mission duration T (s)"], labels
+    assert plots.axis_label("mission.max_climb_mps") == "maximum climb speed (m/s)"
+    assert plots.axis_label("topology.eavesdroppers") == "number of eavesdroppers J"
+    assert plots.axis_label("channel.some_new_key_db") == "channel some new key (dB)"

@@ -110,7 +110,7 @@ def show(scenario: str) -> None:
     """Validate SCENARIO and print it as TOML (start your own with `show paper > my.toml`)."""
     sc = load_scenario(scenario)
     ch = sc.channel
-    click.echo(sc.to_toml(), nl=False)
+    click.echo(sc.to_toml(comments=True), nl=False)
     click.echo(
         f"# link budget: SNR at 1 m = P_dBm {ch.reference_gain_db:+g} dB - ({ch.noise_power_dbm:g} dBm) "
         f"= {sc.uav.max_power_dbm + ch.reference_gain_db - ch.noise_power_dbm:g} dB at P = {sc.uav.max_power_dbm:g} dBm"

@@ -253,13 +253,27 @@ class Scenario:
             }
         return d
 
-    def to_toml(self) -> str:
-        """The scenario as TOML text in the public schema."""
+    def to_toml(self, comments: bool = False) -> str:
+        """The scenario as TOML text in the public schema. ``comments=True`` (``uav-secrecy show``) adds each
+        key's expected value, unit and range (the schema's description) and lists the optional keys and tables
+        it leaves out, as comments: the text still loads back to the same scenario."""
         lines: list[str] = [f"# scenario {self.name}"]
-        for section, values in self.to_dict().items():
+        data = self.to_dict()
+        if comments:
+            lines.append("# every key is checked when loaded; units are in the key names, the expected values in the "
+                         "comments")
+        for section, keys in _SCHEMA.items():
+            if section not in data:
+                if comments:
+                    lines += [f"\n# [{section}] (optional) with the keys"] + [f"# {k} = <{d}>" for k, d in keys.items()]
+                continue
             lines.append(f"\n[{section}]")
-            for key, value in values.items():
-                lines.append(f"{key} = {_toml_value(value)}")
+            for key, value in data[section].items():
+                text = f"{key} = {_toml_value(value)}"
+                lines.append(f"{text:<38}  # {keys[key]}" if comments else text)
+            if comments:
+                lines += [f"# {key} = <{desc}>   (optional)" for key, desc in keys.items()
+                          if key not in data[section] and f"{section}.{key}" in _OPTIONAL_KEYS]
         return "\n".join(lines) + "\n"
 
     @classmethod
@@ -356,19 +370,19 @@ _SCHEMA: dict[str, dict[str, str]] = {
     },
     "uav": {
         "altitude_min_m": "positive number (m)",
-        "altitude_max_m": "positive number (m)",
-        "max_power_dbm": "number (dBm)",
+        "altitude_max_m": "positive number (m), at least altitude_min_m",
+        "max_power_dbm": "number in [-100, 100] (dBm; 30 dBm = 1 W)",
     },
     "mission": {
-        "start_m": "[x, y, z] in m",
-        "end_m": "[x, y, z] in m",
-        "duration_s": "positive number (s)",
+        "start_m": "[x, y, z] in m, z inside the altitude window",
+        "end_m": "[x, y, z] in m, z inside the altitude window",
+        "duration_s": "positive number (s), a multiple of slot_s",
         "slot_s": "positive number (s)",
         "max_speed_mps": "positive number (m/s)",
         "max_climb_mps": "non-negative number (m/s)",
         "max_descent_mps": "non-negative number (m/s)",
-        "average_power_dbm": "number (dBm)",
-        "peak_power_dbm": "number (dBm)",
+        "average_power_dbm": "number in [-100, 100] (dBm), at most peak_power_dbm",
+        "peak_power_dbm": "number in [-100, 100] (dBm)",
     },
 }
 _OPTIONAL_SECTIONS = {"mission"}

@@ -11,7 +11,7 @@ Example
 -------
 >>> import pathlib
 >>> from uav_secrecy.studies import expand_cases, load_spec
->>> spec = load_spec(pathlib.Path(__file__).parents[3] / "examples" / "study_uncertainty.toml")
+>>> spec = load_spec(pathlib.Path(__file__).parent / "examples" / "study_uncertainty.toml")  # shipped examples
 >>> spec.num_cases, len(expand_cases(spec)), spec.swept_keys
 (12, 12, ['nodes.eavesdropper_uncertainty_m'])
 """

@@ -20,6 +20,11 @@ from ..validation import ScenarioError
 __all__ = ["export", "main", "plot_study", "study_group", "sweep"]
 
 
+#: the example study specs shipped with the package (``studies/examples/study_<name>.toml``), by name
+EXAMPLES = {p.stem[len("study_"):].replace("_", "-"): p
+            for p in sorted((Path(__file__).parent / "examples").glob("study_*.toml"))}
+
+
 def _default_store(spec_path: Path) -> Path:
     return Path(f"{spec_path.stem}.sqlite")
 
@@ -60,7 +65,10 @@ def _print_summary(report) -> None:
 
 
 @click.command("sweep")
-@click.argument("spec", type=click.Path(path_type=Path))
+@click.argument("spec", type=click.Path(path_type=Path), required=False)
+@click.option("--example", type=click.Choice(sorted(EXAMPLES)), default=None,
+              help="Print an example study spec to stdout and exit, e.g. `uav-secrecy sweep --example quick > "
+                   "study.toml` (the examples ship with the package).")
 @click.option("--store", "store_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="SQLite result store [default: <spec name>.sqlite in the current directory].")
 @click.option("--jobs", type=click.IntRange(1, 1024), default=None, help="Local worker processes [default: all cores].")
@@ -73,9 +81,16 @@ def _print_summary(report) -> None:
 @click.option("--dry-run", is_flag=True, help="Validate the spec and count the cases; run nothing.")
 @click.option("--json", "as_json", is_flag=True, help="Print the report as JSON (no progress output).")
 @click.option("--no-progress", is_flag=True, help="No progress output (the bar on a terminal, the plain lines on stderr otherwise).")
-def sweep(spec: Path, store_path: Path | None, jobs: int | None, dask_address: str | None, dask_timeout: float,
-          retry_failed: bool, dry_run: bool, as_json: bool, no_progress: bool) -> None:
+def sweep(spec: Path | None, example: str | None, store_path: Path | None, jobs: int | None,
+          dask_address: str | None, dask_timeout: float, retry_failed: bool, dry_run: bool, as_json: bool,
+          no_progress: bool) -> None:
     """Run every case of the study SPEC (TOML) into an SQLite store; reruns resume where it stopped."""
+    if example is not None:
+        click.echo(EXAMPLES[example].read_text(encoding="utf-8"), nl=False)
+        return
+    if spec is None:
+        raise click.UsageError("missing the study SPEC file; give one, or write an example with "
+                               "`uav-secrecy sweep --example quick > study.toml`")
     from .runner import connect_dask, parse_dask_address, run_study
     from .spec import expand_cases, load_spec
     from .store import Store

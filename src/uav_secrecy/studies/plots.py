@@ -25,9 +25,43 @@ from ..plotting import MODE_COLOURS, SCHEME_STYLE
 from ..scenario import EAVESDROPPER_MODES, ScenarioError
 from ..validation import did_you_mean
 
-__all__ = ["matched_gains", "plot_gain_cdf", "plot_rate_cdf", "plot_rate_vs", "plot_study", "x_value"]
+__all__ = ["AXIS_LABELS", "axis_label", "matched_gains", "plot_gain_cdf", "plot_rate_cdf", "plot_rate_vs", "plot_study",
+           "x_value"]
 
 TOPOLOGY_KEYS = ("topology.receivers", "topology.eavesdroppers")
+
+#: axis labels of the keys a study sweeps; any other dotted key gets its words and the unit of its suffix
+AXIS_LABELS = {
+    "mission.duration_s": "mission duration T (s)",
+    "mission.slot_s": "slot length t_s (s)",
+    "mission.average_power_dbm": "average transmit power P_ave (dBm)",
+    "mission.peak_power_dbm": "peak transmit power (dBm)",
+    "mission.max_speed_mps": "maximum horizontal speed V (m/s)",
+    "mission.max_climb_mps": "maximum climb speed (m/s)",
+    "mission.max_descent_mps": "maximum descent speed (m/s)",
+    "uav.max_power_dbm": "maximum transmit power P (dBm)",
+    "uav.altitude_min_m": "lowest altitude z_min (m)",
+    "uav.altitude_max_m": "highest altitude z_max (m)",
+    "channel.path_loss_exponent": "path-loss exponent alpha",
+    "channel.reference_gain_db": "channel gain at 1 m beta_0 (dB)",
+    "channel.noise_power_dbm": "noise power sigma^2 (dBm)",
+    "nodes.eavesdropper_uncertainty_m": "eavesdropper location uncertainty r (m)",
+    "nodes.receiver_uncertainty_m": "receiver location uncertainty (m)",
+    "topology.receivers": "number of receivers K",
+    "topology.eavesdroppers": "number of eavesdroppers J",
+}
+_UNIT_SUFFIXES = (("_mps", "m/s"), ("_dbm", "dBm"), ("_db", "dB"), ("_m", "m"), ("_s", "s"), ("_w", "W"))
+
+
+def axis_label(key: str) -> str:
+    """The axis label of a swept key: ``"mission duration T (s)"`` for ``mission.duration_s``."""
+    if key in AXIS_LABELS:
+        return AXIS_LABELS[key]
+    section, _, name = key.partition(".")
+    for suffix, unit in _UNIT_SUFFIXES:
+        if name.endswith(suffix):
+            return f"{section} {name[:-len(suffix)].replace('_', ' ')} ({unit})"
+    return f"{section} {name.replace('_', ' ')}"
 
 
 def _mode_order(modes) -> list[str]:
@@ -171,7 +205,7 @@ def plot_rate_vs(rows: Sequence[Mapping[str, Any]], key: str, path: str | Path, 
                             ls=style.get("ls", "-"), label=s)
             ax.fill_between(xs, lo, hi, color=line.get_color(), alpha=0.15, lw=0)
         ax.set_title(f"{mode} eavesdroppers (median, {low:g}-{high:g}% band)", fontsize=10)
-        ax.set_xlabel(key)
+        ax.set_xlabel(axis_label(key))
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     axes[0].set_ylabel("average secrecy rate [bps/Hz]")

@@ -224,7 +224,8 @@ def load_spec(path: str | Path) -> StudySpec:
     """Read and validate a study spec TOML file; raises :class:`ScenarioError` (one line)."""
     path = Path(path)
     if not path.exists():
-        raise ScenarioError(None, f"study spec '{path}' does not exist; check the path (see examples/study_quick.toml)")
+        raise ScenarioError(None, f"study spec '{path}' does not exist; check the path, or write an example with "
+                                  "`uav-secrecy sweep --example quick > study.toml`")
     if path.is_dir():
         raise ScenarioError(None, f"'{path}' is a directory; give a study spec .toml file")
     try:
