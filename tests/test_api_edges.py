@@ -101,7 +101,7 @@ def test_work_limit_on_the_cli_is_deterministic_and_stated(tmp_path):
     assert a["upper_bound_bps_hz"] == b["upper_bound_bps_hz"] and "work limit" in a["budget"]
     r = run_cli("mobile", "paper", "--duration", "42", "--work-limit", "5e7", "--init", "fhf")
     assert r.returncode == 0, r.stderr
-    assert "budget work limit 5e+07 cell operations" in r.stdout and "(solve " in r.stdout
+    assert "(budget: work limit 5e+07 cell operations)" in r.stdout and "time                   solve " in r.stdout
     res = us.solve_mobile("paper", duration_s=42.0, init="fhf", bound=True, bound_work_limit=5e7)
     assert res.bound_time_s > 0 and res.solve_time_s > 0 and res.wall_time_s >= res.bound_time_s
     assert res.upper_bound_bps_hz >= res.average_secrecy_rate_bps_hz and res.bound_budget.startswith("work limit")

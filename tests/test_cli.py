@@ -131,7 +131,7 @@ def test_fly_hover_fly_schemes_do_not_read_as_failures():
 def test_static_states_its_certified_gap_and_can_tighten_it():
     res = run_cli("static", "paper")
     assert res.returncode == 0, res.stderr
-    assert "certified              within 0.014 bps/Hz (0.55 %) of the best possible placement" in res.stdout, \
+    assert "optimality             certified within 0.014 bps/Hz (0.55 %) of the best possible placement" in res.stdout, \
         res.stdout
     assert "--gap" in res.stdout and "survived" not in res.stdout  # the search's details are in --json
     tight = json.loads(run_cli("static", "paper", "--gap", "0.004", "--json").stdout)
@@ -167,7 +167,7 @@ def test_option_errors_name_the_option(args, flag):
 def test_mobile_status_in_the_users_language():
     res = run_cli("mobile", "paper", "--duration", "41", "--work-limit", "3e8")
     assert res.returncode == 0, res.stderr
-    assert re.search(r"certified              within \d\.\d\d % of the best possible \(upper bound \d\.\d{4} bps/Hz\)",
+    assert re.search(r"optimality             certified within \d\.\d\d % of the best possible \(upper bound \d\.\d{4} bps/Hz\)",
                      res.stdout), res.stdout
     assert re.search(r"optimisation           converged after \d+ AO iterations", res.stdout), res.stdout
     assert "tol=" not in res.stdout and "cell operations" in res.stdout

@@ -192,7 +192,7 @@ def test_the_certificate_shows_a_progress_bar_in_a_terminal():
     out = b"".join(chunks).decode("utf-8", "replace")
     assert os.waitstatus_to_exitcode(status) == 0, out
     assert "certifying" in out and "certified gap" in out and "100/100" in out, out
-    assert "certified              within" in out
+    assert "certified within" in out
     piped = subprocess.run(args, capture_output=True, text=True, env=env, timeout=300)
     assert piped.returncode == 0 and piped.stderr == "", piped.stderr
 

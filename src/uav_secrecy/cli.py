@@ -150,12 +150,13 @@ def static(scenario: str, eavesdroppers: str | None, power_dbm: float | None, ga
     click.echo(f"  gain over benchmark    {gain:+.4f} bps/Hz")
     cert = result.optimality_gap_bps_hz
     if result.status == 1:
-        click.echo("  certified              no location has a positive secrecy rate: the best is not to transmit")
+        click.echo("  optimality             no location has a positive secrecy rate: the best is not to transmit")
     elif cert < 5e-5:  # below half a unit of the printed 4th decimal
-        click.echo(f"  certified              optimal to the printed decimals (within {cert:.1g} bps/Hz)")
+        click.echo(f"  optimality             certified optimal to the printed decimals (within {cert:.1g} bps/Hz)")
     else:
-        click.echo(f"  certified              within {cert:.2g} bps/Hz ({100 * cert / result.secrecy_rate_bps_hz:.2f} %) "
-                   "of the best possible placement (--gap BPS tightens it)")
+        click.echo(f"  optimality             certified within {cert:.2g} bps/Hz "
+                   f"({100 * cert / result.secrecy_rate_bps_hz:.2f} %) of the best possible placement (--gap BPS "
+                   "tightens it)")
     click.echo(f"  time                   {result.wall_time_s:.2f} s")
 
 
@@ -213,7 +214,7 @@ def mobile(scenario: str, scheme: str, eavesdroppers: str | None, duration: floa
         click.echo(f"  at the estimates       {result.nominal_average_secrecy_rate_bps_hz:.4f} bps/Hz "
                    "(nominal node positions)")
     if result.upper_bound_bps_hz is not None:
-        click.echo(f"  certified              {_gap_text(result.gap)} (upper bound "
+        click.echo(f"  optimality             certified {_gap_text(result.gap)} (upper bound "
                    f"{result.upper_bound_bps_hz:.4f} bps/Hz)")
     p = result.power_w
     click.echo(f"  power                  mean {p.mean():.4g} W, peak {p.max():.4g} W, "
@@ -222,7 +223,7 @@ def mobile(scenario: str, scheme: str, eavesdroppers: str | None, duration: floa
     click.echo(f"  altitude               {z.min():.1f} .. {z.max():.1f} m")
     click.echo(f"  optimisation           {_optimisation_text(result)}")
     click.echo(f"  time                   solve {result.solve_time_s:.2f} s" +
-               (f"; certificate {result.bound_time_s:.2f} s ({result.bound_budget}"
+               (f"; certificate {result.bound_time_s:.2f} s (budget: {result.bound_budget}"
                 f"{'' if result.bound_budget.startswith('work') else ', load-dependent'})"
                 if result.bound_time_s is not None else ""))
     if out is not None:

@@ -207,14 +207,14 @@ class RunStats:
 
 def predicted_seconds(case: Case) -> float:
     """Rough compute time of ``case`` (s of one worker): the progress ETA weighs the cases by it, since a certified
-    bound costs about its budget and a static solve a fraction of a second."""
+    bound costs about its budget and a static solve a fraction of a second (only the ratios matter)."""
     if case.kind == "mobile":
         from ..bounds import WORK_PER_SECOND
 
         return float(case.param("bound_work", 0.0) or 0.0) / WORK_PER_SECOND + \
             (0.05 if case.param("method") == "fast" else 1.0)
-    if case.kind == "region":
-        return (2000.0 / float(case.param("spacing_m", 5.0))) ** 2 * 8e-6  # ~1.3 s for the 401 x 401 map
+    if case.kind == "region":  # per cell of the 2 km map
+        return (2000.0 / float(case.param("spacing_m", 5.0))) ** 2 * 8e-6
     return 0.25
 
 

@@ -23,6 +23,7 @@ import re
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
@@ -192,54 +193,33 @@ def _checks(scenario: Scenario, plan: ReproductionPlan, static: dict, region: di
 
 class _Steps:
     """The steps after the cases (figures, the extension section, the reports): before each, a Ctrl-C
-    checkpoint and a progress report ``progress(done, total, label, phase="figures", work=(done, total))`` with
-    the work in predicted seconds."""
+    checkpoint and a progress report ``progress(done, total, label, phase="figures")``."""
 
     def __init__(self, items: list[tuple[str, Scenario, ReproductionPlan]],
                  progress: Callable[..., None] | None) -> None:
         self.progress = progress
-        self.total = self.total_work = 0.0
-        for name, scenario, plan in items:
-            n, work = _reading_steps(scenario, plan)
-            self.total += n
-            self.total_work += work
-        if len(items) > 1:
-            self.total += 1
-            self.total_work += STEP_SECONDS["report"]
-        self.done = self.work = 0.0
-        self.last = 0.0
+        self.total = sum(_reading_steps(scenario, plan) for _, scenario, plan in items) + (len(items) > 1)
+        self.done = 0
 
-    def __call__(self, label: str, kind: str = "figure") -> None:
+    def __call__(self, label: str) -> None:
         checkpoint()
-        self.work += self.last  # the previous step has finished
-        self.last = STEP_SECONDS[kind]
         if self.progress is not None:
-            self.progress(int(self.done), int(self.total), label, phase="figures", work=(self.work, self.total_work))
+            self.progress(self.done, self.total, label, phase="figures")
         self.done += 1
 
     def finish(self) -> None:
         checkpoint()
         if self.progress is not None:
-            self.progress(int(self.total), int(self.total), "done", phase="figures",
-                          work=(self.total_work, self.total_work))
-
-
-#: predicted seconds of each kind of step after the cases (the ETA of the figure phase weighs them by it)
-STEP_SECONDS = {"figure": 1.0, "map": 2.0, "design": 1.0, "extension-figure": 1.0, "monte-carlo": 3.0, "report": 0.2}
+            self.progress(self.total, self.total, "done", phase="figures")
 
 
 def _has_extension(scenario: Scenario) -> bool:
     return scenario.to_dict() == load_scenario("paper").to_dict()   # the extension is defined on the preset
 
 
-def _reading_steps(scenario: Scenario, plan: ReproductionPlan) -> tuple[int, float]:
-    """Steps of one reading after its cases and their predicted seconds (see :class:`_Steps`)."""
-    n, work = 11, 8 * STEP_SECONDS["figure"] + 2 * STEP_SECONDS["map"] + STEP_SECONDS["report"]
-    if _has_extension(scenario):
-        k = section_steps(plan.quick)
-        n += k
-        work += (k - 3) * STEP_SECONDS["design"] + 2 * STEP_SECONDS["extension-figure"] + STEP_SECONDS["monte-carlo"]
-    return n, work
+def _reading_steps(scenario: Scenario, plan: ReproductionPlan) -> int:
+    """Steps of one reading after its cases: 10 figures, the extension section's steps, the report."""
+    return 11 + (section_steps(plan.quick) if _has_extension(scenario) else 0)
 
 
 def _reading(name: str, scenario: Scenario, plan: ReproductionPlan, cases: dict, results: dict, out: Path,
@@ -256,28 +236,23 @@ def _reading(name: str, scenario: Scenario, plan: ReproductionPlan, cases: dict,
               for m in MODES}
     fhf_diff = {m: max(abs(rates[m]["fhf-adaptive"][T] - rates[m]["fhf-constant"][T]) for T in plan.rate_durations_s)
                 for m in MODES}
-    kw = {"reading": name}
-    drawings = [
-        ("fig2a", "map", lambda: fig2_region_map(out, scenario, region["non-colluding"], "non-colluding", "fig2a", **kw)),
-        ("fig2b", "map", lambda: fig2_region_map(out, scenario, region["colluding"], "colluding", "fig2b", **kw)),
-        ("fig3", "figure", lambda: fig3_locations(out, scenario, static, plan.powers_dbm, **kw)),
-        ("fig4", "figure", lambda: fig4_rate_vs_power(out, static, plan.powers_dbm, **kw)),
-        ("fig5", "figure", lambda: fig56_trajectories(out, scenario, trajectories["non-colluding"], "non-colluding",
-                                                      "fig5", **kw)),
-        ("fig6", "figure", lambda: fig56_trajectories(out, scenario, trajectories["colluding"], "colluding", "fig6",
-                                                      **kw)),
-        ("fig7", "figure", lambda: fig78_altitude_power(out, trajectories["non-colluding"], "non-colluding", "fig7",
-                                                        **kw)),
-        ("fig8", "figure", lambda: fig78_altitude_power(out, trajectories["colluding"], "colluding", "fig8", **kw)),
-        ("fig9", "figure", lambda: fig910_rate_vs_duration(out, rates["non-colluding"], "non-colluding", "fig9",
-                                                           bound=bounds["non-colluding"], **kw)),
-        ("fig10", "figure", lambda: fig910_rate_vs_duration(out, rates["colluding"], "colluding", "fig10",
-                                                            bound=bounds["colluding"], **kw)),
-    ]
+    drawings = {  # each figure's file name and its drawing, from the finished cases
+        "fig2a": partial(fig2_region_map, out, scenario, region["non-colluding"], "non-colluding"),
+        "fig2b": partial(fig2_region_map, out, scenario, region["colluding"], "colluding"),
+        "fig3": partial(fig3_locations, out, scenario, static, plan.powers_dbm),
+        "fig4": partial(fig4_rate_vs_power, out, static, plan.powers_dbm),
+        "fig5": partial(fig56_trajectories, out, scenario, trajectories["non-colluding"], "non-colluding"),
+        "fig6": partial(fig56_trajectories, out, scenario, trajectories["colluding"], "colluding"),
+        "fig7": partial(fig78_altitude_power, out, trajectories["non-colluding"], "non-colluding"),
+        "fig8": partial(fig78_altitude_power, out, trajectories["colluding"], "colluding"),
+        "fig9": partial(fig910_rate_vs_duration, out, rates["non-colluding"], "non-colluding",
+                        bound=bounds["non-colluding"]),
+        "fig10": partial(fig910_rate_vs_duration, out, rates["colluding"], "colluding", bound=bounds["colluding"]),
+    }
     figures = []
-    for fig_name, kind, draw in drawings:
-        step(f"{name} {fig_name}", kind)
-        figures.append(draw())
+    for fig_name, draw in drawings.items():
+        step(f"{name} {fig_name}")
+        figures.append(draw(name=fig_name, reading=name))
     checks = _checks(scenario, plan, static, region, rates, trajectories)
     headline = _headline(scenario, plan, static, rates)
     gaps = [{"mode": m, "duration_s": T, "proposed": rates[m]["proposed"][T], "upper_bound": bounds[m][T],
@@ -286,9 +261,8 @@ def _reading(name: str, scenario: Scenario, plan: ReproductionPlan, cases: dict,
     flat = _flat(cases)
     extension = None
     if _has_extension(scenario):
-        kinds = iter(["design"] * (section_steps(plan.quick) - 3) + ["extension-figure"] * 2 + ["monte-carlo"])
         extension = robustness_section(scenario, out, quick=plan.quick, reading=name,
-                                       step=lambda label: step(f"{name} {label}", next(kinds)))
+                                       step=lambda label: step(f"{name} {label}"))
     return ReproductionReport(out, plan, figures, checks, headline, 0.0, len(flat),
                               sum(c in stats.hits for c in flat), gaps=gaps, name=name,
                               compute_time_s=float(sum(stats.times.get(c, 0.0) for c in flat)),
@@ -364,7 +338,7 @@ def reproduce(scenario: Scenario | str = "paper", out_dir: Path | str = "reprodu
         report = _reading(str(name), scenario, plan, per[str(name)], results, out, stats, step)
     report.wall_time_s = time.perf_counter() - t0
     with _resumable(stats, out, "report"):
-        step(f"{name} report", "report")
+        step(f"{name} report")
         report.files = [f for fig in report.figures for f in fig.files] + _write_reports(report, scenario)
         step.finish()
     return report
@@ -396,10 +370,10 @@ def reproduce_readings(readings: Mapping[str, Scenario | str] | None = None, out
     wall = time.perf_counter() - t0
     with _resumable(stats, out, "report"):
         for (name, sc, _), rep in zip(items, reports.values()):
-            step(f"{name} report", "report")
+            step(f"{name} report")
             rep.wall_time_s = wall
             rep.files = [f for fig in rep.figures for f in fig.files] + _write_reports(rep, sc)
-        step("comparison report", "report")
+        step("comparison report")
         comparison = ComparisonReport(out, reports, wall, len(flat), stats.cached, stats.compute_time_s,
                                       stats.compute_time_this_run_s, _conclusion(reports))
         comparison.files = _write_comparison(comparison)
