@@ -45,7 +45,8 @@ class Run:
         self.lines: queue.Queue[str] = queue.Queue()
         self.stderr: list[str] = []
         self.stdout = ""
-        threading.Thread(target=self._read, daemon=True).start()
+        self.reader = threading.Thread(target=self._read, daemon=True)  # the only reader of stderr
+        self.reader.start()
 
     def _read(self) -> None:
         for line in self.proc.stderr:
@@ -71,15 +72,17 @@ class Run:
         t0 = time.monotonic()
         os.killpg(self.proc.pid, signal.SIGINT)
         try:
-            self.stdout, _ = self.proc.communicate(timeout=120)
+            rc = self.proc.wait(timeout=120)
         except subprocess.TimeoutExpired:
             os.killpg(self.proc.pid, signal.SIGKILL)
-            self.stdout, _ = self.proc.communicate()
+            self.proc.wait()
             return -9, 120.0
-        return self.proc.returncode, time.monotonic() - t0
+        exit_s = time.monotonic() - t0
+        self.stdout = self.proc.stdout.read()  # a short summary: it fits in the pipe while the command runs
+        return rc, exit_s
 
     def text(self) -> str:
-        time.sleep(0.2)  # the reader thread drains the pipe
+        self.reader.join(30)  # every line up to the end of the stream
         return "\n".join(self.stderr)
 
 
@@ -96,7 +99,7 @@ def _check_stopped(run: Run, rc: int, exit_s: float, out: Path, where: str) -> s
     assert lines[-1] == "error: interrupted", lines[-3:]
     m = re.fullmatch(rf"interrupted{where}: (\d+) of (\d+) cases are cached in (.+); rerun the same command to "
                      r"resume(?: \(the figures and reports are drawn again from the cache\))?", lines[-2])
-    assert m, lines[-2]
+    assert m, err[-3000:]
     assert int(m.group(1)) == _cached(out / "cache") and m.group(3) == str(out / "cache"), (m.groups(), err)
     assert not list(out.rglob(".*.tmp")), list(out.rglob(".*.tmp"))  # no half-written file
     for png in out.rglob("*.png"):
@@ -137,7 +140,7 @@ def test_ctrl_c_at_several_points_of_reproduce(tmp_path):
     run = Run([sys.executable, "-c", script, *args[len(console_script()):]], _env())
     t0 = time.monotonic()
     run.proc.wait(timeout=600)
-    run.stdout = run.proc.stdout.read()
+    run.stdout = run.proc.stdout.read()  # (the summary of an interrupted run is empty)
     line = _check_stopped(run, run.proc.returncode, 0.0, out, " while writing the reports")
     print(f"reports: {line} ({time.monotonic() - t0:.1f} s in all)")
     # 4. a rerun completes from the cache

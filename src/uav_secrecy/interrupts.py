@@ -31,7 +31,7 @@ import threading
 from contextlib import contextmanager
 from typing import Iterator
 
-__all__ = ["catch_interrupts", "checkpoint", "interrupted"]
+__all__ = ["catch_interrupts", "checkpoint"]
 
 _RETRY_S = 0.01  # a swallowed Ctrl-C is raised again after this long (s); until it lands, again and again
 
@@ -63,14 +63,9 @@ def _on_unraisable(unraisable) -> None:
     (_state.previous_hook or sys.__unraisablehook__)(unraisable)
 
 
-def interrupted() -> bool:
-    """Whether a Ctrl-C arrived inside the active :func:`catch_interrupts`."""
-    return _state.depth > 0 and _state.received
-
-
 def checkpoint() -> None:
     """Raise ``KeyboardInterrupt`` if a Ctrl-C arrived inside :func:`catch_interrupts` and was dropped."""
-    if interrupted():
+    if _state.depth > 0 and _state.received:
         raise KeyboardInterrupt
 
 

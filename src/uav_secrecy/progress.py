@@ -66,21 +66,18 @@ def _format_rate(rate: float | None, unit: str) -> str:
     return f"{rate:.2f} {unit}/s" if rate >= 0.1 else f"{60 * rate:.2f} {unit}/min"
 
 
-_FROM_RATE = object()
-
-
 def plain_line(label: str, done: int, total: int | None, elapsed_s: float, rate: float | None, *,
-               unit: str = "cases", final: str | None = None, eta_s: float | None | object = _FROM_RATE) -> str:
-    """One plain progress line: ``label: done/total unit, rate, elapsed[, ETA | final]``; the ETA is
-    ``eta_s`` when given (None: unknown), else ``(total - done) / rate``."""
+               unit: str = "cases", final: str | None = None, eta_s: float | None = None) -> str:
+    """One plain progress line: ``label: done/total unit, rate, elapsed[, ETA | final]``; the ETA is ``eta_s``
+    when given, else ``(total - done) / rate`` when the rate is known."""
     count = f"{done}/{total}" if total is not None else f"{done}"
     parts = [f"{label}: {count} {unit}", _format_rate(rate, unit)]
     if final is not None:
         parts.append(f"{final} {format_duration(elapsed_s)}")
     else:
         parts.append(f"{format_duration(elapsed_s)} elapsed")
-        if eta_s is _FROM_RATE:
-            eta_s = (total - done) / rate if total is not None and rate else None
+        if eta_s is None and total is not None and rate:
+            eta_s = (total - done) / rate
         if total is not None and done < total:
             parts.append("ETA --" if eta_s is None else f"ETA {format_duration(eta_s)}")
     return ", ".join(parts)
