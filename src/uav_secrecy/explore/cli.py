@@ -75,26 +75,26 @@ def explore(scenario: str, port: int, host: str, no_browser: bool) -> None:
             await super().shutdown(sockets=sockets)
 
     server = Server(config)
-    click.echo(f"uav-secrecy explorer on {url} (scenario '{sc.name}'; Ctrl+C to stop)")
-    if host not in ("127.0.0.1", "localhost", "::1"):
-        click.echo(f"note: listening on {host}: anyone who can reach this address can use the explorer", err=True)
 
-    if not no_browser:
-        def _open_when_ready() -> None:
-            import time
-            import webbrowser
+    def _open_when_ready() -> None:
+        import time
+        import webbrowser
 
-            for _ in range(600):
-                if server.started:
-                    webbrowser.open(url)
-                    return
-                if server.should_exit:
-                    return
-                time.sleep(0.05)
+        for _ in range(600):
+            if server.started:
+                webbrowser.open(url)
+                return
+            if server.should_exit:
+                return
+            time.sleep(0.05)
 
-        threading.Thread(target=_open_when_ready, daemon=True).start()
     interrupted = False
-    try:
+    try:  # from the moment the URL is shown, a Ctrl+C stops the explorer (it may come before the server runs)
+        click.echo(f"uav-secrecy explorer on {url} (scenario '{sc.name}'; Ctrl+C to stop)")
+        if host not in ("127.0.0.1", "localhost", "::1"):
+            click.echo(f"note: listening on {host}: anyone who can reach this address can use the explorer", err=True)
+        if not no_browser:
+            threading.Thread(target=_open_when_ready, daemon=True).start()
         server.run(sockets=[sock])  # returns, or re-raises the Ctrl+C, once the server has shut down
     except KeyboardInterrupt:
         interrupted = True
