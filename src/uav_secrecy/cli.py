@@ -10,15 +10,17 @@ import json
 import os
 import pkgutil
 import sys
+from contextlib import contextmanager
 from pathlib import Path
 
 import click
 
 # Only the standard library, click and the two vocabulary modules at start-up: `uav-secrecy --help` must not
 # pay for NumPy, numba or SciPy. Every command imports the library modules it runs (heavy dependencies).
+from .interrupts import catch_interrupts
 from .validation import ScenarioError
 from .vocabulary import DEFAULT_2D_ALTITUDE_M, DEFAULT_INIT, DEFAULT_METHOD, EAVESDROPPER_MODES, INIT_CHOICES, \
-    METHODS, PRESETS, SCHEMES
+    METHODS, PRESETS, SCHEMES, TRAJECTORY_SCHEMES
 
 EXIT_BAD_INPUT = 2
 MODES = EAVESDROPPER_MODES
@@ -59,6 +61,20 @@ def _uncertainty_options(command):
                              "nodes.eavesdropper_uncertainty_m (the design is then the worst case).")(command)
 
 
+@contextmanager
+def _named_options(keys: dict[str, str]):
+    """A ScenarioError about one of ``keys`` (the library's name of an option's value, e.g. ``fixed_altitude_m``)
+    names the option the user typed instead (``--altitude-m``)."""
+    try:
+        yield
+    except ScenarioError as exc:
+        key = (exc.key or "").split("[", 1)[0]
+        if key not in keys:
+            raise
+        text = str(exc)
+        raise ScenarioError(keys[key], text[len(exc.key) + 2:] if text.startswith(f"{exc.key}: ") else text) from None
+
+
 #: scenario key -> the command-line option that overrides it (errors name the option the user typed)
 _OVERRIDE_FLAGS = {"nodes.eavesdropper_uncertainty_m": "--eavesdropper-uncertainty",
                    "nodes.receiver_uncertainty_m": "--receiver-uncertainty",
@@ -83,13 +99,13 @@ def _load_with_overrides(scenario: str, *, eavesdropper_radius: float | None = N
                  if value is not None}
     if not overrides:
         return sc
-    try:
+    with _named_options(_OVERRIDE_FLAGS):
         return sc.with_overrides(overrides)
-    except ScenarioError as exc:  # name the option the user typed
-        flag = _OVERRIDE_FLAGS.get(exc.key or "")
-        if flag is None:
-            raise
-        raise ScenarioError(flag, str(exc).split(": ", 1)[-1]) from None
+
+
+def _gap_text(gap: float) -> str:
+    """``"within 0.86 % of the best possible"`` (a relative certified gap, in the user's words)."""
+    return f"within {100 * gap:.2f} % of the best possible"
 
 
 def _atomic_write(path: Path, text: str) -> None:
@@ -127,7 +143,7 @@ def show(scenario: str) -> None:
     """Validate SCENARIO and print it as TOML (start your own with `show paper > my.toml`)."""
     sc = load_scenario(scenario)
     ch = sc.channel
-    click.echo(sc.to_toml(), nl=False)
+    click.echo(sc.to_toml(comments=True), nl=False)
     click.echo(
         f"# link budget: SNR at 1 m = P_dBm {ch.reference_gain_db:+g} dB - ({ch.noise_power_dbm:g} dBm) "
         f"= {sc.uav.max_power_dbm + ch.reference_gain_db - ch.noise_power_dbm:g} dB at P = {sc.uav.max_power_dbm:g} dBm"
@@ -141,17 +157,22 @@ def show(scenario: str) -> None:
 @click.argument("scenario")
 @click.option("--eavesdroppers", type=click.Choice(MODES), default=None, help="Override nodes.eavesdropper_mode.")
 @click.option("--power-dbm", type=float, default=None, help="Override uav.max_power_dbm (P, dBm).")
+@click.option("--gap", "gap", type=click.FloatRange(1e-5, 1.0), default=None, metavar="BPS",
+              help="Refine the certified search until the optimum is certified within BPS bps/Hz [default: about "
+                   "0.01 bps/Hz; each halving costs about four times the time].")
 @_uncertainty_options
 @_channel_options
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of a summary.")
-def static(scenario: str, eavesdroppers: str | None, power_dbm: float | None, eavesdropper_radius: float | None,
-           receiver_radius: float | None, channel: str | None, environment: str | None, as_json: bool) -> None:
+def static(scenario: str, eavesdroppers: str | None, power_dbm: float | None, gap: float | None,
+           eavesdropper_radius: float | None, receiver_radius: float | None, channel: str | None,
+           environment: str | None, as_json: bool) -> None:
     """Optimal quasi-stationary 3D placement and power (P1-I / P1-II) and the SNR benchmark."""
     sc = _load_with_overrides(scenario, eavesdropper_radius=eavesdropper_radius, receiver_radius=receiver_radius,
                               channel=channel, environment=environment)
     from .static import solve_static
 
-    result = solve_static(sc, mode=eavesdroppers, power_dbm=power_dbm)
+    with _named_options({"power_dbm": "--power-dbm", "gap_bps_hz": "--gap"}):
+        result = solve_static(sc, mode=eavesdroppers, power_dbm=power_dbm, gap_bps_hz=gap)
     if as_json:
         _echo_json(result.to_dict())
         return
@@ -166,7 +187,16 @@ def static(scenario: str, eavesdroppers: str | None, power_dbm: float | None, ea
     click.echo(f"  SNR-max benchmark      {result.benchmark_secrecy_rate_bps_hz:.4f} bps/Hz at "
                f"{_fmt_pos(result.benchmark_position_m)}")
     click.echo(f"  gain over benchmark    {gain:+.4f} bps/Hz")
-    click.echo(f"  status                 {result.message} ({result.wall_time_s:.2f} s)")
+    cert = result.optimality_gap_bps_hz
+    if result.status == 1:
+        click.echo("  optimality             no location has a positive secrecy rate: the best is not to transmit")
+    elif cert < 5e-5:  # below half a unit of the printed 4th decimal
+        click.echo(f"  optimality             certified optimal to the printed decimals (within {cert:.1g} bps/Hz)")
+    else:
+        click.echo(f"  optimality             certified within {cert:.2g} bps/Hz "
+                   f"({100 * cert / result.secrecy_rate_bps_hz:.2f} %) of the best possible placement (--gap BPS "
+                   "tightens it)")
+    click.echo(f"  time                   {result.wall_time_s:.2f} s")
 
 
 @app.command()
@@ -207,17 +237,19 @@ def mobile(scenario: str, scheme: str, eavesdroppers: str | None, duration: floa
         _check_out_dir(out)
     from .mobile import solve_mobile
 
-    result = solve_mobile(sc, scheme=scheme, mode=eavesdroppers, duration_s=duration, method=method,
-                          fixed_altitude_m=altitude_m, init=init, bound=bound, bound_time_limit_s=bound_time,
-                          bound_work_limit=work_limit)
+    with _named_options({"fixed_altitude_m": "--altitude-m"}), _certificate_bar(bound and not as_json) as bar:
+        result = solve_mobile(sc, scheme=scheme, mode=eavesdroppers, duration_s=duration, method=method,
+                              fixed_altitude_m=altitude_m, init=init, bound=bound, bound_time_limit_s=bound_time,
+                              bound_work_limit=work_limit, bound_progress=bar)
     payload = result.to_dict()
     if out is not None:
         _atomic_write(out, json.dumps(payload, indent=2, allow_nan=False) + "\n")
     if as_json:
         _echo_json(payload)
         return
+    optimised = result.scheme in TRAJECTORY_SCHEMES
     click.echo(f"Mobile UAV, scenario '{sc.name}', scheme {result.scheme}, {result.eavesdropper_mode} eavesdroppers, "
-               f"T = {result.duration_s:g} s ({result.slots} slots), method {result.method}")
+               f"T = {result.duration_s:g} s ({result.slots} slots)" + (f", method {result.method}" if optimised else ""))
     click.echo(f"  average secrecy rate   {result.average_secrecy_rate_bps_hz:.4f} bps/Hz" +
                (" (worst case per slot over the uncertainty disks)"
                 if result.nominal_average_secrecy_rate_bps_hz is not None else ""))
@@ -225,15 +257,18 @@ def mobile(scenario: str, scheme: str, eavesdroppers: str | None, duration: floa
         click.echo(f"  at the estimates       {result.nominal_average_secrecy_rate_bps_hz:.4f} bps/Hz "
                    "(nominal node positions)")
     if result.upper_bound_bps_hz is not None:
-        click.echo(f"  certified upper bound  {result.upper_bound_bps_hz:.4f} bps/Hz (gap {100 * result.gap:.2f} %; "
-                   f"budget {result.bound_budget}, {result.bound_time_s:.2f} s)")
+        click.echo(f"  optimality             certified {_gap_text(result.gap)} (upper bound "
+                   f"{result.upper_bound_bps_hz:.4f} bps/Hz)")
     p = result.power_w
     click.echo(f"  power                  mean {p.mean():.4g} W, peak {p.max():.4g} W, "
                f"{int((p <= 1e-12).sum())} silent slots")
     z = result.trajectory_m[:, 2]
     click.echo(f"  altitude               {z.min():.1f} .. {z.max():.1f} m")
-    click.echo(f"  iterations             {result.iterations} ({'converged' if result.converged else 'not converged'})")
-    click.echo(f"  status                 {result.message} (solve {result.solve_time_s:.2f} s)")
+    click.echo(f"  optimisation           {_optimisation_text(result)}")
+    click.echo(f"  time                   solve {result.solve_time_s:.2f} s" +
+               (f"; certificate {result.bound_time_s:.2f} s (budget: {result.bound_budget}"
+                f"{'' if result.bound_budget.startswith('work') else ', load-dependent'})"
+                if result.bound_time_s is not None else ""))
     if out is not None:
         click.echo(f"  written                {out}")
 
@@ -266,15 +301,24 @@ def bound(scenario: str, scheme: str, eavesdroppers: str | None, duration: float
     from .bounds import upper_bound
     from .mobile import ao_polisher
 
-    result = upper_bound(sc, mode=eavesdroppers, duration_s=duration, scheme=scheme, fixed_altitude_m=altitude_m,
-                         tolerance=tolerance, time_limit_s=time_limit, work_limit=work_limit,
-                         polish=ao_polisher(sc, scheme, altitude_m, duration))
+    with _named_options({"fixed_altitude_m": "--altitude-m"}), _certificate_bar(not as_json) as bar:
+        result = upper_bound(sc, mode=eavesdroppers, duration_s=duration, scheme=scheme, fixed_altitude_m=altitude_m,
+                             tolerance=tolerance, time_limit_s=time_limit, work_limit=work_limit,
+                             polish=ao_polisher(sc, scheme, altitude_m, duration), progress=bar)
     budget = (f"work limit {work_limit:.3g} cell operations" if work_limit is not None
               else f"time limit {time_limit:g} s, load-dependent")
     if as_json:
         _echo_json({**result.to_dict(), "budget": budget})
         return
-    click.echo(f"{result.summary()}; budget: {budget}")
+    click.echo(f"Certified upper bound, scenario '{sc.name}', scheme {result.scheme}, {result.eavesdropper_mode} "
+               f"eavesdroppers, T = {result.duration_s:g} s ({result.slots} slots)")
+    click.echo(f"  upper bound            {result.upper_bound_bps_hz:.4f} bps/Hz: no feasible plan does better")
+    click.echo(f"  best plan found        {result.plan_rate_bps_hz:.4f} bps/Hz, certified {_gap_text(result.gap)}")
+    click.echo(f"  tolerance              {100 * result.tolerance:g} %: " +
+               ("reached" if result.success else
+                f"not reached, the budget ran out first at a certified gap of {100 * result.gap:.2f} % "
+                "(raise --time-limit or --work-limit)"))
+    click.echo(f"  time                   {result.wall_time_s:.1f} s (budget: {budget})")
 
 
 @app.command()
@@ -296,13 +340,17 @@ def evaluate(scenario: str, plan: Path, samples: int, seed: int, eavesdroppers: 
                               channel=channel, environment=environment)
     from .evaluation import evaluate_plan
 
-    result = evaluate_plan(sc, plan, samples=samples, seed=seed, mode=eavesdroppers)
+    result = evaluate_plan(sc, plan, samples=samples, seed=seed, mode=eavesdroppers, mode_source="--eavesdroppers")
+    if result.violations:  # still scored, but never silently
+        click.echo("warning: the plan violates the scenario (" + "; ".join(v["message"] for v in result.violations)
+                   + "); scored anyway", err=True)
     if as_json:
         _echo_json(result.to_dict())
         return
     mc = result.monte_carlo
+    source = {"plan": "the plan's mode", "scenario": "the scenario's mode"}.get(result.mode_source, result.mode_source)
     click.echo(f"Plan {plan} ({result.slots} slots) against scenario '{sc.name}', {result.eavesdropper_mode} "
-               f"eavesdroppers, radii: eavesdroppers {result.eavesdropper_uncertainty_m} m, receivers "
+               f"eavesdroppers ({source}), radii: eavesdroppers {result.eavesdropper_uncertainty_m} m, receivers "
                f"{result.receiver_uncertainty_m} m")
     click.echo(f"  worst case (exact)     {result.worst_case_average_secrecy_rate_bps_hz:.4f} bps/Hz "
                "(every node at its worst point in every slot)")
@@ -323,7 +371,9 @@ def evaluate(scenario: str, plan: Path, samples: int, seed: int, eavesdroppers: 
 @click.option("--quick", is_flag=True,
               help="Coarse smoke run (fewer points, coarser grids, no certified bounds).")
 @click.option("--jobs", type=click.IntRange(1, 256), default=None, help="Worker processes [default: all cores].")
-@click.option("--method", default=None, help="Trajectory back end (default: fast when available).")
+@click.option("--method", type=click.Choice(METHODS), default=None,
+              help="Trajectory back end: fast (banded interior point) or reference (paper's CVXPY model) "
+                   "[default: fast when available].")
 @click.option("--no-cache", is_flag=True, help="Recompute every case (ignore OUT/cache; the fresh results replace it).")
 @click.option("--figures-dir", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Also copy the PNG figures here (e.g. docs/figures for the README); readings other than "
@@ -337,14 +387,26 @@ def reproduce(preset: str | None, scenario: str | None, out: Path, quick: bool, 
     from .experiments import reproduce as run_reproduction
     from .experiments import reproduce_readings
     from .experiments.cases import CasesInterrupted
+    from .experiments.reproduce import claims_holding
 
     if preset is not None and scenario is not None:
         raise ScenarioError("--preset", "cannot be combined with --scenario; give one of them")
+    for flag, path in (("--out", out), ("--figures-dir", figures_dir)):
+        if path is not None and path.exists() and not path.is_dir():
+            raise ScenarioError(flag, f"'{path}' is a file; give a directory (it is created if missing)")
     sc = load_scenario(scenario) if scenario is not None else None
     names = ("paper", "paper-50db") if preset in (None, "both") else (preset,)
     jobs = jobs or os.cpu_count() or 1
     try:
-        with _progress_bar("reproducing", enabled=not as_json) as advance:
+        with _progress_bar("reproducing", enabled=not as_json) as bar:
+            current = ["cases"]
+
+            def advance(done: int, total: int, label: str, *, phase: str = "cases", work=None) -> None:
+                if phase != current[0]:  # the cases are done: the figures, the extension section, the reports
+                    current[0] = phase
+                    bar.start_phase("drawing figures and reports", unit="steps")
+                bar(done, total, label, work=work)
+
             if sc is not None:
                 single = run_reproduction(sc, out, quick=quick, jobs=jobs, method=method, use_cache=not no_cache,
                                           progress=advance)
@@ -354,8 +416,10 @@ def reproduce(preset: str | None, scenario: str | None, out: Path, quick: bool, 
                                                 use_cache=not no_cache, progress=advance)
                 readings = comparison.readings
     except CasesInterrupted as exc:
-        click.echo(f"interrupted: {exc.cached} of {exc.total} cases are cached in {exc.directory}; "
-                   "rerun the same command to resume", err=True)
+        where = {"figures": " while drawing the figures", "report": " while writing the reports"}.get(exc.phase, "")
+        redraw = " (the figures and reports are drawn again from the cache)" if exc.phase != "cases" else ""
+        click.echo(f"interrupted{where}: {exc.cached} of {exc.total} cases are cached in {exc.directory}; "
+                   f"rerun the same command to resume{redraw}", err=True)
         raise click.Abort() from None  # the CLI prints "error: interrupted" and exits 130
     if figures_dir is not None:
         for name, rep in readings.items():
@@ -384,10 +448,10 @@ def reproduce(preset: str | None, scenario: str | None, out: Path, quick: bool, 
     width = max(len(n) for n in readings)
     click.echo("  " + "  ".join(n.ljust(max(width, 4)) for n in readings) + "  claim")
     for i, c in enumerate(first.checks):
-        marks = "  ".join(("PASS" if rep.checks[i].passed else "FAIL").ljust(max(width, 4)) for rep in readings.values())
+        marks = "  ".join(rep.checks[i].verdict.ljust(max(width, 4)) for rep in readings.values())
         click.echo(f"  {marks}  {c.id} {c.figure}: {c.claim[:90]}{'...' if len(c.claim) > 90 else ''}")
-    click.echo("  claims holding: " + ", ".join(f"{n} {sum(c.passed for c in r.checks)}/{len(r.checks)}"
-                                                for n, r in readings.items()))
+    click.echo("  claims holding: " + ", ".join(f"{n} {claims_holding(r.checks)}" for n, r in readings.items())
+               + f" (why each FAIL fails: {out / 'report.md'})")
     if comparison is not None and len(readings) > 1:
         click.echo("  " + comparison.conclusion.split("Conclusion: ", 1)[-1])
     for name, rep in readings.items():
@@ -396,6 +460,37 @@ def reproduce(preset: str | None, scenario: str | None, out: Path, quick: bool, 
             click.echo(f"  extension beyond the paper (robust design, {name}): {sum(c.passed for c in ext)}/{len(ext)} "
                        "checks PASS" + "".join(f"; FAIL {c.id}: {c.measured}" for c in ext if not c.passed))
     click.echo(f"  report: {out / 'report.md'}, {out / 'report.html'}")
+
+
+@contextmanager
+def _certificate_bar(enabled: bool):
+    """On a terminal, a progress bar for the certificate (the share of its budget used, the certified gap so far):
+    ``with _certificate_bar(on) as bar: upper_bound(..., progress=bar)``. Elsewhere (a pipe, a log) ``bar`` is
+    None and nothing is printed: the command's output is its summary."""
+    from rich.console import Console
+
+    if not (enabled and Console(stderr=True).is_terminal):
+        yield None
+        return
+    from .progress import ProgressReporter
+
+    with ProgressReporter("certifying: % of the budget", unit="%", terminal=True, rate=False) as bar:
+        yield lambda share, state: bar(round(100 * share), 100, state)
+
+
+def _optimisation_text(result) -> str:
+    """How the plan came about, in a user's words (the solver's one-line ``message`` is in --json)."""
+    if result.scheme not in TRAJECTORY_SCHEMES:
+        power = "adaptive" if result.scheme == "fhf-adaptive" else "constant"
+        return f"fly-hover-fly path (Remark 1) with {power} power: no trajectory to optimise"
+    start = {"fhf": "the paper's fly-hover-fly start", "multistart": "a fly-hover-fly start to a peak of the rate map",
+             "global": "the global (DP) start"}.get(result.init, "the given start")
+    ended = {0: f"converged after {result.iterations} AO iterations",
+             1: f"stopped at the iteration limit ({result.iterations} AO iterations)",
+             2: "stopped early: an SCA step lowered the objective (solver inaccuracy)",
+             3: "stopped early: the convex solver failed",
+             4: "stopped early: an SCA step broke a constraint"}.get(result.status, result.message)
+    return f"{ended} from {start}" + ("" if result.status in (0, 1) else "; the plan is the last feasible iterate")
 
 
 class _progress_bar:
@@ -434,7 +529,9 @@ def main(argv: list[str] | None = None) -> int:
     command = app
     args = sys.argv[1:] if argv is None else argv
     try:
-        command.main(args=args, prog_name="uav-secrecy", standalone_mode=False)
+        with catch_interrupts():  # a Ctrl-C is never swallowed (uav_secrecy.interrupts)
+            # without standalone mode, click returns the code of a click.exceptions.Exit instead of raising it
+            code = command.main(args=args, prog_name="uav-secrecy", standalone_mode=False)
     except ScenarioError as exc:
         click.echo(f"error: {exc}", err=True)
         return _exit(EXIT_BAD_INPUT, argv)
@@ -462,7 +559,7 @@ def main(argv: list[str] | None = None) -> int:
         click.echo(f"error: internal error {type(exc).__name__}: {' '.join(str(exc).split())[:300]} "
                    "(set UAV_SECRECY_DEBUG=1 for the traceback and please report it)", err=True)
         return _exit(1, argv)
-    return _exit(0, argv)
+    return _exit(code if isinstance(code, int) else 0, argv)
 
 
 def _exit(code: int, argv: list[str] | None) -> int:

@@ -76,6 +76,7 @@ class BoundResult(ResultBase):
     wall_time_s : time of the certificate's work (s), what ``time_limit_s`` bounds.
     compile_time_s : time (s) spent before the certificate's clock started making its kernels callable
         (:func:`uav_secrecy.aot.prepare`: loading the compiled module, or numba compiling on a first run).
+    scenario : the (overridden) scenario, not serialised.
     status : how refinement ended (SciPy convention; the bound is valid in both cases)
 
         * 0 -- the requested tolerance was reached (``gap <= tolerance``);
@@ -109,11 +110,20 @@ class BoundResult(ResultBase):
     message: str = ""
     channel_model: str = "free-space"
     environment: str | None = field(default=None, metadata=OMIT_NONE)
+    scenario: Scenario | None = field(default=None, repr=False, metadata={"json": False})
 
     @property
     def success(self) -> bool:
         """``status == 0``: the certified gap is within the requested tolerance."""
         return self.status == 0
+
+    def plot(self, ax=None, *, save=None):
+        """Two panels: the bound and the best plan's rate over the refinement levels (the certified gap closing),
+        and the best plan's horizontal path with the bound's maximiser (box centres) and the nodes. ``ax``:
+        optional pair of axes; ``save``: optional file name. Returns the Figure (:mod:`uav_secrecy.results`)."""
+        from ..plotting import plot_bound_result
+
+        return plot_bound_result(self, ax, save=save)
 
     def summary(self) -> str:
         chain = f", {self.chain_steps}-step chains" if self.chain_steps else ""
@@ -138,8 +148,9 @@ def _problem_for(scenario: Scenario, mode, duration_s, scheme, fixed_altitude_m)
     check_choice("scheme", scheme, SCHEMES)
     if mode is not None:
         check_choice("mode", mode, EAVESDROPPER_MODES)
-    problem = TrajectoryProblem.from_scenario(sc, mode=mode, fixed_altitude_m=fixed_altitude_m if scheme == "2d" else None)
-    check_feasibility(problem)
+    fixed = fixed_altitude_m if scheme == "2d" else None
+    check_feasibility(sc, fixed_altitude_m=fixed)  # durations in seconds, as solve_mobile reports them
+    problem = TrajectoryProblem.from_scenario(sc, mode=mode, fixed_altitude_m=fixed)
     return sc, problem
 
 def _given_plans(problem: TrajectoryProblem, plans: Sequence[np.ndarray]) -> list[np.ndarray]:
@@ -179,7 +190,8 @@ def _polished(problem: TrajectoryProblem, polish: Polisher, trajectory: np.ndarr
 def upper_bound(scenario: Scenario | str, mode: str | None = None, duration_s: float | None = None, *,
                 scheme: str = "proposed", fixed_altitude_m: float = DEFAULT_2D_ALTITUDE_M, tolerance: float = 0.01,
                 time_limit_s: float = 30.0, plans: Sequence[np.ndarray] = (), polish: Polisher | None = None,
-                multiplier: float | None = None, work_limit: float | None = None) -> BoundResult:
+                multiplier: float | None = None, work_limit: float | None = None,
+                progress: Callable[[float, str], None] | None = None) -> BoundResult:
     """Provable upper bound on the average secrecy rate of the mobile problem.
 
     Parameters
@@ -201,6 +213,8 @@ def upper_bound(scenario: Scenario | str, mode: str | None = None, duration_s: f
         budget), on that pass's plan to get a strong incumbent (more pruning) and its multiplier. The AO
         polisher is :func:`uav_secrecy.mobile.ao_polisher`.
     multiplier : fixed ``nu`` (1/W); default: the power multiplier of the best incumbent.
+    progress : ``progress(share, state)`` after each refinement level: the share of the budget used (0..1) and a
+        one-line state (the certified gap and the tolerance); ``progress(1.0, message)`` at the end.
 
     Output
     ------
@@ -216,11 +230,21 @@ def upper_bound(scenario: Scenario | str, mode: str | None = None, duration_s: f
     rates = [plan_rate(problem, x) for x in incumbents]
     best = int(np.argmax([r[0] for r in rates]))
     nu = rates[best][2] if multiplier is None else float(multiplier)
+    spent = [0.0]  # work of the finished passes
+
+    def on_level(level: dict[str, Any]) -> None:
+        used = ((spent[0] + level.get("work", 0.0)) / work_limit if work_limit is not None
+                else (time.perf_counter() - t0) / time_limit_s)
+        progress(min(1.0, used), f"certified gap {100 * level['gap']:.2f} %, tolerance {100 * tolerance:g} %")
+
+    report = on_level if progress is not None else None
     if polish is not None and not plans:
         # quick coarse pass for a global plan, then polish it: a strong incumbent and multiplier
         pre = dual_dp(problem, nu, incumbents, tolerance=max(tolerance, 0.03),
                       time_limit_s=min(0.15 * time_limit_s, PREPASS_WORK / WORK_PER_SECOND),
-                      work_limit=None if work_limit is None else min(0.15 * work_limit, PREPASS_WORK), chains=False)
+                      work_limit=None if work_limit is None else min(0.15 * work_limit, PREPASS_WORK), chains=False,
+                      on_level=report)
+        spent[0] = pre.levels[-1].get("work", 0.0) if pre.levels else 0.0
         cand = _polished(problem, polish, pre.plan)
         if cand is not None:
             incumbents.append(cand)
@@ -230,12 +254,14 @@ def upper_bound(scenario: Scenario | str, mode: str | None = None, duration_s: f
         incumbents.append(pre.plan)
     remaining = max(time_limit_s - (time.perf_counter() - t0), 0.2 * time_limit_s)
     res = dual_dp(problem, nu, incumbents, tolerance=tolerance, time_limit_s=remaining,
-                  work_limit=None if work_limit is None else 0.85 * work_limit)
+                  work_limit=None if work_limit is None else 0.85 * work_limit, on_level=report)
     bound = res.bound(problem)
     gap = relative_gap(bound, res.plan_rate)
     status = 0 if gap <= tolerance else 1
     message = (f"tolerance reached: certified gap {gap:.2%} <= {tolerance:.2%}" if status == 0 else
                res.message if res.status else f"certified gap {gap:.2%} > tolerance {tolerance:.2%}")
+    if progress is not None:
+        progress(1.0, message)
     L = LENGTH_UNIT_M
     return BoundResult(
         scheme=scheme, eavesdropper_mode=problem.mode, duration_s=float(sc.mission.duration_s),
@@ -246,4 +272,4 @@ def upper_bound(scenario: Scenario | str, mode: str | None = None, duration_s: f
         plan_trajectory_m=res.plan * L, plan_power_w=res.plan_power_w,
         fixed_altitude_m=float(fixed_altitude_m) if scheme == "2d" else None,
         chain_steps=next((int(lv["chain_steps"]) for lv in reversed(res.levels) if lv.get("chain_steps")), None),
-        compile_time_s=compile_time_s, status=status, message=message, **channel_fields(sc))
+        compile_time_s=compile_time_s, status=status, message=message, scenario=sc, **channel_fields(sc))

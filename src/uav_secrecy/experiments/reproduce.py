@@ -19,8 +19,11 @@ from __future__ import annotations
 
 import html
 import math
+import re
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
@@ -28,11 +31,13 @@ import numpy as np
 
 from ..bounds import WORK_PER_SECOND
 from ..fileio import atomic_write_text
-from ..scenario import Scenario, load_scenario
-from ..vocabulary import EAVESDROPPER_MODES, SCHEMES
-from .cases import Case, CaseCache, RunStats, run_cases
+from ..interrupts import checkpoint
+from ..scenario import Scenario, ScenarioError, load_scenario
+from ..validation import check_choice, check_integer
+from ..vocabulary import DEFAULT_2D_ALTITUDE_M, EAVESDROPPER_MODES, SCHEMES
+from .cases import Case, CaseCache, CasesInterrupted, RunStats, predicted_seconds, run_cases
 from .checks import THRESHOLDS, Check, all_checks
-from .robustness import RobustnessSection, robustness_section
+from .robustness import RobustnessSection, robustness_section, section_steps
 from .figures import (Figure, fig2_region_map, fig3_locations, fig4_rate_vs_power, fig56_trajectories,
                       fig78_altitude_power, fig910_rate_vs_duration)
 
@@ -74,15 +79,26 @@ class ReproductionPlan:
 
 
 def make_plan(scenario: Scenario, quick: bool = False, method: str | None = None) -> ReproductionPlan:
-    """Durations start at the shortest feasible one and reach 100 s (at least 8 points in full mode)."""
-    from ..initial import shortest_feasible_duration
+    """Durations start at the shortest feasible one and reach 100 s (at least 8 points in full mode).
+
+    Everything the cases need is checked here, before any case runs (a worker would otherwise find it):
+    the method, the mission and the altitude of the 2d benchmark scheme. Raises a one-line ScenarioError.
+    """
+    from ..initial import MissionInfeasibleError, shortest_feasible_duration
+    from ..mobile import available_methods
 
     t_min = shortest_feasible_duration(scenario)
+    try:  # the 2d scheme flies at the paper's fixed altitude
+        shortest_feasible_duration(scenario, fixed_altitude_m=DEFAULT_2D_ALTITUDE_M)
+    except MissionInfeasibleError as exc:
+        problem = str(exc).split(": ", 1)[-1].split(";", 1)[0]
+        raise ScenarioError("scenario", f"the 2d benchmark scheme flies at {DEFAULT_2D_ALTITUDE_M:g} m, which this "
+                                        f"scenario does not allow ({problem}); give the scenario an altitude window "
+                                        f"and climb limits that allow {DEFAULT_2D_ALTITUDE_M:g} m") from None
     slot = scenario.mission.slot_s
-    if method is None:
-        from ..mobile import available_methods
-
-        method = "fast" if "fast" in available_methods() else "reference"
+    methods = available_methods()
+    method = ("fast" if "fast" in methods else "reference") if method is None else check_choice("method", method,
+                                                                                                  methods)
 
     def on_grid(values):
         return tuple(sorted({max(t_min, math.ceil(v / slot - 1e-9) * slot) for v in values}))
@@ -174,8 +190,39 @@ def _checks(scenario: Scenario, plan: ReproductionPlan, static: dict, region: di
     return all_checks(scenario, plan.powers_dbm, plan.rate_durations_s, static, region, rates, trajectories)
 
 
+class _Steps:
+    """The steps after the cases (figures, the extension section, the reports): before each, a Ctrl-C
+    checkpoint and a progress report ``progress(done, total, label, phase="figures")``."""
+
+    def __init__(self, items: list[tuple[str, Scenario, ReproductionPlan]],
+                 progress: Callable[..., None] | None) -> None:
+        self.progress = progress
+        self.total = sum(_reading_steps(scenario, plan) for _, scenario, plan in items) + (len(items) > 1)
+        self.done = 0
+
+    def __call__(self, label: str) -> None:
+        checkpoint()
+        if self.progress is not None:
+            self.progress(self.done, self.total, label, phase="figures")
+        self.done += 1
+
+    def finish(self) -> None:
+        checkpoint()
+        if self.progress is not None:
+            self.progress(self.total, self.total, "done", phase="figures")
+
+
+def _has_extension(scenario: Scenario) -> bool:
+    return scenario.to_dict() == load_scenario("paper").to_dict()   # the extension is defined on the preset
+
+
+def _reading_steps(scenario: Scenario, plan: ReproductionPlan) -> int:
+    """Steps of one reading after its cases: 10 figures, the extension section's steps, the report."""
+    return 11 + (section_steps(plan.quick) if _has_extension(scenario) else 0)
+
+
 def _reading(name: str, scenario: Scenario, plan: ReproductionPlan, cases: dict, results: dict, out: Path,
-             stats: RunStats) -> ReproductionReport:
+             stats: RunStats, step: _Steps) -> ReproductionReport:
     """Figures and checks of one reading from its finished cases (the report is written by the caller)."""
     out.mkdir(parents=True, exist_ok=True)
     static = {m: [results[c] for c in cases["static"][m]] for m in MODES}
@@ -188,21 +235,23 @@ def _reading(name: str, scenario: Scenario, plan: ReproductionPlan, cases: dict,
               for m in MODES}
     fhf_diff = {m: max(abs(rates[m]["fhf-adaptive"][T] - rates[m]["fhf-constant"][T]) for T in plan.rate_durations_s)
                 for m in MODES}
-    tag = f" [{name}]"
-    figures = [
-        fig2_region_map(out, scenario, region["non-colluding"], "non-colluding", "fig2a"),
-        fig2_region_map(out, scenario, region["colluding"], "colluding", "fig2b"),
-        fig3_locations(out, scenario, static, plan.powers_dbm),
-        fig4_rate_vs_power(out, static, plan.powers_dbm),
-        fig56_trajectories(out, scenario, trajectories["non-colluding"], "non-colluding", "fig5"),
-        fig56_trajectories(out, scenario, trajectories["colluding"], "colluding", "fig6"),
-        fig78_altitude_power(out, trajectories["non-colluding"], "non-colluding", "fig7"),
-        fig78_altitude_power(out, trajectories["colluding"], "colluding", "fig8"),
-        fig910_rate_vs_duration(out, rates["non-colluding"], "non-colluding", "fig9", bound=bounds["non-colluding"]),
-        fig910_rate_vs_duration(out, rates["colluding"], "colluding", "fig10", bound=bounds["colluding"]),
-    ]
-    for fig in figures:
-        fig.title += tag
+    drawings = {  # each figure's file name and its drawing, from the finished cases
+        "fig2a": partial(fig2_region_map, out, scenario, region["non-colluding"], "non-colluding"),
+        "fig2b": partial(fig2_region_map, out, scenario, region["colluding"], "colluding"),
+        "fig3": partial(fig3_locations, out, scenario, static, plan.powers_dbm),
+        "fig4": partial(fig4_rate_vs_power, out, static, plan.powers_dbm),
+        "fig5": partial(fig56_trajectories, out, scenario, trajectories["non-colluding"], "non-colluding"),
+        "fig6": partial(fig56_trajectories, out, scenario, trajectories["colluding"], "colluding"),
+        "fig7": partial(fig78_altitude_power, out, trajectories["non-colluding"], "non-colluding"),
+        "fig8": partial(fig78_altitude_power, out, trajectories["colluding"], "colluding"),
+        "fig9": partial(fig910_rate_vs_duration, out, rates["non-colluding"], "non-colluding",
+                        bound=bounds["non-colluding"]),
+        "fig10": partial(fig910_rate_vs_duration, out, rates["colluding"], "colluding", bound=bounds["colluding"]),
+    }
+    figures = []
+    for fig_name, draw in drawings.items():
+        step(f"{name} {fig_name}")
+        figures.append(draw(name=fig_name, reading=name))
     checks = _checks(scenario, plan, static, region, rates, trajectories)
     headline = _headline(scenario, plan, static, rates)
     gaps = [{"mode": m, "duration_s": T, "proposed": rates[m]["proposed"][T], "upper_bound": bounds[m][T],
@@ -210,8 +259,9 @@ def _reading(name: str, scenario: Scenario, plan: ReproductionPlan, cases: dict,
             for m in MODES for T in plan.rate_durations_s]
     flat = _flat(cases)
     extension = None
-    if scenario.to_dict() == load_scenario("paper").to_dict():   # the extension is defined on the preset
-        extension = robustness_section(scenario, out, quick=plan.quick)
+    if _has_extension(scenario):
+        extension = robustness_section(scenario, out, quick=plan.quick, reading=name,
+                                       step=lambda label: step(f"{name} {label}"))
     return ReproductionReport(out, plan, figures, checks, headline, 0.0, len(flat),
                               sum(c in stats.hits for c in flat), gaps=gaps, name=name,
                               compute_time_s=float(sum(stats.times.get(c, 0.0) for c in flat)),
@@ -219,24 +269,41 @@ def _reading(name: str, scenario: Scenario, plan: ReproductionPlan, cases: dict,
 
 
 def _run(items: list[tuple[str, Scenario, ReproductionPlan]], out: Path, jobs: int, use_cache: bool,
-         progress: Callable[[int, int, str], None] | None):
+         progress: Callable[..., None] | None):
     per = {name: _cases(sc, plan) for name, sc, plan in items}
     flat = list(dict.fromkeys(c for cases in per.values() for c in _flat(cases)))
+    stats = RunStats()
     done = [0]
+    work = [0.0, None]  # predicted seconds finished in this run, and of all the cases to compute
 
     def on_case(case: Case, cached: bool) -> None:
         done[0] += 1
+        if not cached:
+            if work[1] is None:
+                work[1] = sum(predicted_seconds(c) for c in stats.pending)
+            work[0] += predicted_seconds(case)
         if progress:
-            progress(done[0], len(flat), case.label)
+            progress(done[0], len(flat), case.label, phase="cases",
+                     work=None if work[1] is None else (work[0], work[1]))
 
-    stats = RunStats()
     results = run_cases(flat, CaseCache(out / "cache", read=use_cache), jobs=jobs, progress=on_case, stats=stats)
     return per, flat, results, stats
 
 
+@contextmanager
+def _resumable(stats: RunStats, out: Path, phase: str):
+    """A Ctrl-C after the cases: :class:`CasesInterrupted` saying what is cached and what was running."""
+    try:
+        yield
+    except CasesInterrupted:
+        raise
+    except KeyboardInterrupt as exc:
+        raise CasesInterrupted(stats.cached + stats.computed, stats.total, out / "cache", phase=phase) from exc
+
+
 def reproduce(scenario: Scenario | str = "paper", out_dir: Path | str = "reproduction", *, quick: bool = False,
               jobs: int = 1, method: str | None = None, use_cache: bool = True,
-              progress: Callable[[int, int, str], None] | None = None) -> ReproductionReport:
+              progress: Callable[..., None] | None = None) -> ReproductionReport:
     """Compute, draw and check Figs. 2-10 for one scenario, written into ``out_dir``.
 
     Parameters
@@ -247,52 +314,69 @@ def reproduce(scenario: Scenario | str = "paper", out_dir: Path | str = "reprodu
     jobs : worker processes
     method : trajectory back end (default: ``fast`` when available)
     use_cache : False recomputes every case (and rewrites its cache file)
-    progress : ``progress(done, total, label)`` after each finished case
+    progress : ``progress(done, total, label, *, phase, work)`` after each finished case (``phase="cases"``) and
+        before each step after them (``phase="figures"``: figures, the extension section, the report); ``work`` is
+        None or (finished, total) predicted seconds of the phase, for an ETA that weighs slow and quick items
 
     Output
     ------
     ReproductionReport with the figures, the PASS/FAIL checks and the headline numbers. Ctrl-C raises
-    :class:`~uav_secrecy.experiments.cases.CasesInterrupted` (finished cases stay cached).
+    :class:`~uav_secrecy.experiments.cases.CasesInterrupted` (finished cases stay cached) in any phase.
     """
     t0 = time.perf_counter()
     name = scenario if isinstance(scenario, str) else getattr(scenario, "name", "scenario")
     scenario = load_scenario(scenario)
+    jobs = check_integer("jobs", jobs, minimum=1)
+    plan = make_plan(scenario, quick=quick, method=method)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    plan = make_plan(scenario, quick=quick, method=method)
-    per, _, results, stats = _run([(name, scenario, plan)], out, jobs, use_cache, progress)
-    report = _reading(str(name), scenario, plan, per[name], results, out, stats)
+    items = [(str(name), scenario, plan)]
+    per, _, results, stats = _run(items, out, jobs, use_cache, progress)
+    step = _Steps(items, progress)
+    with _resumable(stats, out, "figures"):
+        report = _reading(str(name), scenario, plan, per[str(name)], results, out, stats, step)
     report.wall_time_s = time.perf_counter() - t0
-    report.files = [f for fig in report.figures for f in fig.files] + _write_reports(report, scenario)
+    with _resumable(stats, out, "report"):
+        step(f"{name} report")
+        report.files = [f for fig in report.figures for f in fig.files] + _write_reports(report, scenario)
+        step.finish()
     return report
 
 
 def reproduce_readings(readings: Mapping[str, Scenario | str] | None = None, out_dir: Path | str = "reproduction",
                        *, quick: bool = False, jobs: int = 1, method: str | None = None, use_cache: bool = True,
-                       progress: Callable[[int, int, str], None] | None = None) -> ComparisonReport:
+                       progress: Callable[..., None] | None = None) -> ComparisonReport:
     """Reproduce several readings (default: the presets ``paper`` and ``paper-50db``) in one process pool.
 
     Each reading's figures, CSV data and report go to ``<out>/<name>/``; the shared cache is
     ``<out>/cache``; ``<out>/report.md`` and ``report.html`` hold the claims side by side, which claims
-    hold under which reading, and the conclusion.
+    hold under which reading, and the conclusion. ``progress`` as in :func:`reproduce`.
     """
     t0 = time.perf_counter()
     readings = dict(readings) if readings is not None else {n: n for n in READINGS}
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    jobs = check_integer("jobs", jobs, minimum=1)
     items = []
     for name, sc in readings.items():
         scenario = load_scenario(sc)
         items.append((name, scenario, make_plan(scenario, quick=quick, method=method)))
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
     per, flat, results, stats = _run(items, out, jobs, use_cache, progress)
-    reports = {name: _reading(name, sc, plan, per[name], results, out / name, stats) for name, sc, plan in items}
+    step = _Steps(items, progress)
+    with _resumable(stats, out, "figures"):
+        reports = {name: _reading(name, sc, plan, per[name], results, out / name, stats, step)
+                   for name, sc, plan in items}
     wall = time.perf_counter() - t0
-    for (name, sc, _), rep in zip(items, reports.values()):
-        rep.wall_time_s = wall
-        rep.files = [f for fig in rep.figures for f in fig.files] + _write_reports(rep, sc)
-    comparison = ComparisonReport(out, reports, wall, len(flat), stats.cached, stats.compute_time_s,
-                                  stats.compute_time_this_run_s, _conclusion(reports))
-    comparison.files = _write_comparison(comparison)
+    with _resumable(stats, out, "report"):
+        for (name, sc, _), rep in zip(items, reports.values()):
+            step(f"{name} report")
+            rep.wall_time_s = wall
+            rep.files = [f for fig in rep.figures for f in fig.files] + _write_reports(rep, sc)
+        step("comparison report")
+        comparison = ComparisonReport(out, reports, wall, len(flat), stats.cached, stats.compute_time_s,
+                                      stats.compute_time_this_run_s, _conclusion(reports))
+        comparison.files = _write_comparison(comparison)
+        step.finish()
     return comparison
 
 
@@ -337,12 +421,46 @@ def _thresholds_text() -> str:
             f"relative; 'similar' = within {100 * t['similar']:g} %; 'hover' = horizontal speed below "
             f"{t['hover_speed']:g} V; 'straight' = deviation from the chord at most {100 * t['straight']:g} % of its "
             f"length, 'arc' = at least {100 * t['arc']:g} %; 'at the maximum speed' = mean speed at least "
-            f"{t['max_speed']:g} V. Each check names its own measurement.")
+            f"{t['max_speed']:g} V; 'when T is small' = above the shortest feasible T by at most "
+            f"{100 * t['small_t']:g} % (at the shortest feasible T itself every path is forced). Each check names its "
+            "own measurement; N/A: the claim cannot be measured on this scenario (the reason is given).")
+
+
+def _tally(checks: list[Check]) -> str:
+    """``"18 of 25 PASS, 6 FAIL, 1 N/A"``."""
+    n = {v: sum(c.verdict == v for c in checks) for v in ("PASS", "FAIL", "N/A")}
+    return f"{n['PASS']} of {len(checks)} PASS, {n['FAIL']} FAIL" + (f", {n['N/A']} N/A" if n["N/A"] else "")
+
+
+def claims_holding(checks: list[Check]) -> str:
+    """``"18/25"`` claims holding, with the N/A ones named: ``"18/25 (1 N/A)"``."""
+    na = sum(c.verdict == "N/A" for c in checks)
+    return f"{sum(c.passed for c in checks)}/{len(checks)}" + (f" ({na} N/A)" if na else "")
+
+
+def _why_lines(checks: list[Check]) -> list[str]:
+    """Markdown bullets: one line for each FAIL (what was measured, by how much it misses) and each N/A (why)."""
+    return ([f"* **{c.id}** ({c.figure}), the paper: {c.topic}; measured: {c.why}" for c in checks
+             if c.verdict == "FAIL"] +
+            [f"* **{c.id}** ({c.figure}), the paper: {c.topic}; not measurable: {c.na}" for c in checks
+             if c.verdict == "N/A"])
+
+
+def _inline_html(text: str) -> str:
+    """One line of the reports' Markdown as HTML: escaped, with its `code` and **bold** spans rendered."""
+    out = re.sub(r"`([^`]+)`", r"<code>\1</code>", html.escape(text, quote=False))
+    return re.sub(r"\*\*([^*]+)\*\*", r"<strong>\1</strong>", out)
+
+
+def _html_list(lines: list[str]) -> str:
+    return "<ul>" + "".join(f"<li>{_inline_html(ln[2:])}</li>" for ln in lines) + "</ul>" if lines else ""
+
+
+_WHY_TITLE = "Why the failing claims fail (and which cannot be measured)"
 
 
 def _write_reports(report: ReproductionReport, scenario: Scenario) -> list[str]:
     plan = report.plan
-    n_pass = sum(c.passed for c in report.checks)
     esc_md = lambda s: str(s).replace("|", "\\|")  # noqa: E731
     timing = (f"{report.cases_total} cases ({report.cases_cached} from cache); compute time of the cases "
               f"{report.compute_time_s:.1f} s (sum of the stored case times, worker seconds); wall time of this run "
@@ -353,7 +471,7 @@ def _write_reports(report: ReproductionReport, scenario: Scenario) -> list[str]:
         f"Scenario `{scenario.name}`: {_link_budget(scenario)}. {'Quick' if plan.quick else 'Full'} plan; trajectory "
         f"method `{plan.method}`; {timing}.",
         "",
-        f"## Checks of the paper's claims: {n_pass}/{len(report.checks)} PASS",
+        f"## Checks of the paper's claims: {_tally(report.checks)}",
         "",
         _thresholds_text(),
         "",
@@ -361,7 +479,10 @@ def _write_reports(report: ReproductionReport, scenario: Scenario) -> list[str]:
         "|---|---|---|---|---|---|",
     ]
     lines += [f"| {c.id} | {c.figure} | \"{esc_md(c.claim)}\" | {esc_md(c.reading)} | {esc_md(c.measured)} | "
-              f"**{'PASS' if c.passed else 'FAIL'}** |" for c in report.checks]
+              f"**{c.verdict}** |" for c in report.checks]
+    why = _why_lines(report.checks)
+    if why:
+        lines += ["", f"### {_WHY_TITLE}", "", *why]
     lines += ["", "## Headline numbers", "", "| quantity | value | benchmark / columns |", "|---|---|---|"]
     lines += [f"| {r['quantity']} | {r['value']} | {r['benchmark']} |" for r in report.headline]
     lines += ["", f"Fly-hover-fly, adaptive vs constant power: largest difference over T "
@@ -383,9 +504,10 @@ def _write_reports(report: ReproductionReport, scenario: Scenario) -> list[str]:
     atomic_write_text(report.out_dir / "report.md", "\n".join(lines) + "\n")
 
     esc = html.escape
-    rows = "".join(f"<tr class='{'pass' if c.passed else 'fail'}'><td>{esc(c.id)}</td><td>{esc(c.figure)}</td>"
+    rows = "".join(f"<tr class='{_CLASS[c.verdict]}'><td>{esc(c.id)}</td><td>{esc(c.figure)}</td>"
                    f"<td>&ldquo;{esc(c.claim)}&rdquo;</td><td>{esc(c.reading)}</td><td>{esc(c.measured)}</td>"
-                   f"<td class='r'>{'PASS' if c.passed else 'FAIL'}</td></tr>" for c in report.checks)
+                   f"<td class='r'>{c.verdict}</td></tr>" for c in report.checks)
+    why_html = f"<h3>{_WHY_TITLE}</h3>{_html_list(why)}" if why else ""
     head = "".join(f"<tr><td>{esc(r['quantity'])}</td><td>{esc(r['value'])}</td><td>{esc(r['benchmark'])}</td></tr>"
                    for r in report.headline)
     figs = "".join(f"<figure><h3>{esc(f.title)}</h3><img src='{esc(f.name)}.png' alt='{esc(f.title)}'>"
@@ -400,9 +522,9 @@ def _write_reports(report: ReproductionReport, scenario: Scenario) -> list[str]:
 <h1>Reproduction of Yao &amp; Xu, Section V &ndash; reading <code>{esc(report.name)}</code></h1>
 <p>Scenario <code>{esc(scenario.name)}</code>: {esc(_link_budget(scenario))}. {'Quick' if plan.quick else 'Full'} plan;
 method <code>{esc(plan.method)}</code>; {esc(timing)}.</p>
-<h2>Checks: {n_pass}/{len(report.checks)} PASS</h2><p>{esc(_thresholds_text())}</p>
+<h2>Checks: {esc(_tally(report.checks))}</h2><p>{esc(_thresholds_text())}</p>
 <table><tr><th>id</th><th>figure</th><th>the paper says</th><th>measured quantity and threshold</th><th>measured</th>
-<th>result</th></tr>{rows}</table>
+<th>result</th></tr>{rows}</table>{why_html}
 <h2>Headline numbers</h2><table><tr><th>quantity</th><th>value</th><th>benchmark / columns</th></tr>{head}</table>
 <h2>Optimality gap of the proposed design</h2><p>Gap range {esc(_gap_range(report))}.</p>
 <table><tr><th>mode</th><th>T (s)</th><th>proposed</th><th>upper bound</th><th>gap</th></tr>{gap_rows}</table>
@@ -428,7 +550,7 @@ def _extension_md(ext: RobustnessSection | None, esc_md) -> list[str]:
              f"Checks: {n}/{len(ext.checks)} PASS", "", "| id | the extension claims | measured quantity and threshold | "
              "measured | result |", "|---|---|---|---|---|"]
     lines += [f"| {c.id} | {esc_md(c.claim)} | {esc_md(c.reading)} | {esc_md(c.measured)} | "
-              f"**{'PASS' if c.passed else 'FAIL'}** |" for c in ext.checks]
+              f"**{c.verdict}** |" for c in ext.checks]
     lines += ["", "| r (m) | " + " | ".join(f"{m}: robust / nominal at worst case" for m in ext.rates) + " |",
               "|---|" + "---|" * len(ext.rates)]
     for i, r in enumerate(ext.radii_m):
@@ -445,8 +567,8 @@ def _extension_html(ext: RobustnessSection | None) -> str:
     if ext is None:
         return ""
     esc = html.escape
-    rows = "".join(f"<tr class='{'pass' if c.passed else 'fail'}'><td>{esc(c.id)}</td><td>{esc(c.claim)}</td>"
-                   f"<td>{esc(c.reading)}</td><td>{esc(c.measured)}</td><td class='r'>{'PASS' if c.passed else 'FAIL'}"
+    rows = "".join(f"<tr class='{_CLASS[c.verdict]}'><td>{esc(c.id)}</td><td>{esc(c.claim)}</td>"
+                   f"<td>{esc(c.reading)}</td><td>{esc(c.measured)}</td><td class='r'>{c.verdict}"
                    "</td></tr>" for c in ext.checks)
     figs = "".join(f"<figure><h3>{esc(f.title)}</h3><img src='{esc(f.name)}.png' alt='{esc(f.title)}'>"
                    f"<figcaption>{esc(f.caption)}</figcaption></figure>" for f in ext.figures)
@@ -455,9 +577,11 @@ def _extension_html(ext: RobustnessSection | None) -> str:
             f"<th>result</th></tr>{rows}</table>{figs}")
 
 
+_CLASS = {"PASS": "pass", "FAIL": "fail", "N/A": "na"}
 _CSS = ("body{font-family:sans-serif;max-width:70em;margin:auto;padding:1em}table{border-collapse:collapse}"
         "td,th{border:1px solid #ccc;padding:.3em .5em;font-size:.85em;vertical-align:top}"
         "tr.pass td.r,td.pass{color:#070;font-weight:bold}tr.fail td.r,td.fail{color:#b00;font-weight:bold}"
+        "tr.na td.r,td.na{color:#666;font-weight:bold}"
         "figure{display:inline-block;width:28em;vertical-align:top;margin:.5em}img{width:100%}")
 
 
@@ -467,23 +591,36 @@ def _short(name: str) -> str:
 
 
 def _conclusion(reports: Mapping[str, ReproductionReport]) -> str:
-    """One paragraph: which reading the paper's figures most likely used, from the claim table."""
+    """One paragraph: which reading the paper's figures most likely used, from the claim table; each claim it
+    names is given with its topic."""
     names = list(reports)
     n = {k: sum(c.passed for c in r.checks) for k, r in reports.items()}
-    total = len(next(iter(reports.values())).checks)
-    counts = "; ".join(f"`{k}` ({_short(k)}): {n[k]}/{total} claims hold" for k in names)
+    first = next(iter(reports.values())).checks
+    total = len(first)
+    counts = "; ".join(f"`{k}` ({_short(k)}): {n[k]}/{total} claims hold"
+                       + (f" ({sum(c.verdict == 'N/A' for c in reports[k].checks)} N/A)"
+                          if any(c.verdict == "N/A" for c in reports[k].checks) else "") for k in names)
     if len(names) < 2:
         return counts + ". Run both readings (`--preset both`) to compare them."
-    ids = [c.id for c in reports[names[0]].checks]
+    ids = [c.id for c in first]
+    topic = {c.id: c.topic for c in first}
     passed = {k: {c.id: c.passed for c in r.checks} for k, r in reports.items()}
+    na = {k: {c.id: c.verdict == "N/A" for c in r.checks} for k, r in reports.items()}
     only = {k: [i for i in ids if passed[k][i] and not any(passed[o][i] for o in names if o != k)] for k in names}
-    none = [i for i in ids if not any(passed[k][i] for k in names)]
+    none = [i for i in ids if not any(passed[k][i] or na[k][i] for k in names)]
+    unmeasured = [i for i in ids if all(na[k][i] for k in names)]
+
+    def listed(claims: list[str]) -> str:
+        return ", ".join(f"{i} ({topic[i]})" for i in claims)
+
     parts = [counts + "."]
     for k in names:
         if only[k]:
-            parts.append(f"Only under `{k}`: {', '.join(only[k])}.")
+            parts.append(f"Only under `{k}`: {listed(only[k])}.")
     if none:
-        parts.append(f"Under neither: {', '.join(none)}.")
+        parts.append(f"Under neither: {listed(none)}.")
+    if unmeasured:
+        parts.append(f"Not measurable under either: {listed(unmeasured)}.")
     fhf = "; ".join(f"`{k}` " + ", ".join(f"{v:.4f}" for v in r.fhf_power_difference.values()) + " bps/Hz"
                     for k, r in reports.items())
     parts.append(f"Fly-hover-fly with adaptive vs constant power differ by at most: {fhf} (non-colluding, colluding); "
@@ -525,34 +662,40 @@ def _write_comparison(comp: ComparisonReport) -> list[str]:
               "## Claims side by side", "", _thresholds_text(), "",
               f"| id | figure | the paper says | {head} |", "|---|---|---|" + "---|" * len(names)]
     for c in first.checks:
-        cells = " | ".join(f"**{'PASS' if by_id[k][c.id].passed else 'FAIL'}**: {esc_md(by_id[k][c.id].measured)}"
-                           for k in names)
+        cells = " | ".join(f"**{by_id[k][c.id].verdict}**: {esc_md(by_id[k][c.id].measured)}" for k in names)
         lines.append(f"| {c.id} | {c.figure} | \"{esc_md(c.claim)}\" | {cells} |")
     lines += ["", "| | " + head + " |", "|---|" + "---|" * len(names),
-              "| claims holding | " + " | ".join(f"{sum(c.passed for c in r.checks)}/{len(r.checks)}"
-                                                for r in comp.readings.values()) + " |",
+              "| claims holding | " + " | ".join(claims_holding(r.checks) for r in comp.readings.values()) + " |",
               "| certified gap of the proposed design | " + " | ".join(_gap_range(r) for r in comp.readings.values())
               + " |", "", "The measured quantity and threshold of each check: "
               + ", ".join(f"[{k}/report.md]({k}/report.md)" for k in names) + "."]
+    why = {k: _why_lines(r.checks) for k, r in comp.readings.items()}
+    if any(why.values()):
+        lines += ["", f"## {_WHY_TITLE}"]
+        for k in names:
+            lines += ["", f"Under `{k}`:", "", *(why[k] or ["* every claim holds"])]
     atomic_write_text(comp.out_dir / "report.md", "\n".join(lines) + "\n")
 
     esc = html.escape
     rows = ""
     for c in first.checks:
-        cells = "".join(f"<td class='{'pass' if by_id[k][c.id].passed else 'fail'}'>"
-                        f"{'PASS' if by_id[k][c.id].passed else 'FAIL'}<br><small style='font-weight:normal;color:#333'>"
+        cells = "".join(f"<td class='{_CLASS[by_id[k][c.id].verdict]}'>"
+                        f"{by_id[k][c.id].verdict}<br><small style='font-weight:normal;color:#333'>"
                         f"{esc(by_id[k][c.id].measured)}</small></td>" for k in names)
         rows += f"<tr><td>{esc(c.id)}</td><td>{esc(c.figure)}</td><td>&ldquo;{esc(c.claim)}&rdquo;</td>{cells}</tr>"
+    why_html = "" if not any(why.values()) else f"<h2>{_WHY_TITLE}</h2>" + "".join(
+        f"<p>Under <code>{esc(k)}</code>:</p>{_html_list(why[k]) or '<ul><li>every claim holds</li></ul>'}"
+        for k in names)
     items = "".join(f"<li><code>{esc(k)}</code>: {esc(READINGS.get(k, 'custom scenario'))}; "
                     f"<a href='{esc(k)}/report.html'>figures and data</a></li>" for k in names)
     page = f"""<!doctype html><html lang="en"><head><meta charset="utf-8">
 <title>Reproduction of Yao &amp; Xu, Section V: two readings</title><style>{_CSS}</style></head><body>
 <h1>Reproduction of Yao &amp; Xu, Section V: the claims under each reading of the link budget</h1>
 <p>The paper writes beta_0 = -30 dBm and sigma^2 = -80 dBm. The readings compared here:</p><ul>{items}</ul>
-<p>{esc(timing)}.</p><h2>Conclusion</h2><p>{esc(comp.conclusion)}</p>
+<p>{esc(timing)}.</p><h2>Conclusion</h2><p>{_inline_html(comp.conclusion)}</p>
 <h2>Claims side by side</h2><p>{esc(_thresholds_text())}</p>
 <table><tr><th>id</th><th>figure</th><th>the paper says</th>{''.join(f'<th>{esc(k)}</th>' for k in names)}</tr>{rows}
-</table></body></html>
+</table>{why_html}</body></html>
 """
     atomic_write_text(comp.out_dir / "report.html", page)
     return ["report.md", "report.html"]

@@ -68,29 +68,38 @@ def explore(scenario: str, port: int, host: str, no_browser: bool) -> None:
     url = f"http://{shown_host}:{bound_port}/"
     app = create_app(sc)
     config = uvicorn.Config(app, log_level="warning", access_log=False, lifespan="on")
-    server = uvicorn.Server(config)
-    click.echo(f"uav-secrecy explorer on {url} (scenario '{sc.name}'; Ctrl+C to stop)")
-    if host not in ("127.0.0.1", "localhost", "::1"):
-        click.echo(f"note: listening on {host}: anyone who can reach this address can use the explorer", err=True)
 
-    if not no_browser:
-        def _open_when_ready() -> None:
-            import time
-            import webbrowser
+    class Server(uvicorn.Server):
+        async def shutdown(self, sockets=None) -> None:
+            app.state.stop_workers()  # first: a running certificate must not hold the exit
+            await super().shutdown(sockets=sockets)
 
-            for _ in range(600):
-                if server.started:
-                    webbrowser.open(url)
-                    return
-                if server.should_exit:
-                    return
-                time.sleep(0.05)
+    server = Server(config)
 
-        threading.Thread(target=_open_when_ready, daemon=True).start()
-    try:
-        server.run(sockets=[sock])
-    except KeyboardInterrupt:  # Ctrl+C is how a server is stopped: not an error
-        pass
+    def _open_when_ready() -> None:
+        import time
+        import webbrowser
+
+        for _ in range(600):
+            if server.started:
+                webbrowser.open(url)
+                return
+            if server.should_exit:
+                return
+            time.sleep(0.05)
+
+    interrupted = False
+    try:  # from the moment the URL is shown, a Ctrl+C stops the explorer (it may come before the server runs)
+        click.echo(f"uav-secrecy explorer on {url} (scenario '{sc.name}'; Ctrl+C to stop)")
+        if host not in ("127.0.0.1", "localhost", "::1"):
+            click.echo(f"note: listening on {host}: anyone who can reach this address can use the explorer", err=True)
+        if not no_browser:
+            threading.Thread(target=_open_when_ready, daemon=True).start()
+        server.run(sockets=[sock])  # returns, or re-raises the Ctrl+C, once the server has shut down
+    except KeyboardInterrupt:
+        interrupted = True
     finally:
         sock.close()
     click.echo("explorer stopped")
+    if interrupted:
+        raise click.exceptions.Exit(130)  # Ctrl+C is how the server is stopped: status 130, no error line
