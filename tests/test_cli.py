@@ -248,3 +248,21 @@ def test_mobile_status_in_the_users_language():
                      res.stdout), res.stdout
     assert re.search(r"optimisation           converged after \d+ AO iterations", res.stdout), res.stdout
     assert "tol=" not in res.stdout and "cell operations" in res.stdout
+
+
+def test_evaluate_scores_under_the_scenarios_channel_and_says_when_the_plan_was_designed_under_another(tmp_path):
+    plan = tmp_path / "plan.json"
+    res = run_cli("mobile", "paper", "--environment", "urban", "--no-bound", "--init", "fhf", "--out", str(plan))
+    assert res.returncode == 0, res.stderr
+    same = run_cli("evaluate", "paper", str(plan), "--environment", "urban", "--samples", "20", "--json")
+    assert same.returncode == 0 and "designed under" not in same.stderr, same.stderr
+    out = json.loads(same.stdout)
+    assert out["channel_model"] == "probabilistic-los" and out["environment"] == "urban" and "designed_channel" not in out
+    assert out["nominal_average_secrecy_rate_bps_hz"] == pytest.approx(
+        json.loads(plan.read_text())["average_secrecy_rate_bps_hz"], rel=1e-9)
+    other = run_cli("evaluate", "paper", str(plan), "--samples", "20", "--json")
+    assert other.returncode == 0
+    out = json.loads(other.stdout)
+    assert out["channel_model"] == "free-space" and out["designed_channel"] == "probabilistic-los (urban)"
+    lines = [ln for ln in other.stderr.splitlines() if ln.startswith("warning:")]
+    assert len(lines) == 1 and "designed under the probabilistic-los (urban) channel" in lines[0], other.stderr

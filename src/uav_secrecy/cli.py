@@ -193,7 +193,8 @@ def static(scenario: str, eavesdroppers: str | None, power_dbm: float | None, ga
     elif cert < 5e-5:  # below half a unit of the printed 4th decimal
         click.echo(f"  optimality             certified optimal to the printed decimals (within {cert:.1g} bps/Hz)")
     else:
-        click.echo(f"  optimality             certified within {cert:.2g} bps/Hz "
+        shown = f"{cert:.3f}" if cert >= 5e-4 else f"{cert:.1g}"
+        click.echo(f"  optimality             certified within {shown} bps/Hz "
                    f"({100 * cert / result.secrecy_rate_bps_hz:.2f} %) of the best possible placement (--gap BPS "
                    "tightens it)")
     click.echo(f"  time                   {result.wall_time_s:.2f} s")
@@ -344,6 +345,10 @@ def evaluate(scenario: str, plan: Path, samples: int, seed: int, eavesdroppers: 
     if result.violations:  # still scored, but never silently
         click.echo("warning: the plan violates the scenario (" + "; ".join(v["message"] for v in result.violations)
                    + "); scored anyway", err=True)
+    if result.designed_channel is not None:
+        click.echo(f"warning: the plan was designed under the {result.designed_channel} channel; scored under the "
+                   f"scenario's ({result.channel_model}{f', {result.environment}' if result.environment else ''}); "
+                   "give --channel/--environment to score it under another", err=True)
     if as_json:
         _echo_json(result.to_dict())
         return
@@ -425,7 +430,7 @@ def reproduce(preset: str | None, scenario: str | None, out: Path, quick: bool, 
         for name, rep in readings.items():
             target = figures_dir if (sc is not None or name == "paper") else figures_dir / name
             target.mkdir(parents=True, exist_ok=True)
-            for fig in rep.figures + (rep.extension.figures if rep.extension is not None else []):
+            for fig in rep.figures + [f for sec in (rep.extension, rep.channels) if sec is not None for f in sec.figures]:
                 shutil.copyfile(rep.out_dir / f"{fig.name}.png", target / f"{fig.name}.png")
     first = next(iter(readings.values()))
     top = comparison if comparison is not None else first
@@ -459,6 +464,10 @@ def reproduce(preset: str | None, scenario: str | None, out: Path, quick: bool, 
             ext = rep.extension.checks
             click.echo(f"  extension beyond the paper (robust design, {name}): {sum(c.passed for c in ext)}/{len(ext)} "
                        "checks PASS" + "".join(f"; FAIL {c.id}: {c.measured}" for c in ext if not c.passed))
+        if rep.channels is not None:
+            ext = rep.channels.checks
+            click.echo(f"  extension beyond the paper (probabilistic LoS, {name}): {sum(c.passed for c in ext)}/"
+                       f"{len(ext)} checks PASS" + "".join(f"; FAIL {c.id}" for c in ext if not c.passed))
     click.echo(f"  report: {out / 'report.md'}, {out / 'report.html'}")
 
 

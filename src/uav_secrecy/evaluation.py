@@ -38,9 +38,9 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from .channel import gain_model, secrecy_rate, secrecy_rate_from_gains
+from .channel import channel_fields, gain_model, secrecy_rate, secrecy_rate_from_gains
 from .channels import ChannelModel
-from .results import ResultBase
+from .results import OMIT_NONE, ResultBase
 from .scenario import Scenario, ScenarioError, load_scenario
 from .validation import check_choice, check_integer, check_number
 from .vocabulary import EAVESDROPPER_MODES
@@ -69,6 +69,11 @@ class PlanEvaluation(ResultBase):
     mode_source: str = "scenario"
     #: the scenario constraints the plan breaks: ``{"constraint", "key", "limit", "worst", "slots", "message"}``
     violations: list[dict[str, Any]] = field(default_factory=list)
+    #: the channel model the plan was scored under (the scenario's), and for the probabilistic-LoS law its environment
+    channel_model: str = "free-space"
+    environment: str | None = field(default=None, metadata=OMIT_NONE)
+    #: the channel the plan's JSON says it was designed under, when that is another one (None otherwise)
+    designed_channel: str | None = field(default=None, metadata=OMIT_NONE)
     scenario: Scenario | None = field(default=None, repr=False, metadata={"json": False})
 
     @property
@@ -82,7 +87,8 @@ def load_plan(plan: Any) -> tuple[np.ndarray, np.ndarray]:
     return record["trajectory_m"], record["power_w"]
 
 
-_RECORDED = ("eavesdropper_mode", "slot_s", "start_m", "end_m")  # what a plan may say about its own problem
+#: what a plan may say about its own problem
+_RECORDED = ("eavesdropper_mode", "slot_s", "start_m", "end_m", "channel_model", "environment")
 
 
 def _plan_record(plan: Any) -> dict[str, Any]:
@@ -118,6 +124,9 @@ def _plan_record(plan: Any) -> dict[str, Any]:
                                                    EAVESDROPPER_MODES)
     if plan.get("slot_s") is not None:
         record["slot_s"] = check_number("PLAN.slot_s", plan["slot_s"], minimum=0.0, strict_minimum=True, unit="s")
+    if isinstance(plan.get("channel_model"), str):   # the channel it was designed under (said apart when it differs)
+        record["channel"] = {"channel_model": plan["channel_model"],
+                             "environment": plan["environment"] if isinstance(plan.get("environment"), str) else None}
     for key in ("start_m", "end_m"):
         if plan.get(key) is not None:
             point = np.asarray(plan[key], dtype=float) if isinstance(plan[key], (list, tuple, np.ndarray)) else None
@@ -252,6 +261,18 @@ def evaluate_plan(scenario: Scenario | str | Path, plan: Any, *, samples: int = 
     violations = _violations(scenario, record)
     if violations:
         msg += f"; the plan violates the scenario ({', '.join(v['constraint'] for v in violations)})"
+    channel = channel_fields(scenario)
+    scored = _channel_text(channel)
+    designed = _channel_text(record["channel"]) if record.get("channel") else None
+    designed = designed if designed not in (None, scored) else None
+    if designed is not None:
+        msg += f"; designed under the {designed} channel, scored under the scenario's {scored}"
     return PlanEvaluation(worst, nominal, stats, mode, scenario.nodes.eavesdropper_uncertainty_m.tolist(),
                           scenario.nodes.receiver_uncertainty_m.tolist(), int(traj.shape[0]), 0, msg, source,
-                          violations, scenario)
+                          violations, **channel, designed_channel=designed, scenario=scenario)
+
+
+def _channel_text(channel: Mapping[str, Any]) -> str:
+    """``"probabilistic-los (urban)"`` or ``"free-space"``."""
+    env = channel.get("environment")
+    return f"{channel['channel_model']} ({env})" if env else str(channel["channel_model"])
