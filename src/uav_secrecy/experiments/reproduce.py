@@ -37,6 +37,8 @@ from ..validation import check_choice, check_integer
 from ..vocabulary import DEFAULT_2D_ALTITUDE_M, EAVESDROPPER_MODES, SCHEMES
 from .cases import Case, CaseCache, CasesInterrupted, RunStats, predicted_seconds, run_cases
 from .checks import THRESHOLDS, Check, all_checks
+from .channels_section import ChannelsSection, channel_cases, channels_section
+from .channels_section import flat_cases as _channel_flat
 from .robustness import RobustnessSection, robustness_section, section_steps
 from .figures import (Figure, fig2_region_map, fig3_locations, fig4_rate_vs_power, fig56_trajectories,
                       fig78_altitude_power, fig910_rate_vs_duration)
@@ -137,6 +139,8 @@ class ReproductionReport:
     fhf_power_difference: dict[str, float] = field(default_factory=dict)
     #: the robust-design extension, on the preset reading only; its checks are not paper claims
     extension: RobustnessSection | None = None
+    #: the probabilistic-LoS extension, on the preset reading only; its checks are not paper claims
+    channels: ChannelsSection | None = None
 
     @property
     def all_passed(self) -> bool:
@@ -147,7 +151,8 @@ class ReproductionReport:
                 "cases": self.cases_total, "cases_cached": self.cases_cached, "compute_time_s": self.compute_time_s,
                 "checks": [c.to_dict() | {"detail": c.detail} for c in self.checks], "all_passed": self.all_passed,
                 "passed": sum(c.passed for c in self.checks), "gaps": self.gaps, "files": self.files,
-                "extension_checks": [] if self.extension is None else [c.to_dict() for c in self.extension.checks]}
+                "extension_checks": [] if self.extension is None else [c.to_dict() for c in self.extension.checks],
+                "channel_checks": [] if self.channels is None else [c.to_dict() for c in self.channels.checks]}
 
 
 @dataclass
@@ -176,12 +181,16 @@ def _cases(scenario: Scenario, plan: ReproductionPlan) -> dict[str, dict]:
                                       if s == "proposed" and plan.bound_work > 0 else {}))
               for m in MODES for s in SCHEMES for T in durations
               if s == "proposed" or T in plan.rate_durations_s}
-    return {"static": static, "region": region, "mobile": mobile}
+    out = {"static": static, "region": region, "mobile": mobile}
+    if _has_extension(scenario):   # the probabilistic-LoS section's cases run with the others
+        out["channels"] = channel_cases(scenario, plan.rate_durations_s, plan.method, scenario.uav.max_power_dbm,
+                                        plan.quick)
+    return out
 
 
 def _flat(cases: dict[str, dict]) -> list[Case]:
     return ([c for cs in cases["static"].values() for c in cs] + list(cases["region"].values())
-            + list(cases["mobile"].values()))
+            + list(cases["mobile"].values()) + (_channel_flat(cases["channels"]) if "channels" in cases else []))
 
 
 def _checks(scenario: Scenario, plan: ReproductionPlan, static: dict, region: dict, rates: dict,
@@ -217,8 +226,8 @@ def _has_extension(scenario: Scenario) -> bool:
 
 
 def _reading_steps(scenario: Scenario, plan: ReproductionPlan) -> int:
-    """Steps of one reading after its cases: 10 figures, the extension section's steps, the report."""
-    return 11 + (section_steps(plan.quick) if _has_extension(scenario) else 0)
+    """Steps of one reading after its cases: 10 figures, the extension sections' steps, the report."""
+    return 11 + (section_steps(plan.quick) + 1 if _has_extension(scenario) else 0)
 
 
 def _reading(name: str, scenario: Scenario, plan: ReproductionPlan, cases: dict, results: dict, out: Path,
@@ -258,14 +267,16 @@ def _reading(name: str, scenario: Scenario, plan: ReproductionPlan, cases: dict,
              "gap": bounds[m][T] / rates[m]["proposed"][T] - 1.0 if bounds[m][T] is not None else None}
             for m in MODES for T in plan.rate_durations_s]
     flat = _flat(cases)
-    extension = None
+    extension = channels = None
     if _has_extension(scenario):
         extension = robustness_section(scenario, out, quick=plan.quick, reading=name,
                                        step=lambda label: step(f"{name} {label}"))
+        step(f"{name} probabilistic-LoS section")
+        channels = channels_section(out, scenario, cases["channels"], results)
     return ReproductionReport(out, plan, figures, checks, headline, 0.0, len(flat),
                               sum(c in stats.hits for c in flat), gaps=gaps, name=name,
                               compute_time_s=float(sum(stats.times.get(c, 0.0) for c in flat)),
-                              fhf_power_difference=fhf_diff, extension=extension)
+                              fhf_power_difference=fhf_diff, extension=extension, channels=channels)
 
 
 def _run(items: list[tuple[str, Scenario, ReproductionPlan]], out: Path, jobs: int, use_cache: bool,
@@ -501,6 +512,7 @@ def _write_reports(report: ReproductionReport, scenario: Scenario) -> list[str]:
         lines += [f"### {fig.title} (`{fig.name}`)", "", fig.caption, "", f"![{fig.title}]({fig.name}.png)", "",
                   "Files: " + ", ".join(f"[{f}]({f})" for f in fig.files), ""]
     lines += _extension_md(report.extension, esc_md)
+    lines += _channels_md(report.channels, esc_md)
     atomic_write_text(report.out_dir / "report.md", "\n".join(lines) + "\n")
 
     esc = html.escape
@@ -528,11 +540,11 @@ method <code>{esc(plan.method)}</code>; {esc(timing)}.</p>
 <h2>Headline numbers</h2><table><tr><th>quantity</th><th>value</th><th>benchmark / columns</th></tr>{head}</table>
 <h2>Optimality gap of the proposed design</h2><p>Gap range {esc(_gap_range(report))}.</p>
 <table><tr><th>mode</th><th>T (s)</th><th>proposed</th><th>upper bound</th><th>gap</th></tr>{gap_rows}</table>
-<h2>Figures</h2>{figs}{_extension_html(report.extension)}</body></html>
+<h2>Figures</h2>{figs}{_extension_html(report.extension)}{_channels_html(report.channels)}</body></html>
 """
     atomic_write_text(report.out_dir / "report.html", page)
-    return ["report.md", "report.html"] + ([f for fig in report.extension.figures for f in fig.files]
-                                           if report.extension is not None else [])
+    return ["report.md", "report.html"] + [f for sec in (report.extension, report.channels) if sec is not None
+                                           for fig in sec.figures for f in fig.files]
 
 
 _EXTENSION_INTRO = (
@@ -573,6 +585,51 @@ def _extension_html(ext: RobustnessSection | None) -> str:
     figs = "".join(f"<figure><h3>{esc(f.title)}</h3><img src='{esc(f.name)}.png' alt='{esc(f.title)}'>"
                    f"<figcaption>{esc(f.caption)}</figcaption></figure>" for f in ext.figures)
     return (f"<h2>Extension: robust design under location uncertainty</h2><p>{esc(_EXTENSION_INTRO)}</p>"
+            f"<table><tr><th>id</th><th>claim</th><th>measured quantity and threshold</th><th>measured</th>"
+            f"<th>result</th></tr>{rows}</table>{figs}")
+
+
+_CHANNELS_INTRO = (
+    "Beyond the paper: the preset's nodes, mission and link budget under the probabilistic line-of-sight channel "
+    "of Al-Hourani, Kandeepan and Lardner (IEEE WCL 2014), averaged over LoS and NLoS, in four environments "
+    "(docs/channels.md); the paper's algorithm (the AO from fly-hover-fly) as in the figures above.")
+
+
+def _channels_md(sec: ChannelsSection | None, esc_md) -> list[str]:
+    if sec is None:
+        return []
+    lines = ["## Extension: probabilistic line of sight", "", _CHANNELS_INTRO, "", f"Checks: {_tally(sec.checks)}", "",
+             "| id | the extension claims | measured quantity and threshold | measured | result |",
+             "|---|---|---|---|---|"]
+    lines += [f"| {c.id} | {esc_md(c.claim)} | {esc_md(c.reading)} | {esc_md(c.measured)} | **{c.verdict}** |"
+              for c in sec.checks]
+    envs = list(sec.rates)
+    lines += ["", "| mode | T (s) | " + " | ".join(f"{e}: proposed / 2d / fhf-adaptive / fhf-constant" for e in envs)
+              + " |", "|---|---|" + "---|" * len(envs)]
+    for mode in MODES:
+        for T in sec.durations_s:
+            lines.append(f"| {mode} | {T:g} | " + " | ".join(
+                " / ".join(f"{sec.rates[e][mode][s][T]:.4f}" for s in SCHEMES) for e in envs) + " |")
+    lines += ["", "| environment | mode | placement (x, y, z) m | secrecy rate (bps/Hz) |", "|---|---|---|---|"]
+    lines += [f"| {e} | {m} | ({', '.join(f'{v:.1f}' for v in pos)}) | {rate:.4f} |"
+              for e, per in sec.placements.items() for m, (pos, rate) in per.items()]
+    lines.append("")
+    for fig in sec.figures:
+        lines += [f"### {fig.title} (`{fig.name}`)", "", fig.caption, "", f"![{fig.title}]({fig.name}.png)", "",
+                  "Files: " + ", ".join(f"[{f}]({f})" for f in fig.files), ""]
+    return lines
+
+
+def _channels_html(sec: ChannelsSection | None) -> str:
+    if sec is None:
+        return ""
+    esc = html.escape
+    rows = "".join(f"<tr class='{_CLASS[c.verdict]}'><td>{esc(c.id)}</td><td>{esc(c.claim)}</td>"
+                   f"<td>{esc(c.reading)}</td><td>{esc(c.measured)}</td><td class='r'>{c.verdict}"
+                   "</td></tr>" for c in sec.checks)
+    figs = "".join(f"<figure><h3>{esc(f.title)}</h3><img src='{esc(f.name)}.png' alt='{esc(f.title)}'>"
+                   f"<figcaption>{esc(f.caption)}</figcaption></figure>" for f in sec.figures)
+    return (f"<h2>Extension: probabilistic line of sight</h2><p>{esc(_CHANNELS_INTRO)}</p>"
             f"<table><tr><th>id</th><th>claim</th><th>measured quantity and threshold</th><th>measured</th>"
             f"<th>result</th></tr>{rows}</table>{figs}")
 
