@@ -203,6 +203,22 @@ def test_explorer_in_the_browser(page, artifacts, tmp_path):
     settle(pg)
     assert page_scenario(pg).nodes.eavesdropper_mode == "colluding"
     assert shown_rate(pg) == solve_mobile(page_scenario(pg)).average_secrecy_rate_bps_hz
+    # 3b. the channel model: probabilistic LoS offers its environments; back to free space drops its keys
+    pg.select_option("#channel", "probabilistic-los")
+    settle(pg)
+    assert pg.input_value("#channel-environment") == "urban"
+    pg.select_option("#channel-environment", "dense-urban")
+    settle(pg)
+    sc = page_scenario(pg)
+    assert sc.channel.model == "probabilistic-los" and dict(sc.channel.options)["environment"] == "dense-urban"
+    assert shown_rate(pg) == solve_mobile(sc).average_secrecy_rate_bps_hz
+    assert pg.inner_text("#static-text").startswith(f"{solve_static(sc).secrecy_rate_bps_hz:.4f} bps/Hz")
+    pg.screenshot(path=str(artifacts / "explorer-plos.png"), full_page=True)
+    pg.select_option("#channel", "free-space")
+    settle(pg)
+    assert pg.locator("#channel-environment").count() == 0
+    assert page_scenario(pg).channel == paper.channel
+    assert shown_rate(pg) == solve_mobile(page_scenario(pg)).average_secrecy_rate_bps_hz
 
     # 4. invalid and infeasible durations are refused with the CLI's one-line messages
     cli = run_cli("mobile", "paper", "--no-bound", "--duration", "41.3")

@@ -174,6 +174,29 @@ def test_heatmap_payload(paper):
     assert rate.max() <= st.secrecy_rate_bps_hz + 1e-4  # the optimum is the best location
 
 
+def test_channel_model_travels_in_the_scenario(paper):
+    """A probabilistic-LoS scenario from the page: the plan, the rates and the heat map are its own."""
+    init = service.initial_state(paper)
+    assert init["channel_models"]["free-space"] == {}
+    assert init["channel_models"]["probabilistic-los"]["environment"][0] == "urban"
+    plos = paper.with_overrides({"channel.model": "probabilistic-los", "channel.environment": "dense-urban"})
+    req = service.parse_request(base_body(paper, scenario=plos.to_dict()))
+    out = service.solve_payload(req)
+    ref = solve_mobile(plos)
+    assert out["plan"]["average_secrecy_rate_bps_hz"] == ref.average_secrecy_rate_bps_hz
+    assert out["plan"]["channel_model"] == "probabilistic-los" and out["plan"]["environment"] == "dense-urban"
+    assert out["plan"]["average_secrecy_rate_bps_hz"] != solve_mobile(paper).average_secrecy_rate_bps_hz
+    st = solve_static(plos)
+    assert service.static_payload(req)["static"]["secrecy_rate_bps_hz"] == st.secrecy_rate_bps_hz
+    heat = service.heatmap_payload(service.parse_request(
+        base_body(paper, scenario=plos.to_dict(), extent=[-500.0, 500.0, -200.0, 800.0], cells=20)))
+    assert st.secrecy_rate_bps_hz - 0.05 <= np.max(heat["rate_bps_hz"]) <= st.secrecy_rate_bps_hz + 1e-4
+    with pytest.raises(ScenarioError, match="^channel.environment: "):  # the CLI's one-line message
+        bad = plos.to_dict()
+        bad["channel"]["environment"] = "moon"
+        service.parse_request(base_body(paper, scenario=bad))
+
+
 def test_request_limits(paper):
     with pytest.raises(ScenarioError, match="mission.slot_s: 4000 slots is too many"):
         service.parse_request(base_body(paper, overrides={"mission.slot_s": 0.0125}))

@@ -72,6 +72,9 @@ class ChannelModel(ABC):
     primitives: ClassVar[Any] = None
     #: the model's own ``[channel]`` keys in scenario files: key -> what to write (errors and ``show`` use it)
     config_keys: ClassVar[dict[str, str]] = {}
+    #: the model's own keys that take one of a few names, with their choices and default (first): what an
+    #: interface offers as a menu (the explorer's environment selector)
+    config_choices: ClassVar[dict[str, tuple[str, ...]]] = {}
     #: the model's code in the compiled kernels' dispatch, set by the registry (:mod:`uav_secrecy.channels`)
     code: ClassVar[int] = -1
 

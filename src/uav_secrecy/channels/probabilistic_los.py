@@ -273,6 +273,7 @@ class ProbabilisticLoS(ChannelModel):
 
     name = "probabilistic-los"
     smooth_at_axis = False
+    config_choices = {"environment": (DEFAULT_ENVIRONMENT, *(e for e in ENVIRONMENTS if e != DEFAULT_ENVIRONMENT))}
     config_keys = {
         "environment": f"one of {', '.join(repr(e) for e in ENVIRONMENTS)} (default {DEFAULT_ENVIRONMENT!r})",
         "los_a": "number > 0: the S-curve's a (overrides the environment's)",

@@ -13,6 +13,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from ..channels import MODELS
 from ..results import to_jsonable
 from ..scenario import Scenario, ScenarioError
 from ..vocabulary import DEFAULT_2D_ALTITUDE_M, SCHEMES
@@ -156,6 +157,8 @@ def initial_state(scenario: Scenario) -> dict[str, Any]:
         "cells": HEATMAP_CELLS,
         "fixed_altitude_m": FIXED_ALTITUDE_M,
         "bound_seconds": BOUND_SECONDS,
+        # the channel models and the menus of their own keys (default first): the page's channel selector
+        "channel_models": {m.name: {k: list(v) for k, v in m.config_choices.items()} for m in MODELS},
         "controls": {
             "nodes.eavesdropper_mode": scenario.nodes.eavesdropper_mode,
             # the robust design's radius (one number for all, or one per eavesdropper); 0: the paper's model

@@ -660,7 +660,36 @@ function onPointerUp(evt) {
   renderNodes();
 }
 
+// The channel model lives in the scenario's [channel] table: the selector sets channel.model (free space: no
+// key, as the server writes it) and drops the other models' keys; each key of the model that takes one of a
+// few names (channel_models[model]) gets its own menu, default first.
+function channelModel() { return E.scenario.channel.model || "free-space"; }
+function setChannel(model) {
+  const ch = E.scenario.channel, models = E.initial.channel_models;
+  for (const m in models) for (const key in models[m]) if (m !== model) delete ch[key];
+  if (model === "free-space") delete ch.model; else ch.model = model;
+  for (const key in models[model] || {}) if (!(key in ch)) ch[key] = models[model][key][0];
+}
+function renderChannelOptions() {
+  const box = document.getElementById("channel-options");
+  clear(box);
+  const choices = E.initial.channel_models[channelModel()] || {};
+  for (const key in choices) {
+    const label = document.createElement("label");
+    label.textContent = `${key} `;
+    const sel = document.createElement("select");
+    sel.id = `channel-${key}`;
+    for (const v of choices[key]) { const o = document.createElement("option"); o.value = v; o.textContent = v; sel.appendChild(o); }
+    sel.value = E.scenario.channel[key] || choices[key][0];
+    sel.onchange = (e) => { E.scenario.channel[key] = e.target.value; edited(); };
+    label.appendChild(sel);
+    box.appendChild(label);
+  }
+}
+
 function syncControls() {
+  document.getElementById("channel").value = channelModel();
+  renderChannelOptions();
   document.getElementById("mode").value = E.controls["nodes.eavesdropper_mode"];
   document.getElementById("scheme").value = E.scheme;
   document.getElementById("duration").value = E.controls["mission.duration_s"];
@@ -675,6 +704,10 @@ function bindControls() {
   for (const s of E.initial.schemes) { const o = document.createElement("option"); o.value = s; o.textContent = s; sel.appendChild(o); }
   document.getElementById("mode").onchange = (e) => { E.controls["nodes.eavesdropper_mode"] = e.target.value; edited(); };
   sel.onchange = (e) => { E.scheme = e.target.value; edited(); };
+  const chan = document.getElementById("channel");
+  clear(chan);
+  for (const m in E.initial.channel_models) { const o = document.createElement("option"); o.value = m; o.textContent = m; chan.appendChild(o); }
+  chan.onchange = (e) => { setChannel(e.target.value); renderChannelOptions(); edited(); };
   for (const [id, key] of FIELDS) {
     const inp = document.getElementById(id);
     const apply = () => {
