@@ -22,7 +22,7 @@ of the package's alternating-optimisation solver. The model (scaled units, ``uav
   with the jammer's limits; separation ``||q[n] - qJ[n]||^2 >= d_min^2`` (3D) in every slot.
 
 Formulation and IPOPT options. Every expression is a vectorised ``ca.SX`` expression over the ``N`` slots
-(``SX`` fits: a small scalar graph, evaluated far faster than ``MX``); the variables are ``x, y, z, p``
+(``SX`` fits such a small graph of scalar operations); the variables are ``x, y, z, p``
 of the transmitter, ``xJ, yJ, zJ, pJ`` of the jammer (only ``pJ`` with a fixed jammer) and the epigraph
 ``r`` (non-colluding, ``J >= 2``). IPOPT runs with CasADi's exact Hessian of the Lagrangian (IPOPT's default
 ``hessian_approximation = exact``), its default linear solver (MUMPS: the only one in the pip build of
@@ -31,12 +31,23 @@ CasADi) and its default barrier strategy (``mu_strategy = monotone``); the optio
 Nothing else is tuned. ``wall_time_s`` is the IPOPT call alone (``time.perf_counter`` around the solver
 call; building the NLP and its derivatives is excluded and reported as ``build_time_s``).
 
-Measured (2 cores, this container, 2026-12-18) with ``PYTHONPATH=src .venv/bin/python benchmarks/peers_jamming.py``:
-the preset (T = 50 s, N = 100 slots of 0.5 s), transmitter start fly-hover-fly with its optimal power, jammer
-(-305, 780, 200) m -> (-60, -200, 200) m, 1 W average, 4 W peak, fly-hover-fly over the eavesdropper nearest
-the transmitter's hover point at its average power, d_min = 10 m, cancel False:
+Measured with ``PYTHONPATH=src .venv/bin/python benchmarks/peers_jamming.py --repeats 7`` (2 cores shared with
+other jobs, load average 2.1-2.6; IPOPT 3.14.19, MUMPS 5.8.2, CasADi 3.8.2): the preset (T = 50 s, N = 100 slots
+of 0.5 s); transmitter start fly-hover-fly with its optimal power; jammer (-305, 780, 200) m -> (-60, -200,
+200) m, 1 W average, 4 W peak, started fly-hover-fly over the eavesdropper nearest the transmitter's hover
+point at its average power; d_min = 10 m; cancel False. Rates in bps/Hz, IPOPT wall times in s, mean pJ in W,
+viol the largest constraint violation of the returned plan (scaled length units / W)::
 
-    MEASURED_TABLE
+    mode             start    rate iters  wall s  min s build s mean pJ    viol  status
+    non-colluding   1.0262  2.2727   111   0.366  0.341   0.391  0.0147 2.2e-08  Solve_Succeeded
+    colluding       0.4134  1.3771   810   2.989  2.633   0.276  0.0248 2.2e-08  Solve_Succeeded
+
+(medians over other runs under the same load: 0.41-0.55 s and 2.7-4.2 s.) For comparison, the single-UAV
+peer ``peers.casadi_solve`` on the same transmitter problem reaches 1.7395 and 0.8391 bps/Hz. With ``--cancel``
+the solves take 42 and 31 iterations (0.09 s, 0.07 s) to 10.948 and 10.426 bps/Hz (the jammer at its full
+average power). The colluding solve's 810 iterations are IPOPT's own path on a nonconvex problem (long
+stretches of heavily regularised Hessians, ``lg(rg)`` 2-6 at ``print_level`` 5); ``mu_strategy = adaptive``
+was tried and is slower here (161 and 1281 iterations), so the default stays.
 
 Usage::
 
@@ -162,7 +173,8 @@ def _motion_violations(problem: TrajectoryProblem, traj: np.ndarray) -> dict[str
 
 
 def _power_violations(p: np.ndarray, average: float, peak: float) -> dict[str, float]:
-    return {"negative_w": float(np.max(-p)), "peak_w": float(np.max(p - peak)), "average_w": float(np.mean(p) - average)}
+    return {"negative_w": float(np.max(-p)), "peak_w": float(np.max(p - peak)),
+            "average_w": float(np.mean(p) - average)}
 
 
 def plan_violations(transmitter: TrajectoryProblem, trajectory, power_w, jammer_trajectory, jammer_power_w, *,
@@ -470,15 +482,15 @@ def main(argv=None) -> None:
     from uav_secrecy.problem import LENGTH_UNIT_M
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeats", type=int, default=3, help="IPOPT solves per case (the median is printed)")
+    ap.add_argument("--repeats", type=int, default=5, help="IPOPT solves per case (median and min printed)")
     ap.add_argument("--cancel", action="store_true", help="the receivers cancel the jamming")
     ap.add_argument("--min-separation-m", type=float, default=10.0)
     args = ap.parse_args(argv)
     d_min = args.min_separation_m / LENGTH_UNIT_M
     print(f"preset T = 50 s, N = 100, cancel {args.cancel}, d_min {args.min_separation_m:g} m, "
-          f"median of {args.repeats} IPOPT solves")
-    print(f"{'mode':<14} {'start':>8} {'rate':>8} {'nlp':>8} {'iters':>6} {'wall s':>8} {'build s':>8} "
-          f"{'viol':>9}  status")
+          f"{args.repeats} IPOPT solves each (wall s: median, min s: fastest)")
+    print(f"{'mode':<14} {'start':>7} {'rate':>7} {'iters':>5} {'wall s':>7} {'min s':>6} {'build s':>7} "
+          f"{'mean pJ':>7} {'viol':>7}  status")
     for mode in ("non-colluding", "colluding"):
         tx, jam = preset_case(mode)
         start = simple_start(tx, jam)
@@ -486,9 +498,10 @@ def main(argv=None) -> None:
         runs = [casadi_jamming_solve(tx, jam, cancel=args.cancel, min_separation=d_min, start=start)
                 for _ in range(args.repeats)]
         res = runs[0]
-        wall = statistics.median(r.wall_time_s for r in runs)
-        print(f"{mode:<14} {r0:8.4f} {res.average_secrecy_rate_bps_hz:8.4f} {res.nlp_rate_bps_hz:8.4f} "
-              f"{res.iterations:6d} {wall:8.3f} {res.build_time_s:8.3f} {res.max_violation:9.1e}  {res.message}")
+        walls = [r.wall_time_s for r in runs]
+        print(f"{mode:<14} {r0:7.4f} {res.average_secrecy_rate_bps_hz:7.4f} {res.iterations:5d} "
+              f"{statistics.median(walls):7.3f} {min(walls):6.3f} {res.build_time_s:7.3f} "
+              f"{res.jammer_power_w.mean():7.4f} {res.max_violation:7.1e}  {res.message}")
 
 
 if __name__ == "__main__":

@@ -122,8 +122,8 @@ def test_jamming_rate_of_a_silent_jammer_is_the_single_uav_rate_and_a_static_jam
     for cancel in (False, True):
         assert jamming_rate(tx, q0, p0, anywhere, 0.0, cancel=cancel) == pytest.approx(tx.objective(q0, p0), rel=1e-12)
     qj = np.tile(anywhere, (tx.num_slots, 1))
-    assert jamming_rate(tx, q0, p0, anywhere, 0.7, cancel=False) == jamming_rate(tx, q0, p0, qj, np.full(tx.num_slots, 0.7),
-                                                                                 cancel=False)
+    assert jamming_rate(tx, q0, p0, anywhere, 0.7, cancel=False) == jamming_rate(
+        tx, q0, p0, qj, np.full(tx.num_slots, 0.7), cancel=False)
 
 
 @pytest.mark.parametrize("model", [FreeSpace(alpha=2.0, rho=1e4), FreeSpace(alpha=3.0, rho=1e3),
@@ -159,7 +159,8 @@ def test_joint_solve_is_feasible_consistent_and_improves_its_start(solved, mode,
     r0 = jamming_rate(tx, *start, cancel=cancel)
     assert res.average_secrecy_rate_bps_hz >= r0, (res.average_secrecy_rate_bps_hz, r0)
     # the package's own constraint check agrees on each UAV's motion and power (metres there)
-    assert tx.is_feasible(res.trajectory, res.power_w, tol_m=1e-4, tol_w=1e-9), tx.violations(res.trajectory, res.power_w)
+    assert tx.is_feasible(res.trajectory, res.power_w, tol_m=1e-4, tol_w=1e-9), \
+        tx.violations(res.trajectory, res.power_w)
     assert jam.is_feasible(res.jammer_trajectory, res.jammer_power_w, tol_m=1e-4, tol_w=1e-9)
     assert np.min(np.linalg.norm(res.trajectory - res.jammer_trajectory, axis=1)) >= D_MIN - 1e-6
 
