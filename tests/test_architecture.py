@@ -22,7 +22,7 @@ LAYERS: list[list[str]] = [
      "numba_cache"],
     ["channels", "scenario", "gains", "gains_jit", "power_kernels"],
     ["uav_secrecy"],                      # the package __init__ (lazy re-exports only)
-    ["channel", "problem", "plotting"],
+    ["channel", "problem", "jamming", "plotting"],
     ["power", "trajectory"],
     ["initial", "static", "evaluation"],
     ["bounds"],

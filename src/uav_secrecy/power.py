@@ -33,7 +33,8 @@ import numpy as np
 from .aot import kernels
 from .results import ResultBase
 
-__all__ = ["PowerAllocation", "constant_power", "optimal_power", "power_for_multiplier", "slot_power"]
+__all__ = ["JAMMING_GRID", "PowerAllocation", "constant_power", "optimal_jamming_power", "optimal_power",
+           "power_for_multiplier", "slot_power"]
 
 _LN2 = math.log(2.0)
 #: the compiled kernels (ahead-of-time copies when built, else numba's): ``slot_power`` lives there
@@ -172,3 +173,128 @@ def optimal_power(a: np.ndarray, b: np.ndarray, average_power_w: float, peak_pow
 def constant_power(num_slots: int, average_power_w: float) -> np.ndarray:
     """``p_n = P_ave`` for every slot (the "fly-hover-fly, constant power" benchmark)."""
     return np.full(int(num_slots), float(average_power_w))
+
+
+#: the fractions of the peak power where the jamming power step looks for the best point of a slot whose rate
+#: is not concave in the jamming power (geometric from 1e-6, then refined by golden-section search)
+JAMMING_GRID = np.geomspace(1e-6, 1.0, 40)
+
+
+def optimal_jamming_power(signal_receivers: np.ndarray, jamming_receivers: np.ndarray,
+                          signal_eavesdroppers: np.ndarray, jamming_eavesdroppers: np.ndarray, *, colluding: bool,
+                          cancel: bool, average_power_w: float, peak_power_w: float) -> PowerAllocation:
+    """The jamming power step: the jammer's powers maximising the average secrecy rate for fixed flights and
+    transmit powers (docs/model.md, "Cooperative jamming").
+
+    Parameters
+    ----------
+    signal_receivers, signal_eavesdroppers : ``(N, K)``, ``(N, J)`` SNRs of the transmitted signal (``p g``).
+    jamming_receivers, jamming_eavesdroppers : ``(N, K)``, ``(N, J)`` jamming INR per watt (``h``).
+    colluding : the eavesdroppers combine their signals (sum of SINRs) instead of the best one alone.
+    cancel : the receivers know and remove the jamming (``c = 1``): it then hurts only the eavesdroppers.
+    average_power_w, peak_power_w : the jammer's average and peak power (W).
+
+    Output
+    ------
+    PowerAllocation
+        ``power_w (N,)`` with ``mean <= average_power_w`` and ``0 <= p_J <= peak_power_w``, maximising
+        ``(1/N) sum_n [f_n(p_J[n])]^+`` with ``f_n = ln(1 + sum_k g_k / (1 + (1 - c) h_k p_J)) - ln(1 + agg_j g_j
+        / (1 + h_j p_J))`` through the multiplier of the average-power constraint: per slot the maximiser of
+        ``[f_n]^+ - nu p_J`` (closed form per eavesdropper when ``c = 1`` and the rate is a minimum of concave
+        branches, else the best of a grid refined by golden-section search), with ``nu`` found by bisection.
+        With ``c = 1`` every slot's problem is concave and the step is exact; otherwise each slot's maximiser
+        is found to the grid's resolution (the alternating optimisation keeps a step only if it improves).
+    """
+    gr = np.ascontiguousarray(signal_receivers, dtype=float)
+    hr = np.ascontiguousarray(jamming_receivers, dtype=float)
+    ge = np.ascontiguousarray(signal_eavesdroppers, dtype=float)
+    he = np.ascontiguousarray(jamming_eavesdroppers, dtype=float)
+    n = gr.shape[0]
+    if ge.shape[1] == 0:
+        ge = np.zeros((n, 1))
+        he = np.zeros((n, 1))
+    leak = 0.0 if cancel else 1.0
+    p_ave, p_peak = float(average_power_w), float(peak_power_w)
+    out = np.zeros(n)
+    if n == 0 or p_ave <= 0.0 or p_peak <= 0.0:
+        return PowerAllocation(out, 0.0, 2, "zero jamming power budget")
+    colluding = bool(colluding)
+    budget = n * p_ave
+    data = (gr, hr, ge, he, leak, colluding)
+    fgrid = np.zeros((n, JAMMING_GRID.shape[0]))
+    if leak > 0.0:
+        _kernels.jamming_grid_values(p_peak, *data, JAMMING_GRID, fgrid)
+    if _kernels.jamming_powers(0.0, p_peak, *data, JAMMING_GRID, fgrid, out) <= budget * (1.0 + 1e-12):
+        return PowerAllocation(out, 0.0, 1, "average jamming power constraint inactive")
+    p, p_more, nu = _dual_powers(budget, p_peak, data, fgrid)
+    best, best_value = p, _jamming_total(p, data)
+    # a slot whose maximiser jumps at the multiplier (its rate is not concave, e.g. [f]^+ of a slot that jamming
+    # makes useful) is also tried at its larger value with the others re-solved in the rest of the budget
+    jumps = np.flatnonzero(p_more > p * (1.0 + 1e-9) + 1e-300)
+    if jumps.size:
+        gain = p_more[jumps] - p[jumps]
+        for i in jumps[np.argsort(-gain, kind="stable")][:_JUMP_TRIES]:
+            rest = np.arange(n) != i
+            sub = tuple(a[rest] if isinstance(a, np.ndarray) else a for a in data)
+            q = np.empty(n)
+            q[i] = p_more[i]
+            q[rest] = _dual_powers(budget - p_more[i], p_peak, sub, fgrid[rest])[0] if budget > p_more[i] else 0.0
+            value = _jamming_total(q, data)
+            if value > best_value:
+                best, best_value = q, value
+    best = _fill_budget(best, p_more, budget, *data)
+    return PowerAllocation(best, nu, 0, f"average jamming power constraint active, nu = {nu:.6g}")
+
+
+#: how many slots whose maximiser jumps at the multiplier the jamming power step tries at their larger value
+_JUMP_TRIES = 4
+
+
+def _jamming_total(p: np.ndarray, data: tuple) -> float:
+    rates = np.empty(p.shape[0])
+    return float(_kernels.jamming_rates(p, *data, rates))
+
+
+def _dual_powers(budget: float, peak: float, data: tuple, fgrid: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """Powers within ``budget`` from the multiplier of the average-power constraint (bisection in ``log nu``),
+    the powers at the bracket's smaller multiplier (above the budget) and the multiplier."""
+    n = data[0].shape[0]
+    out, out_lo = np.zeros(n), np.zeros(n)
+    args = (peak, *data, JAMMING_GRID, fgrid)
+    if n == 0 or _kernels.jamming_powers(0.0, *args, out) <= budget:
+        return out, out.copy(), 0.0
+    log_hi = math.log(max(_kernels.jamming_slope_bound(data[0], data[2], data[3]), 1e-300)) + 0.01
+    log_lo = log_hi - 4.0
+    for _ in range(200):
+        if _kernels.jamming_powers(math.exp(log_lo), *args, out) > budget:
+            break
+        log_hi = log_lo
+        log_lo -= 4.0
+    log_nu = _kernels.jamming_bisect(log_lo, log_hi, budget, *args, out, out_lo)
+    total = out.sum()
+    if total > budget:
+        out *= budget / total
+    return out, out_lo, math.exp(log_nu)
+
+
+def _fill_budget(p: np.ndarray, p_more: np.ndarray, budget: float, *rate_args) -> np.ndarray:
+    """The powers ``p`` (within the budget) with slots switched to their value ``p_more`` at the bracket's other
+    multiplier, best rate gain per watt first, while the budget allows: where a slot's maximiser jumps with the
+    multiplier (a rate not concave in the power), bisection alone would leave part of the budget unused."""
+    more = p_more > p
+    if np.any(more):
+        r, r_more = np.zeros(p.shape[0]), np.zeros(p.shape[0])
+        _kernels.jamming_rates(p, *rate_args, r)
+        _kernels.jamming_rates(p_more, *rate_args, r_more)
+        extra = p_more - p
+        gain = np.maximum(r_more, 0.0) - np.maximum(r, 0.0)
+        left = budget - p.sum()
+        p = p.copy()
+        for i in np.flatnonzero(more)[np.argsort(-(gain[more] / extra[more]), kind="stable")]:
+            if gain[i] > 0.0 and extra[i] <= left:
+                p[i] = p_more[i]
+                left -= extra[i]
+    total = p.sum()
+    if total > budget:  # rounding: scale down by at most a few ulps so the budget holds
+        p = p * (budget / total)
+    return p

@@ -35,6 +35,7 @@ __all__ = [
     "EAVESDROPPER_MODES",
     "PRESETS",
     "ChannelConfig",
+    "JammerConfig",
     "MissionConfig",
     "NodesConfig",
     "Scenario",
@@ -208,6 +209,49 @@ class MissionConfig:
 
 
 @dataclass(frozen=True)
+class JammerConfig:
+    """A cooperative jammer (``[jammer]``): a second UAV that radiates Gaussian noise to degrade the eavesdroppers.
+
+    A flying jammer has ``start_m``/``end_m`` and its own motion limits and altitude window; a static one (ground
+    or hovering) has ``fixed_m`` and only its power is optimised. Omitted limits take the transmitter's
+    (``[mission]``, ``[uav]``); ``explicit`` names the keys the scenario gave, which is what it writes back.
+    ``receivers_cancel_jamming`` (c = 1): the receivers know the jamming signal and remove it.
+    """
+
+    start_m: tuple[float, float, float] | None
+    end_m: tuple[float, float, float] | None
+    fixed_m: tuple[float, float, float] | None
+    max_speed_mps: float
+    max_climb_mps: float
+    max_descent_mps: float
+    altitude_min_m: float
+    altitude_max_m: float
+    average_power_dbm: float
+    peak_power_dbm: float
+    min_separation_m: float
+    receivers_cancel_jamming: bool
+    explicit: tuple[str, ...] = ()
+
+    @property
+    def is_static(self) -> bool:
+        """A static jammer (``fixed_m``): only its power is optimised."""
+        return self.fixed_m is not None
+
+    @property
+    def average_power_w(self) -> float:
+        return float(dbm_to_watt(self.average_power_dbm))
+
+    @property
+    def peak_power_w(self) -> float:
+        return float(dbm_to_watt(self.peak_power_dbm))
+
+    def to_dict(self) -> dict[str, Any]:
+        """The keys the scenario gave, in the TOML schema."""
+        return {key: (list(v) if isinstance(v := getattr(self, key), tuple) else v) for key in _SCHEMA["jammer"]
+                if key in self.explicit}
+
+
+@dataclass(frozen=True)
 class Scenario:
     """A validated, immutable scenario. Build it with :func:`load_scenario` or :meth:`from_dict`.
 
@@ -224,6 +268,7 @@ class Scenario:
     nodes: NodesConfig
     uav: UAVConfig
     mission: MissionConfig | None = None
+    jammer: JammerConfig | None = None
     name: str = "custom"
     source: str | None = field(default=None, compare=False)
 
@@ -271,6 +316,8 @@ class Scenario:
                 "average_power_dbm": m.average_power_dbm,
                 "peak_power_dbm": m.peak_power_dbm,
             }
+        if self.jammer is not None:
+            d["jammer"] = self.jammer.to_dict()
         return d
 
     def to_toml(self, comments: bool = False) -> str:
@@ -413,9 +460,24 @@ _SCHEMA: dict[str, dict[str, str]] = {
         "average_power_dbm": "number in [-100, 100] (dBm), at most peak_power_dbm",
         "peak_power_dbm": "number in [-100, 100] (dBm)",
     },
+    "jammer": {
+        "start_m": "[x, y, z] in m inside the jammer's altitude window (a flying jammer, with end_m)",
+        "end_m": "[x, y, z] in m inside the jammer's altitude window",
+        "fixed_m": "[x, y, z] in m, z >= 0: a static jammer (ground or hovering), instead of start_m/end_m",
+        "max_speed_mps": "positive number (m/s); default mission.max_speed_mps",
+        "max_climb_mps": "non-negative number (m/s); default mission.max_climb_mps",
+        "max_descent_mps": "non-negative number (m/s); default mission.max_descent_mps",
+        "altitude_min_m": "positive number (m); default uav.altitude_min_m",
+        "altitude_max_m": "positive number (m), at least altitude_min_m; default uav.altitude_max_m",
+        "average_power_dbm": "number in [-100, 100] (dBm), at most peak_power_dbm; default mission.average_power_dbm",
+        "peak_power_dbm": "number in [-100, 100] (dBm); default mission.peak_power_dbm",
+        "min_separation_m": "number >= 0 (m): the least distance between the two UAVs in every slot; default 10",
+        "receivers_cancel_jamming": "true or false: the receivers know and remove the jamming; default false",
+    },
 }
-_OPTIONAL_SECTIONS = {"mission"}
+_OPTIONAL_SECTIONS = {"mission", "jammer"}
 _OPTIONAL_KEYS = {"nodes.eavesdropper_uncertainty_m", "nodes.receiver_uncertainty_m", "channel.model",
+                  *(f"jammer.{key}" for key in _SCHEMA["jammer"]),
                   *(f"channel.{key}" for m in MODELS for key in m.config_keys)}
 _MAX_RADIUS_M = 1e6
 _IGNORED_SECTIONS = {"meta"}  # free-form: name, description, notes
@@ -590,7 +652,8 @@ def _build(data: Mapping[str, Any], *, name: str, source: str | None) -> Scenari
     uav = UAVConfig(zmin, zmax, pmax)
 
     mission = _build_mission(data, uav) if "mission" in data else None
-    return Scenario(channel=channel, nodes=nodes, uav=uav, mission=mission, name=name, source=source)
+    jammer = _build_jammer(data, uav, mission) if "jammer" in data else None
+    return Scenario(channel=channel, nodes=nodes, uav=uav, mission=mission, jammer=jammer, name=name, source=source)
 
 
 def _build_channel(ch: Mapping[str, Any], alpha: float, gain_db: float, noise_dbm: float) -> ChannelConfig:
@@ -647,6 +710,82 @@ def _build_mission(data: Mapping[str, Any], uav: UAVConfig) -> MissionConfig:
         raise ScenarioError("mission.average_power_dbm", f"{p_ave:g} dBm is above mission.peak_power_dbm = {p_peak:g} dBm; "
                                                          "the average power cannot exceed the peak power")
     return MissionConfig(start, end, duration, slot, speed, climb, descent, p_ave, p_peak)
+
+
+#: the keys of a flying jammer only (a static one, ``fixed_m``, does not move)
+_JAMMER_MOTION_KEYS = ("start_m", "end_m", "max_speed_mps", "max_climb_mps", "max_descent_mps", "altitude_min_m",
+                       "altitude_max_m")
+DEFAULT_MIN_SEPARATION_M = 10.0
+
+
+def _build_jammer(data: Mapping[str, Any], uav: UAVConfig, mission: MissionConfig | None) -> JammerConfig:
+    """The ``[jammer]`` table: a flying jammer (``start_m``, ``end_m``) or a static one (``fixed_m``)."""
+    js = _section(data, "jammer")
+    if mission is None:
+        raise ScenarioError("jammer", "a jammer flies with the mobile mission; add a [mission] table or remove [jammer]")
+    if "fixed_m" in js:
+        extra = next((k for k in _JAMMER_MOTION_KEYS if k in js), None)
+        if extra is not None:
+            raise ScenarioError(f"jammer.{extra}", "a static jammer (jammer.fixed_m) does not move; remove "
+                                                   f"jammer.{extra}, or remove fixed_m for a flying jammer")
+        fixed = _vector3(js["fixed_m"], "jammer.fixed_m")
+        if fixed[2] < 0:
+            raise ScenarioError("jammer.fixed_m", f"altitude {fixed[2]:g} m is below the ground; give z >= 0 (0 = on the "
+                                                  "ground)")
+    else:
+        fixed = None
+        for key in ("start_m", "end_m"):
+            if key not in js:
+                raise ScenarioError(f"jammer.{key}", f"missing; a flying jammer needs start_m and end_m ([x, y, z] in m), "
+                                                     "a static one fixed_m instead")
+
+    def number(key: str, default: float, expect: str) -> float:
+        return finite_number(js[key], f"jammer.{key}", expect) if key in js else default
+
+    zmin = number("altitude_min_m", uav.altitude_min_m, "a number in m")
+    zmax = number("altitude_max_m", uav.altitude_max_m, "a number in m")
+    for key, v in (("altitude_min_m", zmin), ("altitude_max_m", zmax)):
+        _positive(v, f"jammer.{key}", "the jammer flies above the ground (z > 0)")
+    if zmin > zmax:
+        raise ScenarioError("jammer.altitude_min_m", f"{zmin:g} m is above the jammer's altitude_max_m = {zmax:g} m; "
+                                                     "swap them or lower altitude_min_m")
+    start = end = None
+    if fixed is None:
+        start = _vector3(js["start_m"], "jammer.start_m")
+        end = _vector3(js["end_m"], "jammer.end_m")
+        for key, point in (("jammer.start_m", start), ("jammer.end_m", end)):
+            if not (zmin - 1e-9 <= point[2] <= zmax + 1e-9):
+                raise ScenarioError(key, f"altitude {point[2]:g} m is outside the jammer's altitude window [{zmin:g}, "
+                                         f"{zmax:g}] m (jammer.altitude_min_m, jammer.altitude_max_m); move it into "
+                                         "the window")
+    speed = _positive(number("max_speed_mps", mission.max_speed_mps, "a number in m/s"), "jammer.max_speed_mps")
+    climb = number("max_climb_mps", mission.max_climb_mps, "a number in m/s")
+    descent = number("max_descent_mps", mission.max_descent_mps, "a number in m/s")
+    for key, v in (("max_climb_mps", climb), ("max_descent_mps", descent)):
+        if v < 0:
+            raise ScenarioError(f"jammer.{key}", f"must be >= 0, got {v:g}; give a speed magnitude in m/s")
+    p_ave = number("average_power_dbm", mission.average_power_dbm, "a number in dBm")
+    p_peak = number("peak_power_dbm", mission.peak_power_dbm, "a number in dBm")
+    for key, v in (("average_power_dbm", p_ave), ("peak_power_dbm", p_peak)):
+        _in_range(v, f"jammer.{key}", *_POWER_DBM_RANGE, "give the power in dBm (30 dBm = 1 W)")
+    if p_ave > p_peak + 1e-12:
+        raise ScenarioError("jammer.average_power_dbm", f"{p_ave:g} dBm is above the jammer's peak_power_dbm = "
+                                                        f"{p_peak:g} dBm; the average power cannot exceed the peak")
+    separation = number("min_separation_m", DEFAULT_MIN_SEPARATION_M, "a distance in m")
+    if separation < 0:
+        raise ScenarioError("jammer.min_separation_m", f"must be >= 0, got {separation:g}; give a distance in m "
+                                                       "(0: no separation constraint)")
+    cancel = js.get("receivers_cancel_jamming", False)
+    if not isinstance(cancel, bool):
+        raise ScenarioError("jammer.receivers_cancel_jamming", f"expected true or false, got {cancel!r:.40}")
+    for which, tx, jam in (("start", mission.start_m, start or fixed), ("end", mission.end_m, end or fixed)):
+        gap = math.dist(tx, jam)
+        if gap < separation:
+            key = "jammer.fixed_m" if fixed is not None else f"jammer.{which}_m"
+            raise ScenarioError(key, f"is {gap:.3g} m from the transmitter's {which} (mission.{which}_m), closer than "
+                                     f"jammer.min_separation_m = {separation:g} m; move it or lower min_separation_m")
+    return JammerConfig(start, end, fixed, speed, climb, descent, zmin, zmax, p_ave, p_peak, separation, cancel,
+                        tuple(k for k in _SCHEMA["jammer"] if k in js))
 
 
 def _toml_value(value: Any) -> str:

@@ -57,4 +57,4 @@ DEFAULT_METHOD = "fast"
 DEFAULT_2D_ALTITUDE_M = 200.0
 
 #: Built-in scenarios (``src/uav_secrecy/presets/<name>.toml``).
-PRESETS: tuple[str, ...] = ("paper", "paper-50db")
+PRESETS: tuple[str, ...] = ("paper", "paper-50db", "paper-jammer")

@@ -1,0 +1,212 @@
+"""Cooperative jamming (docs/model.md, "Cooperative jamming"): the scenario's [jammer], the joint problem's rate
+and constraints, the jamming power step against a generic solver."""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.optimize import minimize
+
+from uav_secrecy import load_scenario
+from uav_secrecy.jamming import JammingProblem
+from uav_secrecy.power import optimal_jamming_power
+from uav_secrecy.power_kernels import _branch_root
+from uav_secrecy.scenario import Scenario, ScenarioError
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+import peers_jamming  # noqa: E402  (the independent NumPy transcription of the rate; CasADi is imported lazily)
+
+
+# --------------------------------------------------------------------------- #
+# The scenario's [jammer]
+# --------------------------------------------------------------------------- #
+def _with_jammer(**jammer):
+    d = load_scenario("paper").to_dict()
+    d["jammer"] = jammer
+    return Scenario.from_dict(d)
+
+
+def test_preset_and_defaults():
+    sc = load_scenario("paper-jammer")
+    jc = sc.jammer
+    assert jc.start_m == (-305.0, 780.0, 200.0) and jc.end_m == (-60.0, -200.0, 200.0) and not jc.is_static
+    assert jc.max_speed_mps == sc.mission.max_speed_mps and jc.altitude_max_m == sc.uav.altitude_max_m
+    assert jc.min_separation_m == 10.0 and jc.receivers_cancel_jamming is False
+    assert Scenario.from_dict(sc.to_dict(), name=sc.name) == sc    # round trip through the TOML schema
+    # omitted limits follow the transmitter's: an override of the mission moves the jammer's too
+    faster = sc.with_overrides({"mission.max_speed_mps": 30.0})
+    assert faster.jammer.max_speed_mps == 30.0
+    static = _with_jammer(fixed_m=[0.0, 180.0, 0.0], average_power_dbm=20.0)
+    assert static.jammer.is_static and static.jammer.average_power_w == pytest.approx(0.1)
+    assert "start_m" not in static.to_dict()["jammer"]
+    assert load_scenario("paper").jammer is None
+
+
+@pytest.mark.parametrize("jammer, key, words", [
+    ({"fixed_m": [0, 0, 0], "start_m": [0, 0, 200]}, "jammer.start_m", "a static jammer (jammer.fixed_m) does not move"),
+    ({"start_m": [-305, 780, 300], "end_m": [-60, -200, 200]}, "jammer.start_m", "outside the jammer's altitude window"),
+    ({"start_m": [-305, 795, 200], "end_m": [-60, -200, 200]}, "jammer.start_m", "closer than jammer.min_separation_m"),
+    ({"start_m": [-305, 780, 200], "end_m": [-75, -200, 200]}, "jammer.end_m", "closer than jammer.min_separation_m"),
+    ({"start_m": [-305, 780, 200]}, "jammer.end_m", "missing"),
+    ({"fixed_m": [0, 0, -1]}, "jammer.fixed_m", "below the ground"),
+    ({"fixed_m": [-300, 800, 195]}, "jammer.fixed_m", "from the transmitter's start"),
+    ({"fixed_m": [0, 0, 0], "receivers_cancel_jamming": 1}, "jammer.receivers_cancel_jamming", "true or false"),
+    ({"fixed_m": [0, 0, 0], "min_separation_m": -1}, "jammer.min_separation_m", ">= 0"),
+    ({"fixed_m": [0, 0, 0], "average_power_dbm": 40, "peak_power_dbm": 36}, "jammer.average_power_dbm", "peak"),
+    ({"fixed_m": [0, 0, 0], "altitude": 3}, "jammer.altitude", "did you mean"),
+])
+def test_bad_jammer_is_one_line_naming_the_key(jammer, key, words):
+    with pytest.raises(ScenarioError) as err:
+        _with_jammer(**jammer)
+    text = str(err.value)
+    assert text.startswith(f"{key}: ") and words in text and "\n" not in text, text
+
+
+def test_jammer_needs_a_mission_and_known_nodes():
+    d = load_scenario("paper-jammer").to_dict()
+    del d["mission"]
+    with pytest.raises(ScenarioError, match=r"^jammer: a jammer flies with the mobile mission"):
+        Scenario.from_dict(d)
+    robust = load_scenario("paper-jammer").with_overrides({"nodes.eavesdropper_uncertainty_m": 20})
+    with pytest.raises(ScenarioError, match=r"^nodes.eavesdropper_uncertainty_m: the jamming design takes known"):
+        JammingProblem.from_scenario(robust)
+
+
+# --------------------------------------------------------------------------- #
+# The joint problem: rate and constraints
+# --------------------------------------------------------------------------- #
+@pytest.mark.parametrize("mode", ["non-colluding", "colluding"])
+@pytest.mark.parametrize("cancel", [False, True])
+def test_rate_equals_the_independent_transcription(mode, cancel):
+    sc = load_scenario("paper-jammer").with_overrides({"nodes.eavesdropper_mode": mode,
+                                                       "jammer.receivers_cancel_jamming": cancel})
+    jp = JammingProblem.from_scenario(sc)
+    rng = np.random.default_rng(3)
+    n = jp.num_slots
+    q, qj = rng.uniform(-3, 3, (n, 3)), rng.uniform(-3, 3, (n, 3))
+    q[:, 2], qj[:, 2] = 2.0, 1.7
+    p, pj = rng.uniform(0, 2, n), rng.uniform(0, 0.2, n)
+    ours = jp.objective(q, p, qj, pj)
+    assert ours == pytest.approx(peers_jamming.jamming_rate(jp.transmitter, q, p, qj, pj, cancel=cancel), rel=1e-12)
+    # no jamming power: the paper's rate
+    assert jp.objective(q, p, qj, np.zeros(n)) == pytest.approx(jp.transmitter.objective(q, p), rel=1e-12)
+
+
+def test_violations_name_both_uavs_and_the_separation():
+    jp = JammingProblem.from_scenario(load_scenario("paper-jammer"))
+    n = jp.num_slots
+    line = np.linspace(jp.transmitter.start, jp.transmitter.end, n + 2)[1:-1]
+    jline = np.linspace(jp.jammer.start, jp.jammer.end, n + 2)[1:-1]
+    ok = jp.violations(line, np.full(n, 1.0), jline, np.full(n, 1.0))
+    assert max(ok.values()) <= 1e-9, ok
+    bad = jp.violations(line, np.full(n, 1.0), line + [0.05, 0, 0], np.full(n, 1.0))
+    assert bad["separation_m"] == pytest.approx(10.0 - 5.0)
+    assert bad["jammer_speed_m"] > 0  # the jammer's path from its own start is too fast
+
+
+# --------------------------------------------------------------------------- #
+# The jamming power step
+# --------------------------------------------------------------------------- #
+def _rates(x, gr, hr, ge, he, leak, colluding):
+    legit = np.log1p((gr / (1 + leak * hr * x[:, None])).sum(1))
+    s = ge / (1 + he * x[:, None])
+    return np.maximum(legit - np.log1p(s.sum(1) if colluding else s.max(1)), 0.0)
+
+
+def _generic(gr, hr, ge, he, leak, colluding, p_ave, p_peak, rng, starts=10):
+    """SciPy's SLSQP from random feasible starts (and from zero): the best average rate found."""
+    n = gr.shape[0]
+
+    def f(x):
+        return -_rates(np.clip(x, 0, p_peak), gr, hr, ge, he, leak, colluding).mean()
+
+    best = -f(np.zeros(n))
+    for s in range(starts):
+        x0 = rng.uniform(0, p_peak, n)
+        x0 *= min(1.0, n * p_ave / x0.sum())
+        res = minimize(f, x0, method="SLSQP", bounds=[(0, p_peak)] * n, options={"ftol": 1e-13, "maxiter": 500},
+                       constraints=[{"type": "ineq", "fun": lambda v: n * p_ave - v.sum()}])
+        x = np.clip(res.x, 0, p_peak)
+        x *= min(1.0, n * p_ave / x.sum())
+        best = max(best, -f(x))
+    return best
+
+
+def _instance(rng, positive_at_zero):
+    n, k, j = int(rng.integers(3, 10)), int(rng.integers(1, 4)), int(rng.integers(1, 4))
+    gr, ge = 10 ** rng.uniform(-1, 2, (n, k)), 10 ** rng.uniform(-1, 2, (n, j))
+    hr, he = 10 ** rng.uniform(-1, 2, (n, k)), 10 ** rng.uniform(-1, 2.5, (n, j))
+    if positive_at_zero:  # every slot has a positive rate without jamming (the AO's useful slots)
+        gr *= (1.5 * (1 + ge.sum(1)) / gr.sum(1))[:, None]
+    p_ave = float(10 ** rng.uniform(-1, 0.5))
+    return gr, hr, ge, he, p_ave, p_ave * float(rng.choice([1.5, 4.0, 20.0]))
+
+
+@pytest.mark.parametrize("seed", range(16))
+def test_power_step_is_exact_when_the_receivers_cancel(seed):
+    """c = 1 and every slot useful without jamming: each slot's rate is concave in p_J, so the multiplier
+    solution is the optimum; SLSQP from ten starts does not beat it."""
+    rng = np.random.default_rng(seed)
+    gr, hr, ge, he, p_ave, p_peak = _instance(rng, positive_at_zero=True)
+    colluding = bool(seed % 2)
+    alloc = optimal_jamming_power(gr, hr, ge, he, colluding=colluding, cancel=True, average_power_w=p_ave,
+                                  peak_power_w=p_peak)
+    x = alloc.power_w
+    assert np.all(x >= 0) and np.all(x <= p_peak) and x.mean() <= p_ave * (1 + 1e-12)
+    ours = _rates(x, gr, hr, ge, he, 0.0, colluding).mean()
+    assert ours >= _generic(gr, hr, ge, he, 0.0, colluding, p_ave, p_peak, rng) - 1e-8
+
+
+@pytest.mark.parametrize("seed", range(24))
+def test_power_step_against_a_generic_solver(seed):
+    """Any c, any slot (some useful only with jamming): feasible, and within 0.5 % of SLSQP's best of ten starts
+    (the rate is not concave in p_J then: [.]^+ of a slot jamming makes useful, or jamming the receivers too)."""
+    rng = np.random.default_rng(100 + seed)
+    gr, hr, ge, he, p_ave, p_peak = _instance(rng, positive_at_zero=False)
+    colluding, cancel = bool(seed % 2), bool((seed // 2) % 2)
+    leak = 0.0 if cancel else 1.0
+    alloc = optimal_jamming_power(gr, hr, ge, he, colluding=colluding, cancel=cancel, average_power_w=p_ave,
+                                  peak_power_w=p_peak)
+    x = alloc.power_w
+    assert np.all(x >= 0) and np.all(x <= p_peak) and x.mean() <= p_ave * (1 + 1e-12)
+    ours = _rates(x, gr, hr, ge, he, leak, colluding).mean()
+    zero = _rates(np.zeros_like(x), gr, hr, ge, he, leak, colluding).mean()
+    assert ours >= zero - 1e-12  # never worse than not jamming
+    best = _generic(gr, hr, ge, he, leak, colluding, p_ave, p_peak, rng)
+    assert ours >= best * (1 - 5e-3) - 1e-9, (ours, best)
+
+
+@given(g=st.floats(1e-3, 1e3), h=st.floats(1e-3, 1e3), nu=st.floats(1e-4, 1e2))
+@settings(max_examples=200, deadline=None)
+def test_branch_closed_form_is_the_stationary_point(g, h, nu):
+    """One eavesdropper, receivers that cancel: x* maximises ln(1 + h x) - ln(1 + g + h x) - nu x."""
+    x = _branch_root(g, h, nu)
+
+    def phi(v):
+        return math.log1p(h * v) - math.log1p(g + h * v) - nu * v
+
+    grid = np.concatenate([[0.0], np.geomspace(1e-9, 10 * max(x, 1e-6) + 1e-3, 4001)])
+    assert phi(x) >= max(phi(v) for v in grid) - 1e-9 * max(1.0, abs(phi(x)))
+
+
+def test_power_step_edge_cases():
+    n = 4
+    gr, hr = np.full((n, 2), 10.0), np.full((n, 2), 5.0)
+    ge, he = np.full((n, 1), 2.0), np.full((n, 1), 50.0)
+    zero = optimal_jamming_power(gr, hr, ge, he, colluding=False, cancel=True, average_power_w=0.0,
+                                 peak_power_w=1.0)
+    assert np.all(zero.power_w == 0) and zero.status == 2
+    # receivers that cancel and a peak that fits the budget: full peak power in every slot (nu = 0)
+    full = optimal_jamming_power(gr, hr, ge, he, colluding=False, cancel=True, average_power_w=1.0,
+                                 peak_power_w=1.0)
+    assert np.all(full.power_w == 1.0) and full.status == 1
+    # no eavesdropper: jamming only hurts (c = 0) or does nothing (c = 1): no power
+    none = optimal_jamming_power(gr, hr, np.zeros((n, 0)), np.zeros((n, 0)), colluding=False, cancel=False,
+                                 average_power_w=1.0, peak_power_w=4.0)
+    assert np.all(none.power_w == 0)
