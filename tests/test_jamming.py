@@ -210,3 +210,31 @@ def test_power_step_edge_cases():
     none = optimal_jamming_power(gr, hr, np.zeros((n, 0)), np.zeros((n, 0)), colluding=False, cancel=False,
                                  average_power_w=1.0, peak_power_w=4.0)
     assert np.all(none.power_w == 0)
+
+
+# --------------------------------------------------------------------------- #
+# The jammer trajectory step's surrogate
+# --------------------------------------------------------------------------- #
+@pytest.mark.parametrize("mode", ["non-colluding", "colluding"])
+@pytest.mark.parametrize("cancel", [False, True])
+@pytest.mark.parametrize("channel", [None, "urban"])
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2 ** 31 - 1), spread=st.floats(0.01, 1.0))
+def test_jammer_surrogate_is_a_tight_lower_bound(mode, cancel, channel, seed, spread):
+    """At random plans the bound equals the rate (nats) at the current jammer positions and is below it at
+    random other positions (free space and probabilistic LoS)."""
+    over = {"nodes.eavesdropper_mode": mode, "jammer.receivers_cancel_jamming": cancel}
+    if channel:
+        over.update({"channel.model": "probabilistic-los", "channel.environment": channel})
+    jp = JammingProblem.from_scenario(load_scenario("paper-jammer").with_overrides(over))
+    rng = np.random.default_rng(seed)
+    n = jp.num_slots
+    q, qj = rng.uniform(-3, 3, (n, 3)), rng.uniform(-3, 3, (n, 3))
+    q[:, 2], qj[:, 2] = rng.uniform(1.5, 2.5, n), rng.uniform(1.5, 2.5, n)
+    p, pj = rng.uniform(0, 2, n), rng.uniform(0, 0.05, n) * 10 ** rng.uniform(-2, 1.5)
+    bound = jp.jammer_surrogate(q, p, qj, pj)
+    rate = math.log(2) * jp.slot_rates(q, p, qj, pj)
+    assert np.allclose(bound.slot_values(qj), rate, rtol=1e-10, atol=1e-12)
+    moved = qj + rng.normal(0, spread, qj.shape)
+    moved[:, 2] = np.clip(moved[:, 2], 1.5, 2.5)
+    assert np.all(bound.slot_values(moved) <= math.log(2) * jp.slot_rates(q, p, moved, pj) + 1e-12)

@@ -59,6 +59,9 @@ _GRID = ("f8", "f8", "f8", "f8", "f8", "b1")
 #: receivers, eavesdroppers, colluding, the channel model's law record, nu, P_peak
 _NODES = (_A2, _A2, "b1", _A1, "f8", "f8")
 
+#: the jamming power step's slot data (gr, hr, ge, he), leak, colluding, grid and its values
+_JAM = (_A2, _A2, _A2, _A2, "f8", "b1", _A1, _A2)
+
 #: ``(module, function, return type, argument types)`` of every kernel compiled ahead of time, in numba's
 #: notation: the kernels a mobile solve calls from Python (``tests/test_aot.py`` checks these against the
 #: signatures numba compiles during solves)
@@ -66,6 +69,12 @@ EXPORTS: tuple[tuple[str, str, str, tuple[str, ...]], ...] = (
     ("uav_secrecy.power_kernels", "_slot_powers", "void", (_A1, _A1, "f8", "f8", _A1)),
     ("uav_secrecy.power_kernels", "_total_power", "f8", (_A1, _A1, "f8", "f8")),
     ("uav_secrecy.power_kernels", "_bisect_log_multiplier", "f8", (_A1, _A1, "f8", "f8", "f8", "f8")),
+    # the jamming power step: signal SNRs and jamming INRs (gr, hr, ge, he), leak, colluding, grid, grid values
+    ("uav_secrecy.power_kernels", "jamming_powers", "f8", ("f8", "f8") + _JAM + (_A1,)),
+    ("uav_secrecy.power_kernels", "jamming_grid_values", "void", ("f8",) + _JAM),
+    ("uav_secrecy.power_kernels", "jamming_rates", "f8", (_A1,) + _JAM[:6] + (_A1,)),
+    ("uav_secrecy.power_kernels", "jamming_slope_bound", "f8", (_A2, _A2, _A2)),
+    ("uav_secrecy.power_kernels", "jamming_bisect", "f8", ("f8",) * 4 + _JAM + (_A1, _A1)),
     ("uav_secrecy.trajectory.fast_kernels", "linearise", "i8",
      (_A2, _A1, _A1, _A2, _A2, "b1", _B1, _A1, _A2, _A1, _A2, _A3)),
     ("uav_secrecy.trajectory.fast_kernels", "surrogate_sum", "f8",

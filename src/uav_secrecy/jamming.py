@@ -37,7 +37,7 @@ import numpy as np
 from .problem import LENGTH_UNIT_M, TrajectoryProblem
 from .scenario import JammerConfig, Scenario, ScenarioError
 
-__all__ = ["JammingProblem", "check_jamming_scenario"]
+__all__ = ["JammerSurrogate", "JammingProblem", "check_jamming_scenario"]
 
 _LN2 = float(np.log(2.0))
 
@@ -154,6 +154,12 @@ class JammingProblem:
         """Average secrecy rate (bps/Hz) of the joint plan."""
         return float(np.mean(self.slot_rates(trajectory, power_w, jammer_trajectory, jammer_power_w)))
 
+    def jammer_surrogate(self, trajectory: np.ndarray, power_w: np.ndarray, jammer_trajectory: np.ndarray,
+                         jammer_power_w: np.ndarray) -> "JammerSurrogate":
+        """The SCA lower bound of the objective in the jammer's positions at the current ``jammer_trajectory``
+        (docs/model.md, "Cooperative jamming", step 4): global, concave, tight there."""
+        return JammerSurrogate.at(self, trajectory, power_w, jammer_trajectory, jammer_power_w)
+
     # -- constraints -------------------------------------------------------- #
     def separations(self, trajectory: np.ndarray, jammer_trajectory: np.ndarray | None) -> np.ndarray:
         """``(N,)`` distance between the two UAVs per slot (scaled)."""
@@ -181,3 +187,95 @@ class JammingProblem:
         """Every constraint of both UAVs holds to ``tol_m`` metres and ``tol_w`` watts."""
         v = self.violations(trajectory, power_w, jammer_trajectory, jammer_power_w)
         return all(val <= (tol_w if key.endswith("_w") else tol_m) for key, val in v.items())
+
+
+def _path_loss_and_gradient(problem: JammingProblem, positions: np.ndarray, nodes: np.ndarray
+                            ) -> tuple[np.ndarray, np.ndarray]:
+    """Path loss ``l = rho / g`` ``(N, M)`` from ``positions (N, 3)`` to ``nodes (M, 2)`` and its gradient in the
+    position ``(N, M, 3)``."""
+    d = positions[:, None, :2] - nodes[None, :, :]
+    z = np.broadcast_to(positions[:, None, 2], d.shape[:2])
+    pl, a, _, lz, _, _ = problem.transmitter.channel.path_loss_terms(np.sum(d * d, axis=-1), z)
+    return pl, np.concatenate([a[..., None] * d, lz[..., None]], axis=-1)
+
+
+@dataclass(frozen=True, eq=False)
+class JammerSurrogate:
+    """The jammer trajectory step's lower bound (nats), per active slot ``n`` (docs/model.md, step 4):
+
+    ``r_n(q_J) = legit_n(q_J) + eave_n(q_J)`` with, for the eavesdroppers, ``eave_const_n - sum_j eave_coef_nj
+    l_j(q_J)`` (colluding) or ``min_j (eave_const_nj - eave_coef_nj l_j(q_J))`` (non-colluding), and for the
+    receivers (``c = 0``) ``ln(legit_const_n - sum_k legit_num_nk / L_nk(q_J))`` with the shifted tangent planes
+    ``L_nk = plane_value_nk + plane_grad_nk . (q_J - centre_n)`` (``c = 1``: ``legit_const_n`` alone, in nats).
+    Slots that are not active contribute 0.
+    """
+
+    active: np.ndarray          # (N,) bool
+    colluding: bool
+    cancel: bool
+    centre: np.ndarray          # (N, 3) the current jammer positions (scaled)
+    eave_coef: np.ndarray       # (N, J)
+    eave_const: np.ndarray      # (N,) colluding, (N, J) non-colluding
+    legit_const: np.ndarray     # (N,)
+    legit_num: np.ndarray       # (N, K)
+    plane_value: np.ndarray     # (N, K): l_k(centre) + kappa
+    plane_grad: np.ndarray      # (N, K, 3)
+    problem: JammingProblem
+
+    @classmethod
+    def at(cls, problem: JammingProblem, trajectory: np.ndarray, power_w: np.ndarray, jammer_trajectory: np.ndarray,
+           jammer_power_w: np.ndarray) -> "JammerSurrogate":
+        tx = problem.transmitter
+        qj = np.asarray(jammer_trajectory, dtype=float)
+        gr, ge = problem.node_gains(np.asarray(trajectory, dtype=float))
+        p = np.asarray(power_w, dtype=float)[:, None]
+        gamma_r, gamma_e = gr * p, ge * p
+        kappa = tx.channel.rho * np.asarray(jammer_power_w, dtype=float)[:, None]
+        colluding = tx.mode == "colluding"
+        lr, lr_grad = _path_loss_and_gradient(problem, qj, tx.receivers)
+        le, _ = _path_loss_and_gradient(problem, qj, tx.eavesdroppers)
+        se = gamma_e * le / (le + kappa)                     # the eavesdroppers' SINRs, s_j(l_j)
+        if colluding:
+            S = se.sum(axis=1, keepdims=True)
+            coef = gamma_e * kappa / ((le + kappa) ** 2 * (1.0 + S))
+            const = -np.log1p(S[:, 0]) + np.sum(coef * le, axis=1)
+            eave_now = -np.log1p(S[:, 0])
+        else:
+            coef = gamma_e * kappa / ((le + kappa) ** 2 * (1.0 + se))
+            const = -np.log1p(se) + coef * le
+            eave_now = -np.log1p(se.max(axis=1)) if se.shape[1] else np.zeros(qj.shape[0])
+        cancel = problem.cancel
+        if cancel:
+            legit_const = np.log1p(gamma_r.sum(axis=1))
+            legit_num = np.zeros_like(gamma_r)
+            legit_now = legit_const
+        else:
+            legit_const = 1.0 + gamma_r.sum(axis=1)
+            legit_num = gamma_r * kappa
+            legit_now = np.log(legit_const - np.sum(legit_num / (lr + kappa), axis=1))
+        active = (legit_now + eave_now > 0.0) & (p[:, 0] > 0.0)
+        return cls(active, colluding, cancel, qj.copy(), coef, const, legit_const, legit_num, lr + kappa, lr_grad,
+                   problem)
+
+    def slot_values(self, jammer_trajectory: np.ndarray) -> np.ndarray:
+        """``(N,)`` the bound per slot (nats; 0 on inactive slots, ``-inf`` outside a plane's domain)."""
+        qj = np.asarray(jammer_trajectory, dtype=float)
+        tx = self.problem.transmitter
+        le, _ = _path_loss_and_gradient(self.problem, qj, tx.eavesdroppers)
+        if self.colluding:
+            eave = self.eave_const - np.sum(self.eave_coef * le, axis=1)
+        else:
+            eave = np.min(self.eave_const - self.eave_coef * le, axis=1, initial=np.inf)
+            eave = np.where(np.isfinite(eave), eave, 0.0)
+        if self.cancel:
+            legit = self.legit_const
+        else:
+            planes = self.plane_value + np.einsum("nkc,nc->nk", self.plane_grad, qj - self.centre)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                inner = self.legit_const - np.sum(self.legit_num / planes, axis=1)
+                legit = np.where(np.all(planes > 0, axis=1) & (inner > 0), np.log(np.maximum(inner, 1e-300)), -np.inf)
+        return np.where(self.active, legit + eave, 0.0)
+
+    def value(self, jammer_trajectory: np.ndarray) -> float:
+        """The bound of ``sum_n [R_n]^+`` (nats)."""
+        return float(np.sum(self.slot_values(jammer_trajectory)))
