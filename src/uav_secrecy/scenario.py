@@ -26,6 +26,7 @@ from typing import Any, Literal, Mapping
 import numpy as np
 
 from .channels import MODEL_NAMES, MODELS, ChannelModel, model_class
+from .propulsion import PropulsionModel
 from .validation import ScenarioError, check_choice, did_you_mean
 from .vocabulary import EAVESDROPPER_MODES, PRESETS
 
@@ -154,11 +155,13 @@ class NodesConfig:
 
 @dataclass(frozen=True)
 class UAVConfig:
-    """UAV limits: altitude window [z_min, z_max] (m) and the quasi-stationary power cap P (dBm)."""
+    """UAV limits: altitude window [z_min, z_max] (m), the quasi-stationary power cap P (dBm) and the rotary-wing
+    propulsion model (``[uav.propulsion]``, :class:`~uav_secrecy.propulsion.PropulsionModel`; None without one)."""
 
     altitude_min_m: float
     altitude_max_m: float
     max_power_dbm: float
+    propulsion: PropulsionModel | None = None
 
     @property
     def max_power_w(self) -> float:
@@ -168,7 +171,8 @@ class UAVConfig:
 @dataclass(frozen=True)
 class MissionConfig:
     """Mobile mission, Section II.B: fixed start/end (x, y, z) in m, duration T, slot t_s,
-    speed limits (m/s), average and peak power (dBm)."""
+    speed limits (m/s), average and peak power (dBm); optionally a propulsion-energy budget (J) and the endpoint
+    form (``final_waypoint_at_end``: the last of the N slots is the end point, N moves instead of eq. (5)'s N + 1)."""
 
     start_m: tuple[float, float, float]
     end_m: tuple[float, float, float]
@@ -179,11 +183,18 @@ class MissionConfig:
     max_descent_mps: float
     average_power_dbm: float
     peak_power_dbm: float
+    energy_budget_j: float | None = None
+    final_waypoint_at_end: bool = False
 
     @property
     def num_slots(self) -> int:
         """N = T / t_s (validated to be an integer)."""
         return int(round(self.duration_s / self.slot_s))
+
+    @property
+    def num_moves(self) -> int:
+        """Moves of the flight: N + 1 (eq. (5): start, N waypoints, end) or N in the endpoint form."""
+        return self.num_slots + (0 if self.final_waypoint_at_end else 1)
 
     @property
     def max_step_m(self) -> float:
@@ -256,6 +267,7 @@ class Scenario:
                 "altitude_min_m": self.uav.altitude_min_m,
                 "altitude_max_m": self.uav.altitude_max_m,
                 "max_power_dbm": self.uav.max_power_dbm,
+                **({"propulsion": self.uav.propulsion.to_table()} if self.uav.propulsion is not None else {}),
             },
         }
         if self.mission is not None:
@@ -270,6 +282,9 @@ class Scenario:
                 "max_descent_mps": m.max_descent_mps,
                 "average_power_dbm": m.average_power_dbm,
                 "peak_power_dbm": m.peak_power_dbm,
+                # the extensions only when used: the paper's scenarios keep their exact dicts
+                **({"energy_budget_j": m.energy_budget_j} if m.energy_budget_j is not None else {}),
+                **({"final_waypoint_at_end": True} if m.final_waypoint_at_end else {}),
             }
         return d
 
@@ -278,8 +293,13 @@ class Scenario:
         lines: list[str] = [f"# scenario {self.name}"]
         for section, values in self.to_dict().items():
             lines.append(f"\n[{section}]")
+            tables = {key: value for key, value in values.items() if isinstance(value, dict)}
             for key, value in values.items():
-                lines.append(f"{key} = {_toml_value(value)}")
+                if key not in tables:
+                    lines.append(f"{key} = {_toml_value(value)}")
+            for key, table in tables.items():   # sub-tables ([uav.propulsion]) after the section's own keys
+                lines.append(f"\n[{section}.{key}]")
+                lines.extend(f"{k} = {_toml_value(v)}" for k, v in table.items())
         return "\n".join(lines) + "\n"
 
     @classmethod
@@ -387,6 +407,7 @@ _SCHEMA: dict[str, dict[str, str]] = {
         "altitude_min_m": "positive number (m)",
         "altitude_max_m": "positive number (m)",
         "max_power_dbm": "number (dBm)",
+        "propulsion": "table [uav.propulsion] of the rotary-wing power model (keys omitted take the defaults)",
     },
     "mission": {
         "start_m": "[x, y, z] in m",
@@ -398,10 +419,13 @@ _SCHEMA: dict[str, dict[str, str]] = {
         "max_descent_mps": "non-negative number (m/s)",
         "average_power_dbm": "number (dBm)",
         "peak_power_dbm": "number (dBm)",
+        "energy_budget_j": "positive number (J): the propulsion energy the flight may use",
+        "final_waypoint_at_end": "true or false (default false): the last slot's waypoint is the end point",
     },
 }
 _OPTIONAL_SECTIONS = {"mission"}
 _OPTIONAL_KEYS = {"nodes.eavesdropper_uncertainty_m", "nodes.receiver_uncertainty_m", "channel.model",
+                  "uav.propulsion", "mission.energy_budget_j", "mission.final_waypoint_at_end",
                   *(f"channel.{key}" for m in MODELS for key in m.config_keys)}
 _MAX_RADIUS_M = 1e6
 _IGNORED_SECTIONS = {"meta"}  # free-form: name, description, notes
@@ -573,9 +597,12 @@ def _build(data: Mapping[str, Any], *, name: str, source: str | None) -> Scenari
         raise ScenarioError("uav.altitude_max_m", f"{zmax:g} m is beyond {_COORD_LIMIT:g} m; use a realistic altitude")
     pmax = finite_number(uv["max_power_dbm"], "uav.max_power_dbm", "a number in dBm")
     _in_range(pmax, "uav.max_power_dbm", *_POWER_DBM_RANGE, "give the power in dBm (30 dBm = 1 W)")
-    uav = UAVConfig(zmin, zmax, pmax)
+    propulsion = PropulsionModel.from_table(uv["propulsion"]) if "propulsion" in uv else None
+    uav = UAVConfig(zmin, zmax, pmax, propulsion)
 
     mission = _build_mission(data, uav) if "mission" in data else None
+    if mission is not None and mission.energy_budget_j is not None and propulsion is None:
+        uav = UAVConfig(zmin, zmax, pmax, PropulsionModel())   # a budget implies the default model
     return Scenario(channel=channel, nodes=nodes, uav=uav, mission=mission, name=name, source=source)
 
 
@@ -632,7 +659,15 @@ def _build_mission(data: Mapping[str, Any], uav: UAVConfig) -> MissionConfig:
     if p_ave > p_peak + 1e-12:
         raise ScenarioError("mission.average_power_dbm", f"{p_ave:g} dBm is above mission.peak_power_dbm = {p_peak:g} dBm; "
                                                          "the average power cannot exceed the peak power")
-    return MissionConfig(start, end, duration, slot, speed, climb, descent, p_ave, p_peak)
+    budget = None
+    if "energy_budget_j" in ms:
+        budget = _positive(finite_number(ms["energy_budget_j"], "mission.energy_budget_j", "a number in J"),
+                           "mission.energy_budget_j", "give the propulsion energy the flight may use, in J")
+    at_end = ms.get("final_waypoint_at_end", False)
+    if not isinstance(at_end, bool):
+        raise ScenarioError("mission.final_waypoint_at_end", f"expected true or false, got {at_end!r:.40}; write "
+                                                             "final_waypoint_at_end = true or false")
+    return MissionConfig(start, end, duration, slot, speed, climb, descent, p_ave, p_peak, budget, at_end)
 
 
 def _toml_value(value: Any) -> str:
