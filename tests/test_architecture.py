@@ -19,7 +19,7 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "uav_secrecy"
 #: lowest first; a name stands for the module or the package with all its submodules
 LAYERS: list[list[str]] = [
     ["vocabulary", "validation", "fileio", "results", "progress", "lazy", "pools", "aot"],
-    ["channels", "scenario", "gains", "gains_jit", "power_kernels"],
+    ["channels", "propulsion", "motion", "scenario", "gains", "gains_jit", "power_kernels"],
     ["uav_secrecy"],                      # the package __init__ (lazy re-exports only)
     ["channel", "problem", "plotting"],
     ["power", "trajectory"],

@@ -1,10 +1,12 @@
 """Mission feasibility and the fly-hover-fly initial trajectory (Remark 1).
 
-With q[0] and q[N+1] fixed and ``N = T / t_s`` slots, the UAV makes ``N + 1`` moves, each of at most
+With q[0] and q[N+1] fixed and ``N = T / t_s`` slots, the UAV makes ``M = N + 1`` moves (``M = N`` in the endpoint
+form, ``mission.final_waypoint_at_end``, where the last slot is the end point), each of at most
 ``V = V~ t_s`` horizontally (eq. (13)) and ``V_up`` / ``V_down`` vertically (eq. (14)). A mission is
-feasible iff ``(N+1) V >= ||q[N+1] - q[0]||`` and the altitude change fits in ``N + 1`` climbs or
-descents. :func:`check_feasibility` raises :class:`MissionInfeasibleError` otherwise, naming the
-shortest feasible duration.
+feasible iff ``M V >= ||q[N+1] - q[0]||``, the altitude change fits in ``M`` climbs or
+descents and, with an energy budget, the least propulsion energy of the flight (:func:`least_energy_j`) is within
+it. :func:`check_feasibility` raises :class:`MissionInfeasibleError` otherwise, naming the
+shortest feasible duration or the least energy.
 
 Example
 -------
@@ -15,14 +17,16 @@ Example
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 
+from .propulsion import PropulsionModel
 from .scenario import Scenario, ScenarioError
 from .static import optimal_altitude
 from .trajectory import LENGTH_UNIT_M, TrajectoryProblem
-from .trajectory.feasibility import restore_feasibility, straight_line
+from .trajectory.feasibility import least_energy, restore_feasibility, straight_line
 
 __all__ = [
     "MissionInfeasibleError",
@@ -30,6 +34,7 @@ __all__ = [
     "fly_hover_fly",
     "hover_candidates",
     "hover_point",
+    "least_energy_j",
     "restore_feasibility",
     "shortest_feasible_duration",
     "straight_line",
@@ -59,12 +64,12 @@ def _moves_needed(distance: float, step: float) -> float:
 
 
 def _mission_data(target: Scenario | TrajectoryProblem, fixed_altitude_m: float | None):
-    """(start_m, end_m, N, V, Vup, Vdown, zmin, zmax, fixed_m, slot_s or None) in metres."""
+    """(start_m, end_m, N, V, Vup, Vdown, zmin, zmax, fixed_m, slot_s or None, endpoint form) in metres."""
     if isinstance(target, TrajectoryProblem):
         L = LENGTH_UNIT_M
         fixed = target.fixed_altitude * L if target.fixed_altitude is not None else fixed_altitude_m
         return (target.start * L, target.end * L, target.num_slots, target.max_step * L, target.max_climb * L,
-                target.max_descent * L, target.z_min * L, target.z_max * L, fixed, None)
+                target.max_descent * L, target.z_min * L, target.z_max * L, fixed, None, target.final_at_end)
     if not isinstance(target, Scenario):
         raise TypeError(f"expected a Scenario or TrajectoryProblem, got {type(target).__name__}")
     if target.mission is None:
@@ -72,7 +77,7 @@ def _mission_data(target: Scenario | TrajectoryProblem, fixed_altitude_m: float 
     m = target.mission
     return (np.asarray(m.start_m, float), np.asarray(m.end_m, float), m.num_slots, m.max_step_m,
             m.max_climb_step_m, m.max_descent_step_m, target.uav.altitude_min_m, target.uav.altitude_max_m,
-            fixed_altitude_m, m.slot_s)
+            fixed_altitude_m, m.slot_s, m.final_waypoint_at_end)
 
 
 def _check_fixed_altitude(start, end, vup, vdown, zmin, zmax, fixed) -> None:
@@ -97,8 +102,9 @@ def _check_fixed_altitude(start, end, vup, vdown, zmin, zmax, fixed) -> None:
                 key="fixed_altitude_m")
 
 
-def _min_slots(start, end, v, vup, vdown, fixed) -> tuple[float, str]:
-    """Smallest N (>= 1) for which the mission is feasible, and which limit binds."""
+def _min_slots(start, end, v, vup, vdown, fixed, at_end) -> tuple[float, str]:
+    """Smallest N (>= 1) for which the mission is feasible (N + 1 moves, or N in the endpoint form), and which limit
+    binds."""
     horiz = float(np.hypot(end[0] - start[0], end[1] - start[1]))
     need_h = _moves_needed(horiz, v)
     if fixed is not None:
@@ -106,6 +112,8 @@ def _min_slots(start, end, v, vup, vdown, fixed) -> tuple[float, str]:
     else:
         dz = float(end[2] - start[2])
         need_v = _moves_needed(dz, vup) if dz > 0 else _moves_needed(-dz, vdown)
+    if at_end:
+        return max(need_h, need_v, 1), ("horizontal" if need_h >= need_v else "vertical")
     moves = max(need_h, need_v, 2)  # at least one slot -> two moves
     return moves - 1, ("horizontal" if need_h >= need_v else "vertical")
 
@@ -117,9 +125,9 @@ def shortest_feasible_duration(scenario: Scenario, fixed_altitude_m: float | Non
     Raises :class:`MissionInfeasibleError` if no duration works (e.g. a climb is needed but
     ``max_climb_mps = 0``) or the fixed altitude of the 2D scheme is unusable.
     """
-    start, end, _, v, vup, vdown, zmin, zmax, fixed, slot = _mission_data(scenario, fixed_altitude_m)
+    start, end, _, v, vup, vdown, zmin, zmax, fixed, slot, at_end = _mission_data(scenario, fixed_altitude_m)
     _check_fixed_altitude(start, end, vup, vdown, zmin, zmax, fixed)
-    n_min, _ = _min_slots(start, end, v, vup, vdown, fixed)
+    n_min, _ = _min_slots(start, end, v, vup, vdown, fixed, at_end)
     if not math.isfinite(n_min):
         dz = end[2] - start[2]
         key = "mission.max_climb_mps" if dz > 0 else "mission.max_descent_mps"
@@ -128,22 +136,38 @@ def shortest_feasible_duration(scenario: Scenario, fixed_altitude_m: float | Non
     return float(round(n_min * slot, 12))
 
 
+def least_energy_j(target: Scenario | TrajectoryProblem, *, fixed_altitude_m: float | None = None) -> float:
+    """Least propulsion energy (J) of any flight of the mission in its duration (the default rotary-wing model when the
+    scenario has none): :func:`uav_secrecy.trajectory.feasibility.least_energy`, i.e. equal moves at the least-power
+    speed allowed (:func:`uav_secrecy.propulsion.least_energy_moves`) climbing only the required height (the 2D
+    scheme: to ``fixed_altitude_m`` and back). The mission must be feasible otherwise (:func:`check_feasibility`)."""
+    problem = target if isinstance(target, TrajectoryProblem) else \
+        TrajectoryProblem.from_scenario(target, fixed_altitude_m=fixed_altitude_m)
+    if problem.propulsion is None:
+        problem = dataclasses.replace(problem, propulsion=PropulsionModel())
+    if problem.energy_budget_j is None:
+        problem = dataclasses.replace(problem, energy_budget_j=math.inf)   # the table's energy row: its least plan
+    return float(problem.energy_j(least_energy(problem)))
+
+
 def check_feasibility(target: Scenario | TrajectoryProblem, *, fixed_altitude_m: float | None = None) -> None:
     """Raise :class:`MissionInfeasibleError` (key ``mission.duration_s``) if no trajectory satisfies
     eqs. (13)-(14) for the mission's duration, naming the shortest feasible duration; also checks the
-    fixed altitude of the 2D scheme (``fixed_altitude_m`` or ``problem.fixed_altitude``).
+    fixed altitude of the 2D scheme (``fixed_altitude_m`` or ``problem.fixed_altitude``) and the energy budget (key
+    ``mission.energy_budget_j``, naming the least energy, :func:`least_energy_j`).
 
     Parameters
     ----------
     target : Scenario (with a mission) or TrajectoryProblem (then durations are given in slots).
     fixed_altitude_m : altitude of the 2D scheme (m), or None for free altitude.
     """
-    start, end, n, v, vup, vdown, zmin, zmax, fixed, slot = _mission_data(target, fixed_altitude_m)
+    start, end, n, v, vup, vdown, zmin, zmax, fixed, slot, at_end = _mission_data(target, fixed_altitude_m)
     _check_fixed_altitude(start, end, vup, vdown, zmin, zmax, fixed)
-    n_min, binding = _min_slots(start, end, v, vup, vdown, fixed)
+    n_min, binding = _min_slots(start, end, v, vup, vdown, fixed, at_end)
     if n >= n_min:
+        _check_budget(target, fixed_altitude_m, slot)
         return
-    moves = n + 1
+    moves = n if at_end else n + 1
     if not math.isfinite(n_min):
         dz = end[2] - start[2]
         key = "mission.max_climb_mps" if dz > 0 else "mission.max_descent_mps"
@@ -163,6 +187,20 @@ def check_feasibility(target: Scenario | TrajectoryProblem, *, fixed_altitude_m:
     shortest = n_min * slot
     raise MissionInfeasibleError(f"{duration:g} s is too short: {what}; the shortest feasible duration at "
                                  f"{slot:g} s slots is {shortest:g} s")
+
+
+def _check_budget(target: Scenario | TrajectoryProblem, fixed_altitude_m: float | None, slot: float | None) -> None:
+    """The energy budget's part of :func:`check_feasibility` (a feasible flight otherwise)."""
+    budget = target.energy_budget_j if isinstance(target, TrajectoryProblem) else target.mission.energy_budget_j
+    if budget is None:
+        return
+    least = least_energy_j(target, fixed_altitude_m=fixed_altitude_m)
+    if least > budget * (1.0 + 1e-12):
+        need = math.ceil(least * 100.0) / 100.0
+        within = f"in {target.mission.duration_s:g} s" if slot is not None else f"in {target.num_slots} slots"
+        raise MissionInfeasibleError(f"{budget:g} J is below the least propulsion energy of the flight {within}, "
+                                     f"{need:.2f} J; raise the budget to at least {need:.2f} J",
+                                     key="mission.energy_budget_j")
 
 
 # --------------------------------------------------------------------------- #
@@ -281,8 +319,8 @@ def fly_hover_fly(problem: TrajectoryProblem, hover: np.ndarray | None = None) -
     speed to the end altitude and stay there; the 2D scheme (``problem.fixed_altitude``) flies at the
     fixed altitude in every slot.
     """
-    n = problem.num_slots
-    moves = n + 1
+    moves = problem.num_moves
+    n = moves - 1                      # free slots: the endpoint form's last slot is the end point
     v = problem.max_step
     s = np.asarray(problem.start[:2], dtype=float)
     e = np.asarray(problem.end[:2], dtype=float)
@@ -296,7 +334,7 @@ def fly_hover_fly(problem: TrajectoryProblem, hover: np.ndarray | None = None) -
     reached = d_first >= float(np.hypot(*(t - s))) * (1 - 1e-15)
     full_q = np.where(reached[:, None], last, first)
     # where the first leg has reached t, `last` is t until the return leg starts (or on the return leg)
-    q = full_q[1:-1]
+    q = full_q[1:moves]
 
     if problem.fixed_altitude is not None:
         z = np.full(n, float(problem.fixed_altitude))
@@ -307,4 +345,4 @@ def fly_hover_fly(problem: TrajectoryProblem, hover: np.ndarray | None = None) -
         i = np.arange(1, n + 1, dtype=float)
         z = z0 + np.sign(dz) * np.minimum(i * rate, abs(dz)) if dz != 0 else np.full(n, z0)
         z = np.clip(z, problem.z_min, problem.z_max)
-    return np.column_stack([q, z])
+    return problem.complete(np.column_stack([q, z]))

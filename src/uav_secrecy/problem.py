@@ -22,6 +22,9 @@ import numpy as np
 
 from .channel import eavesdropper_offsets, receiver_offsets, secrecy_rate_from_gains
 from .channels import ChannelModel
+from .motion import (EnergyBudget, MotionTable, altitude_rows, climb_row, descent_row, endpoint_row,
+                     fixed_altitude_row, speed_row)
+from .propulsion import PropulsionModel
 from .scenario import Scenario, ScenarioError
 
 __all__ = ["LENGTH_UNIT_M", "TrajectoryProblem"]
@@ -40,7 +43,8 @@ class TrajectoryProblem:
     channel : the gain law in scaled units (:mod:`uav_secrecy.channels`; ``rho`` per scaled length unit).
     mode : ``"non-colluding"`` or ``"colluding"``.
     start, end : ``(3,)`` fixed q[0], z[0] and q[N+1], z[N+1] (scaled).
-    num_slots : N.
+    num_slots : N (slots carrying data).
+    final_at_end : the endpoint form: the last slot position is the end point (N moves instead of N + 1).
     max_step, max_climb, max_descent : V, V_up, V_down per slot (scaled), eqs. (13)-(14).
     z_min, z_max : altitude window (scaled).
     fixed_altitude : scaled altitude for the 2D scheme (z[n] fixed), or None.
@@ -48,6 +52,10 @@ class TrajectoryProblem:
     receiver_offsets, eavesdropper_offsets : ``(K,)``, ``(J,)`` scaled worst-case distance offsets over the
         nodes' uncertainty disks (``+r_k``, ``-r_j``; :func:`uav_secrecy.gains.sq_distance_offset`), or None
         when every position is known (the paper's model). The objective is then the worst case per slot.
+    propulsion, slot_s, energy_budget_j : the rotary-wing power model, the slot length (s) and the propulsion-energy
+        budget (J; None: no budget), :mod:`uav_secrecy.propulsion`.
+
+    The constraints are :attr:`table` (:mod:`uav_secrecy.motion`), which every back end derives its form from.
     """
 
     receivers: np.ndarray
@@ -67,6 +75,10 @@ class TrajectoryProblem:
     fixed_altitude: float | None = None
     receiver_offsets: np.ndarray | None = None
     eavesdropper_offsets: np.ndarray | None = None
+    final_at_end: bool = False
+    propulsion: PropulsionModel | None = None
+    slot_s: float = 1.0
+    energy_budget_j: float | None = None
 
     @property
     def robust(self) -> bool:
@@ -111,6 +123,8 @@ class TrajectoryProblem:
             fixed_altitude=None if fixed_altitude_m is None else fixed_altitude_m / L,
             receiver_offsets=None if (o := receiver_offsets(scenario)) is None else o / L,
             eavesdropper_offsets=None if (o := eavesdropper_offsets(scenario)) is None else o / L,
+            final_at_end=m.final_waypoint_at_end, propulsion=scenario.uav.propulsion, slot_s=m.slot_s,
+            energy_budget_j=m.energy_budget_j,
         )
 
     # -- the model ------------------------------------------------------------ #
@@ -139,30 +153,58 @@ class TrajectoryProblem:
         (every altitude of the window, every horizontal position the UAV can reach): 0 when the path loss is
         convex there, as the SCA back ends need."""
         nodes = np.vstack([self.receivers, self.eavesdroppers])
-        reach = 0.5 * (self.num_slots + 1) * self.max_step
+        reach = 0.5 * self.num_moves * self.max_step
         centre = 0.5 * (np.asarray(self.start[:2]) + np.asarray(self.end[:2]))
         h_max = float(np.max(np.hypot(*(nodes - centre).T))) + reach + self.max_step
         return float(self.channel.path_loss_negative_curvature(self.z_min, self.z_max, h_max))
 
     # -- constraints -------------------------------------------------------- #
+    @functools.cached_property
+    def table(self) -> MotionTable:
+        """The motion constraints (eqs. (13)-(14), the 2D scheme's altitude, the endpoint form, the energy budget) as
+        one table (:mod:`uav_secrecy.motion`), in scaled units (violations in m and J)."""
+        free = self.num_slots - (1 if self.final_at_end else 0)
+        rows = [speed_row(self.max_step), climb_row(self.max_climb), descent_row(self.max_descent),
+                *altitude_rows(self.z_min, self.z_max)]
+        if self.fixed_altitude is not None:
+            rows.append(fixed_altitude_row(self.fixed_altitude, free))
+        if self.final_at_end:
+            rows.append(endpoint_row(self.end))
+        if self.energy_budget_j is not None:
+            rows.append(EnergyBudget("energy_j", model=self.propulsion or PropulsionModel(), slot_s=self.slot_s,
+                                     budget_j=float(self.energy_budget_j), unit_m=LENGTH_UNIT_M))
+        return MotionTable(np.asarray(self.start, dtype=float), np.asarray(self.end, dtype=float), self.num_slots,
+                           tuple(rows), at_end=self.final_at_end, scale=LENGTH_UNIT_M)
+
+    @property
+    def free_slots(self) -> int:
+        """Slots whose position is a variable: N, or N - 1 in the endpoint form."""
+        return self.num_slots - (1 if self.final_at_end else 0)
+
+    @property
+    def num_moves(self) -> int:
+        """Moves of the flight: N + 1 (eq. (5)) or N (endpoint form)."""
+        return self.free_slots + 1
+
+    def complete(self, free: np.ndarray) -> np.ndarray:
+        """``(N, 3)`` slot positions from the ``(free_slots, 3)`` free ones (the end appended in the endpoint form)."""
+        return self.table.complete(free)
+
     def with_endpoints(self, trajectory: np.ndarray) -> np.ndarray:
-        """``(N+2, 3)``: q[0], slots 1..N, q[N+1]."""
-        return np.vstack([self.start, trajectory, self.end])
+        """The flown path: q[0], the slots and (eq. (5)'s form) q[N+1]."""
+        return self.table.flown(trajectory)
+
+    def energy_j(self, trajectory: np.ndarray) -> float | None:
+        """Propulsion energy (J) of the flight over ``trajectory`` (None without a propulsion model)."""
+        if self.propulsion is None:
+            return None
+        moves = np.diff(self.with_endpoints(np.asarray(trajectory, dtype=float)), axis=0) * LENGTH_UNIT_M
+        return float(np.sum(self.propulsion.move_energy_j(moves, self.slot_s)))
 
     def violations(self, trajectory: np.ndarray, power_w: np.ndarray | None = None) -> dict[str, float]:
-        """Largest violation of each constraint (eqs. (13)-(15)), in metres / watts; <= 0 means satisfied."""
-        L = LENGTH_UNIT_M
-        full = self.with_endpoints(np.asarray(trajectory, dtype=float))
-        step = np.diff(full, axis=0)
-        out = {
-            "speed_m": float(np.max(np.linalg.norm(step[:, :2], axis=1) - self.max_step) * L),
-            "climb_m": float(np.max(step[:, 2] - self.max_climb) * L),
-            "descent_m": float(np.max(-step[:, 2] - self.max_descent) * L),
-            "altitude_min_m": float(np.max(self.z_min - full[1:-1, 2]) * L),
-            "altitude_max_m": float(np.max(full[1:-1, 2] - self.z_max) * L),
-        }
-        if self.fixed_altitude is not None:
-            out["fixed_altitude_m"] = float(np.max(np.abs(full[1:-1, 2] - self.fixed_altitude)) * L)
+        """Largest violation of each constraint (eqs. (13)-(15), :attr:`table`), in metres / J / watts; <= 0 means
+        satisfied."""
+        out = self.table.violations(np.asarray(trajectory, dtype=float))
         if power_w is not None:
             p = np.asarray(power_w, dtype=float)
             out["power_negative_w"] = float(np.max(-p))
@@ -171,7 +213,9 @@ class TrajectoryProblem:
         return out
 
     def is_feasible(self, trajectory: np.ndarray, power_w: np.ndarray | None = None, tol_m: float = 1e-6,
-                    tol_w: float = 1e-9) -> bool:
-        """All constraints hold to ``tol_m`` metres (trajectory) and ``tol_w`` watts (power)."""
+                    tol_w: float = 1e-9, rel_j: float = 1e-9) -> bool:
+        """All constraints hold to ``tol_m`` metres (trajectory), ``tol_w`` watts (power) and ``rel_j`` of the energy
+        budget."""
         v = self.violations(trajectory, power_w)
-        return all(val <= (tol_w if key.endswith("_w") else tol_m) for key, val in v.items())
+        tol = {"w": tol_w, "m": tol_m, "j": rel_j * (self.energy_budget_j or 0.0)}
+        return all(val <= tol[key.rsplit("_", 1)[-1]] for key, val in v.items())
