@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.installed
 AOT    := $(VENV)/.aot
 # the kernels compiled ahead of time (uav_secrecy.aot): rebuilt when their sources change
 KERNELS := $(addprefix src/uav_secrecy/,aot.py power_kernels.py gains.py gains_jit.py trajectory/fast_kernels.py \
-                                   trajectory/fast_ipm.py bounds/kernels.py bounds/rewards.py) \
+                                   trajectory/fast_ipm.py trajectory/fast_layout.py bounds/kernels.py bounds/rewards.py) \
            $(wildcard src/uav_secrecy/channels/*.py)
 
 .PHONY: demo test test-all bench clean

@@ -62,14 +62,14 @@ EXPORTS: tuple[tuple[str, str, str, tuple[str, ...]], ...] = (
      (_A2, _A1, _A1, _A2, _A2, "b1", _B1, _A1, _A2, _A1, _A2, _A3)),
     ("uav_secrecy.trajectory.fast_kernels", "surrogate_sum", "f8",
      (_A2, _A2, _B1, _A1, _A2, _A1, _A2, _A3, _A2, _A1, "b1")),
-    ("uav_secrecy.trajectory.fast_kernels", "constraint_mask", _B1, ("i8", "i8", _B1, "i8", "b1", "b1")),
+    ("uav_secrecy.trajectory.fast_kernels", "row_mask", _B1, (_I2, _A1, "i8", "i8", _B1, "i8", "b1", "b1")),
     ("uav_secrecy.trajectory.fast_kernels", "init_epigraph", "void", (_A2, _A2, _B1, _A2, _A3)),
     ("uav_secrecy.trajectory.fast_kernels", "constraints", "b1",
-     (_A2, _A2, _B1, "i8", _A2, _A3, _A1, _A1, "f8", "f8", "f8", "f8", "f8", _B1, _A1, _A2)),
-    ("uav_secrecy.trajectory.fast_ipm", "ipm", "Tuple((f8[:,::1],i8,i8,f8,f8[::1]))",
-     (_A2, _A2, _B1, _A1, _A2, _A2, _A3, _A2, _A1, "i8", _A1, _A1, "f8", "f8", "f8", "f8", "f8", "b1", "b1",
-      _B1, "f8", "f8", "i8", _A2, _A1, "f8")),
-    ("uav_secrecy.trajectory.fast_ipm", "max_violation", "f8", (_A2, _A1, _A1, "f8", "f8", "f8", "f8", "f8", "b1")),
+     (_A2, _A1, _A2, _B1, "i8", _A2, _A3, _A1, _A1, _I2, _A1, _A2, _B1, _A1, _A2, _A2)),
+    ("uav_secrecy.trajectory.fast_ipm", "ipm", "Tuple((f8[:,::1],f8[::1],i8,i8,f8,f8[::1]))",
+     (_A2, _A1, _A2, _B1, _A1, _A2, _A2, _A3, _A2, _A1, "i8", _A1, _A1, _I2, _A1, _A2, _B1, _B1, "f8", "f8", "i8", _A2,
+      _A1, "f8")),
+    ("uav_secrecy.trajectory.fast_ipm", "max_violation", "f8", (_A2, _A1, _A1, _I2, _A1)),
     # the certificate's level kernels (``bounds.dp``, ``bounds.chains``) and Lagrangian values (``bounds.incumbents``)
     (_BK, "slot_masks", "void", _LEVEL + _GRID + (_A1, _A1, "f8", "i8", _A1, _A1, "i8", "i8")),
     (_BK, "union_mask", _B1, _LEVEL + ("i8",) * 6),
@@ -94,6 +94,7 @@ def signature(ret: str, args: tuple[str, ...]) -> str:
 #: source files (relative to the package) whose code the compiled module holds: the exported kernels and
 #: every compiled function they call, the channel models' primitives included (every module of ``channels``)
 SOURCES = ("power_kernels.py", "gains.py", "gains_jit.py", "trajectory/fast_kernels.py", "trajectory/fast_ipm.py",
+           "trajectory/fast_layout.py",
            "bounds/kernels.py", "bounds/rewards.py",
            *sorted(str(p.relative_to(_PKG)) for p in (_PKG / "channels").glob("*.py")))
 

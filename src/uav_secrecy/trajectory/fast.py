@@ -15,7 +15,12 @@ per slot the concave function ``A0 - sum_k c_k D_k^(alpha/2) - phi(E_lb)`` with
 ``(x, y, z, e)``; the speed and climb limits couple only neighbouring slots, so with this interleaving the
 reduced Newton (KKT) matrix is block tridiagonal with 4x4 blocks (half-bandwidth 5). Each iteration
 assembles it and factors it by a block-tridiagonal Cholesky in O(N) (numba kernels in
-:mod:`.fast_kernels`); nothing of size N^2 is ever formed.
+:mod:`.fast_kernels`); nothing of size N^2 is ever formed. The rows come from the problem's motion table
+(:func:`.fast_layout.layout`, the capability check). The propulsion-energy budget couples every slot: its SCA bound
+(:func:`uav_secrecy.propulsion.surrogate_move_energy_j`) is one row whose per-move Hessians stay in the band, the climbing
+term ``W max(dz, 0)`` takes a slack per move (eliminated from the banded system), and its rank-one barrier term is a
+border of the banded system (Sherman-Morrison, :func:`.fast_ipm._direction`). In the endpoint form the IPM runs on the
+free slots; the last slot is the end point.
 
 Algorithm
 ---------
@@ -62,8 +67,10 @@ from dataclasses import dataclass
 from ..aot import kernels
 from ..channels.free_space import FreeSpace
 from ..gains import RECEIVER_SMOOTHING
+from ..propulsion import induced_ratio
 from ..validation import ScenarioError
 from . import SCAStep, TrajectoryProblem
+from .fast_layout import F_ENERGY, layout
 
 # the compiled kernels (ahead-of-time copies when built, else numba's: numba is then imported on first use)
 _ipm = kernels("uav_secrecy.trajectory.fast_ipm")
@@ -85,6 +92,7 @@ _TRACE = np.zeros((4, 0))  # debugging hook: (step, gap, sigma, tries) per IPM i
 _NO_LAM = np.zeros(0)
 _WSCALE = 0.1
 _THETA_WARM = 0.03
+_THETA_ENERGY = (0.3, 0.1)   # first blend toward the interior with an energy budget: cold, warm
 
 
 @dataclass(frozen=True, eq=False)
@@ -163,32 +171,29 @@ def surrogate_value(problem: TrajectoryProblem, point: np.ndarray, power_w: np.n
     return d.value(np.ascontiguousarray(np.asarray(trajectory, dtype=float)[:, :3]))
 
 
-def _interior(problem: TrajectoryProblem, N: int):
-    """Strictly feasible reference trajectory ``(N, 3)`` and flags (optimise xy, optimise z)."""
-    s = np.asarray(problem.start, dtype=float)
-    e = np.asarray(problem.end, dtype=float)
-    V = float(problem.max_step)
-    frac = np.arange(1, N + 1, dtype=float) / (N + 1)
-    Xi = np.empty((N, 3))
-    Xi[:, 0] = s[0] + frac * (e[0] - s[0])
-    Xi[:, 1] = s[1] + frac * (e[1] - s[1])
+def _interior(problem: TrajectoryProblem):
+    """Strictly feasible reference for the free slots ``(nf, 3)`` and flags (optimise xy, optimise z): the least-energy
+    flight horizontally (the straight line at constant speed without an energy row), and the midpoint of the reachable
+    altitude band of a slightly tightened problem (all from :attr:`TrajectoryProblem.table`)."""
+    table = problem.table
+    nf, moves = table.free_slots, table.num_moves
+    s, e = table.start, table.end
+    Xi = table.least_energy()
     dist = math.hypot(e[0] - s[0], e[1] - s[1])
-    opt_xy = dist / (N + 1) < V * (1.0 - 1e-7)
-    if problem.fixed_altitude is not None:
-        Xi[:, 2] = float(problem.fixed_altitude)
+    opt_xy = dist / moves < table.max_step * (1.0 - 1e-7)
+    vu, vd, zlo, zhi, fixed = table.axis_limits(2)
+    if fixed is not None:
         return Xi, opt_xy, False
-    vu, vd = float(problem.max_climb), float(problem.max_descent)
-    zlo, zhi = float(problem.z_min), float(problem.z_max)
-    n = np.arange(1, N + 1, dtype=float)
+    n = np.arange(1, nf + 1, dtype=float)
     opt_z = False
-    Xi[:, 2] = np.clip(s[2] + frac * (e[2] - s[2]), zlo, zhi)
+    Xi[:, 2] = np.clip(Xi[:, 2], zlo, zhi)
     # Midpoint of the reachable altitude band of a *shrunken* problem (rates (1-eps) V, window shrunk by
     # eps): feasible for the shrunken problem, hence strictly feasible for the original one.
     for eps in (0.3, 0.1, 0.03, 0.01, 1e-3, 1e-4, 1e-5):
         su, sd = vu * (1 - eps), vd * (1 - eps)
         half = 0.5 * eps * (zhi - zlo)
-        lo = np.maximum.reduce([np.full(N, zlo + half), s[2] - n * sd, e[2] - (N + 1 - n) * su])
-        hi = np.minimum.reduce([np.full(N, zhi - half), s[2] + n * su, e[2] + (N + 1 - n) * sd])
+        lo = np.maximum.reduce([np.full(nf, zlo + half), s[2] - n * sd, e[2] - (moves - n) * su])
+        hi = np.minimum.reduce([np.full(nf, zhi - half), s[2] + n * su, e[2] + (moves - n) * sd])
         if not np.all(hi >= lo):
             continue
         z = 0.5 * (lo + hi)
@@ -198,6 +203,41 @@ def _interior(problem: TrajectoryProblem, N: int):
             opt_z = True
             break
     return Xi, opt_xy, opt_z
+
+
+def _energy_data(problem: TrajectoryProblem, lay: np.ndarray, cf: np.ndarray, path: np.ndarray) -> np.ndarray:
+    """The energy block's expansion point at the current ``path`` (start, free slots, end): per move the horizontal
+    move (m) and the induced ratio y_c; sets the block's constant (the climbing energy when there are no climb
+    slacks). ``(moves, 3)``, empty without an energy row."""
+    energy = problem.table.energy
+    if energy is None:
+        return np.zeros((0, 3))
+    moves = np.diff(path, axis=0) * energy.unit_m
+    t, v0 = energy.slot_s, energy.model.mean_induced_velocity_mps
+    eg = np.empty((moves.shape[0], 3))
+    eg[:, :2] = moves[:, :2]
+    eg[:, 2] = induced_ratio(np.sum(moves[:, :2] ** 2, axis=1) / (t * v0) ** 2)
+    b = int(np.nonzero(lay[:, 0] == F_ENERGY)[0][0])
+    if lay[b, 2] == 1:
+        cf[lay[b, 3] + 9] = energy.model.weight_n * float(np.sum(np.maximum(moves[:, 2], 0.0)))
+    return eg
+
+
+def _climb_slacks(lay, cf, X0, Xc, d, start, end, eg, on, fbuf, ddbuf, etbuf) -> np.ndarray:
+    """Strictly feasible climb slacks at ``X0``: ``max(dz_i, 0)`` plus a margin that keeps a quarter of the energy
+    row's slack (empty without slacks)."""
+    b = np.nonzero(lay[:, 0] == F_ENERGY)[0]
+    nu = int((lay[b[0], 2] - 1) // 2) if b.size else 0
+    if nu == 0:
+        return _NO_LAM
+    dz = np.diff(np.concatenate([[start[2]], X0[:, 2], [end[2]]]))
+    U = np.maximum(dz, 0.0)
+    _k.constraints(X0, U, Xc, d.act, d.emode, d.Ec, d.G, start, end, lay, cf, eg, on, fbuf, ddbuf, etbuf)
+    o, ci = lay[b[0], 1], lay[b[0], 3]
+    slack = -fbuf[o] * cf[ci + 7]      # J left at the least slacks
+    if not slack > 0.0:
+        return U + 1e-12
+    return U + min(0.25 * slack / (cf[ci + 6] * nu), 1e-3)
 
 
 def _fail(Xc, value, msg, t0):
@@ -219,79 +259,102 @@ def sca_step(problem: TrajectoryProblem, trajectory: np.ndarray, power_w: np.nda
     Output
     ------
     SCAStep
-        The surrogate's maximiser (feasible to 1e-9 scaled; altitude exactly the fixed altitude in the
-        2D scheme) and the surrogate value there (bps/Hz), which is never below the surrogate at the
-        current point. If the interior-point method cannot improve, the current point is returned.
-        ``success`` is False only when no strictly feasible start exists (infeasible input), the result
-        failed the safeguards, or the Newton matrix broke down without any improvement. ``warm`` holds
-        what the next step from the returned trajectory starts from.
+        The surrogate's maximiser (feasible to 1e-9 scaled and within the energy budget; altitude exactly the fixed
+        altitude in the 2D scheme, the last slot exactly the end point in the endpoint form) and the surrogate value
+        there (bps/Hz), which is never below the surrogate at the current point. If the interior-point method
+        cannot improve, the current point is returned. ``success`` is False only when no strictly feasible start
+        exists (infeasible input), the result failed the safeguards, or the Newton matrix broke down without any
+        improvement. ``warm`` holds what the next step from the returned trajectory starts from.
 
     Raises
     ------
     ScenarioError
-        The channel's path loss is not convex over the mission (:func:`check_channel`).
+        The channel's path loss is not convex over the mission (:func:`check_channel`), or a row of the problem's
+        motion table is not one the kernels take (:func:`layout`).
     """
     t0 = time.perf_counter()
     check_channel(problem, "fast")
+    table = problem.table
     Xc = np.ascontiguousarray(np.asarray(trajectory, dtype=float)[:, :3]).copy()
     N = Xc.shape[0]
-    if problem.fixed_altitude is not None:
-        Xc[:, 2] = float(problem.fixed_altitude)
+    nf = table.free_slots
+    fixed = table.axis_limits(2)[4]
+    if fixed is not None:
+        Xc[:nf, 2] = fixed
+    if table.at_end:
+        Xc[nf:] = table.end
     p = np.ascontiguousarray(power_w, dtype=float).reshape(N)
     d = _Data(problem, Xc, p)
-    if d.nact == 0:
-        return SCAStep(Xc, 0.0, True, "no slot with positive power and rate: nothing to optimise",
-                       time.perf_counter() - t0, warm)
+    if not np.any(d.act[:nf]):
+        return SCAStep(Xc, d.value(Xc) if d.nact else 0.0, True,
+                       "no slot with positive power and rate: nothing to optimise", time.perf_counter() - t0, warm)
     cur = d.value(Xc)
-    start = np.asarray(problem.start, dtype=float)
-    end = np.asarray(problem.end, dtype=float)
-    V, Vu, Vd = float(problem.max_step), float(problem.max_climb), float(problem.max_descent)
-    zmin, zmax = float(problem.z_min), float(problem.z_max)
-    same = warm is not None and warm.problem is problem and warm.interior[0].shape[0] == N
-    Xi, opt_xy, opt_z = warm.interior if same else _interior(problem, N)
+    start, end = table.start, table.end
+    same = warm is not None and warm.problem is problem and warm.interior[0].shape[0] == nf
+    Xi, opt_xy, opt_z = warm.interior if same else _interior(problem)
     interior = (Xi, opt_xy, opt_z)
     Xi = Xi.copy()
     if not (opt_xy or opt_z):
         return SCAStep(Xc, cur, True, "no interior: the trajectory is fixed by the constraints",
                        time.perf_counter() - t0, warm)
     if not opt_xy:
-        Xi[:, :2] = Xc[:, :2]
+        Xi[:, :2] = Xc[:nf, :2]
     if not opt_z:
-        Xi[:, 2] = Xc[:, 2]
-    frozen = np.zeros((N, 4), dtype=np.bool_)
+        Xi[:, 2] = Xc[:nf, 2]
+    J = d.Ec.shape[1]
+    # the free slots' data (row slices of C arrays stay contiguous)
+    act, Xf, Ec, G = d.act[:nf], Xc[:nf], d.Ec[:nf], d.G[:nf]
+    frozen = np.zeros((nf, 4), dtype=np.bool_)
     frozen[:, 0] = frozen[:, 1] = not opt_xy
     frozen[:, 2] = not opt_z
-    frozen[:, 3] = True if d.emode != 1 else ~d.act
+    frozen[:, 3] = True if d.emode != 1 else ~act
     frozen = frozen.reshape(-1)
-    J = d.Ec.shape[1]
-    on = _k.constraint_mask(N, J, d.act, d.emode, opt_xy, opt_z)
+    lay, cf = layout(problem, J, opt_z)
+    eg = _energy_data(problem, lay, cf, table.path(Xf))
+    on = _k.row_mask(lay, cf, nf, J, act, d.emode, opt_xy, opt_z)
     fbuf = np.full(on.shape[0], -1.0)
-    ddbuf = np.zeros((N + 1, 3))
-    X0 = np.zeros((N, 4))
+    ddbuf = np.zeros((nf + 1, 3))
+    etbuf = np.zeros((nf + 1, 6))
+    X0 = np.zeros((nf, 4))
+    U0 = _NO_LAM
     found = False
     lam0 = _NO_LAM
     if same and warm.trajectory.shape == Xc.shape and np.array_equal(warm.trajectory, Xc) \
             and warm.multipliers.shape == on.shape:
         lam0 = warm.multipliers
     thetas = _THETAS if lam0.size == 0 else (_THETA_WARM,) + _THETAS
+    if table.energy is not None:   # farther into the budget: a start close to it leaves the climb slacks no room
+        thetas = (_THETA_ENERGY[lam0.size > 0],) + thetas
     for theta in thetas:
-        X0[:, :3] = (1.0 - theta) * Xc + theta * Xi
+        X0[:, :3] = (1.0 - theta) * Xf + theta * Xi
         if d.emode == 1:
-            _k.init_epigraph(X0, Xc, d.act, d.Ec, d.G)
-        if _k.constraints(X0, Xc, d.act, d.emode, d.Ec, d.G, start, end, V, Vu, Vd, zmin, zmax, on, fbuf, ddbuf):
+            _k.init_epigraph(X0, Xf, act, Ec, G)
+        U0 = _climb_slacks(lay, cf, X0, Xf, d, start, end, eg, on, fbuf, ddbuf, etbuf)
+        if _k.constraints(X0, U0, Xf, act, d.emode, Ec, G, start, end, lay, cf, eg, on, fbuf, ddbuf, etbuf):
             found = True
             break
     if not found:
+        if table.energy is not None:
+            motion = on & (np.repeat(lay[:, 0], lay[:, 2]) != F_ENERGY)
+            X0[:, :3] = (1.0 - thetas[0]) * Xf + thetas[0] * Xi
+            if _k.constraints(X0, U0, Xf, act, d.emode, Ec, G, start, end, lay, cf, eg, motion, fbuf, ddbuf, etbuf):
+                return SCAStep(Xc, cur, True, "no interior point of the energy budget near the current point: kept",
+                               time.perf_counter() - t0, warm)
         return _fail(Xc, cur, "no strictly feasible start near the current point (is it feasible?)", t0)
-    nact = d.nact
-    X, status, iters, gap, lam = _ipm.ipm(X0, Xc, d.act, d.apw, d.lc, d.Ec, d.G, d.Wr, d.law, d.emode, start, end,
-                                   V, Vu, Vd, zmin, zmax, opt_xy, opt_z, frozen, TOL_GAP * nact, TOL_DUAL,
-                                   _MAXIT, _TRACE, lam0, _WSCALE)
-    new = np.ascontiguousarray(X[:, :3])
-    if problem.fixed_altitude is not None:
-        new[:, 2] = float(problem.fixed_altitude)
+    nact = int(np.count_nonzero(act))
+    X, U, status, iters, gap, lam = _ipm.ipm(X0, U0, Xf, act, d.apw[:nf], d.lc[:nf], Ec, G, d.Wr, d.law, d.emode,
+                                             start, end, lay, cf, eg, on, frozen, TOL_GAP * nact, TOL_DUAL, _MAXIT,
+                                             _TRACE, lam0, _WSCALE)
+    free = np.ascontiguousarray(X[:, :3])
+    if fixed is not None:
+        free[:, 2] = fixed
+    new = table.complete(free)
     val = d.value(new)
-    viol = _ipm.max_violation(new, start, end, V, Vu, Vd, zmin, zmax, problem.fixed_altitude is None)
+    viol = _ipm.max_violation(free, start, end, lay, cf)
+    energy = table.energy
+    if energy is not None and viol <= FEAS_TOL:
+        over = energy.residuals(np.diff(table.path(free), axis=0), new)[0]
+        viol = FEAS_TOL * 2 if over > 1e-10 * energy.budget_j else viol
     msgs = {0: "converged", 1: "iteration limit", 2: "line search stalled", 3: "Newton matrix not positive definite",
             4: "infeasible start"}
     info = f"fast IPM: {msgs.get(status, status)} after {iters} iterations (gap {gap / (N * _LN2):.1e} bps/Hz)"

@@ -2,7 +2,8 @@
 the Newton system and the interior-point iterations are in :mod:`.fast_ipm`).
 
 Everything here works on the *scaled* problem (lengths in ``LENGTH_UNIT_M``) and in natural logarithms
-(nats); the wrapper converts to bps/Hz. Decision variables are stored per slot as rows of ``X (N, 4)``:
+(nats); the wrapper converts to bps/Hz. ``N`` here is the number of free slots (the endpoint form's last slot is
+the end point, not a variable). Decision variables are stored per slot as rows of ``X (N, 4)``:
 ``(x, y, z, e)`` with ``e`` the epigraph variable of the Type-I eavesdropping term (only used when
 ``emode == 1``). The flat variable index of ``X[n, c]`` is ``4 n + c``, so every constraint couples only
 indices less than ``BW + 1 = 6`` apart and the Newton matrix is block tridiagonal (4x4 blocks; a symmetric
@@ -38,6 +39,7 @@ from numba import njit
 
 from ..channels.compiled import gain, path_loss_terms
 from ..gains_jit import offset_factor, smoothed_receiver_s, sq_distance_offset
+from .fast_layout import F_ENERGY, F_EPI, F_MOVE, F_NORM, F_SLOT
 
 BW = 5  # half-bandwidth of the Newton matrix with the (x, y, z, e) per-slot interleaving
 SFLOOR = 10.0  # initial multipliers: s0 >= SFLOOR ||grad f0|| / ||barrier gradient|| (tuned: 8-15 iterations)
@@ -161,31 +163,48 @@ def surrogate_sum(X, Xc, act, apw, lc, A0, Ec, G, Wr, law, noncolluding):
 
 
 # --------------------------------------------------------------------------- #
-# Constraints, flat layout
+# Constraints: the row layout derived from the motion table
 # --------------------------------------------------------------------------- #
-# All inequality constraints f_i(X) <= 0 live in one vector of length M = 5 N + 3 + N J:
-#   [0, N+1)            speed      ||q[i] - q[i-1]||^2 - V^2          (i = 0..N; q[-1], q[N] the endpoints)
-#   [N+1, 2N+2)         climb      z[i] - z[i-1] - V_up
-#   [2N+2, 3N+3)        descent    z[i-1] - z[i] - V_down
-#   [3N+3, 4N+3)        z_min - z[n]
-#   [4N+3, 5N+3)        z[n] - z_max
-#   [5N+3, 5N+3+NJ)     epigraph   e[n] - E_nj(x)                     (emode 1, active slots)
-# ``on[i]`` tells which are present (speed only if xy is optimised, the z rows only if z is).
+# Every inequality row f_k(X, U) <= 0 lives in one vector; ``lay (B, 4)`` lists its blocks ``(form, first row,
+# rows, first coefficient in cf)``, built by ``fast._layout`` from the problem's motion table
+# (:mod:`uav_secrecy.motion`). The free slots are X[0..nf-1]; move i = 0..nf goes from P_{i-1} to P_i with
+# P_{-1} = start and P_nf = end. Forms:
+#   F_NORM    ||(P_i - P_{i-1})_xy||^2 - V^2, i = 0..nf           cf: V
+#   F_MOVE    a . (P_i - P_{i-1}) - b, i = 0..nf                    cf: a0, a1, a2, b (a on z alone, or on xy)
+#   F_SLOT    a . X[n] - b, n = 0..nf-1                             cf: a0, a1, a2, b
+#   F_EPI     e[n] - E_nj(x), the Type-I epigraph (emode 1, active slots; the domain E > 0 in emode 2)
+#   F_ENERGY  the propulsion-energy budget: row 0 (S(X) + w_z sum_i U_i + const) / B - 1 with the SCA bound
+#             S = sum_i S_i(Delta_i) (J); then dz_i - u_i and -u_i for the climb slacks U (i = 0..nf) when the
+#             altitude is free and W > 0 (``U_i >= max(dz_i, 0)``; W max(v_z, 0) is not differentiable)
+#             cf: t, P0, P_i, U_tip, v0, d0 rho s A / 2, w_z = W L (J per scaled climb), B (J), L (m), const (J)
+# ``on[k]`` tells which rows are present (``row_mask``); ``eg (nf + 1, 3)`` holds each move's current horizontal
+# move (m) and induced ratio y_c (the SCA expansion point of the energy bound).
 
 
 @njit(cache=True, error_model="numpy")
-def constraint_mask(N, J, act, emode, opt_xy, opt_z):
-    M = 5 * N + 3 + N * J
+def row_mask(lay, cf, nf, J, act, emode, opt_xy, opt_z):
+    """``on``: the rows present (a row whose variables are all frozen is a constant, checked in Python)."""
+    M = 0
+    for b in range(lay.shape[0]):
+        M = max(M, lay[b, 1] + lay[b, 2])
     on = np.zeros(M, dtype=np.bool_)
-    if opt_xy:
-        on[0:N + 1] = True
-    if opt_z:
-        on[N + 1:5 * N + 3] = True
-    if emode == 1:
-        for n in range(N):
-            if act[n]:
-                for j in range(J):
-                    on[5 * N + 3 + n * J + j] = True
+    for b in range(lay.shape[0]):
+        form, o, cnt, ci = lay[b, 0], lay[b, 1], lay[b, 2], lay[b, 3]
+        if form == F_NORM:
+            present = opt_xy
+        elif form == F_MOVE or form == F_SLOT:
+            present = (opt_xy and (cf[ci] != 0.0 or cf[ci + 1] != 0.0)) or (opt_z and cf[ci + 2] != 0.0)
+        elif form == F_ENERGY:
+            present = opt_xy or cnt > 1
+        else:
+            present = False
+            if emode == 1:
+                for n in range(nf):
+                    if act[n]:
+                        for j in range(J):
+                            on[o + n * J + j] = True
+        if present:
+            on[o:o + cnt] = True
     return on
 
 
@@ -217,182 +236,330 @@ def init_epigraph(X, Xc, act, Ec, G):
         X[n, 3] = 0.9 * emin
 
 
+# -- the energy bound per move (propulsion.surrogate_move_energy_j, compiled with its derivatives) -- #
+@njit(cache=True, error_model="numpy", inline="always")
+def psi(r, yc):
+    """``(y, y', y'')``: the root ``y > 0`` of ``y^-2 - 2 y_c y = r`` and its derivatives in ``r`` (Newton from
+    above, as :func:`uav_secrecy.propulsion._psi`)."""
+    if r >= 0.0:
+        y = min(1.0 / math.sqrt(r), (0.5 / yc) ** (1.0 / 3.0)) if r > 0.0 else (0.5 / yc) ** (1.0 / 3.0)
+    else:
+        y = max(-r / yc, (1.0 / yc) ** (1.0 / 3.0))
+    for _ in range(100):
+        step = (y * y * (2.0 * yc * y + r) - 1.0) / (y * (6.0 * yc * y + 2.0 * r))
+        y -= step
+        if abs(step) <= 1e-15 * y:
+            break
+    d1 = 1.0 / (-2.0 / (y * y * y) - 2.0 * yc)
+    return y, d1, -6.0 / (y * y * y * y) * d1 * d1 * d1
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def move_energy(dx, dy, cf, ci, eg, i, want):
+    """``(S, dS/dx, dS/dy, d2S/dx2, d2S/dxdy, d2S/dy2)`` of move ``i`` at the horizontal move ``(dx, dy)`` (scaled):
+    ``t [P0 (1 + 3 v^2/U^2) + P_i psi(l - y_c^2) + k v^3]`` (J), ``l`` the tangent of ``v^2 / v0^2`` at the current
+    move ``eg[i]``; derivatives only when ``want``."""
+    t, p0, pi, ut, v0, k, L = cf[ci], cf[ci + 1], cf[ci + 2], cf[ci + 3], cf[ci + 4], cf[ci + 5], cf[ci + 8]
+    mx, my = L * dx, L * dy
+    m2 = mx * mx + my * my
+    m = math.sqrt(m2)
+    cx, cy, yc = eg[i, 0], eg[i, 1], eg[i, 2]
+    sc = 1.0 / (t * t * v0 * v0)
+    y, d1, d2 = psi((2.0 * (cx * mx + cy * my) - (cx * cx + cy * cy)) * sc - yc * yc, yc) if pi != 0.0 \
+        else (0.0, 0.0, 0.0)
+    b = 3.0 * p0 / (t * t * ut * ut)
+    kk = k / (t * t * t)
+    val = t * (p0 + b * m2 + pi * y + kk * m2 * m)
+    if not want:
+        return val, 0.0, 0.0, 0.0, 0.0, 0.0
+    lx, ly = 2.0 * cx * sc, 2.0 * cy * sc      # gradient of l in the metre move
+    gx = t * (2.0 * b * mx + pi * d1 * lx + 3.0 * kk * m * mx)
+    gy = t * (2.0 * b * my + pi * d1 * ly + 3.0 * kk * m * my)
+    hd = 2.0 * b + 3.0 * kk * m
+    hq = 3.0 * kk / m if m > 0.0 else 0.0
+    hxx = t * (hd + pi * d2 * lx * lx + hq * mx * mx)
+    hxy = t * (pi * d2 * lx * ly + hq * mx * my)
+    hyy = t * (hd + pi * d2 * ly * ly + hq * my * my)
+    return val, L * gx, L * gy, L * L * hxx, L * L * hxy, L * L * hyy
+
+
 @njit(cache=True, error_model="numpy")
-def constraints(X, Xc, act, emode, Ec, G, start, end, V, Vu, Vd, zmin, zmax, on, f, Dd):
-    """Evaluate ``f`` at ``X``; True iff every present constraint is strictly negative and ``X`` lies in
-    the objective's domain (``e > 0`` resp. ``E_j > 0`` on active slots)."""
+def energy_along(Dd, dX, U, dU, cf, ci, eg, s, nu):
+    """``(f_E, df_E/ds)`` of the energy row at ``(X, U) + s (dX, dU)`` (``Dd``: the moves at ``X``)."""
+    nf = dX.shape[0]
+    tot = cf[ci + 9]
+    der = 0.0
+    for i in range(nf + 1):
+        ex = (dX[i, 0] if i < nf else 0.0) - (dX[i - 1, 0] if i >= 1 else 0.0)
+        ey = (dX[i, 1] if i < nf else 0.0) - (dX[i - 1, 1] if i >= 1 else 0.0)
+        v, gx, gy, _, _, _ = move_energy(Dd[i, 0] + s * ex, Dd[i, 1] + s * ey, cf, ci, eg, i, True)
+        tot += v
+        der += gx * ex + gy * ey
+    for i in range(nu):
+        tot += cf[ci + 6] * (U[i] + s * dU[i])
+        der += cf[ci + 6] * dU[i]
+    B = cf[ci + 7]
+    return tot / B - 1.0, der / B
+
+
+@njit(cache=True, error_model="numpy")
+def constraints(X, U, Xc, act, emode, Ec, G, start, end, lay, cf, eg, on, f, Dd, et):
+    """Evaluate ``f`` at ``(X, U)`` (``Dd``: the moves; ``et (nf + 1, 6)``: each move's energy bound and its
+    derivatives); True iff every present row is strictly negative and ``X`` lies in the objective's domain
+    (``e > 0`` resp. ``E_j > 0`` on active slots)."""
     N = X.shape[0]
     J = Ec.shape[1]
     ok = True
-    V2 = V * V
     for i in range(N + 1):
         for c in range(3):
             Dd[i, c] = _point(X, i, start, end, c) - _point(X, i - 1, start, end, c)
-    if on[0]:
-        for i in range(N + 1):
-            dx = Dd[i, 0]
-            dy = Dd[i, 1]
-            v = dx * dx + dy * dy - V2
-            f[i] = v
+    for b in range(lay.shape[0]):
+        form, o, cnt, ci = lay[b, 0], lay[b, 1], lay[b, 2], lay[b, 3]
+        if form == F_EPI:
+            if emode > 0:
+                for n in range(N):
+                    if not act[n]:
+                        continue
+                    if emode == 1:
+                        if not X[n, 3] > 0.0:
+                            ok = False
+                        for j in range(J):
+                            v = X[n, 3] - _eplane(X, Xc, Ec, G, n, j)
+                            f[o + n * J + j] = v
+                            if not v < 0.0:
+                                ok = False
+                    else:
+                        for j in range(J):
+                            if not _eplane(X, Xc, Ec, G, n, j) > 0.0:
+                                ok = False
+            continue
+        if not on[o]:
+            continue
+        if form == F_NORM:
+            V2 = cf[ci] * cf[ci]
+            for i in range(N + 1):
+                dx = Dd[i, 0]
+                dy = Dd[i, 1]
+                v = dx * dx + dy * dy - V2
+                f[o + i] = v
+                if not v < 0.0:
+                    ok = False
+        elif form == F_MOVE:
+            for i in range(N + 1):
+                v = cf[ci] * Dd[i, 0] + cf[ci + 1] * Dd[i, 1] + cf[ci + 2] * Dd[i, 2] - cf[ci + 3]
+                f[o + i] = v
+                if not v < 0.0:
+                    ok = False
+        elif form == F_SLOT:
+            for n in range(N):
+                v = cf[ci] * X[n, 0] + cf[ci + 1] * X[n, 1] + cf[ci + 2] * X[n, 2] - cf[ci + 3]
+                f[o + n] = v
+                if not v < 0.0:
+                    ok = False
+        elif form == F_ENERGY:
+            nu = (cnt - 1) // 2
+            tot = cf[ci + 9]
+            for i in range(N + 1):
+                v, gx, gy, hxx, hxy, hyy = move_energy(Dd[i, 0], Dd[i, 1], cf, ci, eg, i, True)
+                et[i, 0] = v
+                et[i, 1] = gx
+                et[i, 2] = gy
+                et[i, 3] = hxx
+                et[i, 4] = hxy
+                et[i, 5] = hyy
+                tot += v
+            for i in range(nu):
+                tot += cf[ci + 6] * U[i]
+                a = Dd[i, 2] - U[i]
+                f[o + 1 + i] = a
+                f[o + 1 + nu + i] = -U[i]
+                if not (a < 0.0 and U[i] > 0.0):
+                    ok = False
+            v = tot / cf[ci + 7] - 1.0
+            f[o] = v
             if not v < 0.0:
                 ok = False
-    if on[N + 1]:
-        for i in range(N + 1):
-            dz = Dd[i, 2]
-            f[N + 1 + i] = dz - Vu
-            f[2 * N + 2 + i] = -dz - Vd
-            if not (dz - Vu < 0.0 and -dz - Vd < 0.0):
-                ok = False
-        for n in range(N):
-            f[3 * N + 3 + n] = zmin - X[n, 2]
-            f[4 * N + 3 + n] = X[n, 2] - zmax
-            if not (zmin - X[n, 2] < 0.0 and X[n, 2] - zmax < 0.0):
-                ok = False
-    if emode > 0:
-        o = 5 * N + 3
-        for n in range(N):
-            if not act[n]:
-                continue
-            if emode == 1:
-                if not X[n, 3] > 0.0:
-                    ok = False
-                for j in range(J):
-                    v = X[n, 3] - _eplane(X, Xc, Ec, G, n, j)
-                    f[o + n * J + j] = v
-                    if not v < 0.0:
-                        ok = False
-            else:
-                for j in range(J):
-                    if not _eplane(X, Xc, Ec, G, n, j) > 0.0:
-                        ok = False
     return ok
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _add_move(out, i, c, N, d):
+    """``out += d (grad of P_i[c] - P_{i-1}[c])``: +d at slot i, -d at slot i - 1 (free slots only)."""
+    if i < N:
+        out[4 * i + c] += d
+    if i >= 1:
+        out[4 * (i - 1) + c] -= d
+
+
 @njit(cache=True, error_model="numpy")
-def cons_accum(Dd, G, on, w, out):
-    """``out += sum_i w_i grad f_i(X)`` over present constraints (``out`` flat, length 4N); ``Dd`` are the
-    steps ``P_i - P_{i-1}`` at ``X`` (from :func:`constraints`)."""
+def cons_accum(Dd, G, lay, cf, et, on, w, out, outu):
+    """``(out, outu) += sum_k w_k grad f_k`` over the present rows (``out`` flat over X, length 4N; ``outu`` over
+    U); ``Dd`` and ``et`` are the moves and energy terms at the point (from :func:`constraints`)."""
     N = Dd.shape[0] - 1
     J = G.shape[1]
-    if on[0]:
-        for i in range(N + 1):
-            wi = w[i]
-            for c in range(2):
-                d = 2.0 * wi * Dd[i, c]
-                if i < N:
-                    out[4 * i + c] += d
-                if i >= 1:
-                    out[4 * (i - 1) + c] -= d
-    if on[N + 1]:
-        for i in range(N + 1):
-            wi = w[N + 1 + i] - w[2 * N + 2 + i]
-            if i < N:
-                out[4 * i + 2] += wi
-            if i >= 1:
-                out[4 * (i - 1) + 2] -= wi
-        for n in range(N):
-            out[4 * n + 2] += w[4 * N + 3 + n] - w[3 * N + 3 + n]
-    o = 5 * N + 3
-    for n in range(N):
-        for j in range(J):
-            k = o + n * J + j
-            if on[k]:
-                wi = w[k]
-                out[4 * n + 0] -= wi * G[n, j, 0]
-                out[4 * n + 1] -= wi * G[n, j, 1]
-                out[4 * n + 2] -= wi * G[n, j, 2]
-                out[4 * n + 3] += wi
+    for b in range(lay.shape[0]):
+        form, o, cnt, ci = lay[b, 0], lay[b, 1], lay[b, 2], lay[b, 3]
+        if form == F_EPI:
+            for n in range(N):
+                for j in range(J):
+                    k = o + n * J + j
+                    if on[k]:
+                        wi = w[k]
+                        out[4 * n + 0] -= wi * G[n, j, 0]
+                        out[4 * n + 1] -= wi * G[n, j, 1]
+                        out[4 * n + 2] -= wi * G[n, j, 2]
+                        out[4 * n + 3] += wi
+            continue
+        if not on[o]:
+            continue
+        if form == F_NORM:
+            for i in range(N + 1):
+                wi = w[o + i]
+                for c in range(2):
+                    _add_move(out, i, c, N, 2.0 * wi * Dd[i, c])
+        elif form == F_MOVE:
+            for i in range(N + 1):
+                wi = w[o + i]
+                for c in range(3):
+                    if cf[ci + c] != 0.0:
+                        _add_move(out, i, c, N, wi * cf[ci + c])
+        elif form == F_SLOT:
+            for n in range(N):
+                wi = w[o + n]
+                for c in range(3):
+                    if cf[ci + c] != 0.0:
+                        out[4 * n + c] += wi * cf[ci + c]
+        elif form == F_ENERGY:
+            nu = (cnt - 1) // 2
+            we = w[o] / cf[ci + 7]
+            for i in range(N + 1):
+                _add_move(out, i, 0, N, we * et[i, 1])
+                _add_move(out, i, 1, N, we * et[i, 2])
+            for i in range(nu):
+                wa = w[o + 1 + i]
+                outu[i] += we * cf[ci + 6] - wa - w[o + 1 + nu + i]
+                _add_move(out, i, 2, N, wa)
 
 
 @njit(cache=True, error_model="numpy")
-def cons_dir(Dd, dX, G, on, g):
-    """``g_i = grad f_i(X) . dX`` for present constraints (0 elsewhere)."""
+def cons_dir(Dd, dX, dU, G, lay, cf, et, on, g):
+    """``g_k = grad f_k . (dX, dU)`` for the present rows (0 elsewhere)."""
     N = Dd.shape[0] - 1
     J = G.shape[1]
     g[:] = 0.0
-    if on[0]:
+    for b in range(lay.shape[0]):
+        form, o, cnt, ci = lay[b, 0], lay[b, 1], lay[b, 2], lay[b, 3]
+        if form == F_EPI:
+            for n in range(N):
+                for j in range(J):
+                    k = o + n * J + j
+                    if on[k]:
+                        g[k] = dX[n, 3] - G[n, j, 0] * dX[n, 0] - G[n, j, 1] * dX[n, 1] - G[n, j, 2] * dX[n, 2]
+            continue
+        if not on[o]:
+            continue
+        if form == F_SLOT:
+            for n in range(N):
+                g[o + n] = cf[ci] * dX[n, 0] + cf[ci + 1] * dX[n, 1] + cf[ci + 2] * dX[n, 2]
+            continue
+        nu = (cnt - 1) // 2
+        tot = 0.0
         for i in range(N + 1):
-            v = 0.0
-            for c in range(2):
-                d = 2.0 * Dd[i, c]
-                if i < N:
-                    v += d * dX[i, c]
-                if i >= 1:
-                    v -= d * dX[i - 1, c]
-            g[i] = v
-    if on[N + 1]:
-        for i in range(N + 1):
-            v = 0.0
-            if i < N:
-                v += dX[i, 2]
-            if i >= 1:
-                v -= dX[i - 1, 2]
-            g[N + 1 + i] = v
-            g[2 * N + 2 + i] = -v
-        for n in range(N):
-            g[3 * N + 3 + n] = -dX[n, 2]
-            g[4 * N + 3 + n] = dX[n, 2]
-    o = 5 * N + 3
-    for n in range(N):
-        for j in range(J):
-            k = o + n * J + j
-            if on[k]:
-                g[k] = dX[n, 3] - G[n, j, 0] * dX[n, 0] - G[n, j, 1] * dX[n, 1] - G[n, j, 2] * dX[n, 2]
+            e0 = (dX[i, 0] if i < N else 0.0) - (dX[i - 1, 0] if i >= 1 else 0.0)
+            e1 = (dX[i, 1] if i < N else 0.0) - (dX[i - 1, 1] if i >= 1 else 0.0)
+            e2 = (dX[i, 2] if i < N else 0.0) - (dX[i - 1, 2] if i >= 1 else 0.0)
+            if form == F_NORM:
+                g[o + i] = 2.0 * Dd[i, 0] * e0 + 2.0 * Dd[i, 1] * e1
+            elif form == F_MOVE:
+                g[o + i] = cf[ci] * e0 + cf[ci + 1] * e1 + cf[ci + 2] * e2
+            else:
+                tot += et[i, 1] * e0 + et[i, 2] * e1
+                if i < nu:
+                    g[o + 1 + i] = e2 - dU[i]
+                    g[o + 1 + nu + i] = -dU[i]
+                    tot += cf[ci + 6] * dU[i]
+        if form == F_ENERGY:
+            g[o] = tot / cf[ci + 7]
 
 
 @njit(cache=True, error_model="numpy")
-def primal_max_step(X, Dd, dX, act, emode, Ec, Xc, G, V, on, f, g):
-    """Largest ``s`` (capped at 1e30) with every present constraint (and the domain) still satisfied along
-    ``X + s dX``: exact for the linear rows, the positive root of the quadratic for the speed rows."""
+def primal_max_step(X, U, Dd, dX, dU, act, emode, Ec, Xc, G, lay, cf, eg, on, f, g):
+    """Largest ``s`` (capped at 1e30) with every present row (and the domain) still satisfied along
+    ``(X, U) + s (dX, dU)``: exact for the linear rows, the positive root of the quadratic for the speed rows and the
+    root of the convex energy row (Newton from above, where it is not already negative at the other rows' limit)."""
     N = X.shape[0]
     J = G.shape[1]
-    M = f.shape[0]
     smax = 1e30
-    for k in range(M):
-        if on[k] and g[k] > 0.0:
-            if k <= N and on[0]:
+    ebl = -1
+    for b in range(lay.shape[0]):
+        form, o, cnt, ci = lay[b, 0], lay[b, 1], lay[b, 2], lay[b, 3]
+        if form == F_NORM:
+            if not on[o]:
                 continue
-            s = -f[k] / g[k]
-            if s < smax:
-                smax = s
-    if on[0]:
-        V2 = V * V
-        for i in range(N + 1):
-            d0 = Dd[i, 0]
-            d1 = Dd[i, 1]
-            e0 = 0.0
-            e1 = 0.0
-            if i < N:
-                e0 += dX[i, 0]
-                e1 += dX[i, 1]
-            if i >= 1:
-                e0 -= dX[i - 1, 0]
-                e1 -= dX[i - 1, 1]
-            a = e0 * e0 + e1 * e1
-            if a <= 0.0:
-                continue
-            b = d0 * e0 + d1 * e1          # half the linear coefficient
-            c = d0 * d0 + d1 * d1 - V2      # = f < 0
-            disc = b * b - a * c
-            # positive root of a s^2 + 2 b s + c = 0 (c < 0 so one root is positive); stable form
-            r = -c / (b + math.sqrt(disc)) if b > 0.0 else (-b + math.sqrt(disc)) / a
-            if r < smax:
-                smax = r
-    if emode > 0:
-        for n in range(N):
-            if not act[n]:
-                continue
-            if emode == 1:
-                if dX[n, 3] < 0.0:
+            V2 = cf[ci] * cf[ci]
+            for i in range(N + 1):
+                d0 = Dd[i, 0]
+                d1 = Dd[i, 1]
+                e0 = 0.0
+                e1 = 0.0
+                if i < N:
+                    e0 += dX[i, 0]
+                    e1 += dX[i, 1]
+                if i >= 1:
+                    e0 -= dX[i - 1, 0]
+                    e1 -= dX[i - 1, 1]
+                a = e0 * e0 + e1 * e1
+                if a <= 0.0:
+                    continue
+                bq = d0 * e0 + d1 * e1          # half the linear coefficient
+                c = d0 * d0 + d1 * d1 - V2      # = f < 0
+                disc = bq * bq - a * c
+                # positive root of a s^2 + 2 b s + c = 0 (c < 0 so one root is positive); stable form
+                r = -c / (bq + math.sqrt(disc)) if bq > 0.0 else (-bq + math.sqrt(disc)) / a
+                if r < smax:
+                    smax = r
+            continue
+        if form == F_EPI and emode != 1:
+            if emode == 2:
+                for n in range(N):
+                    if not act[n]:
+                        continue
+                    for j in range(J):
+                        E = _eplane(X, Xc, Ec, G, n, j)
+                        dE = G[n, j, 0] * dX[n, 0] + G[n, j, 1] * dX[n, 1] + G[n, j, 2] * dX[n, 2]
+                        if dE < 0.0:
+                            s = -E / dE
+                            if s < smax:
+                                smax = s
+            continue
+        if form == F_EPI:
+            for n in range(N):
+                if act[n] and dX[n, 3] < 0.0:
                     s = -X[n, 3] / dX[n, 3]
                     if s < smax:
                         smax = s
-            else:
-                for j in range(J):
-                    E = _eplane(X, Xc, Ec, G, n, j)
-                    dE = G[n, j, 0] * dX[n, 0] + G[n, j, 1] * dX[n, 1] + G[n, j, 2] * dX[n, 2]
-                    if dE < 0.0:
-                        s = -E / dE
-                        if s < smax:
-                            smax = s
+        first = o + 1 if form == F_ENERGY else o
+        if form == F_ENERGY and on[o]:
+            ebl = b
+        for k in range(first, o + cnt):
+            if on[k] and g[k] > 0.0:
+                s = -f[k] / g[k]
+                if s < smax:
+                    smax = s
+    if ebl >= 0:
+        o, cnt, ci = lay[ebl, 1], lay[ebl, 2], lay[ebl, 3]
+        s = min(smax, 2.0)
+        val, der = energy_along(Dd, dX, U, dU, cf, ci, eg, s, (cnt - 1) // 2)
+        if not val < 0.0:
+            for _ in range(60):       # convex in s and >= 0 at s: Newton steps decrease to the root
+                if not der > 0.0:
+                    break
+                s_new = s - val / der
+                if not s_new < s:
+                    break
+                s = s_new
+                val, der = energy_along(Dd, dX, U, dU, cf, ci, eg, s, (cnt - 1) // 2)
+                if val <= 0.0:
+                    break
+            smax = min(smax, s)
     return smax
