@@ -847,8 +847,7 @@ def test_chain_length_reselection_skips_a_longer_length_that_lost_clearly(monkey
         return {4: 101.0, 8: 100.0, 16: 100.5, 32: 103.0}[k], None
 
     monkeypatch.setattr(dp, "chain_bound", fake_chain_bound)
-    grid = types.SimpleNamespace(problem=types.SimpleNamespace(max_step=1.0, max_climb=1.0, max_descent=1.0),
-                                 fixed=False)
+    grid = types.SimpleNamespace(step=1.0, climb=1.0, descent=1.0, fixed=False)
 
     def level(cells):
         return types.SimpleNamespace(h=1.0, hz=1.0, win=None, offs=None, active=None, total=cells)

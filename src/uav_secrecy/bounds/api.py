@@ -22,6 +22,7 @@ from ..trajectory import LENGTH_UNIT_M, TrajectoryProblem
 from ..validation import check_choice
 from ..vocabulary import DEFAULT_2D_ALTITUDE_M, EAVESDROPPER_MODES, SCHEMES
 from .dp import dual_dp
+from .geometry import check_rows
 from .incumbents import plan_rate
 
 __all__ = ["BoundResult", "Polisher", "TOLERANCE_STATEMENT", "WORK_PER_SECOND", "relative_gap", "upper_bound"]
@@ -77,7 +78,8 @@ class BoundResult(ResultBase):
 
         * 0 -- the requested tolerance was reached (``gap <= tolerance``);
         * 1 -- the budget ran out first: the time or work limit, the cell limit or the level limit.
-    message : one line naming what stopped the refinement and the certified gap.
+    message : one line naming what stopped the refinement and the certified gap (and the rows the bound relaxes:
+        the propulsion-energy budget, :func:`~uav_secrecy.bounds.geometry.check_rows`).
     channel_model, environment : the gain law (:mod:`uav_secrecy.channels`) and, for the probabilistic-LoS
         law, its environment.
     """
@@ -172,6 +174,21 @@ def _polished(problem: TrajectoryProblem, polish: Polisher, trajectory: np.ndarr
     return out
 
 
+def _single_plan(sc: Scenario, problem: TrajectoryProblem, scheme: str, fixed_altitude_m: float, tolerance: float,
+                 t0: float) -> BoundResult:
+    """The bound of a flight with no free slot (the endpoint form with N = 1): its one plan's rate, exactly."""
+    plan = problem.complete(np.zeros((0, 3)))
+    rate, power, nu = plan_rate(problem, plan)
+    L = LENGTH_UNIT_M
+    return BoundResult(
+        scheme=scheme, eavesdropper_mode=problem.mode, duration_s=float(sc.mission.duration_s), slots=problem.num_slots,
+        upper_bound_bps_hz=float(rate), multiplier=float(nu), plan_rate_bps_hz=float(rate), gap=0.0,
+        tolerance=float(tolerance), tolerance_statement=TOLERANCE_STATEMENT, cell_m=0.0, cell_height_m=0.0,
+        wall_time_s=time.perf_counter() - t0, trajectory_m=plan * L, plan_trajectory_m=plan * L, plan_power_w=power,
+        fixed_altitude_m=float(fixed_altitude_m) if scheme == "2d" else None, status=0,
+        message="the flight has no free slot: its one plan is optimal", **channel_fields(sc))
+
+
 def upper_bound(scenario: Scenario | str, mode: str | None = None, duration_s: float | None = None, *,
                 scheme: str = "proposed", fixed_altitude_m: float = DEFAULT_2D_ALTITUDE_M, tolerance: float = 0.01,
                 time_limit_s: float = 30.0, plans: Sequence[np.ndarray] = (), polish: Polisher | None = None,
@@ -206,6 +223,9 @@ def upper_bound(scenario: Scenario | str, mode: str | None = None, duration_s: f
         raise ScenarioError("tolerance", f"expected a non-negative relative gap, got {tolerance!r}")
     polish = _check_polish(polish)
     sc, problem = _problem_for(scenario, mode, duration_s, scheme, fixed_altitude_m)
+    relaxed = check_rows(problem)
+    if problem.free_slots == 0:   # one slot at the end point: the only plan, and its rate is the optimum
+        return _single_plan(sc, problem, scheme, fixed_altitude_m, tolerance, t0)
     incumbents = _given_plans(problem, plans)
     rates = [plan_rate(problem, x) for x in incumbents]
     best = int(np.argmax([r[0] for r in rates]))
@@ -230,6 +250,9 @@ def upper_bound(scenario: Scenario | str, mode: str | None = None, duration_s: f
     status = 0 if gap <= tolerance else 1
     message = (f"tolerance reached: certified gap {gap:.2%} <= {tolerance:.2%}" if status == 0 else
                res.message if res.status else f"certified gap {gap:.2%} > tolerance {tolerance:.2%}")
+    if relaxed:
+        message += (f"; relaxes {', '.join(row.key for row in relaxed)} (the bound holds for the flight without it; "
+                    "plans are checked against it)")
     L = LENGTH_UNIT_M
     return BoundResult(
         scheme=scheme, eavesdropper_mode=problem.mode, duration_s=float(sc.mission.duration_s),

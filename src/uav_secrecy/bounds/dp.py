@@ -21,7 +21,7 @@ from ..scenario import ScenarioError
 from ..trajectory import LENGTH_UNIT_M, TrajectoryProblem
 from .chains import chain_bound
 from .geometry import (_offsets, _widths, _windows_from_bounds, altitude_box_base, altitude_intervals,
-                       altitude_moves, altitude_windows, disc_bboxes, lens_bboxes)
+                       altitude_moves, altitude_windows, check_rows, disc_bboxes, lens_bboxes)
 from .incumbents import Incumbents, lagrangian_value
 from .projection import project
 from .threads import ranges_for, run_all, split, threads
@@ -65,7 +65,12 @@ TIME_SAFETY = 1.3
 
 @dataclass(frozen=True)
 class Grid:
-    """Kernel-ready data of one dual DP: the problem's arrays, exact per-slot reachable sets and grid origin."""
+    """Kernel-ready data of one dual DP: the problem's arrays, exact per-slot reachable sets and grid origin.
+
+    The DP runs over the free slots (:attr:`TrajectoryProblem.free_slots`); the endpoint form's last slot is the
+    end point, whose ``phi_nu`` (``pinned``) is added to the rewards of the last free slot, so that every path value
+    is a Lagrangian value of the whole flight. The motion limits are those of the problem's table
+    (:func:`~uav_secrecy.bounds.geometry.check_rows`; the energy budget is relaxed)."""
 
     problem: TrajectoryProblem
     nu: float
@@ -83,9 +88,17 @@ class Grid:
     gx0: float
     gy0: float
     gz0: float
+    step: float = 0.0     # the speed, climb and descent limits per slot
+    climb: float = 0.0
+    descent: float = 0.0
+    pinned: float = 0.0   # phi_nu of the slots that are not free (the endpoint form's end point)
 
     @classmethod
     def build(cls, problem: TrajectoryProblem, nu: float) -> "Grid":
+        check_rows(problem)
+        table = problem.table
+        climb, descent = table.axis_limits(2)[:2]
+        pinned = lagrangian_value(problem, table.end[None, :], nu) if table.at_end else 0.0
         zlo, zhi = altitude_intervals(problem)
         if np.any(zlo > zhi + 1e-12):
             raise ScenarioError("mission.duration_s", "the altitude limits cannot connect start and end")
@@ -98,19 +111,20 @@ class Grid:
                    lens=lens_bboxes(problem),
                    fixed=problem.fixed_altitude is not None or problem.z_max - problem.z_min <= 1e-12,
                    gx0=float(lo_x.min()), gy0=float(lo_y.min()),
-                   gz0=float(problem.fixed_altitude) if problem.fixed_altitude is not None else float(problem.z_min))
+                   gz0=float(problem.fixed_altitude) if problem.fixed_altitude is not None else float(problem.z_min),
+                   step=float(table.max_step), climb=float(climb), descent=float(descent), pinned=float(pinned))
 
     @property
     def n_slots(self) -> int:
-        return self.problem.num_slots
+        """Slots of the DP: the free slots."""
+        return self.problem.free_slots
 
     def moves(self, h: float, hz: float) -> tuple[np.ndarray, int, int]:
         """One-step move rule on boxes ``h x hz``: horizontal widths ``W`` and altitude box moves up/down."""
-        pr = self.problem
-        W = _widths(pr.max_step / h)
+        W = _widths(self.step / h)
         if self.fixed:
             return W, 0, 0
-        return W, altitude_moves(pr.max_climb, hz), altitude_moves(pr.max_descent, hz)
+        return W, altitude_moves(self.climb, hz), altitude_moves(self.descent, hz)
 
 
 @dataclass
@@ -135,7 +149,7 @@ class Level:
         if grid.fixed:
             hz, nzg = 0.0, 1
         else:
-            hz = altitude_box_base(pr.max_climb, pr.max_descent, pr.z_max - pr.z_min, h)
+            hz = altitude_box_base(grid.climb, grid.descent, pr.z_max - pr.z_min, h)
             nzg = max(1, int(math.ceil((pr.z_max - pr.z_min) / hz - 1e-9)))
         k0, k1 = altitude_windows(grid.zlo, grid.zhi, grid.gz0, hz, nzg, grid.fixed)
         win = _windows_from_bounds(lo_x, hi_x, lo_y, hi_y, k0, k1, grid.gx0, grid.gy0, h)
@@ -250,8 +264,7 @@ class ChainChoice:
 
     def evaluate(self, grid: Grid, level: Level, rew: np.ndarray) -> np.ndarray | None:
         """Chain bound of this level (sets :attr:`value`, :attr:`k`); per-box through values with CHAIN_PRUNE."""
-        pr = grid.problem
-        kw = dict(step=pr.max_step, h=level.h, hz=level.hz, climb=pr.max_climb, descent=pr.max_descent,
+        kw = dict(step=grid.step, h=level.h, hz=level.hz, climb=grid.climb, descent=grid.descent,
                   fixed=grid.fixed)
         args = (level.win, level.offs, level.active, rew)
         tried: dict[int, float] = {}
@@ -428,7 +441,7 @@ def dual_dp(problem: TrajectoryProblem, nu: float, plans: Sequence[np.ndarray] =
     incumbents = Incumbents(problem, nu)
     for p in plans:
         incumbents.consider(np.asarray(p, dtype=float))
-    chain = ChainChoice(problem.num_slots, chains)
+    chain = ChainChoice(problem.free_slots, chains)
     budget = Budget(t0, time_limit_s, work_limit, MAX_CELLS if max_cells is None else max_cells)
     z_weight = Z_WEIGHT if z_weight is None else z_weight
     stats: list[LevelStats] = []
@@ -546,7 +559,7 @@ def _rewards(grid: Grid, level: Level) -> np.ndarray:
     if not thin and bnx * bny * bnz <= max(4 * total, 1_000_000):
         slot_ranges = ranges_for(np.diff(offs))   # slots split among the threads by their number of cells
         run_all([lambda lo=lo, hi=hi: _k.slot_masks(win, offs, active, grid.gx0, grid.gy0, grid.gz0, level.h, level.hz,
-                                                    grid.fixed, grid.start, grid.end, pr.max_step, grid.n_slots,
+                                                    grid.fixed, grid.start, grid.end, grid.step, grid.n_slots,
                                                     grid.zlo, grid.zhi, lo, hi) for lo, hi in slot_ranges])
         u = _k.union_mask(win, offs, active, bx0, by0, bz0, bnx, bny, bnz)
         vals = np.empty(u.shape[0])
@@ -561,8 +574,10 @@ def _rewards(grid: Grid, level: Level) -> np.ndarray:
     else:  # masks and rewards in one pass, the slots split among the threads likewise
         run_all([lambda lo=lo, hi=hi: _k.slot_masks_and_rewards(
             win, offs, active, grid.gx0, grid.gy0, grid.gz0, level.h, level.hz, grid.fixed, grid.start, grid.end,
-            pr.max_step, grid.n_slots, grid.zlo, grid.zhi, grid.recv, grid.eav, grid.colluding, grid.law,
+            grid.step, grid.n_slots, grid.zlo, grid.zhi, grid.recv, grid.eav, grid.colluding, grid.law,
             grid.nu, grid.pmax, lens, rew, REWARD_EPS, depth, lo, hi) for lo, hi in ranges_for(np.diff(offs))])
+    if grid.pinned:
+        rew[int(offs[-2]):int(offs[-1])] += grid.pinned   # the end point's phi_nu: one slot's rewards carry it
     return rew
 
 
@@ -626,7 +641,7 @@ def _solve_chains(grid: Grid, level: Level, chain: ChainChoice, out: _LevelDP, l
     out.value = min(out.value, chain.value)
     out.chained = True
     chain.record(out.dp1_value, lagrangian)
-    chain.review(level, grid.problem.max_step, out.dp1_value, lagrangian)
+    chain.review(level, grid.step, out.dp1_value, lagrangian)
     out.t_chain = time.perf_counter() - tc0
     base = Budget.base_cost(level.total, len(out.W), out.du + out.dd)
     chain.rate = out.t_chain / max(base * CHAIN_COST, 1)
@@ -656,18 +671,18 @@ def _worth_projecting(problem: TrajectoryProblem, path: np.ndarray, inc: Incumbe
 
 
 def _maximiser_path(grid: Grid, level: Level, through: np.ndarray) -> np.ndarray:
-    """``(N, 3)`` centres of the best box per slot (scaled)."""
+    """``(N, 3)`` centres of the best box per free slot (scaled), the endpoint form's end point appended."""
     path = np.empty((grid.n_slots, 3))
     for s in range(grid.n_slots):
         o0, o1 = int(level.offs[s]), int(level.offs[s + 1])
         path[s] = level.box_centre(grid, s, int(np.argmax(through[o0:o1])))
-    return path
+    return grid.problem.complete(path)
 
 
 def _level_stats(grid: Grid, lev: int, level: Level, out: _LevelDP, inc: Incumbents, dp_value: float,
                  floor: float, chain: ChainChoice, dt: float) -> LevelStats:
     pr = grid.problem
-    n = grid.n_slots
+    n = pr.num_slots
     to_rate = grid.nu * pr.average_power_w
     bound = max(dp_value, inc.lagrangian, floor) / n + to_rate
     gap = (bound - inc.rate) / inc.rate if inc.rate > 0 else math.inf
@@ -686,8 +701,8 @@ def _refinement_options(grid: Grid, level: Level, z_weight: float) -> list[tuple
     """``(fac_xy, fac_z)`` splits to try, best first: refine the relatively coarser dimension (relaxation of
     the step per slot), both if close; then the cheaper single-dimension refinements."""
     pr = grid.problem
-    ratio_xy = level.h / pr.max_step
-    zstep = min(pr.max_climb, pr.max_descent) or max(pr.max_climb, pr.max_descent, 1e-9)
+    ratio_xy = level.h / grid.step
+    zstep = min(grid.climb, grid.descent) or max(grid.climb, grid.descent, 1e-9)
     ratio_z = z_weight * level.hz / zstep
     fac_z = 1 if (grid.fixed or ratio_z < ratio_xy / 1.5) else 2
     fac_xy = 2 if (grid.fixed or ratio_xy >= ratio_z / 1.5) else 1
@@ -700,7 +715,7 @@ def _refinement_options(grid: Grid, level: Level, z_weight: float) -> list[tuple
 def _prune_threshold(grid: Grid, inc: Incumbents, target: float) -> float:
     """Path value below which boxes are pruned: the best plan's Lagrangian value, or the path value whose
     bound is ``target`` above the best plan's rate if that is larger (the bound is then at least that)."""
-    n = grid.n_slots
+    n = grid.problem.num_slots
     at_target = n * ((1.0 + target) * inc.rate - grid.nu * grid.problem.average_power_w)
     return max(inc.lagrangian, at_target) if inc.rate > 0 and target > 0 else inc.lagrangian
 
@@ -721,7 +736,7 @@ def _next_levels(grid: Grid, level: Level, out: _LevelDP, kept: float,
     """Refinement options of ``level`` (best first) with the next level's window cells when ``kept`` cells
     survive the pruning, its move widths and altitude moves."""
     options = _refinement_options(grid, level, z_weight)
-    vstep = grid.problem.max_step
+    vstep = grid.step
     cells = [int(kept * fxy * fxy * fz) for fxy, fz in options]
     n_widths = [len(_widths(vstep / (level.h / fxy))) for fxy, _ in options]
     z_moves = [0 if grid.fixed else 2 * fz * out.du for _, fz in options]

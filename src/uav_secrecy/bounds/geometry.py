@@ -2,7 +2,10 @@
 the box-compatible move rule (``_widths``, ``altitude_moves``), the commensurate altitude grid
 (``altitude_box_base``) and the slot windows on the global box grid (``_windows_from_bounds``, ``_offsets``).
 
-All lengths are scaled (``uav_secrecy.trajectory.LENGTH_UNIT_M``).
+The sets are those of the problem's motion table (:attr:`TrajectoryProblem.table`, :mod:`uav_secrecy.motion`) over
+its free slots (the endpoint form's last slot is the end point, not a variable): :func:`check_rows` is the
+certificate's capability check, which relaxes the energy budget and names it. All lengths are scaled
+(``uav_secrecy.trajectory.LENGTH_UNIT_M``).
 """
 
 from __future__ import annotations
@@ -12,24 +15,32 @@ import math
 import numpy as np
 
 from ..trajectory import TrajectoryProblem
+from ..validation import ScenarioError
 
-__all__ = ["altitude_intervals", "lens_bboxes", "disc_bboxes", "altitude_moves", "altitude_box_base",
+__all__ = ["altitude_intervals", "check_rows", "lens_bboxes", "disc_bboxes", "altitude_moves", "altitude_box_base",
            "altitude_windows"]
 
 
+def check_rows(problem: TrajectoryProblem) -> list:
+    """The certificate's capability check on the motion table: the box DP takes the speed rows on the horizontal
+    move and single-coordinate altitude rows (move limits, window, fixed value; the endpoint slot), and relaxes the
+    energy budget (dropping a constraint keeps the bound valid). Returns the relaxed rows; a one-line
+    :class:`ScenarioError` for any other row."""
+    table = problem.table
+    relaxed = table.require("certificate", ("move-norm", "move-linear", "slot-linear", "slot-fixed"), ("move-sum",))
+    for row in table.rows:
+        coef = getattr(row, "coef", None)
+        if (row.form == "move-norm" and tuple(row.coords) != (0, 1)) or \
+                (coef is not None and np.any(coef[:2] != 0.0)) or \
+                (row.form == "slot-fixed" and row.which == "free" and tuple(row.coords) != (2,)):
+            raise ScenarioError(row.key, "the certificate's box DP takes horizontal speed rows and altitude rows "
+                                         "only; bound a problem without this row")
+    return relaxed
+
+
 def altitude_intervals(problem: TrajectoryProblem) -> tuple[np.ndarray, np.ndarray]:
-    """Exact reachable altitude interval ``[lo_n, hi_n]`` of every slot (scaled)."""
-    n_slots = problem.num_slots
-    n = np.arange(1, n_slots + 1, dtype=float)
-    if problem.fixed_altitude is not None:
-        z = np.full(n_slots, float(problem.fixed_altitude))
-        return z, z.copy()
-    z0, z1 = float(problem.start[2]), float(problem.end[2])
-    up, down = problem.max_climb, problem.max_descent
-    rest = n_slots + 1 - n
-    lo = np.maximum.reduce([np.full(n_slots, problem.z_min), z0 - n * down, z1 - rest * up])
-    hi = np.minimum.reduce([np.full(n_slots, problem.z_max), z0 + n * up, z1 + rest * down])
-    return lo, hi
+    """Exact reachable altitude interval ``[lo_n, hi_n]`` of every free slot (scaled)."""
+    return problem.table.altitude_intervals()
 
 
 def lens_bboxes(problem: TrajectoryProblem) -> np.ndarray:
@@ -38,8 +49,8 @@ def lens_bboxes(problem: TrajectoryProblem) -> np.ndarray:
 
     The extreme point of the intersection of two discs in an axis direction is that disc's own extreme
     point when it lies in the other disc, or one of the two circle intersection points."""
-    n_slots = problem.num_slots
-    v = problem.max_step
+    n_slots = problem.free_slots
+    v = problem.table.max_step
     s = np.asarray(problem.start[:2], float)
     e = np.asarray(problem.end[:2], float)
     d = float(np.hypot(*(e - s)))
@@ -127,11 +138,12 @@ def altitude_box_base(climb: float, descent: float, z_range: float, h: float) ->
 def disc_bboxes(problem: TrajectoryProblem) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``(lo_x, hi_x, lo_y, hi_y)`` per slot: the bounding box of the two discs' bounding boxes
     ``disc(q[0], nV)`` and ``disc(q[N+1], (N+1-n)V)`` (the initial windows; the exact sets are masked)."""
-    n_slots = problem.num_slots
+    n_slots = problem.free_slots
     start, end = problem.start, problem.end
     n = np.arange(1, n_slots + 1, dtype=float)
-    rs = n * problem.max_step
-    re = (n_slots + 1 - n) * problem.max_step
+    v = problem.table.max_step
+    rs = n * v
+    re = (n_slots + 1 - n) * v
     lo_x = np.maximum(start[0] - rs, end[0] - re)
     hi_x = np.minimum(start[0] + rs, end[0] + re)
     lo_y = np.maximum(start[1] - rs, end[1] - re)

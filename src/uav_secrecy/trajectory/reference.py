@@ -43,9 +43,12 @@ from dataclasses import dataclass
 import cvxpy as cp
 import numpy as np
 
+from ..motion import EnergyBudget, MoveLinear, MoveNorm, SlotFixed, SlotLinear
+from ..propulsion import induced_ratio
 from ..validation import ScenarioError
 from . import SCAStep, TrajectoryProblem
 from .fast import check_channel
+from .fast_layout import FORMS
 from .feasibility import restore_feasibility
 
 __all__ = ["Linearisation", "check_problem", "linearise", "sca_step", "surrogate_slot_values", "surrogate_value"]
@@ -56,12 +59,16 @@ def check_problem(problem: TrajectoryProblem) -> None:
     the distance (:meth:`uav_secrecy.channels.ChannelModel.dcp_path_loss`); one-line :class:`ScenarioError`
     otherwise."""
     check_channel(problem, "reference")
+    problem.table.require("reference back end", FORMS)
     if problem.channel.dcp_path_loss(cp.Constant(1.0)) is None:
         raise ScenarioError("method", f"the reference back end writes the path loss as a CVXPY function of the "
                                       f"distance, which the {problem.channel.name} channel is not; use method 'fast'")
 
 _LN2 = math.log(2.0)
-_CLARABEL_RETRIES = [{"max_step_fraction": 0.9}, {"max_step_fraction": 0.7, "equilibrate_enable": False}]
+_CLARABEL_RETRIES = [{"max_step_fraction": 0.9}, {"max_step_fraction": 0.7, "equilibrate_enable": False},
+                     # the energy budget's climb term is degenerate on level moves: more accurate linear solves help
+                     {"iterative_refinement_reltol": 1e-14, "iterative_refinement_max_iter": 50},
+                     {"equilibrate_enable": False}]
 
 
 @dataclass
@@ -148,26 +155,70 @@ def surrogate_value(problem: TrajectoryProblem, point: np.ndarray, power_w: np.n
     return float(np.mean(surrogate_slot_values(problem, point, power_w, trajectory)))
 
 
-def _build(problem: TrajectoryProblem, lin: Linearisation):
+def motion_constraints(problem: TrajectoryProblem, X, point: np.ndarray) -> list:
+    """The rows of the problem's motion table (:mod:`uav_secrecy.motion`) on the CVXPY variable ``X`` (the free slots),
+    the energy budget as its SCA upper bound expanded at ``point`` (``(N, 3)`` scaled; ``docs/model.md``). A slot row
+    on fixed coordinates only is a constant (the data satisfy it) and is left out."""
+    table = problem.table
+    table.require("reference back end", FORMS)
+    path = cp.vstack([table.start[None, :], X, table.end[None, :]])
+    steps = path[1:, :] - path[:-1, :]
+    fixed = {c for row in table.of("slot-fixed") if row.which == "free" for c in row.coords}
+    cons = []
+    for row in table.rows:
+        if isinstance(row, MoveNorm):
+            cons.append(cp.norm(steps[:, list(row.coords)], 2, axis=1) <= row.limit)
+        elif isinstance(row, MoveLinear):
+            cons.append(steps @ row.coef <= row.limit)
+        elif isinstance(row, SlotLinear):
+            if not set(np.flatnonzero(row.coef)) <= fixed:
+                cons.append(X @ row.coef <= row.limit)   # the endpoint form's last slot is the end: a constant
+        elif isinstance(row, SlotFixed):
+            if row.which == "free":
+                cons.append(X[:, list(row.coords)] == np.asarray(row.values)[None, :])
+        elif isinstance(row, EnergyBudget):
+            cons.extend(_energy_bound(row, steps, np.diff(table.path(point[:table.free_slots]), axis=0)))
+        else:
+            raise ScenarioError(row.key, f"the reference back end has no CVXPY form of the {type(row).__name__} row")
+    return cons
+
+
+def _energy_bound(row: EnergyBudget, steps, current: np.ndarray) -> list:
+    """The energy budget's SCA bound (:func:`uav_secrecy.propulsion.surrogate_move_energy_j`) as DCP constraints:
+    Zeng et al.'s slack ``y_i`` with ``y_i^-2 - 2 y_c y_i <= l_i - y_c^2`` (``l_i`` the tangent of ``v^2 / v0^2``), the
+    speeds as variables ``s_i >= v_i / v_s`` (``v_s`` the current top speed: Clarabel's power cones stay well scaled),
+    the whole in units of the budget."""
+    m, t, L = row.model, row.slot_s, row.unit_m
+    moves = L * steps
+    cur = L * current
+    nm = cur.shape[0]
+    vs = max(float(np.max(np.hypot(cur[:, 0], cur[:, 1]))) / t, 1.0)
+    s = cp.Variable(nm, name="speed")
+    cons = [s >= cp.norm(moves[:, :2], 2, axis=1) / (t * vs)]
+    energy = t * (m.blade_profile_power_w * (nm + 3.0 * vs ** 2 * cp.sum_squares(s) / m.tip_speed_mps ** 2)
+                  + m.parasite_coefficient * vs ** 3 * cp.sum(cp.power(s, 3))) + m.weight_n * cp.sum(cp.pos(moves[:, 2]))
+    if m.induced_power_w > 0:
+        scale = 1.0 / (t * m.mean_induced_velocity_mps) ** 2
+        yc = induced_ratio(np.sum(cur[:, :2] ** 2, axis=1) * scale)
+        ell = (2.0 * cp.sum(cp.multiply(cur[:, :2], moves[:, :2]), axis=1) - np.sum(cur[:, :2] ** 2, axis=1)) * scale
+        y = cp.Variable(nm, name="induced")
+        cons.append(cp.square(cp.inv_pos(y)) - 2.0 * cp.multiply(yc, y) <= ell - yc ** 2)
+        energy = energy + t * m.induced_power_w * cp.sum(y)
+    return [energy / row.budget_j <= 1.0] + cons
+
+
+def _build(problem: TrajectoryProblem, lin: Linearisation, point: np.ndarray):
     n = problem.num_slots
     model = problem.channel
-    X = cp.Variable((n, 3), name="trajectory")
-    full = cp.vstack([problem.start[None, :], X, problem.end[None, :]])
-    steps = full[1:, :] - full[:-1, :]
-    cons = [
-        cp.norm(steps[:, :2], 2, axis=1) <= problem.max_step,
-        steps[:, 2] <= problem.max_climb,
-        -steps[:, 2] <= problem.max_descent,
-    ]
-    if problem.fixed_altitude is not None:
-        cons.append(X[:, 2] == problem.fixed_altitude)
-    else:
-        cons += [X[:, 2] >= problem.z_min, X[:, 2] <= problem.z_max]
+    table = problem.table
+    X = cp.Variable((table.free_slots, 3), name="trajectory")
+    cons = motion_constraints(problem, X, point)
+    X_all = cp.vstack([X, table.end[None, :]]) if table.at_end else X
 
     A = lin.idx.size
     if A == 0:
         return cp.Problem(cp.Maximize(0), cons), X
-    Xa = X[lin.idx, :]
+    Xa = X_all[lin.idx, :]
     legit = lin.legit_const
     offsets = problem.receiver_offsets
     for k, w in enumerate(problem.receivers):
@@ -227,7 +278,7 @@ def sca_step(problem: TrajectoryProblem, trajectory: np.ndarray, power_w: np.nda
     if lin.idx.size == 0:
         return SCAStep(point.copy(), 0.0, True, "no slot with positive power and rate: nothing to optimise",
                        time.perf_counter() - t0)
-    prob, X = _build(problem, lin)
+    prob, X = _build(problem, lin, point)
     # Clarabel occasionally stalls ("InsufficientProgress") on badly scaled power-cone instances; a
     # shorter interior-point step fixes that, so retry with a few conservative settings.
     attempts = [dict(solver_options)]
@@ -249,7 +300,7 @@ def sca_step(problem: TrajectoryProblem, trajectory: np.ndarray, power_w: np.nda
         return SCAStep(point.copy(), float("nan"), False, failure, time.perf_counter() - t0)
     status = prob.status
     elapsed = time.perf_counter() - t0
-    new = np.array(X.value, dtype=float)
+    new = problem.complete(np.array(X.value, dtype=float))
     if not np.all(np.isfinite(new)):
         return SCAStep(point.copy(), float("nan"), False, f"{solver} returned a non-finite trajectory", elapsed)
     # the interior-point solution may violate a constraint by ~1e-8 (scaled); clean that up exactly
