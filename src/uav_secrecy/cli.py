@@ -7,6 +7,7 @@ Every command accepts a scenario file or a preset name (``paper``). Bad input pr
 from __future__ import annotations
 
 import json
+import math
 import os
 import pkgutil
 import sys
@@ -62,12 +63,13 @@ def _uncertainty_options(command):
 #: scenario key -> the command-line option that overrides it (errors name the option the user typed)
 _OVERRIDE_FLAGS = {"nodes.eavesdropper_uncertainty_m": "--eavesdropper-uncertainty",
                    "nodes.receiver_uncertainty_m": "--receiver-uncertainty",
-                   "channel.model": "--channel", "channel.environment": "--environment"}
+                   "channel.model": "--channel", "channel.environment": "--environment",
+                   "mission.energy_budget_j": "--energy-budget"}
 
 
 def _load_with_overrides(scenario: str, *, eavesdropper_radius: float | None = None,
                          receiver_radius: float | None = None, channel: str | None = None,
-                         environment: str | None = None):
+                         environment: str | None = None, energy_budget: float | None = None):
     """The scenario with the command line's overrides applied (validated like the TOML keys): the uncertainty
     radii and the channel model. ``--environment`` alone selects the probabilistic-LoS model when the scenario's
     model has no environment."""
@@ -79,7 +81,8 @@ def _load_with_overrides(scenario: str, *, eavesdropper_radius: float | None = N
             channel = next(m.name for m in MODELS if "environment" in m.config_keys)
     overrides = {key: value for key, value in (("nodes.eavesdropper_uncertainty_m", eavesdropper_radius),
                                                ("nodes.receiver_uncertainty_m", receiver_radius),
-                                               ("channel.model", channel), ("channel.environment", environment))
+                                               ("channel.model", channel), ("channel.environment", environment),
+                                               ("mission.energy_budget_j", energy_budget))
                  if value is not None}
     if not overrides:
         return sc
@@ -192,18 +195,27 @@ def static(scenario: str, eavesdroppers: str | None, power_dbm: float | None, ea
                    "of --bound-time: the same input gives the same bound on any machine.")
 @_uncertainty_options
 @_channel_options
+@click.option("--energy-budget", type=float, default=None, metavar="J",
+              help="Override mission.energy_budget_j: the propulsion energy (J) the flight may use (the default "
+                   "rotary-wing model of [uav.propulsion] when the scenario has none).")
+@click.option("--min-energy", is_flag=True,
+              help="Print the least propulsion energy that flies the mission in T (for the scheme) and exit.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of a summary.")
 @click.option("--out", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Also write the JSON result to this file (atomically).")
 def mobile(scenario: str, scheme: str, eavesdroppers: str | None, duration: float | None, method: str,
            altitude_m: float, init: str, bound: bool, bound_time: float, work_limit: float | None,
            eavesdropper_radius: float | None, receiver_radius: float | None, channel: str | None,
-           environment: str | None, as_json: bool, out: Path | None) -> None:
+           environment: str | None, energy_budget: float | None, min_energy: bool, as_json: bool,
+           out: Path | None) -> None:
     """Joint 3D trajectory and power allocation (P2-I / P2-II) for one scheme."""
     sc = _load_with_overrides(scenario, eavesdropper_radius=eavesdropper_radius, receiver_radius=receiver_radius,
-                              channel=channel, environment=environment)
+                              channel=channel, environment=environment, energy_budget=energy_budget)
     if out is not None:
         _check_out_dir(out)
+    if min_energy:
+        _print_min_energy(sc, scheme, duration, altitude_m, as_json)
+        return
     from .mobile import solve_mobile
 
     result = solve_mobile(sc, scheme=scheme, mode=eavesdroppers, duration_s=duration, method=method,
@@ -231,10 +243,31 @@ def mobile(scenario: str, scheme: str, eavesdroppers: str | None, duration: floa
                f"{int((p <= 1e-12).sum())} silent slots")
     z = result.trajectory_m[:, 2]
     click.echo(f"  altitude               {z.min():.1f} .. {z.max():.1f} m")
+    if result.propulsion_energy_j is not None:
+        click.echo(f"  propulsion energy      {result.propulsion_energy_j:.1f} J" +
+                   (f" (budget {result.energy_budget_j:g} J)" if result.energy_budget_j is not None else ""))
     click.echo(f"  iterations             {result.iterations} ({'converged' if result.converged else 'not converged'})")
     click.echo(f"  status                 {result.message} (solve {result.solve_time_s:.2f} s)")
     if out is not None:
         click.echo(f"  written                {out}")
+
+
+def _print_min_energy(sc, scheme: str, duration: float | None, altitude_m: float, as_json: bool) -> None:
+    """``mobile --min-energy``: the least propulsion energy of the flight (:func:`uav_secrecy.initial.least_energy_j`)."""
+    from .initial import check_feasibility, least_energy_j
+
+    if sc.mission is None:
+        raise ScenarioError("mission", "the scenario has no [mission] table; add one to plan a mobile flight")
+    if duration is not None:
+        sc = sc.with_overrides({"mission.duration_s": duration})
+    fixed = altitude_m if scheme == "2d" else None
+    check_feasibility(sc.with_overrides({"mission.energy_budget_j": 1e300}), fixed_altitude_m=fixed)
+    least = least_energy_j(sc, fixed_altitude_m=fixed)
+    if as_json:
+        _echo_json({"least_energy_j": least, "duration_s": sc.mission.duration_s, "scheme": scheme})
+        return
+    click.echo(f"least propulsion energy of the flight in {sc.mission.duration_s:g} s (scheme {scheme}): "
+               f"{math.ceil(least * 100.0) / 100.0:.2f} J")
 
 
 @app.command()

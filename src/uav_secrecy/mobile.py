@@ -26,6 +26,7 @@ Example
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import inspect
 import time
@@ -42,6 +43,7 @@ from .plotting import plot_mobile_result
 from .results import OMIT_NONE, ROBUST_FIELD, ResultBase
 from .scenario import Scenario, ScenarioError, load_scenario
 from .trajectory import LENGTH_UNIT_M, SCAStep, TrajectoryProblem
+from .trajectory.feasibility import within_budget
 from .validation import check_choice, check_integer, check_number
 from .vocabulary import (DEFAULT_2D_ALTITUDE_M, DEFAULT_INIT, EAVESDROPPER_MODES, INIT_CHOICES, SCHEMES,
                          TRAJECTORY_SCHEMES)
@@ -140,6 +142,10 @@ class MobileResult(ResultBase):
         estimated node positions.
     channel_model, environment : the gain law (:mod:`uav_secrecy.channels`) and, for the probabilistic-LoS
         law, its environment.
+    propulsion_energy_j, energy_budget_j : the plan's propulsion energy (J, :mod:`uav_secrecy.propulsion`; only
+        with a propulsion model) and the budget it respects (only with one).
+    final_waypoint_at_end : only in the endpoint form (``mission.final_waypoint_at_end``): the last row of
+        ``trajectory_m`` is the end point and the plan has N moves.
     bound_budget : the budget the bound ran under (``"time limit 30 s"``, load-dependent, or
         ``"work limit 7.5e+09 cell operations"``, deterministic); None without a bound.
     scenario : the (overridden) scenario, not serialised.
@@ -176,6 +182,9 @@ class MobileResult(ResultBase):
     bound_budget: str | None = None
     channel_model: str = "free-space"
     environment: str | None = field(default=None, metadata=OMIT_NONE)
+    propulsion_energy_j: float | None = field(default=None, metadata=OMIT_NONE)
+    energy_budget_j: float | None = field(default=None, metadata=OMIT_NONE)
+    final_waypoint_at_end: bool | None = field(default=None, metadata=OMIT_NONE)
     nominal_average_secrecy_rate_bps_hz: float | None = field(default=None, metadata=ROBUST_FIELD)
     eavesdropper_uncertainty_m: list[float] | None = field(default=None, metadata=ROBUST_FIELD)
     receiver_uncertainty_m: list[float] | None = field(default=None, metadata=ROBUST_FIELD)
@@ -191,7 +200,10 @@ class MobileResult(ResultBase):
         return np.arange(1, self.slots + 1) * self.slot_s
 
     def full_trajectory_m(self) -> np.ndarray:
-        """``(N+2, 3)`` with the fixed start and end."""
+        """The flown path: ``(N+2, 3)`` with the fixed start and end (``(N+1, 3)`` in the endpoint form, whose last
+        slot is the end)."""
+        if self.final_waypoint_at_end:
+            return np.vstack([self.start_m, self.trajectory_m])
         return np.vstack([self.start_m, self.trajectory_m, self.end_m])
 
     def plot(self, ax=None, *, save: str | Path | None = None):
@@ -236,7 +248,18 @@ def _prepare(scenario, scheme, mode, duration_s, method, fixed_altitude_m):
 # --------------------------------------------------------------------------- #
 def _initial_trajectory(problem: TrajectoryProblem, scheme: str, init: Any, fixed: float | None
                         ) -> tuple[np.ndarray, str]:
-    """The AO's start (scaled ``(N, 3)``) and its name: ``"fhf"``, ``"global"`` or ``"custom"``."""
+    """The AO's start (scaled ``(N, 3)``) and its name: ``"fhf"``, ``"global"`` or ``"custom"``. With an energy
+    budget a named start of the AO is blended toward the least-energy flight as far as the budget needs
+    (:func:`within_budget`); the fly-hover-fly schemes cannot trade speed for energy (:func:`_check_fly_hover_fly`)."""
+    traj, name = _start(problem, scheme, init, fixed)
+    if scheme not in TRAJECTORY_SCHEMES:
+        _check_fly_hover_fly(problem, scheme, traj)
+    elif name != "custom":
+        traj = within_budget(problem, traj)
+    return traj, name
+
+
+def _start(problem: TrajectoryProblem, scheme: str, init: Any, fixed: float | None) -> tuple[np.ndarray, str]:
     if init is None or (isinstance(init, str) and init == "fhf"):
         return fly_hover_fly(problem), "fhf"
     if isinstance(init, str):
@@ -249,12 +272,22 @@ def _initial_trajectory(problem: TrajectoryProblem, scheme: str, init: Any, fixe
         raise ScenarioError("init", f"expected a finite ({problem.num_slots}, 3) trajectory in m, "
                                     f"got shape {np.shape(init)}")
     if fixed is not None:
-        traj[:, 2] = problem.fixed_altitude
+        traj[:problem.free_slots, 2] = problem.fixed_altitude
     if not problem.is_feasible(traj, tol_m=_FEAS_TOL_M):
         bad = {k: v for k, v in problem.violations(traj).items() if v > _FEAS_TOL_M}
         raise ScenarioError("init", f"initial trajectory violates {', '.join(f'{k} by {v:.3g}' for k, v in bad.items())}; "
                                     "give a feasible trajectory or leave init=None")
     return traj, "custom"
+
+
+def _check_fly_hover_fly(problem: TrajectoryProblem, scheme: str, traj: np.ndarray) -> None:
+    """A one-line :class:`ScenarioError` when a fly-hover-fly scheme's flight needs more energy than the budget (it
+    flies at full speed and hovers: it cannot trade speed for energy)."""
+    if problem.energy_budget_j is not None and problem.energy_j(traj) > problem.energy_budget_j:
+        need = np.ceil(problem.energy_j(traj) * 10.0) / 10.0
+        raise ScenarioError("mission.energy_budget_j", f"the fly-hover-fly flight of scheme {scheme!r} needs {need:.1f} J, "
+                                                       f"above the {problem.energy_budget_j:g} J budget; raise the budget "
+                                                       "to at least that or use scheme 'proposed' or '2d'")
 
 
 # --------------------------------------------------------------------------- #
@@ -338,10 +371,19 @@ def _alternating_scheme(problem: TrajectoryProblem, traj: np.ndarray, *, method:
                    f"iteration limit {max_iterations} reached before the improvement fell below tol={tol:g}",
                    status=STATUS_MAX_ITER)
     warm = None
+    # the energy budget is taken in only from the first step that would exceed it: a budget that never binds gives
+    # exactly the plan without one
+    step_problem = dataclasses.replace(problem, energy_budget_j=None) if problem.energy_budget_j is not None \
+        else problem
     for it in range(1, max_iterations + 1):
         kwargs = {**sca_kwargs, "warm": warm} if warm_starts and warm is not None else sca_kwargs
-        new, fail, why, warm = _sca_or_failure(sca_fn, problem, out.trajectory, out.power, kwargs, it)
+        new, fail, why, warm = _sca_or_failure(sca_fn, step_problem, out.trajectory, out.power, kwargs, it)
         out.conic_solves += 1
+        if step_problem is not problem and new is not None and not problem.is_feasible(new, tol_m=_FEAS_TOL_M):
+            step_problem = problem
+            kwargs = sca_kwargs
+            new, fail, why, warm = _sca_or_failure(sca_fn, problem, out.trajectory, out.power, kwargs, it)
+            out.conic_solves += 1
         if new is None:
             out.status, out.message = fail, why
             break
@@ -412,7 +454,8 @@ def _result(scenario: Scenario, problem: TrajectoryProblem, scheme: str, method:
         wall_time_s=elapsed, conic_solves=out.conic_solves, history=out.history, fixed_altitude_m=fixed,
         tol=float(tol), hover_point_m=hover_point(scenario.nodes.receivers),
         average_power_w=float(np.mean(out.power)), init=init_name, solve_time_s=elapsed, scenario=scenario,
-        **channel_fields(scenario), **robust)
+        propulsion_energy_j=problem.energy_j(out.trajectory), energy_budget_j=m.energy_budget_j,
+        final_waypoint_at_end=True if problem.final_at_end else None, **channel_fields(scenario), **robust)
 
 
 def _finish_bound(result: MobileResult, bound: bool, time_limit_s: float, work_limit: float | None,
@@ -442,7 +485,7 @@ def _solve_multistart(scenario, scheme, mode, kwargs, bound, bound_time_limit_s,
         for hover in hover_candidates(scenario, mode):
             if float(np.hypot(*(hover - fhf_hover))) < 1.0:
                 continue   # the fly-hover-fly start itself
-            start = fly_hover_fly(problem, hover=hover / LENGTH_UNIT_M) * LENGTH_UNIT_M
+            start = within_budget(problem, fly_hover_fly(problem, hover=hover / LENGTH_UNIT_M)) * LENGTH_UNIT_M
             other = solve_mobile(scenario, scheme, mode, None, init=start, **kwargs)
             solves += other.conic_solves
             starts += 1

@@ -423,13 +423,18 @@ function renderNodes() {
   }
 }
 
+// the flown path: start, the slots and the end (in the endpoint form the last slot is the end itself)
+function flown(plan) {
+  return [plan.start_m].concat(plan.trajectory_m, plan.final_waypoint_at_end ? [] : [plan.end_m]);
+}
+
 function renderPlan() {
   const g = mapLayer("traj-layer");
   clear(g);
   const s = E.solve;
   if (!s || s.status !== "ok") return;
   const plan = s.plan;
-  const full = [plan.start_m].concat(plan.trajectory_m, [plan.end_m]);
+  const full = flown(plan);
   const pw = plan.power_w, pmax = Math.max(...pw, 1e-12);
   for (let k = 0; k + 1 < full.length; k++) {
     // segment k joins q[k] and q[k+1] (q[0] start, q[N+1] end): coloured by the mean power of its ends
@@ -556,7 +561,7 @@ function renderCharts() {
   }
   const plan = s.plan, n = plan.slots, dt = plan.slot_s;
   const tf = [], zf = [], ts = [];
-  const full = [plan.start_m].concat(plan.trajectory_m, [plan.end_m]);
+  const full = flown(plan);
   full.forEach((q, i) => { tf.push(i * dt); zf.push(q[2]); });
   for (let k = 1; k <= n; k++) ts.push(k * dt);
   const u = E.scenario.uav;
