@@ -20,7 +20,7 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "uav_secrecy"
 LAYERS: list[list[str]] = [
     ["vocabulary", "validation", "fileio", "results", "progress", "interrupts", "lazy", "pools", "aot",
      "numba_cache"],
-    ["channels", "scenario", "gains", "gains_jit", "power_kernels"],
+    ["channels", "propulsion", "motion", "scenario", "gains", "gains_jit", "power_kernels"],
     ["uav_secrecy"],                      # the package __init__ (lazy re-exports only)
     ["channel", "problem", "jamming", "plotting"],
     ["power", "trajectory"],
