@@ -27,6 +27,7 @@ LAYERS: list[list[str]] = [
     ["initial", "static", "evaluation"],
     ["bounds"],
     ["global_init"],
+    ["jamming_design"],
     ["mobile"],
     ["experiments", "studies"],
     ["explore"],

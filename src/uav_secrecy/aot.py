@@ -59,6 +59,9 @@ _GRID = ("f8", "f8", "f8", "f8", "f8", "b1")
 #: receivers, eavesdroppers, colluding, the channel model's law record, nu, P_peak
 _NODES = (_A2, _A2, "b1", _A1, "f8", "f8")
 
+#: a jammer step's extra arrays in the fast kernels: node-row coefficients and constants, nodes, law, the receivers'
+#: constant and numerators (``fast_kernels.constraints``)
+_JAMMER_STEP = (_A2, _A2, _A2, _A1, _A1, _A2)
 #: the jamming power step's slot data (gr, hr, ge, he), leak, colluding, grid and its values
 _JAM = (_A2, _A2, _A2, _A2, "f8", "b1", _A1, _A2)
 
@@ -76,16 +79,17 @@ EXPORTS: tuple[tuple[str, str, str, tuple[str, ...]], ...] = (
     ("uav_secrecy.power_kernels", "jamming_slope_bound", "f8", (_A2, _A2, _A2)),
     ("uav_secrecy.power_kernels", "jamming_bisect", "f8", ("f8",) * 4 + _JAM + (_A1, _A1)),
     ("uav_secrecy.trajectory.fast_kernels", "linearise", "i8",
-     (_A2, _A1, _A1, _A2, _A2, "b1", _B1, _A1, _A2, _A1, _A2, _A3)),
+     (_A2, _A1, _A1, _A2, _A2, "b1", _B1, _A1, _A2, _A1, _A2, _A3, _A2, _A2)),
     ("uav_secrecy.trajectory.fast_kernels", "surrogate_sum", "f8",
-     (_A2, _A2, _B1, _A1, _A2, _A1, _A2, _A3, _A2, _A1, "b1")),
+     (_A2, _A2, _B1, _A1, _A2, _A1, _A2, _A3, _A2, _A1, "b1", "i8", _A2, _A2)),
     ("uav_secrecy.trajectory.fast_kernels", "row_mask", _B1, (_I2, _A1, "i8", "i8", _B1, "i8", "b1", "b1")),
     ("uav_secrecy.trajectory.fast_kernels", "init_epigraph", "void", (_A2, _A2, _B1, _A2, _A3)),
+    ("uav_secrecy.trajectory.fast_kernels", "init_node_epigraph", "void", (_A2, _B1, _A2, _A2, _A2, _A1)),
     ("uav_secrecy.trajectory.fast_kernels", "constraints", "b1",
-     (_A2, _A1, _A2, _B1, "i8", _A2, _A3, _A1, _A1, _I2, _A1, _A2, _B1, _A1, _A2, _A2)),
+     (_A2, _A1, _A2, _B1, "i8", _A2, _A3, _A1, _A1, _I2, _A1, _A2, _B1, _A1, _A2, _A2) + _JAMMER_STEP + (_A2,)),
     ("uav_secrecy.trajectory.fast_ipm", "ipm", "Tuple((f8[:,::1],f8[::1],i8,i8,f8,f8[::1]))",
      (_A2, _A1, _A2, _B1, _A1, _A2, _A2, _A3, _A2, _A1, "i8", _A1, _A1, _I2, _A1, _A2, _B1, _B1, "f8", "f8", "i8", _A2,
-      _A1, "f8")),
+      _A1, "f8", _A2, _A2)),
     ("uav_secrecy.trajectory.fast_ipm", "max_violation", "f8", (_A2, _A1, _A1, _I2, _A1)),
     # the certificate's level kernels (``bounds.dp``, ``bounds.chains``) and Lagrangian values (``bounds.incumbents``)
     (_BK, "slot_masks", "void", _LEVEL + _GRID + (_A1, _A1, "f8", "i8", _A1, _A1, "i8", "i8")),

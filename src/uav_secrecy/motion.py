@@ -22,6 +22,8 @@ A row family has one *form*, which is what the back ends implement (``FORMS``):
 ``slot-linear``  ``coef . P_n <= limit`` for every slot ``n``
 ``slot-fixed``   ``P_n[coords] = values`` for the free slots (``which="free"``) or the last slot (``"last"``)
 ``move-sum``     ``sum_i cost(P_i - P_{i-1}) <= limit`` (couples every slot), with a convex SCA upper bound
+``slot-keep-out`` ``||P_n - c_n|| >= radius`` for every slot (a ball around a point per slot: another UAV's
+                 position); not convex, so SCA back ends keep its inner half-space at the current point
 
 The paper's rows are :func:`speed_row` (eq. (13)), :func:`climb_row`, :func:`descent_row`,
 :func:`altitude_rows` (eq. (14)), :func:`fixed_altitude_row` (the 2D scheme), :func:`endpoint_row` (the endpoint
@@ -48,10 +50,10 @@ import numpy as np
 from .propulsion import PropulsionModel, least_energy_moves, surrogate_move_energy_j
 from .validation import ScenarioError
 
-__all__ = ["FORMS", "EnergyBudget", "MotionTable", "MoveLinear", "MoveNorm", "Row", "SlotFixed", "SlotLinear",
-           "altitude_rows", "climb_row", "descent_row", "endpoint_row", "fixed_altitude_row", "speed_row"]
+__all__ = ["FORMS", "EnergyBudget", "MotionTable", "MoveLinear", "MoveNorm", "Row", "SlotFixed", "SlotKeepOut",
+           "SlotLinear", "altitude_rows", "climb_row", "descent_row", "endpoint_row", "fixed_altitude_row", "speed_row"]
 
-FORMS = ("move-norm", "move-linear", "slot-linear", "slot-fixed", "move-sum")
+FORMS = ("move-norm", "move-linear", "slot-linear", "slot-fixed", "move-sum", "slot-keep-out")
 _Z = np.array([0.0, 0.0, 1.0])
 
 
@@ -152,6 +154,34 @@ class EnergyBudget(Row):
         """``(moves, 2)`` horizontal moves of least energy covering ``displacement`` (path units)."""
         u = self.unit_m
         return least_energy_moves(self.model, np.asarray(displacement) * u, moves, self.slot_s, max_step * u) / u
+
+
+@dataclass(frozen=True, eq=False)
+class SlotKeepOut(Row):
+    """``||P_n - centres[n]|| >= radius`` for every slot (the separation from another UAV at ``centres (N, 3)``).
+
+    The set it allows is not convex: :meth:`halfspaces` is its inner approximation at the current slots, the
+    half-space ``u_n . (P_n - c_n) >= radius`` with ``u_n`` the unit vector from ``c_n`` to the current ``P_n``
+    (``||v|| >= u . v`` for a unit ``u``, so every point of it keeps the distance; the current point lies in it when
+    it is feasible)."""
+
+    centres: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    radius: float = 0.0
+    form: ClassVar[str] = "slot-keep-out"
+
+    def residuals(self, moves, slots):
+        return self.radius - np.linalg.norm(slots - self.centres[:slots.shape[0]], axis=1)
+
+    def halfspaces(self, current: np.ndarray, slack: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """``(A (n, 3), b (n,))`` with ``A P_n <= b`` the inner half-spaces at the ``current (n, 3)`` slots; with
+        ``slack``, a slot that is (nearly) at the radius gets the half-space ``slack`` behind it (radius ``min(radius,
+        distance - slack)``), so that the current point is strictly inside (an interior-point method's start)."""
+        current = np.asarray(current, dtype=float)
+        d = current - self.centres[:current.shape[0]]
+        norm = np.linalg.norm(d, axis=1, keepdims=True)
+        u = np.divide(d, norm, out=np.tile(np.array([0.0, 0.0, 1.0]), (d.shape[0], 1)), where=norm > 0)
+        radius = np.minimum(self.radius, norm[:, 0] - slack) if slack > 0.0 else self.radius
+        return -u, -(np.sum(u * self.centres[:current.shape[0]], axis=1) + radius)
 
 
 def speed_row(limit: float) -> MoveNorm:

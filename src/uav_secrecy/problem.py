@@ -22,7 +22,7 @@ import numpy as np
 
 from .channel import eavesdropper_offsets, receiver_offsets, secrecy_rate_from_gains
 from .channels import ChannelModel
-from .motion import (EnergyBudget, MotionTable, altitude_rows, climb_row, descent_row, endpoint_row,
+from .motion import (EnergyBudget, MotionTable, SlotKeepOut, altitude_rows, climb_row, descent_row, endpoint_row,
                      fixed_altitude_row, speed_row)
 from .propulsion import PropulsionModel
 from .scenario import Scenario, ScenarioError
@@ -54,6 +54,10 @@ class TrajectoryProblem:
         when every position is known (the paper's model). The objective is then the worst case per slot.
     propulsion, slot_s, energy_budget_j : the rotary-wing power model, the slot length (s) and the propulsion-energy
         budget (J; None: no budget), :mod:`uav_secrecy.propulsion`.
+    receiver_weights, eavesdropper_weights : ``(N, K)``, ``(N, J)`` factors on every slot's gains, or None (1): the
+        interference of a cooperative jammer, ``1 / (1 + (1 - c) eta_k)`` and ``1 / (1 + eta_j)``
+        (:mod:`uav_secrecy.jamming`).
+    keep_out : ``(centres (N, 3), radius)``: keep every slot at least ``radius`` from its centre (another UAV), or None.
 
     The constraints are :attr:`table` (:mod:`uav_secrecy.motion`), which every back end derives its form from.
     """
@@ -79,6 +83,9 @@ class TrajectoryProblem:
     propulsion: PropulsionModel | None = None
     slot_s: float = 1.0
     energy_budget_j: float | None = None
+    receiver_weights: np.ndarray | None = None
+    eavesdropper_weights: np.ndarray | None = None
+    keep_out: tuple[np.ndarray, float] | None = None
 
     @property
     def robust(self) -> bool:
@@ -131,10 +138,13 @@ class TrajectoryProblem:
     def gains(self, trajectory: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(a, b)`` per slot: legitimate gain sum_k g_bk and eavesdropping gain (max or sum), 1/W; the worst
         case over the uncertainty disks when the problem has offsets."""
-        a = self.channel.gain(trajectory, self.receivers, self.receiver_offsets).sum(axis=-1)
+        gr = self.channel.gain(trajectory, self.receivers, self.receiver_offsets)
+        a = (gr if self.receiver_weights is None else gr * self.receiver_weights).sum(axis=-1)
         if self.eavesdroppers.shape[0] == 0:
             return a, np.zeros_like(a)
         g = self.channel.gain(trajectory, self.eavesdroppers, self.eavesdropper_offsets)
+        if self.eavesdropper_weights is not None:
+            g = g * self.eavesdropper_weights
         b = g.max(axis=-1) if self.mode == "non-colluding" else g.sum(axis=-1)
         return a, b
 
@@ -173,6 +183,9 @@ class TrajectoryProblem:
         if self.energy_budget_j is not None:
             rows.append(EnergyBudget("energy_j", model=self.propulsion or PropulsionModel(), slot_s=self.slot_s,
                                      budget_j=float(self.energy_budget_j), unit_m=LENGTH_UNIT_M))
+        if self.keep_out is not None and self.keep_out[1] > 0.0:
+            rows.append(SlotKeepOut("separation_m", centres=np.asarray(self.keep_out[0], dtype=float),
+                                    radius=float(self.keep_out[1])))
         return MotionTable(np.asarray(self.start, dtype=float), np.asarray(self.end, dtype=float), self.num_slots,
                            tuple(rows), at_end=self.final_at_end, scale=LENGTH_UNIT_M)
 

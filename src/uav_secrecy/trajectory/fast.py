@@ -70,13 +70,13 @@ from ..gains import RECEIVER_SMOOTHING
 from ..propulsion import induced_ratio
 from ..validation import ScenarioError
 from . import SCAStep, TrajectoryProblem
-from .fast_layout import F_ENERGY, layout
+from .fast_layout import F_ENERGY, F_HALF, layout
 
 # the compiled kernels (ahead-of-time copies when built, else numba's: numba is then imported on first use)
 _ipm = kernels("uav_secrecy.trajectory.fast_ipm")
 _k = kernels("uav_secrecy.trajectory.fast_kernels")
 
-__all__ = ["FastWarmStart", "sca_step", "surrogate_value", "warmup", "TOL_GAP", "TOL_DUAL"]
+__all__ = ["FastWarmStart", "jammer_sca_step", "sca_step", "surrogate_value", "warmup", "TOL_GAP", "TOL_DUAL"]
 
 _LN2 = math.log(2.0)
 
@@ -92,7 +92,8 @@ _TRACE = np.zeros((4, 0))  # debugging hook: (step, gap, sigma, tries) per IPM i
 _NO_LAM = np.zeros(0)
 _WSCALE = 0.1
 _THETA_WARM = 0.03
-_THETA_ENERGY = (0.3, 0.1)   # first blend toward the interior with an energy budget: cold, warm
+_THETA_ENERGY = (0.3, 0.1)
+_THETAS_KEEP_OUT = (1e-7, 1e-8, 1e-9, 1e-10, 1e-11, 1e-12)   # first blend toward the interior with an energy budget: cold, warm
 
 
 @dataclass(frozen=True, eq=False)
@@ -136,7 +137,7 @@ def check_channel(problem: TrajectoryProblem, back_end: str) -> None:
 class _Data:
     """Surrogate data at the current point (numba-friendly arrays)."""
 
-    __slots__ = ("Xc", "act", "apw", "lc", "A0", "Ec", "G", "Wr", "law", "nc", "emode", "nact")
+    __slots__ = ("Xc", "act", "apw", "lc", "A0", "Ec", "G", "Wr", "law", "nc", "emode", "nact", "pnum", "rconst")
 
     def __init__(self, problem: TrajectoryProblem, Xc: np.ndarray, p: np.ndarray):
         N = Xc.shape[0]
@@ -152,15 +153,68 @@ class _Data:
         self.A0 = np.zeros(N)
         self.Ec = np.zeros((N, J))
         self.G = np.zeros((N, J, 3))
+        wr = np.ones((N, K)) if problem.receiver_weights is None else \
+            np.ascontiguousarray(problem.receiver_weights, dtype=float)
+        we = np.ones((N, J)) if problem.eavesdropper_weights is None else \
+            np.ascontiguousarray(problem.eavesdropper_weights, dtype=float)
         self.nact = _k.linearise(Xc, p, self.law, self.Wr, We, self.nc, self.act, self.apw, self.lc, self.A0,
-                                 self.Ec, self.G)
+                                 self.Ec, self.G, wr, we)
         self.emode = 0 if J == 0 else (1 if (self.nc and J >= 2) else 2)
+        self.pnum = np.zeros((N, 0))
+        self.rconst = np.zeros((N, 0))
 
     def value(self, X: np.ndarray) -> float:
         """Average surrogate (bps/Hz) at ``X``."""
         s = _k.surrogate_sum(X, self.Xc, self.act, self.apw, self.lc, self.A0, self.Ec, self.G, self.Wr,
-                             self.law, self.nc)
+                             self.law, self.nc, self.emode, self.pnum, self.rconst)
         return s / (self.Xc.shape[0] * _LN2)
+
+    @property
+    def epigraph_rows(self) -> int:
+        """Epigraph rows per slot: one per eavesdropper's plane (emode 1) or per node (a jammer's, emodes 4-5)."""
+        return self.Ec.shape[1] if self.emode == 1 else (self.Wr.shape[0] if self.emode >= 4 else self.Ec.shape[1])
+
+
+class _JammerData(_Data):
+    """A jammer's trajectory step (:func:`jammer_sca_step`): the kernels' arrays from the problem layer's bound
+    (:class:`uav_secrecy.jamming.JammerSurrogate`). The nodes are the eavesdroppers (their terms ``-c l``, or the
+    node rows of the non-colluding minimum), the planes the receivers' shifted tangent planes when they suffer the
+    jamming (emodes 0, 3: colluding; 4, 5: non-colluding; 3, 5 with the receivers' term)."""
+
+    def __init__(self, problem: TrajectoryProblem, bound):  # noqa: D107 (no super().__init__: other data)
+        N = bound.centre.shape[0]
+        self.Xc = np.ascontiguousarray(bound.centre, dtype=float)
+        wr, we = node_rows(problem)
+        eps2 = 0.0 if problem.channel.smooth_at_axis else RECEIVER_SMOOTHING * RECEIVER_SMOOTHING
+        self.Wr = np.ascontiguousarray(np.column_stack([we[:, :3], np.full(we.shape[0], eps2)]))
+        self.nc = not bound.colluding
+        self.law = problem.channel.law()
+        self.act = np.ascontiguousarray(bound.active, dtype=np.bool_)
+        self.lc = np.ascontiguousarray(bound.eave_coef, dtype=float)
+        legit_constant = np.asarray(bound.legit_const, dtype=float) if bound.cancel else np.zeros(N)
+        if bound.colluding:
+            self.A0 = np.ascontiguousarray(bound.eave_const + legit_constant)
+            self.rconst = np.zeros((N, 0))
+        else:
+            self.A0 = np.ascontiguousarray(legit_constant)
+            self.rconst = np.ascontiguousarray(bound.eave_const, dtype=float)
+        if bound.cancel:
+            self.apw = np.zeros(N)
+            self.Ec = np.zeros((N, 0))
+            self.G = np.zeros((N, 0, 3))
+            self.pnum = np.zeros((N, 0))
+        else:
+            self.apw = np.ascontiguousarray(bound.legit_const, dtype=float)
+            self.Ec = np.ascontiguousarray(bound.plane_value, dtype=float)
+            self.G = np.ascontiguousarray(bound.plane_grad, dtype=float)
+            self.pnum = np.ascontiguousarray(bound.legit_num, dtype=float)
+        if self.Wr.shape[0] == 0:     # no eavesdropper: the receivers' term alone
+            self.emode = 0 if bound.cancel else 3
+        elif bound.colluding:
+            self.emode = 0 if bound.cancel else 3
+        else:
+            self.emode = 4 if bound.cancel else 5
+        self.nact = int(np.count_nonzero(self.act))
 
 
 def surrogate_value(problem: TrajectoryProblem, point: np.ndarray, power_w: np.ndarray,
@@ -223,7 +277,7 @@ def _energy_data(problem: TrajectoryProblem, lay: np.ndarray, cf: np.ndarray, pa
     return eg
 
 
-def _climb_slacks(lay, cf, X0, Xc, d, start, end, eg, on, fbuf, ddbuf, etbuf) -> np.ndarray:
+def _climb_slacks(lay, cf, X0, Xc, d, start, end, eg, on, fbuf, ddbuf, etbuf, extra) -> np.ndarray:
     """Strictly feasible climb slacks at ``X0``: ``max(dz_i, 0)`` plus a margin that keeps a quarter of the energy
     row's slack (empty without slacks)."""
     b = np.nonzero(lay[:, 0] == F_ENERGY)[0]
@@ -232,12 +286,26 @@ def _climb_slacks(lay, cf, X0, Xc, d, start, end, eg, on, fbuf, ddbuf, etbuf) ->
         return _NO_LAM
     dz = np.diff(np.concatenate([[start[2]], X0[:, 2], [end[2]]]))
     U = np.maximum(dz, 0.0)
-    _k.constraints(X0, U, Xc, d.act, d.emode, d.Ec, d.G, start, end, lay, cf, eg, on, fbuf, ddbuf, etbuf)
+    _k.constraints(X0, U, Xc, d.act[:X0.shape[0]], d.emode, d.Ec[:X0.shape[0]], d.G[:X0.shape[0]], start, end, lay, cf,
+                   eg, on, fbuf, ddbuf, etbuf, *extra)
     o, ci = lay[b[0], 1], lay[b[0], 3]
     slack = -fbuf[o] * cf[ci + 7]      # J left at the least slacks
     if not slack > 0.0:
         return U + 1e-12
     return U + min(0.25 * slack / (cf[ci + 6] * nu), 1e-3)
+
+
+def _same_flight(a: TrajectoryProblem, b: TrajectoryProblem) -> bool:
+    """Whether two problems have the same flight (start, end, slots, limits, form): a step of one warm-starts the other
+    (a jammer's interference and the keep-out centres may differ; the start is checked against the rows anyway)."""
+    if a is b:
+        return True
+    return (a.num_slots == b.num_slots and a.final_at_end == b.final_at_end and a.fixed_altitude == b.fixed_altitude
+            and a.energy_budget_j == b.energy_budget_j and (a.keep_out is None) == (b.keep_out is None)
+            and a.mode == b.mode and a.eavesdroppers.shape == b.eavesdroppers.shape
+            and all(np.array_equal(getattr(a, f), getattr(b, f)) for f in ("start", "end"))
+            and (a.max_step, a.max_climb, a.max_descent, a.z_min, a.z_max) ==
+            (b.max_step, b.max_climb, b.max_descent, b.z_min, b.z_max))
 
 
 def _fail(Xc, value, msg, t0):
@@ -284,13 +352,22 @@ def sca_step(problem: TrajectoryProblem, trajectory: np.ndarray, power_w: np.nda
     if table.at_end:
         Xc[nf:] = table.end
     p = np.ascontiguousarray(power_w, dtype=float).reshape(N)
-    d = _Data(problem, Xc, p)
+    return _solve(problem, Xc, _Data(problem, Xc, p), warm, t0)
+
+
+def _solve(problem: TrajectoryProblem, Xc: np.ndarray, d: _Data, warm: FastWarmStart | None, t0: float) -> SCAStep:
+    """Maximise the surrogate ``d`` (expanded at ``Xc``, the ``(N, 3)`` slots) over the problem's motion table with the
+    banded interior-point method (the body of :func:`sca_step` and :func:`jammer_sca_step`)."""
+    table = problem.table
+    N = Xc.shape[0]
+    nf = table.free_slots
+    fixed = table.axis_limits(2)[4]
     if not np.any(d.act[:nf]):
         return SCAStep(Xc, d.value(Xc) if d.nact else 0.0, True,
                        "no slot with positive power and rate: nothing to optimise", time.perf_counter() - t0, warm)
     cur = d.value(Xc)
     start, end = table.start, table.end
-    same = warm is not None and warm.problem is problem and warm.interior[0].shape[0] == nf
+    same = warm is not None and _same_flight(warm.problem, problem) and warm.interior[0].shape[0] == nf
     Xi, opt_xy, opt_z = warm.interior if same else _interior(problem)
     interior = (Xi, opt_xy, opt_z)
     Xi = Xi.copy()
@@ -301,15 +378,18 @@ def sca_step(problem: TrajectoryProblem, trajectory: np.ndarray, power_w: np.nda
         Xi[:, :2] = Xc[:nf, :2]
     if not opt_z:
         Xi[:, 2] = Xc[:nf, 2]
-    J = d.Ec.shape[1]
+    J = d.epigraph_rows
     # the free slots' data (row slices of C arrays stay contiguous)
     act, Xf, Ec, G = d.act[:nf], Xc[:nf], d.Ec[:nf], d.G[:nf]
+    extra = (d.lc[:nf], d.rconst[:nf], d.Wr, d.law, d.apw[:nf], d.pnum[:nf],
+             np.zeros((nf * d.Wr.shape[0] if d.emode >= 4 else 0, 3)))
+    epigraph = d.emode == 1 or d.emode >= 4
     frozen = np.zeros((nf, 4), dtype=np.bool_)
     frozen[:, 0] = frozen[:, 1] = not opt_xy
     frozen[:, 2] = not opt_z
-    frozen[:, 3] = True if d.emode != 1 else ~act
+    frozen[:, 3] = ~act if epigraph else True
     frozen = frozen.reshape(-1)
-    lay, cf = layout(problem, J, opt_z)
+    lay, cf = layout(problem, J, opt_z, Xf)
     eg = _energy_data(problem, lay, cf, table.path(Xf))
     on = _k.row_mask(lay, cf, nf, J, act, d.emode, opt_xy, opt_z)
     fbuf = np.full(on.shape[0], -1.0)
@@ -325,26 +405,33 @@ def sca_step(problem: TrajectoryProblem, trajectory: np.ndarray, power_w: np.nda
     thetas = _THETAS if lam0.size == 0 else (_THETA_WARM,) + _THETAS
     if table.energy is not None:   # farther into the budget: a start close to it leaves the climb slacks no room
         thetas = (_THETA_ENERGY[lam0.size > 0],) + thetas
+    if np.any(lay[:, 0] == F_HALF):
+        # a keep-out row the current point is (nearly) on: the blends toward the interior reference must stay within
+        # the half-space's slack there (the reference may lie on its other side; fast_layout.KEEP_OUT_SLACK)
+        thetas = thetas + _THETAS_KEEP_OUT
     for theta in thetas:
         X0[:, :3] = (1.0 - theta) * Xf + theta * Xi
         if d.emode == 1:
             _k.init_epigraph(X0, Xf, act, Ec, G)
-        U0 = _climb_slacks(lay, cf, X0, Xf, d, start, end, eg, on, fbuf, ddbuf, etbuf)
-        if _k.constraints(X0, U0, Xf, act, d.emode, Ec, G, start, end, lay, cf, eg, on, fbuf, ddbuf, etbuf):
+        elif d.emode >= 4:
+            _k.init_node_epigraph(X0, act, extra[0], extra[1], d.Wr, d.law)
+        U0 = _climb_slacks(lay, cf, X0, Xf, d, start, end, eg, on, fbuf, ddbuf, etbuf, extra)
+        if _k.constraints(X0, U0, Xf, act, d.emode, Ec, G, start, end, lay, cf, eg, on, fbuf, ddbuf, etbuf, *extra):
             found = True
             break
     if not found:
         if table.energy is not None:
             motion = on & (np.repeat(lay[:, 0], lay[:, 2]) != F_ENERGY)
             X0[:, :3] = (1.0 - thetas[0]) * Xf + thetas[0] * Xi
-            if _k.constraints(X0, U0, Xf, act, d.emode, Ec, G, start, end, lay, cf, eg, motion, fbuf, ddbuf, etbuf):
+            if _k.constraints(X0, U0, Xf, act, d.emode, Ec, G, start, end, lay, cf, eg, motion, fbuf, ddbuf, etbuf,
+                              *extra):
                 return SCAStep(Xc, cur, True, "no interior point of the energy budget near the current point: kept",
                                time.perf_counter() - t0, warm)
         return _fail(Xc, cur, "no strictly feasible start near the current point (is it feasible?)", t0)
     nact = int(np.count_nonzero(act))
     X, U, status, iters, gap, lam = _ipm.ipm(X0, U0, Xf, act, d.apw[:nf], d.lc[:nf], Ec, G, d.Wr, d.law, d.emode,
                                              start, end, lay, cf, eg, on, frozen, TOL_GAP * nact, TOL_DUAL, _MAXIT,
-                                             _TRACE, lam0, _WSCALE)
+                                             _TRACE, lam0, _WSCALE, d.pnum[:nf], d.rconst[:nf])
     free = np.ascontiguousarray(X[:, :3])
     if fixed is not None:
         free[:, 2] = fixed
@@ -364,6 +451,27 @@ def sca_step(problem: TrajectoryProblem, trajectory: np.ndarray, power_w: np.nda
         return SCAStep(Xc, cur, status in (0, 1, 2), info + "; no improvement, current point kept",
                        time.perf_counter() - t0, warm if same else FastWarmStart(problem, Xc, _NO_LAM, interior))
     return SCAStep(new, val, True, info, time.perf_counter() - t0, FastWarmStart(problem, new.copy(), lam, interior))
+
+
+def jammer_sca_step(jammer: TrajectoryProblem, bound, *, warm: FastWarmStart | None = None) -> SCAStep:
+    """One SCA step of a cooperative jammer's trajectory (docs/model.md, "Cooperative jamming", step 4).
+
+    Parameters
+    ----------
+    jammer : the jammer's flight as a :class:`TrajectoryProblem` (its motion table, with the separation from the
+        transmitter as a keep-out row; its nodes and channel are the scenario's).
+    bound : :class:`uav_secrecy.jamming.JammerSurrogate` at the current jammer positions (``bound.centre``, feasible).
+    warm : the previous jammer step's ``SCAStep.warm``.
+
+    Output
+    ------
+    SCAStep
+        The maximiser of the bound (bps/Hz, average over the slots) over the jammer's flight, as :func:`sca_step`.
+    """
+    t0 = time.perf_counter()
+    check_channel(jammer, "fast")
+    Xc = np.ascontiguousarray(bound.centre, dtype=float).copy()
+    return _solve(jammer, Xc, _JammerData(jammer, bound), warm, t0)
 
 
 def warmup() -> None:

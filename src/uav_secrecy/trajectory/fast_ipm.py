@@ -14,21 +14,21 @@ from numba import njit
 
 from ..channels.compiled import path_loss_terms
 from .fast_kernels import (BW, SFLOOR, _add_move, _eplane, _point,
-                           cons_accum, cons_dir, constraints, primal_max_step, receiver_s)
-from .fast_layout import F_ENERGY, F_EPI, F_MOVE, F_NORM, F_SLOT
+                           cons_accum, cons_dir, constraints, node_terms, plane_sign, primal_max_step)
+from .fast_layout import F_ENERGY, F_EPI, F_HALF, F_MOVE, F_NORM, F_SLOT
 
 # --------------------------------------------------------------------------- #
 # Objective derivatives and the banded Newton matrix
 # --------------------------------------------------------------------------- #
 @njit(cache=True, error_model="numpy", inline="always")
-def _obj_slot(n, X, Xc, apw, lc, Ec, G, Wr, law, emode, want_hess, g, h):
+def _obj_slot(n, X, Xc, apw, lc, Ec, G, Wr, law, emode, want_hess, g, h, pnum):
     """Gradient ``g (4,)`` (and Hessian ``h (4, 4)``) of slot ``n``'s term of ``f0``; returns its value.
 
-    The receivers' part ``sum_k c_k l_k(s_k(q), z)`` from the law's path-loss terms (``grad l = (A dx, A dy,
-    l_z)``, ``Hess l = [[A I + B v v^T, C v], [C v^T, l_zz]]`` in ``s = h^2``) composed with the surrogate's
-    receiver distance ``s_k(q)`` (:func:`.fast_kernels.receiver_s`: ``grad s = 2 t v``, ``Hess s = 2 (t I +
-    (1 - t) g g^T)``): ``grad_q l = A t v``, ``Hess_qq l = A (t I + (1 - t) g g^T) + B t^2 v v^T``,
-    ``Hess_qz l = C t v``."""
+    The nodes' part ``sum_k c_k l_k`` (:func:`.fast_kernels.node_terms`; not in emodes 4-5, where ``c_k`` are the
+    node rows' coefficients), then the eavesdroppers' term of emode 1 (``log(1 + a / e)``) or 2 (``log(1 + sum_j a /
+    E_j)``), a jammer's receivers' term ``-log(apw - sum_p pnum_p / E_p)`` (emodes 3, 5; its Hessian is
+    ``u u^T + sum_p 2 pnum_p / (E_p^3 S) G_p G_p^T``, ``u = sum_p pnum_p / (E_p^2 S) G_p``), and ``-e`` for a
+    jammer's node epigraph (emodes 4, 5)."""
     K = Wr.shape[0]
     J = Ec.shape[1]
     for a in range(4):
@@ -36,54 +36,30 @@ def _obj_slot(n, X, Xc, apw, lc, Ec, G, Wr, law, emode, want_hess, g, h):
         if want_hess:
             for b in range(4):
                 h[a, b] = 0.0
-    x = X[n, 0]
-    y = X[n, 1]
-    z = X[n, 2]
     val = 0.0
-    for k in range(K):
-        v0 = x - Wr[k, 0]
-        v1 = y - Wr[k, 1]
-        s, t, gx, gy = receiver_s(v0, v1, Wr, k)
-        pl, pa, pb, pz, pc, pzz = path_loss_terms(law, s, z)
-        u0 = t * v0
-        u1 = t * v1
-        c = lc[n, k]
-        val += c * pl
-        s1 = c * pa
-        g[0] += s1 * u0
-        g[1] += s1 * u1
-        g[2] += c * pz
-        if want_hess:
-            h[0, 0] += s1 * (t + (1.0 - t) * gx * gx)
-            h[1, 1] += s1 * (t + (1.0 - t) * gy * gy)
-            h[0, 1] += s1 * (1.0 - t) * gx * gy
-            h[2, 2] += c * pzz
-            if pb != 0.0:
-                s2 = c * pb
-                h[0, 0] += s2 * u0 * u0
-                h[1, 1] += s2 * u1 * u1
-                h[0, 1] += s2 * u0 * u1
-            if pc != 0.0:
-                h[0, 2] += c * pc * u0
-                h[1, 2] += c * pc * u1
+    if emode < 4:
+        for k in range(K):
+            val += node_terms(n, X, Wr, law, k, lc[n, k], want_hess, g, h)
     a = apw[n]
+    sign = plane_sign(emode)
     if emode == 1:
         e = X[n, 3]
         val += math.log1p(a / e)
         g[3] += -a / (e * (e + a))
         if want_hess:
             h[3, 3] += a * (2.0 * e + a) / (e * e * (e + a) * (e + a))
-    elif emode == 2:
-        S = 1.0
+    elif sign != 0:
+        S = 1.0 if sign > 0 else a
         for j in range(J):
-            S += a / _eplane(X, Xc, Ec, G, n, j)
-        val += math.log(S)
+            S += sign * (a if sign > 0 else pnum[n, j]) / _eplane(X, Xc, Ec, G, n, j)
+        val += sign * math.log(S)
         u0 = 0.0
         u1 = 0.0
         u2 = 0.0
         for j in range(J):
             E = _eplane(X, Xc, Ec, G, n, j)
-            uj = a / (E * E * S)
+            num = a if sign > 0 else pnum[n, j]
+            uj = num / (E * E * S)
             g[0] -= uj * G[n, j, 0]
             g[1] -= uj * G[n, j, 1]
             g[2] -= uj * G[n, j, 2]
@@ -91,17 +67,20 @@ def _obj_slot(n, X, Xc, apw, lc, Ec, G, Wr, law, emode, want_hess, g, h):
                 u0 += uj * G[n, j, 0]
                 u1 += uj * G[n, j, 1]
                 u2 += uj * G[n, j, 2]
-                wj = 2.0 * a / (E * E * E * S)
+                wj = 2.0 * num / (E * E * E * S)
                 for p_ in range(3):
                     for q_ in range(p_, 3):
                         h[p_, q_] += wj * G[n, j, p_] * G[n, j, q_]
         if want_hess:
-            h[0, 0] -= u0 * u0
-            h[1, 1] -= u1 * u1
-            h[2, 2] -= u2 * u2
-            h[0, 1] -= u0 * u1
-            h[0, 2] -= u0 * u2
-            h[1, 2] -= u1 * u2
+            h[0, 0] -= sign * u0 * u0
+            h[1, 1] -= sign * u1 * u1
+            h[2, 2] -= sign * u2 * u2
+            h[0, 1] -= sign * u0 * u1
+            h[0, 2] -= sign * u0 * u2
+            h[1, 2] -= sign * u1 * u2
+    if emode >= 4:
+        val -= X[n, 3]
+        g[3] -= 1.0
     if want_hess:
         for p_ in range(4):
             for q_ in range(p_):
@@ -110,14 +89,14 @@ def _obj_slot(n, X, Xc, apw, lc, Ec, G, Wr, law, emode, want_hess, g, h):
 
 
 @njit(cache=True, error_model="numpy")
-def obj_grad(X, Xc, act, apw, lc, Ec, G, Wr, law, emode, g0):
+def obj_grad(X, Xc, act, apw, lc, Ec, G, Wr, law, emode, g0, pnum):
     """``g0 = grad f0`` (flat, 4N)."""
     g = np.empty(4)
     h = np.empty((4, 4))
     g0[:] = 0.0
     for n in range(X.shape[0]):
         if act[n]:
-            _obj_slot(n, X, Xc, apw, lc, Ec, G, Wr, law, emode, False, g, h)
+            _obj_slot(n, X, Xc, apw, lc, Ec, G, Wr, law, emode, False, g, h, pnum)
             for c in range(4):
                 g0[4 * n + c] = g[c]
 
@@ -137,7 +116,8 @@ def _add_pair(ab, i, N, c0, c1, v):
 
 
 @njit(cache=True, error_model="numpy")
-def newton_matrix(X, Xc, act, apw, lc, Ec, G, Wr, law, emode, Dd, lay, cf, et, on, frozen, f, lam, ab, reg, abl):
+def newton_matrix(X, Xc, act, apw, lc, Ec, G, Wr, law, emode, Dd, lay, cf, et, on, frozen, f, lam, ab, reg, abl, pnum,
+                  rg):
     """``hess f0 + sum lambda_i hess f_i + sum lambda_i/(-f_i) grad f_i grad f_i^T`` over X in lower band storage,
     with the climb slacks U eliminated (their two rows act in series on ``dz_i``: ``alpha beta / (alpha + beta)``) and
     the energy row's rank-one term left out (:func:`_direction` keeps it as a border). ``abl`` (when it has columns)
@@ -150,7 +130,7 @@ def newton_matrix(X, Xc, act, apw, lc, Ec, G, Wr, law, emode, Dd, lay, cf, et, o
     ab[:, :] = 0.0
     for n in range(N):
         if act[n]:
-            _obj_slot(n, X, Xc, apw, lc, Ec, G, Wr, law, emode, True, g, h)
+            _obj_slot(n, X, Xc, apw, lc, Ec, G, Wr, law, emode, True, g, h, pnum)
             for a in range(4):
                 for b in range(a + 1):
                     ab[a - b, 4 * n + b] += h[a, b]
@@ -160,6 +140,31 @@ def newton_matrix(X, Xc, act, apw, lc, Ec, G, Wr, law, emode, Dd, lay, cf, et, o
     val = np.empty(4)
     for blk in range(lay.shape[0]):
         form, o, cnt, ci = lay[blk, 0], lay[blk, 1], lay[blk, 2], lay[blk, 3]
+        if form == F_EPI and emode >= 4:
+            # a jammer's node rows e + c l_k - rconst: lam c Hess l_k (the Lagrangian) and the barrier's rank one
+            K = Wr.shape[0]
+            for n in range(N):
+                for k in range(K):
+                    r = n * K + k
+                    if not on[o + r]:
+                        continue
+                    l = lam[o + r]
+                    w = l / (-f[o + r])
+                    for a in range(4):
+                        g[a] = 0.0
+                        for b in range(4):
+                            h[a, b] = 0.0
+                    node_terms(n, X, Wr, law, k, lc[n, k] * l, True, g, h)
+                    val[0] = rg[r, 0]
+                    val[1] = rg[r, 1]
+                    val[2] = rg[r, 2]
+                    val[3] = 1.0
+                    for a in range(4):
+                        for b in range(a + 1):
+                            ab[a - b, 4 * n + b] += w * val[a] * val[b] + h[b, a]
+                            if refine:
+                                abl[a - b, 4 * n + b] += h[b, a]
+            continue
         if form == F_EPI:
             for n in range(N):
                 for j in range(J):
@@ -211,12 +216,14 @@ def newton_matrix(X, Xc, act, apw, lc, Ec, G, Wr, law, emode, Dd, lay, cf, et, o
                         v = w * cf[ci + c0] * cf[ci + c1]
                         if v != 0.0:
                             _add_pair(ab, i, N, c0, c1, v)
-        elif form == F_SLOT:
+        elif form == F_SLOT or form == F_HALF:
+            step = 4 if form == F_HALF else 0
             for n in range(N):
                 w = lam[o + n] / (-f[o + n])
+                c = ci + step * n
                 for c0 in range(3):
                     for c1 in range(c0 + 1):
-                        ab[c0 - c1, 4 * n + c1] += w * cf[ci + c0] * cf[ci + c1]
+                        ab[c0 - c1, 4 * n + c1] += w * cf[c + c0] * cf[c + c1]
         elif form == F_ENERGY:
             nu = (cnt - 1) // 2
             le = lam[o] / cf[ci + 7]
@@ -384,7 +391,7 @@ def _border_solve(Ld, Lo, f, lam, eo, nu, frozen, x, xu, lam_e, den, ge, geu, ze
 
 @njit(cache=True, error_model="numpy")
 def _direction(Ld, Lo, g0, Dd, G, lay, cf, et, on, frozen, f, lam, tau, rhs, rhsu, dX, dU, gdir, dlam, tmpw,
-               eo, nu, den, ge, geu, ze, zeu, abl, rd, rdu):
+               eo, nu, den, ge, geu, ze, zeu, abl, rd, rdu, emode, rg):
     """Solve the reduced system for the centring targets ``tau`` (per row):
     ``H dx = -(grad f0 + sum tau_i grad f_i / (-f_i))``, ``dlam_i = -lam_i + (tau_i + lam_i grad f_i.dx)/(-f_i)``.
     The energy row (first row ``eo``, gradient ``(ge, geu)``) stays a border of the banded system ``K``: with
@@ -400,7 +407,7 @@ def _direction(Ld, Lo, g0, Dd, G, lay, cf, et, on, frozen, f, lam, tau, rhs, rhs
         tmpw[k] = tau[k] / (-f[k]) if (on[k] and k != eo) else 0.0
     rhs[:] = 0.0
     rhsu[:] = 0.0
-    cons_accum(Dd, G, lay, cf, et, on, tmpw, rhs, rhsu)
+    cons_accum(Dd, G, lay, cf, et, on, tmpw, rhs, rhsu, emode, rg)
     for i in range(4 * N):
         rhs[i] = 0.0 if frozen[i] else -(g0[i] + rhs[i])
     for i in range(nu):
@@ -412,7 +419,7 @@ def _direction(Ld, Lo, g0, Dd, G, lay, cf, et, on, frozen, f, lam, tau, rhs, rhs
             dX[n, c] = rhs[4 * n + c]
     for i in range(nu):
         dU[i] = rhsu[i]
-    cons_dir(Dd, dX, dU, G, lay, cf, et, on, gdir)
+    cons_dir(Dd, dX, dU, G, lay, cf, et, on, gdir, emode, rg)
     for k in range(M):
         if on[k]:
             dlam[k] = lam_new - lam[k] if k == eo else -lam[k] + (tau[k] + lam[k] * gdir[k]) / (-f[k])
@@ -424,7 +431,7 @@ def _direction(Ld, Lo, g0, Dd, G, lay, cf, et, on, frozen, f, lam, tau, rhs, rhs
         res = np.empty(4 * N)
         band_matvec(abl, rhs, res)
         resu = np.zeros(nu)
-        cons_accum(Dd, G, lay, cf, et, on, dlam, res, resu)
+        cons_accum(Dd, G, lay, cf, et, on, dlam, res, resu, emode, rg)
         for i in range(4 * N):
             res[i] = 0.0 if frozen[i] else -(res[i] + rd[i])
         for i in range(nu):
@@ -435,7 +442,7 @@ def _direction(Ld, Lo, g0, Dd, G, lay, cf, et, on, frozen, f, lam, tau, rhs, rhs
                 dX[n, c] += res[4 * n + c]
         for i in range(nu):
             dU[i] += resu[i]
-        cons_dir(Dd, dX, dU, G, lay, cf, et, on, gdir)
+        cons_dir(Dd, dX, dU, G, lay, cf, et, on, gdir, emode, rg)
         for k in range(M):
             if on[k]:
                 dlam[k] = dlam[k] + m if k == eo else -lam[k] + (tau[k] + lam[k] * gdir[k]) / (-f[k])
@@ -449,13 +456,14 @@ def _direction(Ld, Lo, g0, Dd, G, lay, cf, et, on, frozen, f, lam, tau, rhs, rhs
 
 
 @njit(cache=True, error_model="numpy")
-def _merit(X, Xc, act, apw, lc, Ec, G, Wr, law, emode, Dd, lay, cf, et, on, frozen, f, lam, target, g0, rd, rdu):
+def _merit(X, Xc, act, apw, lc, Ec, G, Wr, law, emode, Dd, lay, cf, et, on, frozen, f, lam, target, g0, rd, rdu, pnum,
+           rg):
     """``||grad f0 + sum lam grad f||^2 + ||-lam f - target||^2`` (and ``g0``, ``rd``, ``rdu`` at X)."""
-    obj_grad(X, Xc, act, apw, lc, Ec, G, Wr, law, emode, g0)
+    obj_grad(X, Xc, act, apw, lc, Ec, G, Wr, law, emode, g0, pnum)
     for i in range(rd.shape[0]):
         rd[i] = g0[i]
     rdu[:] = 0.0
-    cons_accum(Dd, G, lay, cf, et, on, lam, rd, rdu)
+    cons_accum(Dd, G, lay, cf, et, on, lam, rd, rdu, emode, rg)
     r = 0.0
     for i in range(rd.shape[0]):
         if frozen[i]:
@@ -472,7 +480,7 @@ def _merit(X, Xc, act, apw, lc, Ec, G, Wr, law, emode, Dd, lay, cf, et, on, froz
 
 @njit(cache=True, error_model="numpy")
 def ipm(X0, U0, Xc, act, apw, lc, Ec, G, Wr, law, emode, start, end, lay, cf, eg, on, frozen, tol_gap, tol_dual,
-        maxit, trace, lam0, wscale):
+        maxit, trace, lam0, wscale, pnum, rconst):
     """Feasible-start primal-dual interior-point method with Mehrotra's predictor-corrector on the surrogate.
 
     ``(X0 (N, 4), U0)`` must be strictly feasible for the rows ``lay`` / ``on`` (:mod:`.fast_kernels`). Each
@@ -529,16 +537,19 @@ def ipm(X0, U0, Xc, act, apw, lc, Ec, G, Wr, law, emode, start, end, lay, cf, eg
     Ddn = np.zeros((N + 1, 3))
     et = np.zeros((N + 1, 6))
     etn = np.zeros((N + 1, 6))
-    if not constraints(X, U, Xc, act, emode, Ec, G, start, end, lay, cf, eg, on, f, Dd, et):
+    rg = np.zeros((N * Wr.shape[0] if emode >= 4 else 0, 3))    # a jammer's node rows' gradients
+    rgn = np.zeros_like(rg)
+    if not constraints(X, U, Xc, act, emode, Ec, G, start, end, lay, cf, eg, on, f, Dd, et, lc, rconst, Wr, law, apw,
+                       pnum, rg):
         return X, U, 4, 0, np.inf, lam
-    obj_grad(X, Xc, act, apw, lc, Ec, G, Wr, law, emode, g0)
+    obj_grad(X, Xc, act, apw, lc, Ec, G, Wr, law, emode, g0, pnum)
     if m == 0:
         return X, U, 0, 0, 0.0, lam
     # initial multipliers lambda_i = s0 / (-f_i), s0 fitting grad f0 + s0 * (barrier gradient) ~ 0
     for k in range(M):
         tmpw[k] = 1.0 / (-f[k]) if on[k] else 0.0
     rhs[:] = 0.0
-    cons_accum(Dd, G, lay, cf, et, on, tmpw, rhs, rhsu)
+    cons_accum(Dd, G, lay, cf, et, on, tmpw, rhs, rhsu, emode, rg)
     gb = 0.0
     bb = 0.0
     gg = 0.0
@@ -566,12 +577,12 @@ def ipm(X0, U0, Xc, act, apw, lc, Ec, G, Wr, law, emode, start, end, lay, cf, eg
         for i in range(n4):
             rd[i] = g0[i]
         rdu[:] = 0.0
-        cons_accum(Dd, G, lay, cf, et, on, lam, rd, rdu)
+        cons_accum(Dd, G, lay, cf, et, on, lam, rd, rdu, emode, rg)
         tmpw[:] = 0.0
         tmpw[eo] = 1.0
         ge[:] = 0.0
         geu[:] = 0.0
-        cons_accum(Dd, G, lay, cf, et, on, tmpw, ge, geu)
+        cons_accum(Dd, G, lay, cf, et, on, tmpw, ge, geu, emode, rg)
         num = 0.0
         nrm = 0.0
         for i in range(n4):
@@ -589,7 +600,7 @@ def ipm(X0, U0, Xc, act, apw, lc, Ec, G, Wr, law, emode, start, end, lay, cf, eg
     for i in range(n4):
         rd[i] = g0[i]
     rdu[:] = 0.0
-    cons_accum(Dd, G, lay, cf, et, on, lam, rd, rdu)
+    cons_accum(Dd, G, lay, cf, et, on, lam, rd, rdu, emode, rg)
     while it < maxit:
         gap = 0.0
         for k in range(M):
@@ -612,7 +623,8 @@ def ipm(X0, U0, Xc, act, apw, lc, Ec, G, Wr, law, emode, start, end, lay, cf, eg
             status = 0
             break
         it += 1
-        newton_matrix(X, Xc, act, apw, lc, Ec, G, Wr, law, emode, Dd, lay, cf, et, on, frozen, f, lam, ab, reg, abl)
+        newton_matrix(X, Xc, act, apw, lc, Ec, G, Wr, law, emode, Dd, lay, cf, et, on, frozen, f, lam, ab, reg, abl,
+                      pnum, rg)
         if not block_cholesky(ab, Ld, Lo):
             reg = max(reg * 100.0, 1e-10)
             if reg > 1e-2:
@@ -627,7 +639,7 @@ def ipm(X0, U0, Xc, act, apw, lc, Ec, G, Wr, law, emode, start, end, lay, cf, eg
             tmpw[eo] = 1.0
             ge[:] = 0.0
             geu[:] = 0.0
-            cons_accum(Dd, G, lay, cf, et, on, tmpw, ge, geu)
+            cons_accum(Dd, G, lay, cf, et, on, tmpw, ge, geu, emode, rg)
             for i in range(n4):
                 if frozen[i]:
                     ge[i] = 0.0
@@ -645,8 +657,9 @@ def ipm(X0, U0, Xc, act, apw, lc, Ec, G, Wr, law, emode, start, end, lay, cf, eg
         # predictor (affine scaling)
         tau[:] = 0.0
         sd = _direction(Ld, Lo, g0, Dd, G, lay, cf, et, on, frozen, f, lam, tau, rhs, rhsu, dXa, dUa, ga, dlam_a,
-                        tmpw, eo, nu, den, ge, geu, ze, zeu, abl, rd, rdu)
-        sp = primal_max_step(X, U, Dd, dXa, dUa, act, emode, Ec, Xc, G, lay, cf, eg, on, f, ga)
+                        tmpw, eo, nu, den, ge, geu, ze, zeu, abl, rd, rdu, emode, rg)
+        sp = primal_max_step(X, U, Dd, dXa, dUa, act, emode, Ec, Xc, G, lay, cf, eg, on, f, ga, lc, rconst, Wr, law,
+                             apw, pnum)
         sa = min(1.0, sp, sd)
         gap_a = 0.0
         for k in range(M):
@@ -664,8 +677,9 @@ def ipm(X0, U0, Xc, act, apw, lc, Ec, G, Wr, law, emode, start, end, lay, cf, eg
             for k in range(M):
                 tau[k] = (target + (dlam_a[k] * ga[k] if attempt == 0 else 0.0)) if on[k] else 0.0
             sd = _direction(Ld, Lo, g0, Dd, G, lay, cf, et, on, frozen, f, lam, tau, rhs, rhsu, dX, dU, gd, dlam,
-                            tmpw, eo, nu, den, ge, geu, ze, zeu, abl, rd, rdu)
-            sp = primal_max_step(X, U, Dd, dX, dU, act, emode, Ec, Xc, G, lay, cf, eg, on, f, gd)
+                            tmpw, eo, nu, den, ge, geu, ze, zeu, abl, rd, rdu, emode, rg)
+            sp = primal_max_step(X, U, Dd, dX, dU, act, emode, Ec, Xc, G, lay, cf, eg, on, f, gd, lc, rconst, Wr,
+                                 law, apw, pnum)
             s = min(1.0, 0.99 * sp, 0.99 * sd)
             r0 = rd2
             for k in range(M):
@@ -679,11 +693,12 @@ def ipm(X0, U0, Xc, act, apw, lc, Ec, G, Wr, law, emode, start, end, lay, cf, eg
                         Xn[n, c] = X[n, c] + s * dX[n, c]
                 for i in range(nu):
                     Un[i] = U[i] + s * dU[i]
-                if constraints(Xn, Un, Xc, act, emode, Ec, G, start, end, lay, cf, eg, on, fn, Ddn, etn):
+                if constraints(Xn, Un, Xc, act, emode, Ec, G, start, end, lay, cf, eg, on, fn, Ddn, etn, lc, rconst, Wr, law,
+                               apw, pnum, rgn):
                     for k in range(M):
                         lamn[k] = lam[k] + s * dlam[k]
                     r1 = _merit(Xn, Xc, act, apw, lc, Ec, G, Wr, law, emode, Ddn, lay, cf, etn, on, frozen, fn, lamn,
-                                target, g0n, rdn, rdun)
+                                target, g0n, rdn, rdun, pnum, rgn)
                     if r1 <= (1.0 - 0.01 * s) ** 2 * r0:
                         accepted = True
                         break
@@ -707,6 +722,7 @@ def ipm(X0, U0, Xc, act, apw, lc, Ec, G, Wr, law, emode, start, end, lay, cf, eg
         rdu[:] = rdun
         Dd[:, :] = Ddn
         et[:, :] = etn
+        rg[:, :] = rgn
     return X, U, status, it, gap, lam
 
 
@@ -718,9 +734,11 @@ def max_violation(X, start, end, lay, cf):
     worst = -np.inf
     for b in range(lay.shape[0]):
         form, ci = lay[b, 0], lay[b, 3]
-        if form == F_SLOT:
+        if form == F_SLOT or form == F_HALF:
+            step = 4 if form == F_HALF else 0
             for n in range(N):
-                worst = max(worst, cf[ci] * X[n, 0] + cf[ci + 1] * X[n, 1] + cf[ci + 2] * X[n, 2] - cf[ci + 3])
+                c = ci + step * n
+                worst = max(worst, cf[c] * X[n, 0] + cf[c + 1] * X[n, 1] + cf[c + 2] * X[n, 2] - cf[c + 3])
         elif form == F_NORM or form == F_MOVE:
             for i in range(N + 1):
                 d0 = _point(X, i, start, end, 0) - _point(X, i - 1, start, end, 0)

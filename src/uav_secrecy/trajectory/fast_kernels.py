@@ -39,7 +39,7 @@ from numba import njit
 
 from ..channels.compiled import gain, path_loss_terms
 from ..gains_jit import offset_factor, smoothed_receiver_s, sq_distance_offset
-from .fast_layout import F_ENERGY, F_EPI, F_MOVE, F_NORM, F_SLOT
+from .fast_layout import F_ENERGY, F_EPI, F_HALF, F_MOVE, F_NORM, F_SLOT
 
 BW = 5  # half-bandwidth of the Newton matrix with the (x, y, z, e) per-slot interleaving
 SFLOOR = 10.0  # initial multipliers: s0 >= SFLOOR ||grad f0|| / ||barrier gradient|| (tuned: 8-15 iterations)
@@ -68,13 +68,15 @@ def receiver_path_loss(law, x, y, z, Wr, k):
 # Linearisation (eqs. (33)-(34)) and surrogate value
 # --------------------------------------------------------------------------- #
 @njit(cache=True, error_model="numpy")
-def linearise(Xc, p, law, Wr, We, noncolluding, act, apw, lc, A0, Ec, G):
+def linearise(Xc, p, law, Wr, We, noncolluding, act, apw, lc, A0, Ec, G, wr, we):
     """Fill the surrogate data at the current point ``Xc (N, 3)``; returns the number of active slots.
 
     act (N,) bool, apw (N,) = rho p, lc (N, K) legit coefficients (nats), A0 (N,) constants (nats),
     Ec (N, J) = l_j(Xc), G (N, J, 3) gradient of l_j at Xc (module docstring; the exact worst case over the
     uncertainty disks, whose path loss is convex too: a subgradient on a disk, and over a node where a law
-    has a kink).
+    has a kink). ``wr (N, K)``, ``we (N, J)``: factors on each slot's node SNRs (a jammer's interference; ones
+    without one): the receivers' coefficients use the weighted SNRs, and an eavesdropper's term ``a u / E`` is
+    the plane divided by its factor (``Ec``, ``G`` hold ``E / u``).
     """
     N = Xc.shape[0]
     K = Wr.shape[0]
@@ -90,20 +92,21 @@ def linearise(Xc, p, law, Wr, We, noncolluding, act, apw, lc, A0, Ec, G):
         # current rate R-bar (the power step's a_n, b_n)
         s = 0.0
         for k in range(K):
-            s += p[n] * gain(law, sq_distance_offset(x - Wr[k, 0], y - Wr[k, 1], 0.0, Wr[k, 2]), z)
+            s += p[n] * wr[n, k] * gain(law, sq_distance_offset(x - Wr[k, 0], y - Wr[k, 1], 0.0, Wr[k, 2]), z)
         b = 0.0
         for j in range(J):
             dx = x - We[j, 0]
             dy = y - We[j, 1]
             sh = sq_distance_offset(dx, dy, 0.0, We[j, 2])
             pl, ga, _, gz, _, _ = path_loss_terms(law, sh, z)
-            Ec[n, j] = pl
-            # tangent plane of the convex l_j (of the effective distance: a subgradient on a disk)
-            fe = offset_factor(dx, dy, We[j, 2]) * ga if sh > 0.0 else 0.0
+            iu = 1.0 / we[n, j]
+            Ec[n, j] = pl * iu
+            # tangent plane of the convex l_j (of the effective distance: a subgradient on a disk), over u_j
+            fe = offset_factor(dx, dy, We[j, 2]) * ga * iu if sh > 0.0 else 0.0
             G[n, j, 0] = fe * dx
             G[n, j, 1] = fe * dy
-            G[n, j, 2] = gz
-            g = a / pl
+            G[n, j, 2] = gz * iu
+            g = a / Ec[n, j]
             if noncolluding:
                 if g > b:
                     b = g
@@ -116,7 +119,7 @@ def linearise(Xc, p, law, Wr, We, noncolluding, act, apw, lc, A0, Ec, G):
             A0[n] = math.log1p(s)
             for k in range(K):
                 zeta = rho / gain(law, sq_distance_offset(x - Wr[k, 0], y - Wr[k, 1], 0.0, Wr[k, 2]), z)
-                c = a / (zeta * zeta) / (1.0 + s)
+                c = a * wr[n, k] / (zeta * zeta) / (1.0 + s)
                 lc[n, k] = c
                 A0[n] += c * zeta
         else:
@@ -127,9 +130,58 @@ def linearise(Xc, p, law, Wr, We, noncolluding, act, apw, lc, A0, Ec, G):
     return nact
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def node_terms(n, X, Wr, law, k, c, want_hess, g, h):
+    """``c l_k`` of node ``k`` at slot ``n`` of ``X``; adds its gradient to ``g[:3]`` and (``want_hess``) its Hessian
+    to ``h[:3, :3]`` (upper triangle). The law's path-loss terms (``grad l = (A dx, A dy, l_z)``, ``Hess l = [[A I +
+    B v v^T, C v], [C v^T, l_zz]]`` in ``s = h^2``) composed with the node's surrogate distance ``s(q)``
+    (:func:`receiver_s`: ``grad s = 2 t v``, ``Hess s = 2 (t I + (1 - t) g g^T)``): ``grad_q l = A t v``,
+    ``Hess_qq l = A (t I + (1 - t) g g^T) + B t^2 v v^T``, ``Hess_qz l = C t v``."""
+    v0 = X[n, 0] - Wr[k, 0]
+    v1 = X[n, 1] - Wr[k, 1]
+    s, t, gx, gy = receiver_s(v0, v1, Wr, k)
+    pl, pa, pb, pz, pc, pzz = path_loss_terms(law, s, X[n, 2])
+    u0 = t * v0
+    u1 = t * v1
+    s1 = c * pa
+    g[0] += s1 * u0
+    g[1] += s1 * u1
+    g[2] += c * pz
+    if want_hess:
+        h[0, 0] += s1 * (t + (1.0 - t) * gx * gx)
+        h[1, 1] += s1 * (t + (1.0 - t) * gy * gy)
+        h[0, 1] += s1 * (1.0 - t) * gx * gy
+        h[2, 2] += c * pzz
+        if pb != 0.0:
+            s2 = c * pb
+            h[0, 0] += s2 * u0 * u0
+            h[1, 1] += s2 * u1 * u1
+            h[0, 1] += s2 * u0 * u1
+        if pc != 0.0:
+            h[0, 2] += c * pc * u0
+            h[1, 2] += c * pc * u1
+    return c * pl
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def plane_sign(emode):
+    """The plane term's sign: ``+1`` for ``log(1 + sum a / E)`` (emode 2), ``-1`` for ``-log(C - sum a_p / E_p)``
+    (emodes 3, 5: a jammer's receivers), 0 without one."""
+    if emode == 2:
+        return 1
+    if emode == 3 or emode == 5:
+        return -1
+    return 0
+
+
 @njit(cache=True, error_model="numpy")
-def surrogate_sum(X, Xc, act, apw, lc, A0, Ec, G, Wr, law, noncolluding):
-    """``sum_n r_n`` (nats) at ``X (N, >=3)``; ``-inf`` if a tangent plane of an active slot is <= 0."""
+def surrogate_sum(X, Xc, act, apw, lc, A0, Ec, G, Wr, law, noncolluding, emode, pnum, rconst):
+    """``sum_n r_n`` (nats) at ``X (N, >=3)``; ``-inf`` outside the domain of an active slot's plane terms.
+
+    Transmitter (emodes 0-2): ``r_n = A0_n - sum_k c_nk l_k - phi_n`` (module docstring). A jammer's step (emodes
+    3-5, :func:`uav_secrecy.trajectory.fast.jammer_sca_step`): ``A0_n`` plus the eavesdroppers' term, ``-sum_k
+    c_nk l_k`` (emode 3; no plane term: emode 0) or ``min_k (rconst_nk - c_nk l_k)`` (emodes 4, 5), plus, with
+    receivers that suffer the jamming, ``log(apw_n - sum_p pnum_np / E_np)`` (emodes 3, 5)."""
     N = X.shape[0]
     K = Wr.shape[0]
     J = Ec.shape[1]
@@ -141,9 +193,16 @@ def surrogate_sum(X, Xc, act, apw, lc, A0, Ec, G, Wr, law, noncolluding):
         y = X[n, 1]
         z = X[n, 2]
         r = A0[n]
-        for k in range(K):
-            r -= lc[n, k] * receiver_path_loss(law, x, y, z, Wr, k)
-        if J > 0:
+        if emode >= 4:
+            m = np.inf
+            for k in range(K):
+                m = min(m, rconst[n, k] - lc[n, k] * receiver_path_loss(law, x, y, z, Wr, k))
+            if K > 0:
+                r += m
+        else:
+            for k in range(K):
+                r -= lc[n, k] * receiver_path_loss(law, x, y, z, Wr, k)
+        if J > 0 and emode != 0 and emode != 4:
             a = apw[n]
             emin = np.inf
             ssum = 0.0
@@ -153,11 +212,16 @@ def surrogate_sum(X, Xc, act, apw, lc, A0, Ec, G, Wr, law, noncolluding):
                     return -np.inf
                 if E < emin:
                     emin = E
-                ssum += a / E
-            if noncolluding:
-                r -= math.log1p(a / emin)
+                ssum += (a if emode <= 2 else pnum[n, j]) / E
+            if emode <= 2:
+                if noncolluding:
+                    r -= math.log1p(a / emin)
+                else:
+                    r -= math.log1p(ssum)
             else:
-                r -= math.log1p(ssum)
+                if not a - ssum > 0.0:
+                    return -np.inf
+                r += math.log(a - ssum)
         tot += r
     return tot
 
@@ -172,6 +236,7 @@ def surrogate_sum(X, Xc, act, apw, lc, A0, Ec, G, Wr, law, noncolluding):
 #   F_NORM    ||(P_i - P_{i-1})_xy||^2 - V^2, i = 0..nf           cf: V
 #   F_MOVE    a . (P_i - P_{i-1}) - b, i = 0..nf                    cf: a0, a1, a2, b (a on z alone, or on xy)
 #   F_SLOT    a . X[n] - b, n = 0..nf-1                             cf: a0, a1, a2, b
+#   F_HALF    a_n . X[n] - b_n, n = 0..nf-1 (per-slot coefficients)  cf: a_n0, a_n1, a_n2, b_n for every n
 #   F_EPI     e[n] - E_nj(x), the Type-I epigraph (emode 1, active slots; the domain E > 0 in emode 2)
 #   F_ENERGY  the propulsion-energy budget: row 0 (S(X) + w_z sum_i U_i + const) / B - 1 with the SCA bound
 #             S = sum_i S_i(Delta_i) (J); then dz_i - u_i and -u_i for the climb slacks U (i = 0..nf) when the
@@ -196,9 +261,11 @@ def row_mask(lay, cf, nf, J, act, emode, opt_xy, opt_z):
             present = (opt_xy and (cf[ci] != 0.0 or cf[ci + 1] != 0.0)) or (opt_z and cf[ci + 2] != 0.0)
         elif form == F_ENERGY:
             present = opt_xy or cnt > 1
+        elif form == F_HALF:
+            present = opt_xy or opt_z
         else:
             present = False
-            if emode == 1:
+            if emode == 1 or emode >= 4:
                 for n in range(nf):
                     if act[n]:
                         for j in range(J):
@@ -234,6 +301,22 @@ def init_epigraph(X, Xc, act, Ec, G):
         for j in range(Ec.shape[1]):
             emin = min(emin, _eplane(X, Xc, Ec, G, n, j))
         X[n, 3] = 0.9 * emin
+
+
+@njit(cache=True, error_model="numpy")
+def init_node_epigraph(X, act, lc, rconst, Wr, law):
+    """A jammer's step (emodes 4, 5): ``e[n]`` just below ``min_k (rconst_nk - c_nk l_k(x))`` on active slots, so that
+    every node row ``e + c l_k - rconst <= 0`` holds strictly (0 elsewhere)."""
+    g = np.zeros(4)
+    h = np.zeros((4, 4))
+    for n in range(X.shape[0]):
+        if not act[n]:
+            X[n, 3] = 0.0
+            continue
+        m = np.inf
+        for k in range(Wr.shape[0]):
+            m = min(m, rconst[n, k] - node_terms(n, X, Wr, law, k, lc[n, k], False, g, h))
+        X[n, 3] = m - 1e-3 * max(1.0, abs(m))
 
 
 # -- the energy bound per move (propulsion.surrogate_move_energy_j, compiled with its derivatives) -- #
@@ -303,10 +386,12 @@ def energy_along(Dd, dX, U, dU, cf, ci, eg, s, nu):
 
 
 @njit(cache=True, error_model="numpy")
-def constraints(X, U, Xc, act, emode, Ec, G, start, end, lay, cf, eg, on, f, Dd, et):
+def constraints(X, U, Xc, act, emode, Ec, G, start, end, lay, cf, eg, on, f, Dd, et, lc, rconst, Wr, law, apw, pnum,
+                rg):
     """Evaluate ``f`` at ``(X, U)`` (``Dd``: the moves; ``et (nf + 1, 6)``: each move's energy bound and its
-    derivatives); True iff every present row is strictly negative and ``X`` lies in the objective's domain
-    (``e > 0`` resp. ``E_j > 0`` on active slots)."""
+    derivatives; ``rg (nf K, 3)``: the node rows' position gradients, emodes 4-5); True iff every present row is
+    strictly negative and ``X`` lies in the objective's domain (``e > 0``, ``E_j > 0``, and ``apw - sum pnum / E > 0``
+    for a jammer's receivers' term, on active slots)."""
     N = X.shape[0]
     J = Ec.shape[1]
     ok = True
@@ -317,6 +402,10 @@ def constraints(X, U, Xc, act, emode, Ec, G, start, end, lay, cf, eg, on, f, Dd,
         form, o, cnt, ci = lay[b, 0], lay[b, 1], lay[b, 2], lay[b, 3]
         if form == F_EPI:
             if emode > 0:
+                K = Wr.shape[0]
+                gk = np.zeros(4)
+                hk = np.zeros((4, 4))
+                sign = plane_sign(emode)
                 for n in range(N):
                     if not act[n]:
                         continue
@@ -328,10 +417,29 @@ def constraints(X, U, Xc, act, emode, Ec, G, start, end, lay, cf, eg, on, f, Dd,
                             f[o + n * J + j] = v
                             if not v < 0.0:
                                 ok = False
-                    else:
-                        for j in range(J):
-                            if not _eplane(X, Xc, Ec, G, n, j) > 0.0:
+                    elif emode >= 4:
+                        for k in range(K):
+                            gk[0] = 0.0
+                            gk[1] = 0.0
+                            gk[2] = 0.0
+                            v = X[n, 3] + node_terms(n, X, Wr, law, k, lc[n, k], False, gk, hk) - rconst[n, k]
+                            r = n * K + k
+                            rg[r, 0] = gk[0]
+                            rg[r, 1] = gk[1]
+                            rg[r, 2] = gk[2]
+                            f[o + r] = v
+                            if not v < 0.0:
                                 ok = False
+                    if sign != 0:
+                        S = apw[n]
+                        for j in range(J):
+                            E = _eplane(X, Xc, Ec, G, n, j)
+                            if not E > 0.0:
+                                ok = False
+                            elif sign < 0:
+                                S -= pnum[n, j] / E
+                        if sign < 0 and not S > 0.0:
+                            ok = False
             continue
         if not on[o]:
             continue
@@ -350,9 +458,11 @@ def constraints(X, U, Xc, act, emode, Ec, G, start, end, lay, cf, eg, on, f, Dd,
                 f[o + i] = v
                 if not v < 0.0:
                     ok = False
-        elif form == F_SLOT:
+        elif form == F_SLOT or form == F_HALF:
+            step = 4 if form == F_HALF else 0
             for n in range(N):
-                v = cf[ci] * X[n, 0] + cf[ci + 1] * X[n, 1] + cf[ci + 2] * X[n, 2] - cf[ci + 3]
+                c = ci + step * n
+                v = cf[c] * X[n, 0] + cf[c + 1] * X[n, 1] + cf[c + 2] * X[n, 2] - cf[c + 3]
                 f[o + n] = v
                 if not v < 0.0:
                     ok = False
@@ -392,7 +502,7 @@ def _add_move(out, i, c, N, d):
 
 
 @njit(cache=True, error_model="numpy")
-def cons_accum(Dd, G, lay, cf, et, on, w, out, outu):
+def cons_accum(Dd, G, lay, cf, et, on, w, out, outu, emode, rg):
     """``(out, outu) += sum_k w_k grad f_k`` over the present rows (``out`` flat over X, length 4N; ``outu`` over
     U); ``Dd`` and ``et`` are the moves and energy terms at the point (from :func:`constraints`)."""
     N = Dd.shape[0] - 1
@@ -400,6 +510,18 @@ def cons_accum(Dd, G, lay, cf, et, on, w, out, outu):
     for b in range(lay.shape[0]):
         form, o, cnt, ci = lay[b, 0], lay[b, 1], lay[b, 2], lay[b, 3]
         if form == F_EPI:
+            if emode >= 4:      # node rows e + c l_k - rconst: gradient (rg, 1)
+                K = cnt // N if N > 0 else 0
+                for n in range(N):
+                    for j in range(K):
+                        r = n * K + j
+                        if on[o + r]:
+                            wi = w[o + r]
+                            out[4 * n + 0] += wi * rg[r, 0]
+                            out[4 * n + 1] += wi * rg[r, 1]
+                            out[4 * n + 2] += wi * rg[r, 2]
+                            out[4 * n + 3] += wi
+                continue
             for n in range(N):
                 for j in range(J):
                     k = o + n * J + j
@@ -423,12 +545,14 @@ def cons_accum(Dd, G, lay, cf, et, on, w, out, outu):
                 for c in range(3):
                     if cf[ci + c] != 0.0:
                         _add_move(out, i, c, N, wi * cf[ci + c])
-        elif form == F_SLOT:
+        elif form == F_SLOT or form == F_HALF:
+            step = 4 if form == F_HALF else 0
             for n in range(N):
                 wi = w[o + n]
                 for c in range(3):
-                    if cf[ci + c] != 0.0:
-                        out[4 * n + c] += wi * cf[ci + c]
+                    a = cf[ci + step * n + c]
+                    if a != 0.0:
+                        out[4 * n + c] += wi * a
         elif form == F_ENERGY:
             nu = (cnt - 1) // 2
             we = w[o] / cf[ci + 7]
@@ -442,7 +566,7 @@ def cons_accum(Dd, G, lay, cf, et, on, w, out, outu):
 
 
 @njit(cache=True, error_model="numpy")
-def cons_dir(Dd, dX, dU, G, lay, cf, et, on, g):
+def cons_dir(Dd, dX, dU, G, lay, cf, et, on, g, emode, rg):
     """``g_k = grad f_k . (dX, dU)`` for the present rows (0 elsewhere)."""
     N = Dd.shape[0] - 1
     J = G.shape[1]
@@ -450,6 +574,14 @@ def cons_dir(Dd, dX, dU, G, lay, cf, et, on, g):
     for b in range(lay.shape[0]):
         form, o, cnt, ci = lay[b, 0], lay[b, 1], lay[b, 2], lay[b, 3]
         if form == F_EPI:
+            if emode >= 4:
+                K = cnt // N if N > 0 else 0
+                for n in range(N):
+                    for j in range(K):
+                        r = n * K + j
+                        if on[o + r]:
+                            g[o + r] = dX[n, 3] + rg[r, 0] * dX[n, 0] + rg[r, 1] * dX[n, 1] + rg[r, 2] * dX[n, 2]
+                continue
             for n in range(N):
                 for j in range(J):
                     k = o + n * J + j
@@ -458,9 +590,11 @@ def cons_dir(Dd, dX, dU, G, lay, cf, et, on, g):
             continue
         if not on[o]:
             continue
-        if form == F_SLOT:
+        if form == F_SLOT or form == F_HALF:
+            step = 4 if form == F_HALF else 0
             for n in range(N):
-                g[o + n] = cf[ci] * dX[n, 0] + cf[ci + 1] * dX[n, 1] + cf[ci + 2] * dX[n, 2]
+                c = ci + step * n
+                g[o + n] = cf[c] * dX[n, 0] + cf[c + 1] * dX[n, 1] + cf[c + 2] * dX[n, 2]
             continue
         nu = (cnt - 1) // 2
         tot = 0.0
@@ -483,14 +617,16 @@ def cons_dir(Dd, dX, dU, G, lay, cf, et, on, g):
 
 
 @njit(cache=True, error_model="numpy")
-def primal_max_step(X, U, Dd, dX, dU, act, emode, Ec, Xc, G, lay, cf, eg, on, f, g):
+def primal_max_step(X, U, Dd, dX, dU, act, emode, Ec, Xc, G, lay, cf, eg, on, f, g, lc, rconst, Wr, law, apw, pnum):
     """Largest ``s`` (capped at 1e30) with every present row (and the domain) still satisfied along
     ``(X, U) + s (dX, dU)``: exact for the linear rows, the positive root of the quadratic for the speed rows and the
-    root of the convex energy row (Newton from above, where it is not already negative at the other rows' limit)."""
+    roots of the convex rows (the energy row, a jammer's node rows) and of a jammer's concave receivers' domain by
+    Newton's method from above, where they are not already satisfied at the other rows' limit."""
     N = X.shape[0]
     J = G.shape[1]
     smax = 1e30
     ebl = -1
+    nbl = -1
     for b in range(lay.shape[0]):
         form, o, cnt, ci = lay[b, 0], lay[b, 1], lay[b, 2], lay[b, 3]
         if form == F_NORM:
@@ -520,7 +656,7 @@ def primal_max_step(X, U, Dd, dX, dU, act, emode, Ec, Xc, G, lay, cf, eg, on, f,
                     smax = r
             continue
         if form == F_EPI and emode != 1:
-            if emode == 2:
+            if plane_sign(emode) != 0:
                 for n in range(N):
                     if not act[n]:
                         continue
@@ -531,6 +667,8 @@ def primal_max_step(X, U, Dd, dX, dU, act, emode, Ec, Xc, G, lay, cf, eg, on, f,
                             s = -E / dE
                             if s < smax:
                                 smax = s
+            if emode >= 4:
+                nbl = b
             continue
         if form == F_EPI:
             for n in range(N):
@@ -562,4 +700,70 @@ def primal_max_step(X, U, Dd, dX, dU, act, emode, Ec, Xc, G, lay, cf, eg, on, f,
                 if val <= 0.0:
                     break
             smax = min(smax, s)
+    if plane_sign(emode) < 0 or nbl >= 0:
+        smax = min(smax, _jammer_max_step(X, dX, act, emode, Ec, Xc, G, lay, nbl, on, f, lc, rconst, Wr, law, apw,
+                                          pnum, min(smax, 2.0)))
     return smax
+
+
+@njit(cache=True, error_model="numpy")
+def _jammer_max_step(X, dX, act, emode, Ec, Xc, G, lay, nbl, on, f, lc, rconst, Wr, law, apw, pnum, s_hi):
+    """The largest step up to ``s_hi`` (within the planes' domain) that keeps a jammer's step in its domain: each
+    slot's ``apw - sum_p pnum_p / E_p > 0`` (concave along the line) and each node row ``e + c l_k - rconst < 0``
+    (convex along the line), by Newton's method from ``s_hi`` down to the first root (monotone for both)."""
+    N = X.shape[0]
+    J = Ec.shape[1]
+    K = Wr.shape[0]
+    best = s_hi
+    Xt = np.zeros((1, 4))
+    gk = np.zeros(4)
+    hk = np.zeros((4, 4))
+    for n in range(N):
+        if not act[n]:
+            continue
+        if plane_sign(emode) < 0:
+            s = best
+            for _ in range(60):
+                S = apw[n]
+                dS = 0.0
+                for j in range(J):
+                    E = Ec[n, j] + G[n, j, 0] * (X[n, 0] + s * dX[n, 0] - Xc[n, 0]) + \
+                        G[n, j, 1] * (X[n, 1] + s * dX[n, 1] - Xc[n, 1]) + G[n, j, 2] * (X[n, 2] + s * dX[n, 2] - Xc[n, 2])
+                    dE = G[n, j, 0] * dX[n, 0] + G[n, j, 1] * dX[n, 1] + G[n, j, 2] * dX[n, 2]
+                    S -= pnum[n, j] / E
+                    dS += pnum[n, j] * dE / (E * E)
+                if S > 0.0:
+                    break
+                if not dS < 0.0:
+                    s = 0.0
+                    break
+                s_new = s - S / dS
+                if not s_new < s:
+                    break
+                s = s_new
+            best = min(best, s)
+        if nbl >= 0:
+            o = lay[nbl, 1]
+            for k in range(K):
+                if not on[o + n * K + k]:
+                    continue
+                s = best
+                for _ in range(60):
+                    for c in range(4):
+                        Xt[0, c] = X[n, c] + s * dX[n, c]
+                    gk[0] = 0.0
+                    gk[1] = 0.0
+                    gk[2] = 0.0
+                    v = Xt[0, 3] + node_terms(0, Xt, Wr, law, k, lc[n, k], False, gk, hk) - rconst[n, k]
+                    if v < 0.0:
+                        break
+                    dv = dX[n, 3] + gk[0] * dX[n, 0] + gk[1] * dX[n, 1] + gk[2] * dX[n, 2]
+                    if not dv > 0.0:
+                        s = 0.0
+                        break
+                    s_new = s - v / dv
+                    if not s_new < s:
+                        break
+                    s = s_new
+                best = min(best, s)
+    return best

@@ -43,7 +43,7 @@ from dataclasses import dataclass
 import cvxpy as cp
 import numpy as np
 
-from ..motion import EnergyBudget, MoveLinear, MoveNorm, SlotFixed, SlotLinear
+from ..motion import EnergyBudget, MoveLinear, MoveNorm, SlotFixed, SlotKeepOut, SlotLinear
 from ..propulsion import induced_ratio
 from ..validation import ScenarioError
 from . import SCAStep, TrajectoryProblem
@@ -51,7 +51,8 @@ from .fast import check_channel
 from .fast_layout import FORMS
 from .feasibility import restore_feasibility
 
-__all__ = ["Linearisation", "check_problem", "linearise", "sca_step", "surrogate_slot_values", "surrogate_value"]
+__all__ = ["Linearisation", "check_problem", "jammer_sca_step", "linearise", "sca_step", "surrogate_slot_values",
+           "surrogate_value"]
 
 
 def check_problem(problem: TrajectoryProblem) -> None:
@@ -99,8 +100,12 @@ def linearise(problem: TrajectoryProblem, point: np.ndarray, power_w: np.ndarray
     c = model.rho * p[idx]
     # legitimate: zeta_k^m = l_k = rho / g_k at the (worst-case) receiver positions
     zeta_m = model.rho / model.gain(pt, problem.receivers, problem.receiver_offsets)  # (A, K)
-    s_m = (c[:, None] / zeta_m).sum(axis=1)
-    coef = c[:, None] / zeta_m ** 2 / (_LN2 * (1.0 + s_m[:, None]))
+    # a jammer's interference factors scale each node's SNR (1 without one)
+    w = 1.0 if problem.receiver_weights is None else problem.receiver_weights[idx]
+    u = 1.0 if problem.eavesdropper_weights is None else problem.eavesdropper_weights[idx]
+    cw = c[:, None] * w
+    s_m = (cw / zeta_m).sum(axis=1)
+    coef = cw / zeta_m ** 2 / (_LN2 * (1.0 + s_m[:, None]))
     legit_const = np.log1p(s_m) / _LN2 + (coef * zeta_m).sum(axis=1)
     # eavesdroppers: tangent plane of the convex path loss l_j (of the worst-case distance with uncertainty
     # offsets: grad_q s_eff = 2 (h_eff / h) (q - w); a subgradient where the UAV is over the disk or the node)
@@ -115,7 +120,9 @@ def linearise(problem: TrajectoryProblem, point: np.ndarray, power_w: np.ndarray
         factor = factor * np.divide(he, h, out=np.zeros_like(h), where=h > 0)
     grad = np.concatenate([factor[..., None] * diff, slope_z[..., None]], axis=-1)   # (A, J, 3)
     const = pl - (grad * pt[:, None, :]).sum(axis=-1)
-    return Linearisation(idx, np.log(c), legit_const, coef, grad, const)
+    # the eavesdroppers' factor u_j as the tangent plane over u_j: log(1 + c u_j / E_j) = log(1 + c / (E_j / u_j))
+    return Linearisation(idx, np.log(c), legit_const, coef, grad / np.asarray(u)[..., None] if np.ndim(u) else grad,
+                         const / u)
 
 
 def surrogate_slot_values(problem: TrajectoryProblem, point: np.ndarray, power_w: np.ndarray,
@@ -178,6 +185,9 @@ def motion_constraints(problem: TrajectoryProblem, X, point: np.ndarray) -> list
                 cons.append(X[:, list(row.coords)] == np.asarray(row.values)[None, :])
         elif isinstance(row, EnergyBudget):
             cons.extend(_energy_bound(row, steps, np.diff(table.path(point[:table.free_slots]), axis=0)))
+        elif isinstance(row, SlotKeepOut):   # its inner half-space at the current point (motion.SlotKeepOut)
+            A, b = row.halfspaces(point[:table.free_slots])
+            cons.append(cp.sum(cp.multiply(A, X), axis=1) <= b)
         else:
             raise ScenarioError(row.key, f"the reference back end has no CVXPY form of the {type(row).__name__} row")
     return cons
@@ -309,3 +319,64 @@ def sca_step(problem: TrajectoryProblem, trajectory: np.ndarray, power_w: np.nda
     if not math.isfinite(value):
         return SCAStep(point.copy(), float("nan"), False, "surrogate is not finite at the solver's point", elapsed)
     return SCAStep(new, value, True, f"{solver}: {status}", elapsed)
+
+
+def jammer_sca_step(jammer: TrajectoryProblem, bound, *, solver: str = "CLARABEL") -> SCAStep:
+    """The jammer's SCA step (docs/model.md, "Cooperative jamming", step 4) in CVXPY: the bound ``bound``
+    (:class:`uav_secrecy.jamming.JammerSurrogate`) maximised over the jammer's motion table (the separation as its
+    inner half-spaces), each path loss ``l_j`` an epigraph variable ``>=`` the model's CVXPY path loss (the bound
+    decreases in ``l_j``). The independent check of :func:`uav_secrecy.trajectory.fast.jammer_sca_step`.
+
+    Output
+    ------
+    SCAStep
+        The maximiser (cleaned of solver-level violations by
+        :func:`~uav_secrecy.trajectory.feasibility.restore_feasibility`) and the bound there (bps/Hz); on solver
+        failure the current point with ``success=False``.
+    """
+    t0 = time.perf_counter()
+    check_problem(jammer)
+    point = np.asarray(bound.centre, dtype=float)
+    n = point.shape[0]
+    idx = np.flatnonzero(bound.active)
+    if idx.size == 0:
+        return SCAStep(point.copy(), 0.0, True, "no active slot: nothing to optimise", time.perf_counter() - t0)
+    table = jammer.table
+    X = cp.Variable((table.free_slots, 3), name="jammer")
+    cons = motion_constraints(jammer, X, point)
+    Xa = (cp.vstack([X, table.end[None, :]]) if table.at_end else X)[idx, :]
+    A = idx.size
+    model = jammer.channel
+    losses = []
+    for w in jammer.eavesdroppers:
+        ell = cp.Variable(A)
+        cons.append(ell >= model.dcp_path_loss(cp.norm(Xa - np.tile([w[0], w[1], 0.0], (A, 1)), 2, axis=1)))
+        losses.append(ell)
+    if bound.colluding:
+        value = bound.eave_const[idx] - sum(cp.multiply(bound.eave_coef[idx, j], ell) for j, ell in enumerate(losses))
+    else:
+        value = cp.Variable(A, name="eavesdroppers")
+        cons += [value <= bound.eave_const[idx, j] - cp.multiply(bound.eave_coef[idx, j], ell)
+                 for j, ell in enumerate(losses)]
+    if bound.cancel:
+        value = value + bound.legit_const[idx]
+    else:
+        inner = bound.legit_const[idx]
+        for k in range(jammer.receivers.shape[0]):
+            plane = bound.plane_value[idx, k] + cp.sum(cp.multiply(bound.plane_grad[idx, k, :], Xa - point[idx]), axis=1)
+            inner = inner - cp.multiply(bound.legit_num[idx, k], cp.inv_pos(plane))
+        value = value + cp.log(inner)
+    prob = cp.Problem(cp.Maximize(cp.sum(value) / (n * _LN2)), cons)
+    for opts in [{}] + _CLARABEL_RETRIES:
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                prob.solve(solver=solver, **opts)
+        except cp.error.SolverError:
+            continue
+        if prob.status in ("optimal", "optimal_inaccurate") and X.value is not None and np.all(np.isfinite(X.value)):
+            new = restore_feasibility(jammer, table.complete(X.value))
+            return SCAStep(new, bound.value(new) / (n * _LN2), True, f"{solver}: {prob.status}",
+                           time.perf_counter() - t0)
+    return SCAStep(point.copy(), bound.value(point) / (n * _LN2), False, f"{solver}: {prob.status}",
+                   time.perf_counter() - t0)
