@@ -21,7 +21,7 @@ import click
 from .interrupts import catch_interrupts
 from .validation import ScenarioError
 from .vocabulary import DEFAULT_2D_ALTITUDE_M, DEFAULT_INIT, DEFAULT_METHOD, EAVESDROPPER_MODES, INIT_CHOICES, \
-    METHODS, PRESETS, SCHEMES, TRAJECTORY_SCHEMES
+    JAMMER_SCHEMES, METHODS, PRESETS, SCHEMES, TRAJECTORY_SCHEMES
 
 EXIT_BAD_INPUT = 2
 MODES = EAVESDROPPER_MODES
@@ -205,8 +205,8 @@ def static(scenario: str, eavesdroppers: str | None, power_dbm: float | None, ga
 
 @app.command()
 @click.argument("scenario")
-@click.option("--scheme", type=click.Choice(SCHEMES), default="proposed", show_default=True,
-              help="Trajectory/power scheme.")
+@click.option("--scheme", type=click.Choice(SCHEMES + JAMMER_SCHEMES[1:]), default="proposed", show_default=True,
+              help="Trajectory/power scheme (with a [jammer]: proposed, jammer-hover or jammer-straight).")
 @click.option("--eavesdroppers", type=click.Choice(MODES), default=None, help="Override nodes.eavesdropper_mode.")
 @click.option("--duration", type=float, default=None, help="Override mission.duration_s (T, s).")
 @click.option("--method", type=click.Choice(METHODS), default=DEFAULT_METHOD, show_default=True,
@@ -232,13 +232,14 @@ def static(scenario: str, eavesdroppers: str | None, power_dbm: float | None, ga
                    "rotary-wing model of [uav.propulsion] when the scenario has none).")
 @click.option("--min-energy", is_flag=True,
               help="Print the least propulsion energy that flies the mission in T (for the scheme) and exit.")
+@click.option("--no-jammer", is_flag=True, help="Solve without the scenario's [jammer] (for comparison).")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of a summary.")
 @click.option("--out", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Also write the JSON result to this file (atomically).")
 def mobile(scenario: str, scheme: str, eavesdroppers: str | None, duration: float | None, method: str,
            altitude_m: float, init: str, bound: bool, bound_time: float, work_limit: float | None,
            eavesdropper_radius: float | None, receiver_radius: float | None, channel: str | None,
-           environment: str | None, energy_budget: float | None, min_energy: bool, as_json: bool,
+           environment: str | None, energy_budget: float | None, min_energy: bool, no_jammer: bool, as_json: bool,
            out: Path | None) -> None:
     """Joint 3D trajectory and power allocation (P2-I / P2-II) for one scheme."""
     sc = _load_with_overrides(scenario, eavesdropper_radius=eavesdropper_radius, receiver_radius=receiver_radius,
@@ -248,12 +249,20 @@ def mobile(scenario: str, scheme: str, eavesdroppers: str | None, duration: floa
     if min_energy:
         _print_min_energy(sc, scheme, duration, altitude_m, as_json)
         return
+    import numpy as np
+
     from .mobile import solve_mobile
 
-    with _named_options({"fixed_altitude_m": "--altitude-m"}), _certificate_bar(bound and not as_json) as bar:
+    jamming = sc.jammer is not None and not no_jammer
+    if not jamming and scheme in JAMMER_SCHEMES[1:]:
+        raise ScenarioError("scheme", f"{scheme!r} needs a jammer; add a [jammer] table to the scenario (e.g. the "
+                                      "preset paper-jammer)" + (" or drop --no-jammer" if no_jammer else ""))
+    with _named_options({"fixed_altitude_m": "--altitude-m"}), \
+            _certificate_bar(bound and not as_json and not jamming) as bar:
         result = solve_mobile(sc, scheme=scheme, mode=eavesdroppers, duration_s=duration, method=method,
-                              fixed_altitude_m=altitude_m, init=init, bound=bound, bound_time_limit_s=bound_time,
-                              bound_work_limit=work_limit, bound_progress=bar)
+                              fixed_altitude_m=altitude_m, init=init, bound=bound and not jamming,
+                              bound_time_limit_s=bound_time, bound_work_limit=work_limit, bound_progress=bar,
+                              use_jammer=not no_jammer)
     payload = result.to_dict()
     if out is not None:
         _atomic_write(out, json.dumps(payload, indent=2, allow_nan=False) + "\n")
@@ -272,6 +281,17 @@ def mobile(scenario: str, scheme: str, eavesdroppers: str | None, duration: floa
     if result.upper_bound_bps_hz is not None:
         click.echo(f"  optimality             certified {_gap_text(result.gap)} (upper bound "
                    f"{result.upper_bound_bps_hz:.4f} bps/Hz)")
+    if result.jammer_power_w is not None:
+        pj = result.jammer_power_w
+        click.echo(f"  without the jammer     {result.no_jammer_average_secrecy_rate_bps_hz:.4f} bps/Hz (the proposed "
+                   f"design, same scenario); receivers {'cancel' if result.receivers_cancel_jamming else 'suffer'} the "
+                   "jamming")
+        click.echo(f"  jammer                 power mean {pj.mean():.4g} W, peak {pj.max():.4g} W; closest approach "
+                   f"{np.min(np.linalg.norm(result.trajectory_m - result.jammer_trajectory_m, axis=1)):.1f} m "
+                   f"(separation >= {result.min_separation_m:g} m)")
+        if bound:
+            click.echo("  optimality             no certificate: the jamming problem has no certified upper bound yet "
+                       "(--no-jammer certifies the plan without the jammer)")
     p = result.power_w
     click.echo(f"  power                  mean {p.mean():.4g} W, peak {p.max():.4g} W, "
                f"{int((p <= 1e-12).sum())} silent slots")
@@ -325,13 +345,20 @@ def _print_min_energy(sc, scheme: str, duration: float | None, altitude_m: float
                    "the same input gives the same bound on any machine.")
 @_uncertainty_options
 @_channel_options
+@click.option("--no-jammer", is_flag=True, help="Bound the problem without the scenario's [jammer].")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of a summary.")
 def bound(scenario: str, scheme: str, eavesdroppers: str | None, duration: float | None, altitude_m: float,
           tolerance: float, time_limit: float, work_limit: float | None, eavesdropper_radius: float | None,
-          receiver_radius: float | None, channel: str | None, environment: str | None, as_json: bool) -> None:
+          receiver_radius: float | None, channel: str | None, environment: str | None, no_jammer: bool,
+          as_json: bool) -> None:
     """Certified upper bound on the average secrecy rate of the mobile problem (and the best plan found)."""
     sc = _load_with_overrides(scenario, eavesdropper_radius=eavesdropper_radius, receiver_radius=receiver_radius,
                               channel=channel, environment=environment)
+    if sc.jammer is not None:
+        if not no_jammer:
+            raise ScenarioError("jammer", "the jamming problem has no certificate yet (the bound covers one UAV); "
+                                          "--no-jammer certifies the problem without the jammer")
+        sc = sc.without_jammer()
     from .bounds import upper_bound
     from .mobile import ao_polisher
 
@@ -364,17 +391,19 @@ def bound(scenario: str, scheme: str, eavesdroppers: str | None, duration: float
 @click.option("--eavesdroppers", type=click.Choice(MODES), default=None, help="Override nodes.eavesdropper_mode.")
 @_uncertainty_options
 @_channel_options
+@click.option("--no-jammer", is_flag=True, help="Score the plan without the scenario's [jammer].")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of a summary.")
 def evaluate(scenario: str, plan: Path, samples: int, seed: int, eavesdroppers: str | None,
              eavesdropper_radius: float | None, receiver_radius: float | None, channel: str | None,
-             environment: str | None, as_json: bool) -> None:
+             environment: str | None, no_jammer: bool, as_json: bool) -> None:
     """Score PLAN (the JSON of `mobile --json` or `--out`) against SCENARIO with location uncertainty: exact
     worst case, nominal rate and a Monte Carlo over sampled node positions."""
     sc = _load_with_overrides(scenario, eavesdropper_radius=eavesdropper_radius, receiver_radius=receiver_radius,
                               channel=channel, environment=environment)
     from .evaluation import evaluate_plan
 
-    result = evaluate_plan(sc, plan, samples=samples, seed=seed, mode=eavesdroppers, mode_source="--eavesdroppers")
+    result = evaluate_plan(sc, plan, samples=samples, seed=seed, mode=eavesdroppers, mode_source="--eavesdroppers",
+                           use_jammer=not no_jammer)
     if result.violations:  # still scored, but never silently
         click.echo("warning: the plan violates the scenario (" + "; ".join(v["message"] for v in result.violations)
                    + "); scored anyway", err=True)
@@ -387,6 +416,12 @@ def evaluate(scenario: str, plan: Path, samples: int, seed: int, eavesdroppers: 
         return
     mc = result.monte_carlo
     source = {"plan": "the plan's mode", "scenario": "the scenario's mode"}.get(result.mode_source, result.mode_source)
+    if sc.jammer is not None and not no_jammer:
+        click.echo(f"Plan {plan} ({result.slots} slots) against scenario '{sc.name}' with its jammer, "
+                   f"{result.eavesdropper_mode} eavesdroppers ({source})")
+        click.echo(f"  average secrecy rate   {result.nominal_average_secrecy_rate_bps_hz:.4f} bps/Hz (both flights and "
+                   "powers; node positions known)")
+        return
     click.echo(f"Plan {plan} ({result.slots} slots) against scenario '{sc.name}', {result.eavesdropper_mode} "
                f"eavesdroppers ({source}), radii: eavesdroppers {result.eavesdropper_uncertainty_m} m, receivers "
                f"{result.receiver_uncertainty_m} m")
@@ -522,6 +557,12 @@ def _certificate_bar(enabled: bool):
 
 def _optimisation_text(result) -> str:
     """How the plan came about, in a user's words (the solver's one-line ``message`` is in --json)."""
+    if result.jammer_power_w is not None:
+        moves = {"proposed": "both flights and both powers", "jammer-straight": "the transmitter and the jamming power",
+                 "jammer-hover": "the transmitter (the jammer's path and power fixed)"}[result.scheme]
+        state = "converged" if result.converged else "stopped at the iteration limit"
+        return (f"{state} after {result.iterations} AO iterations over {moves}, from the plan without the jammer"
+                if result.status in (0, 1) else result.message)
     if result.scheme not in TRAJECTORY_SCHEMES:
         power = "adaptive" if result.scheme == "fhf-adaptive" else "constant"
         return f"fly-hover-fly path (Remark 1) with {power} power: no trajectory to optimise"

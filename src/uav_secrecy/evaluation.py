@@ -89,6 +89,8 @@ def load_plan(plan: Any) -> tuple[np.ndarray, np.ndarray]:
 
 #: what a plan may say about its own problem
 _RECORDED = ("eavesdropper_mode", "slot_s", "start_m", "end_m", "channel_model", "environment")
+#: a jammer's part of a plan (``mobile`` with a ``[jammer]``)
+_JAMMER_KEYS = ("jammer_trajectory_m", "jammer_power_w")
 
 
 def _plan_record(plan: Any) -> dict[str, Any]:
@@ -104,7 +106,7 @@ def _plan_record(plan: Any) -> dict[str, Any]:
             raise ScenarioError("PLAN", f"'{path}' is not JSON ({' '.join(str(exc).split())[:80]}); give the output "
                                         "of `uav-secrecy mobile --json`") from None
     if hasattr(plan, "trajectory_m") and hasattr(plan, "power_w"):
-        plan = {k: getattr(plan, k) for k in ("trajectory_m", "power_w", *_RECORDED) if hasattr(plan, k)}
+        plan = {k: getattr(plan, k) for k in ("trajectory_m", "power_w", *_RECORDED, *_JAMMER_KEYS) if hasattr(plan, k)}
     if not isinstance(plan, Mapping) or "trajectory_m" not in plan or "power_w" not in plan:
         raise ScenarioError("PLAN", "needs the keys trajectory_m and power_w (the `uav-secrecy mobile --json` format)")
     try:
@@ -127,6 +129,18 @@ def _plan_record(plan: Any) -> dict[str, Any]:
     if isinstance(plan.get("channel_model"), str):   # the channel it was designed under (said apart when it differs)
         record["channel"] = {"channel_model": plan["channel_model"],
                              "environment": plan["environment"] if isinstance(plan.get("environment"), str) else None}
+    if plan.get("jammer_trajectory_m") is not None or plan.get("jammer_power_w") is not None:
+        try:
+            jt = np.asarray(plan.get("jammer_trajectory_m"), dtype=float)
+            jpw = np.asarray(plan.get("jammer_power_w"), dtype=float)
+        except (TypeError, ValueError):
+            raise ScenarioError("PLAN", "jammer_trajectory_m and jammer_power_w must be numbers") from None
+        if jt.shape != traj.shape or jpw.shape != power.shape:
+            raise ScenarioError("PLAN.jammer_trajectory_m", f"expected the jammer's {traj.shape[0]} positions and powers "
+                                                            f"(one per slot), got shapes {jt.shape} and {jpw.shape}")
+        if not (np.all(np.isfinite(jt)) and np.all(np.isfinite(jpw))) or np.any(jpw < 0):
+            raise ScenarioError("PLAN", "the jammer's positions must be finite and its powers finite and >= 0")
+        record["jammer_trajectory_m"], record["jammer_power_w"] = jt, jpw
     for key in ("start_m", "end_m"):
         if plan.get(key) is not None:
             point = np.asarray(plan[key], dtype=float) if isinstance(plan[key], (list, tuple, np.ndarray)) else None
@@ -181,6 +195,29 @@ def _violations(scenario: Scenario, record: dict[str, Any]) -> list[dict[str, An
           "{n} slot(s) at up to {worst:.4g} W, peak {limit:.4g} W")
     check("average power", "mission.average_power_dbm", np.array([power.mean()]), m.average_power_w,
           "mean {worst:.4g} W, limit {limit:.4g} W")
+    jc = scenario.jammer
+    if jc is not None and "jammer_trajectory_m" in record and traj.shape[0] == m.num_slots:
+        jt, jpw = record["jammer_trajectory_m"], record["jammer_power_w"]
+        if jc.is_static:
+            check("jammer position", "jammer.fixed_m", np.linalg.norm(jt - np.asarray(jc.fixed_m), axis=1), 0.0,
+                  "{n} slot(s) up to {worst:.4g} m from jammer.fixed_m")
+        else:
+            jz = jt[:, 2]
+            check("jammer altitude", "jammer.altitude_min_m", np.maximum(jc.altitude_min_m - jz, jz - jc.altitude_max_m),
+                  0.0, f"{{n}} slot(s) up to {{worst:.4g}} m outside [{jc.altitude_min_m:g}, {jc.altitude_max_m:g}] m")
+            jm = np.diff(np.vstack([np.asarray(jc.start_m), jt, np.asarray(jc.end_m)]), axis=0)
+            check("jammer horizontal speed", "jammer.max_speed_mps", np.hypot(jm[:, 0], jm[:, 1]),
+                  jc.max_speed_mps * m.slot_s, "{n} move(s) of up to {worst:.4g} m in one slot, limit {limit:.4g} m")
+            check("jammer climb", "jammer.max_climb_mps", jm[:, 2], jc.max_climb_mps * m.slot_s,
+                  "{n} climb(s) of up to {worst:.4g} m in one slot, limit {limit:.4g} m")
+            check("jammer descent", "jammer.max_descent_mps", -jm[:, 2], jc.max_descent_mps * m.slot_s,
+                  "{n} descent(s) of up to {worst:.4g} m in one slot, limit {limit:.4g} m")
+        check("jammer peak power", "jammer.peak_power_dbm", jpw, jc.peak_power_w,
+              "{n} slot(s) at up to {worst:.4g} W, peak {limit:.4g} W")
+        check("jammer average power", "jammer.average_power_dbm", np.array([jpw.mean()]), jc.average_power_w,
+              "mean {worst:.4g} W, limit {limit:.4g} W")
+        check("separation", "jammer.min_separation_m", jc.min_separation_m - np.linalg.norm(traj - jt, axis=1), 0.0,
+              f"{{n}} slot(s) closer than {jc.min_separation_m:g} m, by up to {{worst:.4g}} m")
     return out
 
 
@@ -222,7 +259,7 @@ def _monte_carlo(scenario: Scenario, traj: np.ndarray, power: np.ndarray, mode: 
 
 
 def evaluate_plan(scenario: Scenario | str | Path, plan: Any, *, samples: int = 1000, seed: int = 0,
-                  mode: str | None = None, mode_source: str = "override") -> PlanEvaluation:
+                  mode: str | None = None, mode_source: str = "override", use_jammer: bool = True) -> PlanEvaluation:
     """Score ``plan`` against ``scenario`` (its nodes, radii, channel) in the plan's recorded eavesdropper mode (else
     the scenario's); ``mode`` overrides it (``mode_source`` names the override in the result, e.g. a CLI flag).
 
@@ -237,10 +274,15 @@ def evaluate_plan(scenario: Scenario | str | Path, plan: Any, *, samples: int = 
     PlanEvaluation: ``worst_case_average_secrecy_rate_bps_hz``, ``nominal_average_secrecy_rate_bps_hz``,
     ``monte_carlo = {"samples", "mean", "p5", "min", "below_worst_case", "seed"}`` (``below_worst_case``: the
     fraction of draws whose rate is below the exact worst case by more than 1e-9 relative), the mode scored
-    and where it came from, and the scenario constraints the plan violates (:func:`plan_violations`).
+    and where it came from, and the scenario constraints the plan violates (:func:`plan_violations`). With the
+    scenario's cooperative jammer (``[jammer]``; ``use_jammer=False`` scores without it) the plan's jammer part is
+    scored too (:mod:`uav_secrecy.jamming`; known node positions: every score is the exact rate).
     """
     scenario = load_scenario(scenario)
     record = _plan_record(plan)
+    if scenario.jammer is not None and use_jammer:
+        return _evaluate_jammed(scenario, record, mode, mode_source, samples, seed)
+    scenario = scenario.without_jammer()
     if mode is not None:
         mode, source = check_choice("mode", mode, EAVESDROPPER_MODES), mode_source
     elif "eavesdropper_mode" in record:
@@ -276,3 +318,40 @@ def _channel_text(channel: Mapping[str, Any]) -> str:
     """``"probabilistic-los (urban)"`` or ``"free-space"``."""
     env = channel.get("environment")
     return f"{channel['channel_model']} ({env})" if env else str(channel["channel_model"])
+
+
+def _evaluate_jammed(scenario: Scenario, record: dict[str, Any], mode: str | None, mode_source: str, samples: int,
+                     seed: int) -> PlanEvaluation:
+    """:func:`evaluate_plan` with the scenario's jammer: the exact rate of both flights and powers."""
+    from .jamming import JammingProblem
+    from .problem import LENGTH_UNIT_M
+
+    if "jammer_trajectory_m" not in record:
+        raise ScenarioError("PLAN", "the scenario has a [jammer] but the plan has no jammer_trajectory_m/jammer_power_w; "
+                                    "give the plan of `uav-secrecy mobile` with the jammer, or score it with --no-jammer")
+    if mode is not None:
+        mode, source = check_choice("mode", mode, EAVESDROPPER_MODES), mode_source
+    elif "eavesdropper_mode" in record:
+        mode, source = record["eavesdropper_mode"], "plan"
+    else:
+        mode, source = scenario.nodes.eavesdropper_mode, "scenario"
+    samples = check_integer("samples", samples, minimum=1)
+    seed = check_integer("seed", seed, minimum=0)
+    violations = _violations(scenario, record)
+    traj, power = record["trajectory_m"], record["power_w"]
+    if traj.shape[0] != scenario.mission.num_slots:
+        raise ScenarioError("PLAN", f"the plan has {traj.shape[0]} slots, the mission {scenario.mission.num_slots}; "
+                                    "give a plan of this scenario")
+    jp = JammingProblem.from_scenario(scenario.with_mode(mode), mode=mode)
+    L = LENGTH_UNIT_M
+    rate = float(np.mean(jp.slot_rates(traj / L, power, record["jammer_trajectory_m"] / L, record["jammer_power_w"])))
+    stats = {"samples": samples, "mean": rate, "p5": rate, "min": rate, "below_worst_case": 0.0, "seed": seed}
+    msg = (f"{rate:.4f} bps/Hz with the jammer (known node positions: worst case, nominal and every draw coincide)")
+    if violations:
+        msg += f"; the plan violates the scenario ({', '.join(v['constraint'] for v in violations)})"
+    channel = channel_fields(scenario)
+    designed = _channel_text(record["channel"]) if record.get("channel") else None
+    designed = designed if designed not in (None, _channel_text(channel)) else None
+    return PlanEvaluation(rate, rate, stats, mode, scenario.nodes.eavesdropper_uncertainty_m.tolist(),
+                          scenario.nodes.receiver_uncertainty_m.tolist(), int(traj.shape[0]), 0, msg, source,
+                          violations, **channel, designed_channel=designed, scenario=scenario)

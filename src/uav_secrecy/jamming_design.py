@@ -168,9 +168,24 @@ class _AO:
                 if v >= value and self.feasible(cand):
                     plan, value = cand, v
                 self.history.append({"iteration": it, "step": step, "objective": value})
-            if value - before <= self.tol * max(abs(value), 1e-12):
+            if value - before < self.tol:
                 status, converged = 0, True
                 message = f"converged after {it} iteration(s): improvement {value - before:.2e} bps/Hz"
+                break
+        # the power steps once more, alternately, until they stop gaining: an iteration that gained less than tol may
+        # still have left the transmit power matched to the jamming before its last change
+        powers = [step for step in ("power", "jamming power", "both powers") if step in self.steps]
+        for _ in range(20):
+            before = value
+            for step in powers:
+                cand = self._step(step, plan)
+                if cand is None:
+                    continue
+                v = jp.objective(*cand)
+                if v > value and self.feasible(cand):
+                    plan, value = cand, v
+                    self.history.append({"iteration": it, "step": step, "objective": value})
+            if value - before <= 1e-12:
                 break
         q, p, qj, pj = plan
         return JammingPlan(q, p, qj, pj, value, it, converged, status, message, self.history)
@@ -187,6 +202,16 @@ class _AO:
             return (res.trajectory, p, qj, pj) if res.success else None
         if step == "jamming power":
             return q, p, qj, _jamming_power_step(jp, q, p, qj)
+        if step == "both powers":
+            # the slots neither power opens alone (no rate without jamming, no use jamming a silent slot): the jamming
+            # step as if they sent at the average power, then both power steps
+            silent = p <= 0.0
+            if not np.any(silent):
+                return None
+            trial = np.where(silent, jp.transmitter.average_power_w, p)
+            pj2 = _jamming_power_step(jp, q, trial, qj)
+            p2 = _power_step(jp, q, qj, pj2)
+            return q, p2, qj, _jamming_power_step(jp, q, p2, qj)
         if step == "jammer trajectory":
             bound = jp.jammer_surrogate(q, p, qj, pj)
             kwargs = {"warm": self.warm_jammer} if self.back_end.__name__.endswith("fast") else {}
@@ -198,16 +223,16 @@ class _AO:
 
 #: the AO steps of each scheme (a static jammer has no trajectory step)
 SCHEME_STEPS = {
-    "proposed": ("power", "trajectory", "jamming power", "jammer trajectory"),
-    "jammer-straight": ("power", "trajectory", "jamming power"),
+    "proposed": ("power", "trajectory", "jamming power", "both powers", "jammer trajectory"),
+    "jammer-straight": ("power", "trajectory", "jamming power", "both powers"),
     "jammer-hover": ("power", "trajectory"),
 }
 
 
 def design(problem: JammingProblem, scheme: str, trajectory: np.ndarray, power_w: np.ndarray, *,
-           method: str = "fast", tol: float = 1e-6, max_iterations: int = 500) -> JammingPlan:
+           method: str = "fast", tol: float = 1e-5, max_iterations: int = 200) -> JammingPlan:
     """The joint design of ``scheme`` from the transmitter's plan without the jammer (``trajectory``, ``power_w``,
-    scaled), then the alternating optimisation until an iteration gains less than ``tol`` (relative).
+    scaled), then the alternating optimisation until an iteration gains less than ``tol`` (bps/Hz).
 
     The jammer starts on its scheme's path (``proposed``: fly-hover-fly over the strongest eavesdropper of the plan,
     moved out of the separation where it breaks it; ``jammer-straight``: the straight line; ``jammer-hover``: the

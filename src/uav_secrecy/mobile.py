@@ -46,7 +46,7 @@ from .scenario import Scenario, ScenarioError, load_scenario
 from .trajectory import LENGTH_UNIT_M, SCAStep, TrajectoryProblem
 from .trajectory.feasibility import within_budget
 from .validation import check_choice, check_integer, check_number
-from .vocabulary import (DEFAULT_2D_ALTITUDE_M, DEFAULT_INIT, EAVESDROPPER_MODES, INIT_CHOICES, SCHEMES,
+from .vocabulary import (DEFAULT_2D_ALTITUDE_M, DEFAULT_INIT, EAVESDROPPER_MODES, INIT_CHOICES, JAMMER_SCHEMES, SCHEMES,
                          TRAJECTORY_SCHEMES)
 
 __all__ = [
@@ -149,6 +149,11 @@ class MobileResult(ResultBase):
         with a propulsion model) and the budget it respects (only with one).
     final_waypoint_at_end : only in the endpoint form (``mission.final_waypoint_at_end``): the last row of
         ``trajectory_m`` is the end point and the plan has N moves.
+    jammer_trajectory_m, jammer_power_w : only with a cooperative jammer (``[jammer]``, :mod:`uav_secrecy.jamming`):
+        its ``(N, 3)`` positions (m; a static jammer's point in every slot) and ``(N,)`` jamming power (W); every
+        rate above then includes the jamming. ``jammer_start_m``, ``jammer_end_m``: a flying jammer's fixed start and
+        end; ``no_jammer_average_secrecy_rate_bps_hz``: the proposed design without the jammer on the same scenario;
+        ``receivers_cancel_jamming`` (c = 1), ``min_separation_m``: the jamming model's settings.
     bound_budget : the budget the bound ran under (``"time limit 30 s"``, load-dependent, or
         ``"work limit 7.5e+09 cell operations"``, deterministic); None without a bound.
     scenario : the (overridden) scenario, not serialised.
@@ -189,6 +194,13 @@ class MobileResult(ResultBase):
     propulsion_energy_j: float | None = field(default=None, metadata=OMIT_NONE)
     energy_budget_j: float | None = field(default=None, metadata=OMIT_NONE)
     final_waypoint_at_end: bool | None = field(default=None, metadata=OMIT_NONE)
+    jammer_trajectory_m: np.ndarray | None = field(default=None, metadata=OMIT_NONE)
+    jammer_power_w: np.ndarray | None = field(default=None, metadata=OMIT_NONE)
+    jammer_start_m: np.ndarray | None = field(default=None, metadata=OMIT_NONE)
+    jammer_end_m: np.ndarray | None = field(default=None, metadata=OMIT_NONE)
+    no_jammer_average_secrecy_rate_bps_hz: float | None = field(default=None, metadata=OMIT_NONE)
+    receivers_cancel_jamming: bool | None = field(default=None, metadata=OMIT_NONE)
+    min_separation_m: float | None = field(default=None, metadata=OMIT_NONE)
     nominal_average_secrecy_rate_bps_hz: float | None = field(default=None, metadata=ROBUST_FIELD)
     eavesdropper_uncertainty_m: list[float] | None = field(default=None, metadata=ROBUST_FIELD)
     receiver_uncertainty_m: list[float] | None = field(default=None, metadata=ROBUST_FIELD)
@@ -209,6 +221,15 @@ class MobileResult(ResultBase):
         if self.final_waypoint_at_end:
             return np.vstack([self.start_m, self.trajectory_m])
         return np.vstack([self.start_m, self.trajectory_m, self.end_m])
+
+    def full_jammer_trajectory_m(self) -> np.ndarray | None:
+        """The jammer's flown path ``(N+2, 3)`` with its start and end (its ``(N, 3)`` positions for a static jammer;
+        None without a jammer)."""
+        if self.jammer_trajectory_m is None:
+            return None
+        if self.jammer_start_m is None:
+            return np.asarray(self.jammer_trajectory_m)
+        return np.vstack([self.jammer_start_m, self.jammer_trajectory_m, self.jammer_end_m])
 
     def plot(self, ax=None, *, save: str | Path | None = None):
         """2x2 figure: horizontal trajectory (GRs, eavesdroppers, start, end marked), altitude, power and
@@ -519,14 +540,81 @@ def _solve_best(scenario, scheme, mode, kwargs, bound, bound_time_limit_s, bound
     return _finish_bound(best, bound, bound_time_limit_s, bound_work_limit, t0, bound_tolerance, bound_progress)
 
 
+def _solve_jamming(scenario: Scenario, scheme: str, mode: str | None, duration_s: float | None,
+                   kwargs: dict[str, Any], bound: bool, t0: float) -> MobileResult:
+    """The joint design with the scenario's jammer (:func:`uav_secrecy.jamming_design.design`) from the proposed
+    design without it."""
+    from .jamming import JammingProblem
+    from .jamming_design import design
+
+    if scheme in SCHEMES and scheme not in JAMMER_SCHEMES:
+        raise ScenarioError("scheme", f"{scheme!r} is a single-UAV benchmark; with the scenario's jammer use one of "
+                                      f"{', '.join(JAMMER_SCHEMES)}, or solve without it (--no-jammer)")
+    check_choice("scheme", scheme, JAMMER_SCHEMES)
+    alone = solve_mobile(scenario.without_jammer(), "proposed", mode, duration_s, **kwargs)
+    sc = alone.scenario
+    mode = alone.eavesdropper_mode
+    if duration_s is not None:
+        scenario = scenario.with_overrides({"mission.duration_s": duration_s})
+    scenario = scenario.with_mode(mode)
+    jp = JammingProblem.from_scenario(scenario, mode=mode)
+    if jp.jammer is not None:
+        _check_jammer_flight(jp.jammer, scenario)
+    plan = design(jp, scheme, alone.trajectory_m / LENGTH_UNIT_M, alone.power_w, method=kwargs["method"],
+                  tol=kwargs["tol"], max_iterations=kwargs["max_iterations"])
+    L = LENGTH_UNIT_M
+    traj_m = plan.trajectory * L
+    jam_m = np.array(jp.jammer_positions(plan.jammer_trajectory)) * L
+    rates = jp.slot_rates(plan.trajectory, plan.power_w, plan.jammer_trajectory, plan.jammer_power_w)
+    m = scenario.mission
+    jc = scenario.jammer
+    elapsed = time.perf_counter() - t0
+    message = f"{plan.message}; start: {plan.start}"
+    if bound:
+        message += "; no certificate: the jamming problem has no certified upper bound yet"
+    problem = jp.transmitter
+    return MobileResult(
+        scheme=scheme, eavesdropper_mode=mode, method=kwargs["method"], duration_s=float(m.duration_s),
+        slot_s=float(m.slot_s), slots=int(problem.num_slots), average_secrecy_rate_bps_hz=float(np.mean(rates)),
+        trajectory_m=traj_m, power_w=np.asarray(plan.power_w, dtype=float), secrecy_rate_bps_hz=rates,
+        start_m=np.asarray(m.start_m, dtype=float), end_m=np.asarray(m.end_m, dtype=float),
+        iterations=plan.iterations, converged=plan.converged, status=plan.status, message=message,
+        wall_time_s=elapsed, conic_solves=alone.conic_solves, history=plan.history, fixed_altitude_m=None,
+        tol=float(kwargs["tol"]), hover_point_m=hover_point(scenario.nodes.receivers),
+        average_power_w=float(np.mean(plan.power_w)), init=alone.init, solve_time_s=elapsed, scenario=scenario,
+        propulsion_energy_j=problem.energy_j(plan.trajectory), energy_budget_j=m.energy_budget_j,
+        final_waypoint_at_end=True if problem.final_at_end else None, jammer_trajectory_m=jam_m,
+        jammer_power_w=np.asarray(plan.jammer_power_w, dtype=float),
+        jammer_start_m=None if jc.is_static else np.asarray(jc.start_m, dtype=float),
+        jammer_end_m=None if jc.is_static else np.asarray(jc.end_m, dtype=float),
+        no_jammer_average_secrecy_rate_bps_hz=float(alone.average_secrecy_rate_bps_hz),
+        receivers_cancel_jamming=bool(jc.receivers_cancel_jamming), min_separation_m=float(jc.min_separation_m),
+        **channel_fields(scenario))
+
+
+def _check_jammer_flight(jammer: TrajectoryProblem, scenario: Scenario) -> None:
+    """A one-line error naming the jammer's keys when it cannot fly from its start to its end in T."""
+    from .initial import MissionInfeasibleError
+
+    try:
+        check_feasibility(jammer)
+    except MissionInfeasibleError as exc:
+        why = str(exc).split(": ", 1)[-1].split(";")[0]
+        raise ScenarioError("jammer.start_m", f"the jammer cannot fly from jammer.start_m to jammer.end_m in T = "
+                                              f"{scenario.mission.duration_s:g} s ({why}); move them closer or raise "
+                                              "jammer.max_speed_mps") from None
+
+
 def solve_mobile(scenario: Scenario | str | Path, scheme: str = "proposed", mode: str | None = None,
                  duration_s: float | None = None, *, method: str = "fast",
                  fixed_altitude_m: float = DEFAULT_2D_ALTITUDE_M, tol: float = 1e-5, max_iterations: int = 200,
                  solver: str = "CLARABEL", init: str | np.ndarray | None = DEFAULT_INIT, bound: bool = False,
                  bound_time_limit_s: float = 30.0, bound_work_limit: float | None = None,
                  bound_tolerance: float = 0.01,
-                 bound_progress: Callable[[float, str], None] | None = None) -> MobileResult:
-    """Plan the mobile mission (P2-I / P2-II) with one of :data:`SCHEMES`.
+                 bound_progress: Callable[[float, str], None] | None = None, use_jammer: bool = True) -> MobileResult:
+    """Plan the mobile mission (P2-I / P2-II) with one of :data:`SCHEMES`, or, when the scenario has a cooperative
+    jammer (``[jammer]``), the joint design with one of :data:`~uav_secrecy.vocabulary.JAMMER_SCHEMES`
+    (:mod:`uav_secrecy.jamming_design`).
 
     Parameters
     ----------
@@ -551,6 +639,9 @@ def solve_mobile(scenario: Scenario | str | Path, scheme: str = "proposed", mode
         :func:`uav_secrecy.bounds.upper_bound`); use it where results must be reproducible.
     bound_tolerance : the bound stops refining once its relative gap to the plan is below this.
     bound_progress : ``bound_progress(share, state)`` while the bound refines (:func:`uav_secrecy.bounds.upper_bound`).
+    use_jammer : False solves the scenario without its jammer (the CLI's ``--no-jammer``). With a jammer ``init`` and
+        ``method`` apply to the transmitter's plan without it, the AO's start; the jamming problem has no certificate
+        (``bound=True`` says so in ``message``).
 
     Output
     ------
@@ -570,7 +661,14 @@ def solve_mobile(scenario: Scenario | str | Path, scheme: str = "proposed", mode
     check_integer("max_iterations", max_iterations, minimum=0)
     if bound:
         check_number("bound_tolerance", bound_tolerance, minimum=1e-4, maximum=1.0)
-    scenario, fixed = _prepare(scenario, scheme, mode, duration_s, method, fixed_altitude_m)
+    sc = load_scenario(scenario)
+    if sc.jammer is not None and use_jammer:
+        result = _solve_jamming(sc, scheme, mode, duration_s, dict(
+            method=method, fixed_altitude_m=fixed_altitude_m, tol=tol, max_iterations=max_iterations, solver=solver,
+            init=init), bound, t0)
+        result.compile_time_s = compile_time_s
+        return result
+    scenario, fixed = _prepare(sc.without_jammer(), scheme, mode, duration_s, method, fixed_altitude_m)
     mode = scenario.nodes.eavesdropper_mode
     if isinstance(init, str) and init in ("best", "multistart"):
         kwargs = dict(method=method, fixed_altitude_m=fixed_altitude_m, tol=tol, max_iterations=max_iterations,

@@ -10,7 +10,7 @@ import numpy as np
 from .results import save_figure
 from .scenario import Scenario
 
-__all__ = ["MODE_COLOURS", "SCHEME_STYLE", "draw_nodes", "plot_bound_result", "plot_mobile_result"]
+__all__ = ["JAMMER_COLOUR", "MODE_COLOURS", "SCHEME_STYLE", "draw_nodes", "plot_bound_result", "plot_mobile_result"]
 
 #: each scheme's colour, marker and line style: distinct, so coinciding curves stay distinguishable
 SCHEME_STYLE: dict[str, dict] = {
@@ -18,7 +18,12 @@ SCHEME_STYLE: dict[str, dict] = {
     "2d": dict(color="C0", marker="s", ls="--"),
     "fhf-adaptive": dict(color="C2", marker="^", ls="-", ms=4.5),
     "fhf-constant": dict(color="k", marker="x", ls=":", ms=3.5),
+    "jammer-hover": dict(color="C1", marker="v", ls="-.", ms=4.5),
+    "jammer-straight": dict(color="C9", marker="D", ls="--", ms=3.5),
+    "no-jammer": dict(color="0.45", marker="s", ls=":", ms=3.5),
 }
+#: the jammer's colour in every figure (its path, its power) and in the explorer
+JAMMER_COLOUR = "#e377c2"
 #: each eavesdropper mode's colour (placement and robust-design figures, study CDFs)
 MODE_COLOURS: dict[str, str] = {"non-colluding": "C2", "colluding": "C4"}
 
@@ -65,6 +70,14 @@ def plot_mobile_result(result, ax=None, *, save=None):
     colour = SCHEME_STYLE.get(result.scheme, {}).get("color", "C0")
     ax_xy.plot(full[:, 0], full[:, 1], "-", color=colour, lw=1.2, label="trajectory")
     ax_xy.plot(result.trajectory_m[:, 0], result.trajectory_m[:, 1], ".", color=colour, ms=3)
+    jam = result.full_jammer_trajectory_m() if hasattr(result, "full_jammer_trajectory_m") else None
+    if jam is not None:
+        static = result.jammer_start_m is None
+        ax_xy.plot(jam[:, 0], jam[:, 1], "D" if static else "-", color=JAMMER_COLOUR, lw=1.2, ms=6,
+                   label="jammer" + (" (static)" if static else ""))
+        if not static:
+            ax_xy.plot(result.jammer_trajectory_m[:, 0], result.jammer_trajectory_m[:, 1], ".", color=JAMMER_COLOUR,
+                       ms=3)
     if result.scenario is not None:
         draw_nodes(ax_xy, result.scenario, start_end=True, start_m=result.start_m, end_m=result.end_m, scale=1.6)
     ax_xy.set_xlabel("x (m)")
@@ -73,19 +86,32 @@ def plot_mobile_result(result, ax=None, *, save=None):
     ax_xy.set_title(f"{label}: {result.average_secrecy_rate_bps_hz:.4f} bps/Hz")
     ax_xy.legend(loc="best", fontsize=8)
 
-    ax_z.plot(t_full, full[:, 2], "-", color="C1")
+    ax_z.plot(t_full, full[:, 2], "-", color="C1", label="transmitter")
+    if jam is not None:
+        tj = t_full if result.jammer_start_m is not None else result.time_s
+        ax_z.plot(tj, jam[:, 2], "-", color=JAMMER_COLOUR, label="jammer")
+        ax_z.legend(loc="best", fontsize=8)
     ax_z.set_xlabel("time (s)")
     ax_z.set_ylabel("altitude z (m)")
     if result.scenario is not None:
         ax_z.axhline(result.scenario.uav.altitude_min_m, color="0.6", ls=":", lw=1)
         ax_z.axhline(result.scenario.uav.altitude_max_m, color="0.6", ls=":", lw=1)
 
-    ax_p.step(result.time_s, result.power_w, where="mid", color="C4")
+    ax_p.step(result.time_s, result.power_w, where="mid", color="C4", label="transmit power")
     ax_p.set_xlabel("time (s)")
     ax_p.set_ylabel("transmit power (W)")
+    if jam is not None:
+        ax_j = ax_p.twinx()
+        ax_j.step(result.time_s, result.jammer_power_w, where="mid", color=JAMMER_COLOUR, label="jamming power")
+        ax_j.set_ylabel("jamming power (W)", color=JAMMER_COLOUR)
+        ax_j.tick_params(axis="y", colors=JAMMER_COLOUR)
+        ax_p.legend(handles=ax_p.get_lines() + ax_j.get_lines(), loc="best", fontsize=8)
 
     ax_r.step(result.time_s, result.secrecy_rate_bps_hz, where="mid", color="C5")
     ax_r.axhline(result.average_secrecy_rate_bps_hz, color="0.4", ls="--", lw=1, label="average")
+    if getattr(result, "no_jammer_average_secrecy_rate_bps_hz", None) is not None:
+        ax_r.axhline(result.no_jammer_average_secrecy_rate_bps_hz, color=JAMMER_COLOUR, ls=":", lw=1,
+                     label="average without the jammer")
     ax_r.set_xlabel("time (s)")
     ax_r.set_ylabel("secrecy rate (bps/Hz)")
     ax_r.legend(loc="best", fontsize=8)

@@ -16,6 +16,7 @@ so that ``g(q, z) = snr_per_watt_at_1m / d**alpha`` (eqs. (1)-(2) divided by sig
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -388,6 +389,10 @@ class Scenario:
                 if key not in keep and f"channel.{key}" not in overrides:
                     data["channel"].pop(key, None)
         return _build(data, name=self.name, source=self.source)
+
+    def without_jammer(self) -> "Scenario":
+        """The same scenario without its ``[jammer]`` (the transmitter alone)."""
+        return self if self.jammer is None else dataclasses.replace(self, jammer=None)
 
     def with_mode(self, mode: str | None) -> "Scenario":
         """Same scenario with another eavesdropper mode (``None`` keeps the current one)."""
@@ -769,6 +774,14 @@ def _build_jammer(data: Mapping[str, Any], uav: UAVConfig, mission: MissionConfi
         if fixed[2] < 0:
             raise ScenarioError("jammer.fixed_m", f"altitude {fixed[2]:g} m is below the ground; give z >= 0 (0 = on the "
                                                   "ground)")
+        if fixed[2] < 1e-6:
+            nodes = data.get("nodes", {})
+            for key in ("receivers", "eavesdroppers"):
+                for i, w in enumerate(nodes.get(key, []) if isinstance(nodes, Mapping) else []):
+                    if isinstance(w, list) and len(w) == 2 and all(isinstance(v, (int, float)) for v in w) and \
+                            math.hypot(fixed[0] - w[0], fixed[1] - w[1]) < 1e-3:
+                        raise ScenarioError("jammer.fixed_m", f"is on the ground at nodes.{key}[{i}] (an infinite "
+                                                              "gain); move it or raise it above the ground")
     else:
         fixed = None
         for key in ("start_m", "end_m"):

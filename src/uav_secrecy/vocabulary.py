@@ -21,6 +21,7 @@ __all__ = [
     "INIT_CHOICES",
     "METHODS",
     "PRESETS",
+    "JAMMER_SCHEMES",
     "SCHEMES",
     "SCHEME_LABELS",
     "TRAJECTORY_SCHEMES",
@@ -35,12 +36,18 @@ SCHEMES: tuple[str, ...] = ("proposed", "2d", "fhf-adaptive", "fhf-constant")
 #: Schemes whose trajectory is optimised (the AO loop runs; ``init`` and ``method`` apply).
 TRAJECTORY_SCHEMES: tuple[str, ...] = ("proposed", "2d")
 
+#: Schemes with a cooperative jammer (``[jammer]``): everything optimised, and the two benchmarks whose jammer flies a
+#: fixed path (the transmitter's part optimised as in ``proposed``).
+JAMMER_SCHEMES: tuple[str, ...] = ("proposed", "jammer-hover", "jammer-straight")
+
 #: One-line description of each scheme (figures, reports).
 SCHEME_LABELS: dict[str, str] = {
     "proposed": "3D trajectory, adaptive power (proposed)",
     "2d": "2D trajectory, adaptive power",
     "fhf-adaptive": "Fly-hover-fly, adaptive power",
     "fhf-constant": "Fly-hover-fly, constant power",
+    "jammer-hover": "Jammer hovers over the strongest eavesdropper, constant power",
+    "jammer-straight": "Jammer on the straight line, adaptive power",
 }
 
 #: Initial trajectories of the AO: ``multistart`` (fly-hover-fly plus fly-hover-fly to each peak of the
