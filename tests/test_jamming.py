@@ -42,7 +42,7 @@ def test_preset_and_defaults():
     # omitted limits follow the transmitter's: an override of the mission moves the jammer's too
     faster = sc.with_overrides({"mission.max_speed_mps": 30.0})
     assert faster.jammer.max_speed_mps == 30.0
-    static = _with_jammer(fixed_m=[0.0, 180.0, 0.0], average_power_dbm=20.0)
+    static = _with_jammer(fixed_m=[0.0, 150.0, 0.0], average_power_dbm=20.0)
     assert static.jammer.is_static and static.jammer.average_power_w == pytest.approx(0.1)
     assert "start_m" not in static.to_dict()["jammer"]
     assert load_scenario("paper").jammer is None
@@ -55,6 +55,7 @@ def test_preset_and_defaults():
     ({"start_m": [-305, 780, 200], "end_m": [-75, -200, 200]}, "jammer.end_m", "closer than jammer.min_separation_m"),
     ({"start_m": [-305, 780, 200]}, "jammer.end_m", "missing"),
     ({"fixed_m": [0, 0, -1]}, "jammer.fixed_m", "below the ground"),
+    ({"fixed_m": [0, 180, 0]}, "jammer.fixed_m", "on the ground at nodes.eavesdroppers[1]"),
     ({"fixed_m": [-300, 800, 195]}, "jammer.fixed_m", "from the transmitter's start"),
     ({"fixed_m": [0, 0, 0], "receivers_cancel_jamming": 1}, "jammer.receivers_cancel_jamming", "true or false"),
     ({"fixed_m": [0, 0, 0], "min_separation_m": -1}, "jammer.min_separation_m", ">= 0"),
@@ -238,3 +239,149 @@ def test_jammer_surrogate_is_a_tight_lower_bound(mode, cancel, channel, seed, sp
     moved = qj + rng.normal(0, spread, qj.shape)
     moved[:, 2] = np.clip(moved[:, 2], 1.5, 2.5)
     assert np.all(bound.slot_values(moved) <= math.log(2) * jp.slot_rates(q, p, moved, pj) + 1e-12)
+
+
+# --------------------------------------------------------------------------- #
+# The steps in the fast kernels against CVXPY, and the joint design
+# --------------------------------------------------------------------------- #
+import dataclasses  # noqa: E402
+
+from uav_secrecy import solve_mobile  # noqa: E402
+from uav_secrecy.initial import fly_hover_fly  # noqa: E402
+from uav_secrecy.jamming_design import (_jammer_problem, _jamming_power_step, _separate,  # noqa: E402
+                                       _transmitter_problem)
+from uav_secrecy.problem import LENGTH_UNIT_M  # noqa: E402
+from uav_secrecy.trajectory import fast, reference  # noqa: E402
+
+L = LENGTH_UNIT_M
+
+
+def _case(mode, cancel, **over):
+    sc = load_scenario("paper-jammer").with_overrides({"nodes.eavesdropper_mode": mode,
+                                                       "jammer.receivers_cancel_jamming": cancel, **over})
+    return sc, JammingProblem.from_scenario(sc)
+
+
+@pytest.fixture(scope="module")
+def alone():
+    """The proposed plans without the jammer, per mode (the joint design's start)."""
+    return {m: solve_mobile(load_scenario("paper"), mode=m) for m in ("non-colluding", "colluding")}
+
+
+@pytest.mark.parametrize("mode", ["non-colluding", "colluding"])
+@pytest.mark.parametrize("cancel", [False, True])
+def test_fast_steps_agree_with_cvxpy(mode, cancel, alone):
+    """Both trajectory steps with a jammer: the fast kernels reach the CVXPY reference's surrogate optimum (1e-5 of the
+    rate), keep every constraint and the separation, and never lower the rate."""
+    sc, jp = _case(mode, cancel)
+    q, p = alone[mode].trajectory_m / L, alone[mode].power_w
+    qj = fly_hover_fly(jp.jammer, hover=jp.transmitter.eavesdroppers[-1])
+    if np.min(jp.separations(q, qj)) < jp.min_separation:
+        qj = _separate(_jammer_problem(jp, q), qj)
+    assert np.min(jp.separations(q, qj)) >= jp.min_separation
+    pj = _jamming_power_step(jp, q, p, qj)
+    before = jp.objective(q, p, qj, pj)
+    bound = jp.jammer_surrogate(q, p, qj, pj)
+    jprob = _jammer_problem(jp, q)
+    fj, rj = fast.jammer_sca_step(jprob, bound), reference.jammer_sca_step(jprob, bound)
+    assert fj.success and rj.success
+    n = jp.num_slots * math.log(2)
+    assert bound.value(fj.trajectory) / n == pytest.approx(bound.value(rj.trajectory) / n, abs=1e-5 * before)
+    assert jp.is_feasible(q, p, fj.trajectory, pj) and jp.objective(q, p, fj.trajectory, pj) >= before
+    tprob = _transmitter_problem(jp, qj, pj)
+    ft, rt = fast.sca_step(tprob, q, p), reference.sca_step(tprob, q, p)
+    assert ft.success and rt.success
+    assert fast.surrogate_value(tprob, q, p, ft.trajectory) == pytest.approx(
+        reference.surrogate_value(tprob, q, p, rt.trajectory), abs=1e-5 * before)
+    assert jp.is_feasible(ft.trajectory, p, qj, pj) and jp.objective(ft.trajectory, p, qj, pj) >= before
+
+
+def _check_plan(res, sc):
+    """Every constraint of both UAVs and the separation hold, and the rate is recomputed independently."""
+    jp = JammingProblem.from_scenario(sc.with_mode(res.eavesdropper_mode), mode=res.eavesdropper_mode)
+    q, qj = res.trajectory_m / L, res.jammer_trajectory_m / L
+    viol = jp.violations(q, res.power_w, qj if not jp.static else None, res.jammer_power_w)
+    assert max(viol.values()) <= 1e-6, viol
+    again = peers_jamming.jamming_rate(jp.transmitter, q, res.power_w, qj, res.jammer_power_w,
+                                       cancel=jp.cancel)
+    assert res.average_secrecy_rate_bps_hz == pytest.approx(again, rel=1e-6)
+    assert np.allclose(res.secrecy_rate_bps_hz, peers_jamming.jamming_slot_rates(
+        jp.transmitter, q, res.power_w, qj, res.jammer_power_w, cancel=jp.cancel), atol=1e-9)
+
+
+@pytest.mark.parametrize("mode", ["non-colluding", "colluding"])
+@pytest.mark.parametrize("cancel", [False, True])
+def test_joint_design_holds_every_constraint_and_beats_the_benchmarks(mode, cancel):
+    sc, _ = _case(mode, cancel)
+    res = {s: solve_mobile(sc, scheme=s) for s in ("proposed", "jammer-hover", "jammer-straight")}
+    for r in res.values():
+        _check_plan(r, sc)
+        assert r.jammer_trajectory_m.shape == (100, 3) and r.jammer_power_w.shape == (100,)
+        assert r.no_jammer_average_secrecy_rate_bps_hz == pytest.approx(
+            solve_mobile(sc, use_jammer=False).average_secrecy_rate_bps_hz, rel=1e-12)
+        hist = [h["objective"] for h in r.history]
+        assert all(b >= a - 1e-12 for a, b in zip(hist, hist[1:]))   # the AO never lowers the rate
+    prop = res["proposed"].average_secrecy_rate_bps_hz
+    assert prop >= res["proposed"].no_jammer_average_secrecy_rate_bps_hz
+    assert prop >= res["jammer-straight"].average_secrecy_rate_bps_hz
+    assert prop >= res["jammer-hover"].average_secrecy_rate_bps_hz
+    assert res["jammer-straight"].average_secrecy_rate_bps_hz >= res["proposed"].no_jammer_average_secrecy_rate_bps_hz
+
+
+def test_static_jammer_optimises_its_power_only():
+    d = load_scenario("paper-jammer").to_dict()
+    d["jammer"] = {"fixed_m": [-25.0, 150.0, 0.0], "average_power_dbm": 30.0, "peak_power_dbm": 36.0206}
+    sc = Scenario.from_dict(d, name="static")
+    for mode in ("non-colluding", "colluding"):
+        r = solve_mobile(sc, mode=mode)
+        _check_plan(r, sc)
+        assert np.all(r.jammer_trajectory_m == [-25.0, 150.0, 0.0]) and r.jammer_start_m is None
+        assert r.average_secrecy_rate_bps_hz > r.no_jammer_average_secrecy_rate_bps_hz
+    with pytest.raises(ScenarioError, match="^scheme: 'jammer-hover' moves the jammer"):
+        solve_mobile(sc, scheme="jammer-hover")
+
+
+@pytest.mark.parametrize("mode", ["non-colluding", "colluding"])
+@pytest.mark.parametrize("cancel", [False, True])
+def test_joint_design_is_at_least_ipopt_from_the_same_start(mode, cancel, monkeypatch):
+    """CasADi + IPOPT on the joint NLP from each start the design runs from: the design is at least as good (1e-3)."""
+    pytest.importorskip("casadi")
+    from uav_secrecy import jamming_design
+
+    starts = []
+    original = jamming_design._AO.run
+
+    def run(self, q, p, qj, pj):
+        starts.append((q.copy(), p.copy(), qj.copy(), pj.copy()))
+        return original(self, q, p, qj, pj)
+
+    monkeypatch.setattr(jamming_design._AO, "run", run)
+    sc, jp = _case(mode, cancel)
+    ours = solve_mobile(sc).average_secrecy_rate_bps_hz
+    assert starts
+    for start in starts:
+        peer = peers_jamming.casadi_jamming_solve(jp.transmitter, jp.jammer, cancel=cancel,
+                                                  min_separation=jp.min_separation, start=start)
+        assert ours >= peer.average_secrecy_rate_bps_hz * (1 - 1e-3), (ours, peer.average_secrecy_rate_bps_hz)
+
+
+@settings(max_examples=6, deadline=None)
+@given(seed=st.integers(0, 2 ** 31 - 1), colluding=st.booleans(), cancel=st.booleans())
+def test_random_scenarios_keep_every_constraint(seed, colluding, cancel):
+    """Random nodes and jammer starts: the design keeps every constraint, never lowers the rate in the AO, and is at
+    least the plan without the jammer."""
+    rng = np.random.default_rng(seed)
+    d = load_scenario("paper-jammer").to_dict()
+    d["nodes"]["receivers"] = rng.uniform([-200, 200], [200, 400], (2, 2)).round(1).tolist()
+    d["nodes"]["eavesdroppers"] = rng.uniform([-250, -50], [250, 250], (2, 2)).round(1).tolist()
+    d["nodes"]["eavesdropper_mode"] = "colluding" if colluding else "non-colluding"
+    d["mission"]["duration_s"] = 45.0
+    d["jammer"]["start_m"] = [float(-305 + rng.uniform(-40, 40)), 770.0, 200.0]
+    d["jammer"]["end_m"] = [float(-60 + rng.uniform(-10, 40)), -200.0, 200.0]
+    d["jammer"]["receivers_cancel_jamming"] = cancel
+    sc = Scenario.from_dict(d)
+    r = solve_mobile(sc)
+    _check_plan(r, sc)
+    hist = [h["objective"] for h in r.history]
+    assert all(b >= a - 1e-12 for a, b in zip(hist, hist[1:]))
+    assert r.average_secrecy_rate_bps_hz >= r.no_jammer_average_secrecy_rate_bps_hz - 1e-12
