@@ -80,14 +80,17 @@ def _same(x, y) -> bool:
 
 
 def _scenarios():
-    """The preset in both modes, the 2D scheme and fly-hover-fly, a robust problem and a random topology."""
+    """The preset in both modes, the 2D scheme and fly-hover-fly, a robust problem, a random topology, an energy budget
+    and the endpoint form."""
     paper = load_scenario("paper")
     robust = paper.with_overrides({"nodes.eavesdropper_uncertainty_m": 20.0, "nodes.receiver_uncertainty_m": 10.0})
     topo = paper.with_overrides({"nodes.receivers": [[120.0, -40.0], [150.0, 30.0], [-60.0, 90.0]],
                                  "nodes.eavesdroppers": [[-20.0, -10.0], [200.0, 160.0]]})
     return [(paper, "non-colluding", 45.0, "proposed"), (paper, "colluding", 80.0, "proposed"),
             (paper, "colluding", 50.0, "2d"), (paper, "non-colluding", 60.0, "fhf-adaptive"),
-            (robust, "colluding", 60.0, "proposed"), (topo, "non-colluding", 70.0, "proposed")]
+            (robust, "colluding", 60.0, "proposed"), (topo, "non-colluding", 70.0, "proposed"),
+            (paper.with_overrides({"mission.energy_budget_j": 11000.0}), "colluding", 50.0, "proposed"),
+            (paper.with_overrides({"mission.final_waypoint_at_end": True}), "non-colluding", 41.0, "proposed")]
 
 
 def _bounds(upper_bound):

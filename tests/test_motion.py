@@ -166,7 +166,7 @@ def _kernel_state(budget_scale=1.05):
     d = fast._Data(pb, x, p)
     Xi, oxy, oz = fast._interior(pb)
     lay, cf = fast.layout(pb, 2, oz)
-    eg = fast._energy_data(pb, lay, cf, pb.table.path(x))
+    cf, eg = fast._energy_data(pb, lay, cf, x)
     N = pb.num_slots
     on = K.row_mask(lay, cf, N, 2, d.act, d.emode, oxy, oz)
     X0 = np.zeros((N, 4))
@@ -229,8 +229,12 @@ def test_fast_rows_gradients_and_directions_match_finite_differences():
     only[eo] = True
     up = J[eo, :4 * N].reshape(N, 4) * free[:4 * N].reshape(N, 4)
     root = K.primal_max_step(X0, U0, D, up, np.zeros(U0.size), s["d"].act, s["d"].emode, s["d"].Ec, s["x"],
-                             s["d"].G, s["lay"], s["cf"], s["eg"], only, f, np.zeros(M))
-    assert 0.0 < root < 2.0 and abs(s["rows"](X0 + root * up, U0)[0][eo]) <= 1e-12
+                             s["d"].G, s["lay"], s["cf"], s["eg"], only, f, np.zeros(M), True)[0]
+    lo, hi = 0.0, 2.0   # the exact root by bisection: the kernel's step is at most 0.3 % beyond it
+    for _ in range(80):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if s["rows"](X0 + mid * up, U0)[0][eo] < 0.0 else (lo, mid)
+    assert 0.0 < hi <= root <= 1.003 * hi and s["rows"](X0 + 0.99 * root * up, U0)[0][eo] < 0.0
 
 
 def test_fast_newton_direction_with_the_energy_border_matches_a_dense_solve():

@@ -40,6 +40,7 @@ Example
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from typing import ClassVar
 
@@ -78,7 +79,10 @@ class MoveNorm(Row):
     form: ClassVar[str] = "move-norm"
 
     def residuals(self, moves, slots):
-        return np.sqrt(np.sum(np.square(moves[:, list(self.coords)]), axis=1)) - self.limit
+        c = self.coords
+        if len(c) == 2:
+            return np.hypot(moves[:, c[0]], moves[:, c[1]]) - self.limit
+        return np.sqrt(np.sum(np.square(moves[:, list(c)]), axis=1)) - self.limit
 
 
 @dataclass(frozen=True, eq=False)
@@ -233,7 +237,7 @@ class MotionTable:
         """The row family named ``key`` (None if the table has none)."""
         return next((row for row in self.rows if row.key == key), None)
 
-    @property
+    @functools.cached_property
     def energy(self) -> EnergyBudget | None:
         """The energy budget row, if any."""
         return next((row for row in self.rows if isinstance(row, EnergyBudget)), None)
@@ -264,7 +268,12 @@ class MotionTable:
         """``(up, down, low, high, fixed)`` of one coordinate from its single-coordinate rows: the largest move up and
         down per slot (``move-linear`` rows ``+-e_c``), the window (``slot-linear`` rows) and the fixed value of the
         free slots (``slot-fixed``, or None). Unbounded directions are ``inf``."""
-        e = np.eye(3)[coord]
+        cache = self.__dict__.setdefault("_axis_cache", {})   # the rows do not change: read them once per coordinate
+        if coord not in cache:
+            cache[coord] = self._axis_limits(coord)
+        return cache[coord]
+
+    def _axis_limits(self, coord: int) -> tuple[float, float, float, float, float | None]:
         up = down = high = np.inf
         low = -np.inf
         fixed = None

@@ -90,6 +90,7 @@ _THETAS = (0.1, 0.03, 0.01, 3e-3, 1e-3, 1e-4, 1e-5, 1e-6, 0.3, 1.0)
 _MAXIT = 200
 _TRACE = np.zeros((4, 0))  # debugging hook: (step, gap, sigma, tries) per IPM iteration
 _NO_LAM = np.zeros(0)
+_NO_EG = np.zeros((0, 3))
 _WSCALE = 0.1
 _THETA_WARM = 0.03
 _THETA_ENERGY = (0.3, 0.1)   # first blend toward the interior with an energy budget: cold, warm
@@ -205,22 +206,24 @@ def _interior(problem: TrajectoryProblem):
     return Xi, opt_xy, opt_z
 
 
-def _energy_data(problem: TrajectoryProblem, lay: np.ndarray, cf: np.ndarray, path: np.ndarray) -> np.ndarray:
-    """The energy block's expansion point at the current ``path`` (start, free slots, end): per move the horizontal
-    move (m) and the induced ratio y_c; sets the block's constant (the climbing energy when there are no climb
-    slacks). ``(moves, 3)``, empty without an energy row."""
+def _energy_data(problem: TrajectoryProblem, lay: np.ndarray, cf: np.ndarray, free: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """The coefficients and the energy block's expansion point at the current free slots ``free``: per
+    move the horizontal move (m) and the induced ratio y_c ``(moves, 3)``, with the block's constant (the climbing
+    energy when there are no climb slacks) set in a copy of ``cf``; ``cf`` and an empty array without an energy row."""
     energy = problem.table.energy
     if energy is None:
-        return np.zeros((0, 3))
-    moves = np.diff(path, axis=0) * energy.unit_m
+        return cf, _NO_EG
+    moves = np.diff(problem.table.path(free), axis=0) * energy.unit_m
     t, v0 = energy.slot_s, energy.model.mean_induced_velocity_mps
     eg = np.empty((moves.shape[0], 3))
     eg[:, :2] = moves[:, :2]
     eg[:, 2] = induced_ratio(np.sum(moves[:, :2] ** 2, axis=1) / (t * v0) ** 2)
     b = int(np.nonzero(lay[:, 0] == F_ENERGY)[0][0])
+    cf = cf.copy()
     if lay[b, 2] == 1:
         cf[lay[b, 3] + 9] = energy.model.weight_n * float(np.sum(np.maximum(moves[:, 2], 0.0)))
-    return eg
+    return cf, eg
 
 
 def _climb_slacks(lay, cf, X0, Xc, d, start, end, eg, on, fbuf, ddbuf, etbuf) -> np.ndarray:
@@ -309,8 +312,11 @@ def sca_step(problem: TrajectoryProblem, trajectory: np.ndarray, power_w: np.nda
     frozen[:, 2] = not opt_z
     frozen[:, 3] = True if d.emode != 1 else ~act
     frozen = frozen.reshape(-1)
-    lay, cf = layout(problem, J, opt_z)
-    eg = _energy_data(problem, lay, cf, table.path(Xf))
+    layouts = problem.__dict__.setdefault("_fast_layouts", {})   # one per problem, J and opt_z: build it once
+    if (J, opt_z) not in layouts:
+        layouts[(J, opt_z)] = layout(problem, J, opt_z)
+    lay, cf = layouts[(J, opt_z)]
+    cf, eg = _energy_data(problem, lay, cf, Xf)
     on = _k.row_mask(lay, cf, nf, J, act, d.emode, opt_xy, opt_z)
     fbuf = np.full(on.shape[0], -1.0)
     ddbuf = np.zeros((nf + 1, 3))
@@ -329,7 +335,8 @@ def sca_step(problem: TrajectoryProblem, trajectory: np.ndarray, power_w: np.nda
         X0[:, :3] = (1.0 - theta) * Xf + theta * Xi
         if d.emode == 1:
             _k.init_epigraph(X0, Xf, act, Ec, G)
-        U0 = _climb_slacks(lay, cf, X0, Xf, d, start, end, eg, on, fbuf, ddbuf, etbuf)
+        if table.energy is not None:
+            U0 = _climb_slacks(lay, cf, X0, Xf, d, start, end, eg, on, fbuf, ddbuf, etbuf)
         if _k.constraints(X0, U0, Xf, act, d.emode, Ec, G, start, end, lay, cf, eg, on, fbuf, ddbuf, etbuf):
             found = True
             break

@@ -13,8 +13,8 @@ import numpy as np
 from numba import njit
 
 from ..channels.compiled import path_loss_terms
-from .fast_kernels import (BW, SFLOOR, _add_move, _eplane, _point,
-                           cons_accum, cons_dir, constraints, primal_max_step, receiver_s)
+from .fast_kernels import (BW, SFLOOR, _add_move, _eplane, _point, cons_accum, cons_dir, constraints, primal_max_step,
+                           receiver_s)
 from .fast_layout import F_ENERGY, F_EPI, F_MOVE, F_NORM, F_SLOT
 
 # --------------------------------------------------------------------------- #
@@ -158,6 +158,7 @@ def newton_matrix(X, Xc, act, apw, lc, Ec, G, Wr, law, emode, Dd, lay, cf, et, o
     if refine:
         abl[:, :] = ab
     val = np.empty(4)
+    wz = np.zeros(N + 1)     # the barrier weights of the rows on a move's altitude change alone, summed
     for blk in range(lay.shape[0]):
         form, o, cnt, ci = lay[blk, 0], lay[blk, 1], lay[blk, 2], lay[blk, 3]
         if form == F_EPI:
@@ -204,19 +205,24 @@ def newton_matrix(X, Xc, act, apw, lc, Ec, G, Wr, law, emode, Dd, lay, cf, et, o
                     _add_pair(abl, i, N, 0, 0, 2.0 * l)
                     _add_pair(abl, i, N, 1, 1, 2.0 * l)
         elif form == F_MOVE:
-            for i in range(N + 1):
-                w = lam[o + i] / (-f[o + i])
-                for c0 in range(3):
-                    for c1 in range(c0 + 1):
-                        v = w * cf[ci + c0] * cf[ci + c1]
-                        if v != 0.0:
-                            _add_pair(ab, i, N, c0, c1, v)
+            if cf[ci] == 0.0 and cf[ci + 1] == 0.0:
+                aa = cf[ci + 2] * cf[ci + 2]
+                for i in range(N + 1):
+                    wz[i] += lam[o + i] / (-f[o + i]) * aa
+                continue
+            for c0 in range(3):
+                for c1 in range(c0 + 1):
+                    aa = cf[ci + c0] * cf[ci + c1]
+                    if aa != 0.0:
+                        for i in range(N + 1):
+                            _add_pair(ab, i, N, c0, c1, lam[o + i] / (-f[o + i]) * aa)
         elif form == F_SLOT:
-            for n in range(N):
-                w = lam[o + n] / (-f[o + n])
-                for c0 in range(3):
-                    for c1 in range(c0 + 1):
-                        ab[c0 - c1, 4 * n + c1] += w * cf[ci + c0] * cf[ci + c1]
+            for c0 in range(3):
+                for c1 in range(c0 + 1):
+                    aa = cf[ci + c0] * cf[ci + c1]
+                    if aa != 0.0:
+                        for n in range(N):
+                            ab[c0 - c1, 4 * n + c1] += lam[o + n] / (-f[o + n]) * aa
         elif form == F_ENERGY:
             nu = (cnt - 1) // 2
             le = lam[o] / cf[ci + 7]
@@ -231,7 +237,14 @@ def newton_matrix(X, Xc, act, apw, lc, Ec, G, Wr, law, emode, Dd, lay, cf, et, o
             for i in range(nu):
                 al = lam[o + 1 + i] / (-f[o + 1 + i])
                 be = lam[o + 1 + nu + i] / (-f[o + 1 + nu + i])
-                _add_pair(ab, i, N, 2, 2, al * be / (al + be))
+                wz[i] += al * be / (al + be)
+    for i in range(N + 1):
+        if i < N:
+            ab[0, 4 * i + 2] += wz[i]
+        if i >= 1:
+            ab[0, 4 * (i - 1) + 2] += wz[i]
+        if i >= 1 and i < N:
+            ab[4, 4 * (i - 1) + 2] -= wz[i]
     for i in range(n4):
         if frozen[i]:
             for k in range(BW + 1):
@@ -331,6 +344,14 @@ def block_solve(Ld, Lo, x):
 # --------------------------------------------------------------------------- #
 # Primal-dual interior-point method (Mehrotra predictor-corrector, feasible start)
 # --------------------------------------------------------------------------- #
+#: With an energy row, once the duality gap is within its tolerance, STALL_ITERATIONS iterations in a row whose step is
+#: below STALL_STEP end the solve if the dual residual is within STALL_DUAL times its tolerance: centring the single
+#: budget row (a multiplier of hundreds) then asks for a slack of ~1e-15 of the budget, which the steps cannot resolve
+#: (N = 2000, colluding: 200 iterations at a dual residual of ~1e-7 without this rule)
+STALL_ITERATIONS = 3
+STALL_STEP = 0.1
+STALL_DUAL = 100.0
+
 @njit(cache=True, error_model="numpy")
 def _energy_block(lay, on):
     """``(first row, climb slacks)`` of the present energy block, or ``(-1, 0)``."""
@@ -350,9 +371,10 @@ def _ksolve(Ld, Lo, f, lam, eo, nu, frozen, x, xu):
         al = lam[eo + 1 + i] / (-f[eo + 1 + i])
         be = lam[eo + 1 + nu + i] / (-f[eo + 1 + nu + i])
         _add_move(x, i, 2, N, al / (al + be) * xu[i])
-    for i in range(4 * N):
-        if frozen[i]:
-            x[i] = 0.0
+    if nu > 0:   # the slacks' terms may reach a frozen altitude; every other right-hand side is 0 there already
+        for i in range(4 * N):
+            if frozen[i]:
+                x[i] = 0.0
     block_solve(Ld, Lo, x)
     for i in range(nu):
         al = lam[eo + 1 + i] / (-f[eo + 1 + i])
@@ -586,6 +608,7 @@ def ipm(X0, U0, Xc, act, apw, lc, Ec, G, Wr, law, emode, start, end, lay, cf, eg
     it = 0
     gap = np.inf
     reg = 1e-13
+    short = 0
     for i in range(n4):
         rd[i] = g0[i]
     rdu[:] = 0.0
@@ -608,7 +631,7 @@ def ipm(X0, U0, Xc, act, apw, lc, Ec, G, Wr, law, emode, start, end, lay, cf, eg
             rd2 += a * a
             if a > rdmax:
                 rdmax = a
-        if gap <= tol_gap and rdmax <= tol_dual:
+        if gap <= tol_gap and (rdmax <= tol_dual or (short >= STALL_ITERATIONS and rdmax <= STALL_DUAL * tol_dual)):
             status = 0
             break
         it += 1
@@ -645,8 +668,8 @@ def ipm(X0, U0, Xc, act, apw, lc, Ec, G, Wr, law, emode, start, end, lay, cf, eg
         # predictor (affine scaling)
         tau[:] = 0.0
         sd = _direction(Ld, Lo, g0, Dd, G, lay, cf, et, on, frozen, f, lam, tau, rhs, rhsu, dXa, dUa, ga, dlam_a,
-                        tmpw, eo, nu, den, ge, geu, ze, zeu, abl, rd, rdu)
-        sp = primal_max_step(X, U, Dd, dXa, dUa, act, emode, Ec, Xc, G, lay, cf, eg, on, f, ga)
+                        tmpw, eo, nu, den, ge, geu, ze, zeu, abl[:, :0], rd, rdu)   # the corrector is refined
+        sp, curv = primal_max_step(X, U, Dd, dXa, dUa, act, emode, Ec, Xc, G, lay, cf, eg, on, f, ga, False)
         sa = min(1.0, sp, sd)
         gap_a = 0.0
         for k in range(M):
@@ -655,6 +678,9 @@ def ipm(X0, U0, Xc, act, apw, lc, Ec, G, Wr, law, emode, start, end, lay, cf, eg
         sigma = (max(gap_a, 0.0) / gap) ** 3
         if sigma > 1.0:
             sigma = 1.0
+        # the energy row is curved: along the affine step it rises by g . d + curv (curv >= 0, convex, measured by the
+        # predictor's step); the corrector aims for the centred product with that value (Mehrotra's second-order term
+        # for a nonlinear row)
         # corrector; if its step fails the line search, the plain centring direction (a descent direction of the
         # residual, which the second-order term need not be: with the energy row's curvature it sometimes is not)
         target = sigma * mu_avg
@@ -663,9 +689,11 @@ def ipm(X0, U0, Xc, act, apw, lc, Ec, G, Wr, law, emode, start, end, lay, cf, eg
         for attempt in range(2):
             for k in range(M):
                 tau[k] = (target + (dlam_a[k] * ga[k] if attempt == 0 else 0.0)) if on[k] else 0.0
+            if eo >= 0 and attempt == 0:
+                tau[eo] += lam[eo] * curv
             sd = _direction(Ld, Lo, g0, Dd, G, lay, cf, et, on, frozen, f, lam, tau, rhs, rhsu, dX, dU, gd, dlam,
                             tmpw, eo, nu, den, ge, geu, ze, zeu, abl, rd, rdu)
-            sp = primal_max_step(X, U, Dd, dX, dU, act, emode, Ec, Xc, G, lay, cf, eg, on, f, gd)
+            sp = primal_max_step(X, U, Dd, dX, dU, act, emode, Ec, Xc, G, lay, cf, eg, on, f, gd, True)[0]
             s = min(1.0, 0.99 * sp, 0.99 * sd)
             r0 = rd2
             for k in range(M):
@@ -698,6 +726,8 @@ def ipm(X0, U0, Xc, act, apw, lc, Ec, G, Wr, law, emode, start, end, lay, cf, eg
         if not accepted:
             status = 2
             break
+        # with an energy row, iterations whose steps stay short once the gap is met end the solve (see STALL_DUAL)
+        short = short + 1 if (eo >= 0 and s < STALL_STEP and gap <= tol_gap) else 0
         X[:, :] = Xn
         U[:] = Un
         f[:] = fn
@@ -715,19 +745,20 @@ def max_violation(X, start, end, lay, cf):
     """Largest violation (scaled units) of the length rows of ``lay`` at ``X`` (the speed rows as ``||.|| - V``;
     ``<= 0`` means feasible; the energy row is checked exactly by the caller)."""
     N = X.shape[0]
+    D = np.empty((N + 1, 3))
+    for i in range(N + 1):
+        for c in range(3):
+            D[i, c] = _point(X, i, start, end, c) - _point(X, i - 1, start, end, c)
     worst = -np.inf
     for b in range(lay.shape[0]):
         form, ci = lay[b, 0], lay[b, 3]
         if form == F_SLOT:
             for n in range(N):
                 worst = max(worst, cf[ci] * X[n, 0] + cf[ci + 1] * X[n, 1] + cf[ci + 2] * X[n, 2] - cf[ci + 3])
-        elif form == F_NORM or form == F_MOVE:
+        elif form == F_NORM:
             for i in range(N + 1):
-                d0 = _point(X, i, start, end, 0) - _point(X, i - 1, start, end, 0)
-                d1 = _point(X, i, start, end, 1) - _point(X, i - 1, start, end, 1)
-                if form == F_NORM:
-                    worst = max(worst, math.sqrt(d0 * d0 + d1 * d1) - cf[ci])
-                else:
-                    d2 = _point(X, i, start, end, 2) - _point(X, i - 1, start, end, 2)
-                    worst = max(worst, cf[ci] * d0 + cf[ci + 1] * d1 + cf[ci + 2] * d2 - cf[ci + 3])
+                worst = max(worst, math.sqrt(D[i, 0] * D[i, 0] + D[i, 1] * D[i, 1]) - cf[ci])
+        elif form == F_MOVE:
+            for i in range(N + 1):
+                worst = max(worst, cf[ci] * D[i, 0] + cf[ci + 1] * D[i, 1] + cf[ci + 2] * D[i, 2] - cf[ci + 3])
     return worst

@@ -283,23 +283,36 @@ def move_energy(dx, dy, cf, ci, eg, i, want):
     return val, L * gx, L * gy, L * L * hxx, L * L * hxy, L * L * hyy
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _kahan(total, comp, x):
+    """Neumaier's compensated sum: ``total + comp`` is the sum to about one rounding (the energy row's slack, the budget
+    minus thousands of move energies, is resolved to ~1e-16 of the budget instead of ~N 1e-16)."""
+    t = total + x
+    if abs(total) >= abs(x):
+        comp += (total - t) + x
+    else:
+        comp += (x - t) + total
+    return t, comp
+
+
 @njit(cache=True, error_model="numpy")
 def energy_along(Dd, dX, U, dU, cf, ci, eg, s, nu):
     """``(f_E, df_E/ds)`` of the energy row at ``(X, U) + s (dX, dU)`` (``Dd``: the moves at ``X``)."""
     nf = dX.shape[0]
-    tot = cf[ci + 9]
+    tot = cf[ci + 9] - cf[ci + 7]
+    comp = 0.0
     der = 0.0
     for i in range(nf + 1):
         ex = (dX[i, 0] if i < nf else 0.0) - (dX[i - 1, 0] if i >= 1 else 0.0)
         ey = (dX[i, 1] if i < nf else 0.0) - (dX[i - 1, 1] if i >= 1 else 0.0)
         v, gx, gy, _, _, _ = move_energy(Dd[i, 0] + s * ex, Dd[i, 1] + s * ey, cf, ci, eg, i, True)
-        tot += v
+        tot, comp = _kahan(tot, comp, v)
         der += gx * ex + gy * ey
     for i in range(nu):
-        tot += cf[ci + 6] * (U[i] + s * dU[i])
+        tot, comp = _kahan(tot, comp, cf[ci + 6] * (U[i] + s * dU[i]))
         der += cf[ci + 6] * dU[i]
     B = cf[ci + 7]
-    return tot / B - 1.0, der / B
+    return (tot + comp) / B, der / B
 
 
 @njit(cache=True, error_model="numpy")
@@ -345,20 +358,25 @@ def constraints(X, U, Xc, act, emode, Ec, G, start, end, lay, cf, eg, on, f, Dd,
                 if not v < 0.0:
                     ok = False
         elif form == F_MOVE:
+            a0, a1, a2, bound = cf[ci], cf[ci + 1], cf[ci + 2], cf[ci + 3]
+            z_only = a0 == 0.0 and a1 == 0.0
             for i in range(N + 1):
-                v = cf[ci] * Dd[i, 0] + cf[ci + 1] * Dd[i, 1] + cf[ci + 2] * Dd[i, 2] - cf[ci + 3]
+                v = a2 * Dd[i, 2] - bound if z_only else a0 * Dd[i, 0] + a1 * Dd[i, 1] + a2 * Dd[i, 2] - bound
                 f[o + i] = v
                 if not v < 0.0:
                     ok = False
         elif form == F_SLOT:
+            a0, a1, a2, bound = cf[ci], cf[ci + 1], cf[ci + 2], cf[ci + 3]
+            z_only = a0 == 0.0 and a1 == 0.0
             for n in range(N):
-                v = cf[ci] * X[n, 0] + cf[ci + 1] * X[n, 1] + cf[ci + 2] * X[n, 2] - cf[ci + 3]
+                v = a2 * X[n, 2] - bound if z_only else a0 * X[n, 0] + a1 * X[n, 1] + a2 * X[n, 2] - bound
                 f[o + n] = v
                 if not v < 0.0:
                     ok = False
         elif form == F_ENERGY:
             nu = (cnt - 1) // 2
-            tot = cf[ci + 9]
+            tot = cf[ci + 9] - cf[ci + 7]
+            comp = 0.0
             for i in range(N + 1):
                 v, gx, gy, hxx, hxy, hyy = move_energy(Dd[i, 0], Dd[i, 1], cf, ci, eg, i, True)
                 et[i, 0] = v
@@ -367,15 +385,15 @@ def constraints(X, U, Xc, act, emode, Ec, G, start, end, lay, cf, eg, on, f, Dd,
                 et[i, 3] = hxx
                 et[i, 4] = hxy
                 et[i, 5] = hyy
-                tot += v
+                tot, comp = _kahan(tot, comp, v)
             for i in range(nu):
-                tot += cf[ci + 6] * U[i]
+                tot, comp = _kahan(tot, comp, cf[ci + 6] * U[i])
                 a = Dd[i, 2] - U[i]
                 f[o + 1 + i] = a
                 f[o + 1 + nu + i] = -U[i]
                 if not (a < 0.0 and U[i] > 0.0):
                     ok = False
-            v = tot / cf[ci + 7] - 1.0
+            v = (tot + comp) / cf[ci + 7]
             f[o] = v
             if not v < 0.0:
                 ok = False
@@ -418,17 +436,17 @@ def cons_accum(Dd, G, lay, cf, et, on, w, out, outu):
                 for c in range(2):
                     _add_move(out, i, c, N, 2.0 * wi * Dd[i, c])
         elif form == F_MOVE:
-            for i in range(N + 1):
-                wi = w[o + i]
-                for c in range(3):
-                    if cf[ci + c] != 0.0:
-                        _add_move(out, i, c, N, wi * cf[ci + c])
+            for c in range(3):
+                a = cf[ci + c]
+                if a != 0.0:
+                    for i in range(N + 1):
+                        _add_move(out, i, c, N, w[o + i] * a)
         elif form == F_SLOT:
-            for n in range(N):
-                wi = w[o + n]
-                for c in range(3):
-                    if cf[ci + c] != 0.0:
-                        out[4 * n + c] += wi * cf[ci + c]
+            for c in range(3):
+                a = cf[ci + c]
+                if a != 0.0:
+                    for n in range(N):
+                        out[4 * n + c] += w[o + n] * a
         elif form == F_ENERGY:
             nu = (cnt - 1) // 2
             we = w[o] / cf[ci + 7]
@@ -459,34 +477,58 @@ def cons_dir(Dd, dX, dU, G, lay, cf, et, on, g):
         if not on[o]:
             continue
         if form == F_SLOT:
+            a0, a1, a2 = cf[ci], cf[ci + 1], cf[ci + 2]
+            z_only = a0 == 0.0 and a1 == 0.0
             for n in range(N):
-                g[o + n] = cf[ci] * dX[n, 0] + cf[ci + 1] * dX[n, 1] + cf[ci + 2] * dX[n, 2]
-            continue
-        nu = (cnt - 1) // 2
-        tot = 0.0
-        for i in range(N + 1):
-            e0 = (dX[i, 0] if i < N else 0.0) - (dX[i - 1, 0] if i >= 1 else 0.0)
-            e1 = (dX[i, 1] if i < N else 0.0) - (dX[i - 1, 1] if i >= 1 else 0.0)
-            e2 = (dX[i, 2] if i < N else 0.0) - (dX[i - 1, 2] if i >= 1 else 0.0)
-            if form == F_NORM:
-                g[o + i] = 2.0 * Dd[i, 0] * e0 + 2.0 * Dd[i, 1] * e1
-            elif form == F_MOVE:
-                g[o + i] = cf[ci] * e0 + cf[ci + 1] * e1 + cf[ci + 2] * e2
-            else:
+                g[o + n] = a2 * dX[n, 2] if z_only else a0 * dX[n, 0] + a1 * dX[n, 1] + a2 * dX[n, 2]
+        elif form == F_NORM:
+            for i in range(N + 1):
+                v = 0.0
+                for c in range(2):
+                    d = 2.0 * Dd[i, c]
+                    if i < N:
+                        v += d * dX[i, c]
+                    if i >= 1:
+                        v -= d * dX[i - 1, c]
+                g[o + i] = v
+        elif form == F_MOVE:
+            if cf[ci] == 0.0 and cf[ci + 1] == 0.0:
+                a2 = cf[ci + 2]
+                for i in range(N + 1):
+                    g[o + i] = a2 * ((dX[i, 2] if i < N else 0.0) - (dX[i - 1, 2] if i >= 1 else 0.0))
+                continue
+            for i in range(N + 1):
+                v = 0.0
+                for c in range(3):
+                    a = cf[ci + c]
+                    if a != 0.0:
+                        if i < N:
+                            v += a * dX[i, c]
+                        if i >= 1:
+                            v -= a * dX[i - 1, c]
+                g[o + i] = v
+        elif form == F_ENERGY:
+            nu = (cnt - 1) // 2
+            tot = 0.0
+            for i in range(N + 1):
+                e0 = (dX[i, 0] if i < N else 0.0) - (dX[i - 1, 0] if i >= 1 else 0.0)
+                e1 = (dX[i, 1] if i < N else 0.0) - (dX[i - 1, 1] if i >= 1 else 0.0)
                 tot += et[i, 1] * e0 + et[i, 2] * e1
-                if i < nu:
-                    g[o + 1 + i] = e2 - dU[i]
-                    g[o + 1 + nu + i] = -dU[i]
-                    tot += cf[ci + 6] * dU[i]
-        if form == F_ENERGY:
+            for i in range(nu):
+                e2 = (dX[i, 2] if i < N else 0.0) - (dX[i - 1, 2] if i >= 1 else 0.0)
+                g[o + 1 + i] = e2 - dU[i]
+                g[o + 1 + nu + i] = -dU[i]
+                tot += cf[ci + 6] * dU[i]
             g[o] = tot / cf[ci + 7]
 
 
 @njit(cache=True, error_model="numpy")
-def primal_max_step(X, U, Dd, dX, dU, act, emode, Ec, Xc, G, lay, cf, eg, on, f, g):
-    """Largest ``s`` (capped at 1e30) with every present row (and the domain) still satisfied along
-    ``(X, U) + s (dX, dU)``: exact for the linear rows, the positive root of the quadratic for the speed rows and the
-    root of the convex energy row (Newton from above, where it is not already negative at the other rows' limit)."""
+def primal_max_step(X, U, Dd, dX, dU, act, emode, Ec, Xc, G, lay, cf, eg, on, f, g, precise):
+    """``(s, curv)``: the largest ``s`` (capped at 1e30) with every present row (and the domain) still satisfied along
+    ``(X, U) + s (dX, dU)`` -- exact for the linear rows, the positive root of the quadratic for the speed rows and the
+    root of the convex energy row (Newton from above; only its first step unless ``precise``, which then overestimates
+    it) -- and the energy row's curvature along the direction, ``(f(s') - f - s' g) / s'^2`` at the first point ``s'``
+    evaluated (0 without an energy row)."""
     N = X.shape[0]
     J = G.shape[1]
     smax = 1e30
@@ -548,18 +590,27 @@ def primal_max_step(X, U, Dd, dX, dU, act, emode, Ec, Xc, G, lay, cf, eg, on, f,
                     smax = s
     if ebl >= 0:
         o, cnt, ci = lay[ebl, 1], lay[ebl, 2], lay[ebl, 3]
+        # convex along the line: its tangent at 0 reaches 0 at -f / g, beyond the root; Newton steps from a point at or
+        # above the root decrease to it, stopped once a step is below 0.3 % (then the 0.99 fraction stays inside)
         s = min(smax, 2.0)
+        if g[o] > 0.0:
+            s = min(s, -f[o] / g[o])
         val, der = energy_along(Dd, dX, U, dU, cf, ci, eg, s, (cnt - 1) // 2)
+        curv = max(val - f[o] - s * g[o], 0.0) / (s * s) if s > 0.0 else 0.0
         if not val < 0.0:
-            for _ in range(60):       # convex in s and >= 0 at s: Newton steps decrease to the root
+            for _ in range(60 if precise else 1):
                 if not der > 0.0:
                     break
                 s_new = s - val / der
                 if not s_new < s:
                     break
+                done = s - s_new <= 3e-3 * s_new
                 s = s_new
+                if done:
+                    break
                 val, der = energy_along(Dd, dX, U, dU, cf, ci, eg, s, (cnt - 1) // 2)
                 if val <= 0.0:
                     break
             smax = min(smax, s)
-    return smax
+        return smax, curv
+    return smax, 0.0
