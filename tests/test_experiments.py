@@ -63,6 +63,23 @@ def test_quick_reproduction_writes_both_readings(quick_run):
     assert (out / "report.html").read_text().count("<tr>") >= len(CLAIM_IDS)
 
 
+def test_energy_budget_extension(quick_run):
+    """The energy-budget section (preset reading): its figures and checks (rate non-decreasing in the budget, every
+    plan within its budget, the unconstrained plan above its energy), all passing."""
+    out, res = quick_run
+    summary = json.loads(res.stdout)["readings"]["paper"]
+    checks = summary["energy_checks"]
+    assert len(checks) == 12 and all(c["passed"] for c in checks), [c for c in checks if not c["passed"]]
+    md = (out / "paper" / "report.md").read_text()
+    assert "## Extension: propulsion-energy budget" in md
+    for name in ("ext_energy_rate", "ext_energy_speed"):
+        for ext in ("png", "pdf", "csv"):
+            assert (out / "paper" / f"{name}.{ext}").stat().st_size > 0
+        assert f"{name}.png" in md
+    assert not json.loads(res.stdout)["readings"]["paper-50db"]["energy_checks"]
+    assert "extension beyond the paper" not in res.stderr
+
+
 def test_interior_altitude_region_only_under_the_50db_reading(quick_run):
     """Issue #12: the paper's Fig. 2 interior-altitude region appears under the 50 dB reading only."""
     _, res = quick_run

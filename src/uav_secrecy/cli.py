@@ -393,7 +393,7 @@ def reproduce(preset: str | None, scenario: str | None, out: Path, quick: bool, 
         for name, rep in readings.items():
             target = figures_dir if (sc is not None or name == "paper") else figures_dir / name
             target.mkdir(parents=True, exist_ok=True)
-            for fig in rep.figures + (rep.extension.figures if rep.extension is not None else []):
+            for fig in rep.figures + [f for ext in (rep.extension, rep.energy) if ext is not None for f in ext.figures]:
                 shutil.copyfile(rep.out_dir / f"{fig.name}.png", target / f"{fig.name}.png")
     first = next(iter(readings.values()))
     top = comparison if comparison is not None else first
@@ -423,10 +423,11 @@ def reproduce(preset: str | None, scenario: str | None, out: Path, quick: bool, 
     if comparison is not None and len(readings) > 1:
         click.echo("  " + comparison.conclusion.split("Conclusion: ", 1)[-1])
     for name, rep in readings.items():
-        if rep.extension is not None:
-            ext = rep.extension.checks
-            click.echo(f"  extension beyond the paper (robust design, {name}): {sum(c.passed for c in ext)}/{len(ext)} "
-                       "checks PASS" + "".join(f"; FAIL {c.id}: {c.measured}" for c in ext if not c.passed))
+        for label, section in (("robust design", rep.extension), ("energy budget", rep.energy)):
+            if section is not None:
+                ext = section.checks
+                click.echo(f"  extension beyond the paper ({label}, {name}): {sum(c.passed for c in ext)}/{len(ext)} "
+                           "checks PASS" + "".join(f"; FAIL {c.id}: {c.measured}" for c in ext if not c.passed))
     click.echo(f"  report: {out / 'report.md'}, {out / 'report.html'}")
 
 

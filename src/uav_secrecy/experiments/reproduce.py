@@ -32,6 +32,7 @@ from ..scenario import Scenario, load_scenario
 from ..vocabulary import EAVESDROPPER_MODES, SCHEMES
 from .cases import Case, CaseCache, RunStats, run_cases
 from .checks import THRESHOLDS, Check, all_checks
+from .energy import EnergySection, energy_section
 from .robustness import RobustnessSection, robustness_section
 from .figures import (Figure, fig2_region_map, fig3_locations, fig4_rate_vs_power, fig56_trajectories,
                       fig78_altitude_power, fig910_rate_vs_duration)
@@ -122,6 +123,8 @@ class ReproductionReport:
     fhf_power_difference: dict[str, float] = field(default_factory=dict)
     #: the robust-design extension (issue #14), on the preset reading only; its checks are not paper claims
     extension: RobustnessSection | None = None
+    #: the energy-budget extension (issue #27), on the preset reading only
+    energy: EnergySection | None = None
 
     @property
     def all_passed(self) -> bool:
@@ -132,7 +135,8 @@ class ReproductionReport:
                 "cases": self.cases_total, "cases_cached": self.cases_cached, "compute_time_s": self.compute_time_s,
                 "checks": [c.to_dict() | {"detail": c.detail} for c in self.checks], "all_passed": self.all_passed,
                 "passed": sum(c.passed for c in self.checks), "gaps": self.gaps, "files": self.files,
-                "extension_checks": [] if self.extension is None else [c.to_dict() for c in self.extension.checks]}
+                "extension_checks": [] if self.extension is None else [c.to_dict() for c in self.extension.checks],
+                "energy_checks": [] if self.energy is None else [c.to_dict() for c in self.energy.checks]}
 
 
 @dataclass
@@ -210,13 +214,14 @@ def _reading(name: str, scenario: Scenario, plan: ReproductionPlan, cases: dict,
              "gap": bounds[m][T] / rates[m]["proposed"][T] - 1.0 if bounds[m][T] is not None else None}
             for m in MODES for T in plan.rate_durations_s]
     flat = _flat(cases)
-    extension = None
-    if scenario.to_dict() == load_scenario("paper").to_dict():   # the extension is defined on the preset
+    extension = energy = None
+    if scenario.to_dict() == load_scenario("paper").to_dict():   # the extensions are defined on the preset
         extension = robustness_section(scenario, out, quick=plan.quick)
+        energy = energy_section(scenario, out, quick=plan.quick)
     return ReproductionReport(out, plan, figures, checks, headline, 0.0, len(flat),
                               sum(c in stats.hits for c in flat), gaps=gaps, name=name,
                               compute_time_s=float(sum(stats.times.get(c, 0.0) for c in flat)),
-                              fhf_power_difference=fhf_diff, extension=extension)
+                              fhf_power_difference=fhf_diff, extension=extension, energy=energy)
 
 
 def _run(items: list[tuple[str, Scenario, ReproductionPlan]], out: Path, jobs: int, use_cache: bool,
@@ -380,7 +385,7 @@ def _write_reports(report: ReproductionReport, scenario: Scenario) -> list[str]:
     for fig in report.figures:
         lines += [f"### {fig.title} (`{fig.name}`)", "", fig.caption, "", f"![{fig.title}]({fig.name}.png)", "",
                   "Files: " + ", ".join(f"[{f}]({f})" for f in fig.files), ""]
-    lines += _extension_md(report.extension, esc_md)
+    lines += _extension_md(report.extension, esc_md) + _energy_md(report.energy, esc_md)
     atomic_write_text(report.out_dir / "report.md", "\n".join(lines) + "\n")
 
     esc = html.escape
@@ -407,11 +412,11 @@ method <code>{esc(plan.method)}</code>; {esc(timing)}.</p>
 <h2>Headline numbers</h2><table><tr><th>quantity</th><th>value</th><th>benchmark / columns</th></tr>{head}</table>
 <h2>Optimality gap of the proposed design</h2><p>Gap range {esc(_gap_range(report))}.</p>
 <table><tr><th>mode</th><th>T (s)</th><th>proposed</th><th>upper bound</th><th>gap</th></tr>{gap_rows}</table>
-<h2>Figures</h2>{figs}{_extension_html(report.extension)}</body></html>
+<h2>Figures</h2>{figs}{_extension_html(report.extension)}{_energy_html(report.energy)}</body></html>
 """
     atomic_write_text(report.out_dir / "report.html", page)
-    return ["report.md", "report.html"] + ([f for fig in report.extension.figures for f in fig.files]
-                                           if report.extension is not None else [])
+    return ["report.md", "report.html"] + [f for ext in (report.extension, report.energy) if ext is not None
+                                           for fig in ext.figures for f in fig.files]
 
 
 _EXTENSION_INTRO = (
@@ -421,39 +426,70 @@ _EXTENSION_INTRO = (
     "conservative that guarantee is for eavesdroppers that stay put. Preset, T = 50 s, proposed scheme.")
 
 
-def _extension_md(ext: RobustnessSection | None, esc_md) -> list[str]:
-    if ext is None:
-        return []
-    n = sum(c.passed for c in ext.checks)
-    lines = ["## Extension: robust design under location uncertainty", "", _EXTENSION_INTRO, "",
-             f"Checks: {n}/{len(ext.checks)} PASS", "", "| id | the extension claims | measured quantity and threshold | "
-             "measured | result |", "|---|---|---|---|---|"]
+def _section_md(title: str, intro: str, checks: list[Check], table: list[str], figures: list[Figure],
+                esc_md) -> list[str]:
+    """An extension section of report.md: its checks, a table of its numbers and its figures."""
+    n = sum(c.passed for c in checks)
+    lines = [f"## {title}", "", intro, "", f"Checks: {n}/{len(checks)} PASS", "",
+             "| id | the extension claims | measured quantity and threshold | measured | result |", "|---|---|---|---|---|"]
     lines += [f"| {c.id} | {esc_md(c.claim)} | {esc_md(c.reading)} | {esc_md(c.measured)} | "
-              f"**{'PASS' if c.passed else 'FAIL'}** |" for c in ext.checks]
-    lines += ["", "| r (m) | " + " | ".join(f"{m}: robust / nominal at worst case" for m in ext.rates) + " |",
-              "|---|" + "---|" * len(ext.rates)]
-    for i, r in enumerate(ext.radii_m):
-        lines.append(f"| {r:g} | " + " | ".join(f"{v['robust'][i]:.4f} / {v['nominal_at_worst_case'][i]:.4f}"
-                                                for v in ext.rates.values()) + " |")
-    lines.append("")
-    for fig in ext.figures:
+              f"**{'PASS' if c.passed else 'FAIL'}** |" for c in checks]
+    lines += [""] + table + [""]
+    for fig in figures:
         lines += [f"### {fig.title} (`{fig.name}`)", "", fig.caption, "", f"![{fig.title}]({fig.name}.png)", "",
                   "Files: " + ", ".join(f"[{f}]({f})" for f in fig.files), ""]
     return lines
 
 
-def _extension_html(ext: RobustnessSection | None) -> str:
+def _extension_md(ext: RobustnessSection | None, esc_md) -> list[str]:
     if ext is None:
-        return ""
+        return []
+    table = ["| r (m) | " + " | ".join(f"{m}: robust / nominal at worst case" for m in ext.rates) + " |",
+             "|---|" + "---|" * len(ext.rates)]
+    for i, r in enumerate(ext.radii_m):
+        table.append(f"| {r:g} | " + " | ".join(f"{v['robust'][i]:.4f} / {v['nominal_at_worst_case'][i]:.4f}"
+                                                for v in ext.rates.values()) + " |")
+    return _section_md("Extension: robust design under location uncertainty", _EXTENSION_INTRO, ext.checks, table,
+                       ext.figures, esc_md)
+
+
+_ENERGY_INTRO = (
+    "Beyond the paper (issue #27): the propulsion energy of the rotary-wing UAV (Zeng, Xu & Zhang, IEEE TWC 2019, "
+    "eq. (12), plus the climbing power, default parameters) within a budget, from the least energy that flies the "
+    "mission in T to above the unconstrained plan's energy. Preset, proposed scheme, both modes, T = 50 s and 80 s.")
+
+
+def _energy_md(ext: EnergySection | None, esc_md) -> list[str]:
+    if ext is None:
+        return []
+    table = ["| T (s), mode | least energy (J) | unconstrained energy (J) | rate at the least energy / unconstrained "
+             "(bps/Hz) |", "|---|---|---|---|"]
+    table += [f"| {k} | {v['least_energy_j']:.1f} | {v['unconstrained_energy_j']:.1f} | "
+              f"{v['rates_bps_hz'][0]:.4f} / {v['rates_bps_hz'][-1]:.4f} |" for k, v in ext.curves.items()]
+    return _section_md("Extension: propulsion-energy budget", _ENERGY_INTRO, ext.checks, table, ext.figures, esc_md)
+
+
+def _section_html(title: str, intro: str, checks: list[Check], figures: list[Figure]) -> str:
+    """An extension section of report.html: its checks and its figures."""
     esc = html.escape
     rows = "".join(f"<tr class='{'pass' if c.passed else 'fail'}'><td>{esc(c.id)}</td><td>{esc(c.claim)}</td>"
                    f"<td>{esc(c.reading)}</td><td>{esc(c.measured)}</td><td class='r'>{'PASS' if c.passed else 'FAIL'}"
-                   "</td></tr>" for c in ext.checks)
+                   "</td></tr>" for c in checks)
     figs = "".join(f"<figure><h3>{esc(f.title)}</h3><img src='{esc(f.name)}.png' alt='{esc(f.title)}'>"
-                   f"<figcaption>{esc(f.caption)}</figcaption></figure>" for f in ext.figures)
-    return (f"<h2>Extension: robust design under location uncertainty</h2><p>{esc(_EXTENSION_INTRO)}</p>"
+                   f"<figcaption>{esc(f.caption)}</figcaption></figure>" for f in figures)
+    return (f"<h2>{esc(title)}</h2><p>{esc(intro)}</p>"
             f"<table><tr><th>id</th><th>claim</th><th>measured quantity and threshold</th><th>measured</th>"
             f"<th>result</th></tr>{rows}</table>{figs}")
+
+
+def _extension_html(ext: RobustnessSection | None) -> str:
+    return "" if ext is None else _section_html("Extension: robust design under location uncertainty", _EXTENSION_INTRO,
+                                               ext.checks, ext.figures)
+
+
+def _energy_html(ext: EnergySection | None) -> str:
+    return "" if ext is None else _section_html("Extension: propulsion-energy budget", _ENERGY_INTRO, ext.checks,
+                                               ext.figures)
 
 
 _CSS = ("body{font-family:sans-serif;max-width:70em;margin:auto;padding:1em}table{border-collapse:collapse}"
