@@ -22,6 +22,8 @@ from uav_secrecy.scenario import ScenarioError
 from uav_secrecy.trajectory import fast
 from uav_secrecy.trajectory.feasibility import within_budget
 
+_NO_ROWS = np.zeros((0, 3))   # the kernels' jammer node-row gradients: none without a jammer
+
 
 def _problem(mode="non-colluding", **over):
     return TrajectoryProblem.from_scenario(load_scenario("paper").with_overrides(over) if over else
@@ -166,7 +168,7 @@ def _kernel_state(budget_scale=1.05):
     d = fast._Data(pb, x, p)
     Xi, oxy, oz = fast._interior(pb)
     lay, cf = fast.layout(pb, 2, oz)
-    eg = fast._energy_data(pb, lay, cf, pb.table.path(x))
+    cf, eg = fast._energy_data(pb, lay, cf, x)
     N = pb.num_slots
     on = K.row_mask(lay, cf, N, 2, d.act, d.emode, oxy, oz)
     X0 = np.zeros((N, 4))
@@ -174,13 +176,14 @@ def _kernel_state(budget_scale=1.05):
     K.init_epigraph(X0, x, d.act, d.Ec, d.G)
     M = on.size
     fb, dd, et = np.full(M, -1.0), np.zeros((N + 1, 3)), np.zeros((N + 1, 6))
-    U0 = fast._climb_slacks(lay, cf, X0, x, d, pb.start, pb.end, eg, on, fb, dd, et)
-    assert K.constraints(X0, U0, x, d.act, d.emode, d.Ec, d.G, pb.start, pb.end, lay, cf, eg, on, fb, dd, et)
+    ex = (d.lc, d.rconst, d.Wr, d.law, d.apw, d.pnum, _NO_ROWS)   # the jammer's data (none here)
+    U0 = fast._climb_slacks(lay, cf, X0, x, d, pb.start, pb.end, eg, on, fb, dd, et, ex)
+    assert K.constraints(X0, U0, x, d.act, d.emode, d.Ec, d.G, pb.start, pb.end, lay, cf, eg, on, fb, dd, et, *ex)
     assert U0.size == N + 1     # a climb slack per move
 
     def rows(X, U):
         f, D, e = np.full(M, -1.0), np.zeros((N + 1, 3)), np.zeros((N + 1, 6))
-        K.constraints(X, U, x, d.act, d.emode, d.Ec, d.G, pb.start, pb.end, lay, cf, eg, on, f, D, e)
+        K.constraints(X, U, x, d.act, d.emode, d.Ec, d.G, pb.start, pb.end, lay, cf, eg, on, f, D, e, *ex)
         return f, D, e
 
     def jac(X, U):
@@ -190,11 +193,11 @@ def _kernel_state(budget_scale=1.05):
             w = np.zeros(M)
             w[k] = 1.0
             o, ou = np.zeros(4 * N), np.zeros(U.size)
-            K.cons_accum(D, d.G, lay, cf, e, on, w, o, ou)
+            K.cons_accum(D, d.G, lay, cf, e, on, w, o, ou, d.emode, _NO_ROWS)
             J[k] = np.concatenate([o, ou])
         return J
 
-    return dict(pb=pb, x=x, d=d, lay=lay, cf=cf, eg=eg, on=on, X0=X0, U0=U0, rows=rows, jac=jac, N=N, M=M)
+    return dict(pb=pb, x=x, d=d, lay=lay, cf=cf, eg=eg, on=on, X0=X0, U0=U0, rows=rows, jac=jac, N=N, M=M, ex=ex)
 
 
 def _perturb(X, U, j, h):
@@ -221,7 +224,7 @@ def test_fast_rows_gradients_and_directions_match_finite_differences():
     rng = np.random.default_rng(1)
     dX, dU = rng.normal(size=(N, 4)), rng.normal(size=U0.size)
     g = np.zeros(M)
-    K.cons_dir(D, dX, dU, s["d"].G, s["lay"], s["cf"], e, on, g)
+    K.cons_dir(D, dX, dU, s["d"].G, s["lay"], s["cf"], e, on, g, s["d"].emode, _NO_ROWS)
     np.testing.assert_allclose(g[on], (J @ np.concatenate([dX.ravel(), dU]))[on], rtol=1e-12, atol=1e-12)
     # the energy row's primal step: the root of the convex row along its gradient
     eo = int(s["lay"][s["lay"][:, 0] == 4][0, 1])
@@ -229,8 +232,12 @@ def test_fast_rows_gradients_and_directions_match_finite_differences():
     only[eo] = True
     up = J[eo, :4 * N].reshape(N, 4) * free[:4 * N].reshape(N, 4)
     root = K.primal_max_step(X0, U0, D, up, np.zeros(U0.size), s["d"].act, s["d"].emode, s["d"].Ec, s["x"],
-                             s["d"].G, s["lay"], s["cf"], s["eg"], only, f, np.zeros(M))
-    assert 0.0 < root < 2.0 and abs(s["rows"](X0 + root * up, U0)[0][eo]) <= 1e-12
+                             s["d"].G, s["lay"], s["cf"], s["eg"], only, f, np.zeros(M), *s["ex"][:6], True)[0]
+    lo, hi = 0.0, 2.0   # the exact root by bisection: the kernel's step is at most 0.3 % beyond it
+    for _ in range(80):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if s["rows"](X0 + mid * up, U0)[0][eo] < 0.0 else (lo, mid)
+    assert 0.0 < hi <= root <= 1.003 * hi and s["rows"](X0 + 0.99 * root * up, U0)[0][eo] < 0.0
 
 
 def test_fast_newton_direction_with_the_energy_border_matches_a_dense_solve():
@@ -250,13 +257,13 @@ def test_fast_newton_direction_with_the_energy_border_matches_a_dense_solve():
     frozen[:, 3] = ~d.act if d.emode == 1 else True
     frozen = frozen.ravel()
     g0 = np.zeros(4 * N)
-    I.obj_grad(X0, s["x"], d.act, d.apw, d.lc, d.Ec, d.G, d.Wr, d.law, d.emode, g0)
+    I.obj_grad(X0, s["x"], d.act, d.apw, d.lc, d.Ec, d.G, d.Wr, d.law, d.emode, g0, d.pnum)
     # dense: Hessian of the Lagrangian by finite differences of its gradient, plus the barrier terms
     h = 1e-6
 
     def lag_grad(X, U):
         g = np.zeros(4 * N)
-        I.obj_grad(X, s["x"], d.act, d.apw, d.lc, d.Ec, d.G, d.Wr, d.law, d.emode, g)
+        I.obj_grad(X, s["x"], d.act, d.apw, d.lc, d.Ec, d.G, d.Wr, d.law, d.emode, g, d.pnum)
         return np.concatenate([g, np.zeros(nu)]) + lam @ s["jac"](X, U)
 
     H = np.column_stack([(lag_grad(*_perturb(X0, U0, j, h)) - lag_grad(*_perturb(X0, U0, j, -h))) / (2 * h)
@@ -273,14 +280,14 @@ def test_fast_newton_direction_with_the_energy_border_matches_a_dense_solve():
     # the kernels
     ab, abl = np.zeros((6, 4 * N)), np.zeros((6, 4 * N))
     I.newton_matrix(X0, s["x"], d.act, d.apw, d.lc, d.Ec, d.G, d.Wr, d.law, d.emode, D, lay, cf, e, on, frozen, f, lam,
-                    ab, 0.0, abl)
+                    ab, 0.0, abl, d.pnum, _NO_ROWS)
     Ld, Lo = np.zeros((N, 4, 4)), np.zeros((N, 4, 4))
     assert I.block_cholesky(ab, Ld, Lo)
     eo = int(lay[lay[:, 0] == 4][0, 1])
     w = np.zeros(M)
     w[eo] = 1.0
     ge, geu = np.zeros(4 * N), np.zeros(nu)
-    K.cons_accum(D, d.G, lay, cf, e, on, w, ge, geu)
+    K.cons_accum(D, d.G, lay, cf, e, on, w, ge, geu, d.emode, _NO_ROWS)
     ge[frozen] = 0.0
     ze, zeu = ge.copy(), geu.copy()
     I._ksolve(Ld, Lo, f, lam, eo, nu, frozen, ze, zeu)
@@ -288,11 +295,11 @@ def test_fast_newton_direction_with_the_energy_border_matches_a_dense_solve():
     rd = np.zeros(4 * N)
     rd[:] = g0
     rdu = np.zeros(nu)
-    K.cons_accum(D, d.G, lay, cf, e, on, lam, rd, rdu)
+    K.cons_accum(D, d.G, lay, cf, e, on, lam, rd, rdu, d.emode, _NO_ROWS)
     dX, dU = np.zeros((N, 4)), np.zeros(nu)
     for refine in (np.zeros((6, 0)), abl):
         I._direction(Ld, Lo, g0, D, d.G, lay, cf, e, on, frozen, f, lam, tau, np.zeros(4 * N), np.zeros(nu), dX, dU,
-                     np.zeros(M), np.zeros(M), np.zeros(M), eo, nu, den, ge, geu, ze, zeu, refine, rd, rdu)
+                     np.zeros(M), np.zeros(M), np.zeros(M), eo, nu, den, ge, geu, ze, zeu, refine, rd, rdu, d.emode, _NO_ROWS)
         got = np.concatenate([dX.ravel(), dU])
         assert np.linalg.norm(got - dense) <= 1e-5 * np.linalg.norm(dense)
 

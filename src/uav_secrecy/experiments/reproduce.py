@@ -39,6 +39,7 @@ from .cases import Case, CaseCache, CasesInterrupted, RunStats, predicted_second
 from .checks import THRESHOLDS, Check, all_checks
 from .channels_section import ChannelsSection, channel_cases, channels_section
 from .channels_section import flat_cases as _channel_flat
+from .energy import EnergySection, energy_section, energy_steps
 from .robustness import RobustnessSection, robustness_section, section_steps
 from .figures import (Figure, fig2_region_map, fig3_locations, fig4_rate_vs_power, fig56_trajectories,
                       fig78_altitude_power, fig910_rate_vs_duration)
@@ -141,6 +142,8 @@ class ReproductionReport:
     extension: RobustnessSection | None = None
     #: the probabilistic-LoS extension, on the preset reading only; its checks are not paper claims
     channels: ChannelsSection | None = None
+    #: the energy-budget extension, on the preset reading only
+    energy: EnergySection | None = None
 
     @property
     def all_passed(self) -> bool:
@@ -152,7 +155,8 @@ class ReproductionReport:
                 "checks": [c.to_dict() | {"detail": c.detail} for c in self.checks], "all_passed": self.all_passed,
                 "passed": sum(c.passed for c in self.checks), "gaps": self.gaps, "files": self.files,
                 "extension_checks": [] if self.extension is None else [c.to_dict() for c in self.extension.checks],
-                "channel_checks": [] if self.channels is None else [c.to_dict() for c in self.channels.checks]}
+                "channel_checks": [] if self.channels is None else [c.to_dict() for c in self.channels.checks],
+                "energy_checks": [] if self.energy is None else [c.to_dict() for c in self.energy.checks]}
 
 
 @dataclass
@@ -227,7 +231,7 @@ def _has_extension(scenario: Scenario) -> bool:
 
 def _reading_steps(scenario: Scenario, plan: ReproductionPlan) -> int:
     """Steps of one reading after its cases: 10 figures, the extension sections' steps, the report."""
-    return 11 + (section_steps(plan.quick) + 1 if _has_extension(scenario) else 0)
+    return 11 + (section_steps(plan.quick) + 1 + energy_steps(plan.quick) if _has_extension(scenario) else 0)
 
 
 def _reading(name: str, scenario: Scenario, plan: ReproductionPlan, cases: dict, results: dict, out: Path,
@@ -267,16 +271,17 @@ def _reading(name: str, scenario: Scenario, plan: ReproductionPlan, cases: dict,
              "gap": bounds[m][T] / rates[m]["proposed"][T] - 1.0 if bounds[m][T] is not None else None}
             for m in MODES for T in plan.rate_durations_s]
     flat = _flat(cases)
-    extension = channels = None
+    extension = channels = energy = None
     if _has_extension(scenario):
         extension = robustness_section(scenario, out, quick=plan.quick, reading=name,
                                        step=lambda label: step(f"{name} {label}"))
         step(f"{name} probabilistic-LoS section")
         channels = channels_section(out, scenario, cases["channels"], results)
+        energy = energy_section(scenario, out, quick=plan.quick, step=lambda label: step(f"{name} {label}"))
     return ReproductionReport(out, plan, figures, checks, headline, 0.0, len(flat),
                               sum(c in stats.hits for c in flat), gaps=gaps, name=name,
                               compute_time_s=float(sum(stats.times.get(c, 0.0) for c in flat)),
-                              fhf_power_difference=fhf_diff, extension=extension, channels=channels)
+                              fhf_power_difference=fhf_diff, extension=extension, channels=channels, energy=energy)
 
 
 def _run(items: list[tuple[str, Scenario, ReproductionPlan]], out: Path, jobs: int, use_cache: bool,
@@ -513,6 +518,7 @@ def _write_reports(report: ReproductionReport, scenario: Scenario) -> list[str]:
                   "Files: " + ", ".join(f"[{f}]({f})" for f in fig.files), ""]
     lines += _extension_md(report.extension, esc_md)
     lines += _channels_md(report.channels, esc_md)
+    lines += _energy_md(report.energy, esc_md)
     atomic_write_text(report.out_dir / "report.md", "\n".join(lines) + "\n")
 
     esc = html.escape
@@ -540,11 +546,12 @@ method <code>{esc(plan.method)}</code>; {esc(timing)}.</p>
 <h2>Headline numbers</h2><table><tr><th>quantity</th><th>value</th><th>benchmark / columns</th></tr>{head}</table>
 <h2>Optimality gap of the proposed design</h2><p>Gap range {esc(_gap_range(report))}.</p>
 <table><tr><th>mode</th><th>T (s)</th><th>proposed</th><th>upper bound</th><th>gap</th></tr>{gap_rows}</table>
-<h2>Figures</h2>{figs}{_extension_html(report.extension)}{_channels_html(report.channels)}</body></html>
+<h2>Figures</h2>{figs}{_extension_html(report.extension)}{_channels_html(report.channels)}{_energy_html(report.energy)}
+</body></html>
 """
     atomic_write_text(report.out_dir / "report.html", page)
-    return ["report.md", "report.html"] + [f for sec in (report.extension, report.channels) if sec is not None
-                                           for fig in sec.figures for f in fig.files]
+    return ["report.md", "report.html"] + [f for sec in (report.extension, report.channels, report.energy)
+                                           if sec is not None for fig in sec.figures for f in fig.files]
 
 
 _EXTENSION_INTRO = (
@@ -554,37 +561,57 @@ _EXTENSION_INTRO = (
     "conservative that guarantee is for eavesdroppers that stay put. Preset, T = 50 s, proposed scheme.")
 
 
-def _extension_md(ext: RobustnessSection | None, esc_md) -> list[str]:
-    if ext is None:
-        return []
-    n = sum(c.passed for c in ext.checks)
-    lines = ["## Extension: robust design under location uncertainty", "", _EXTENSION_INTRO, "",
-             f"Checks: {n}/{len(ext.checks)} PASS", "", "| id | the extension claims | measured quantity and threshold | "
-             "measured | result |", "|---|---|---|---|---|"]
+def _section_md(title: str, intro: str, checks: list[Check], table: list[str], figures: list[Figure],
+                esc_md) -> list[str]:
+    """An extension section of report.md: its checks, a table of its numbers and its figures."""
+    lines = [f"## {title}", "", intro, "", f"Checks: {_tally(checks)}", "",
+             "| id | the extension claims | measured quantity and threshold | measured | result |", "|---|---|---|---|---|"]
     lines += [f"| {c.id} | {esc_md(c.claim)} | {esc_md(c.reading)} | {esc_md(c.measured)} | "
-              f"**{c.verdict}** |" for c in ext.checks]
-    lines += ["", "| r (m) | " + " | ".join(f"{m}: robust / nominal at worst case" for m in ext.rates) + " |",
-              "|---|" + "---|" * len(ext.rates)]
-    for i, r in enumerate(ext.radii_m):
-        lines.append(f"| {r:g} | " + " | ".join(f"{v['robust'][i]:.4f} / {v['nominal_at_worst_case'][i]:.4f}"
-                                                for v in ext.rates.values()) + " |")
-    lines.append("")
-    for fig in ext.figures:
+              f"**{c.verdict}** |" for c in checks]
+    lines += [""] + table + [""]
+    for fig in figures:
         lines += [f"### {fig.title} (`{fig.name}`)", "", fig.caption, "", f"![{fig.title}]({fig.name}.png)", "",
                   "Files: " + ", ".join(f"[{f}]({f})" for f in fig.files), ""]
     return lines
 
 
-def _extension_html(ext: RobustnessSection | None) -> str:
+def _extension_md(ext: RobustnessSection | None, esc_md) -> list[str]:
     if ext is None:
-        return ""
+        return []
+    table = ["| r (m) | " + " | ".join(f"{m}: robust / nominal at worst case" for m in ext.rates) + " |",
+             "|---|" + "---|" * len(ext.rates)]
+    for i, r in enumerate(ext.radii_m):
+        table.append(f"| {r:g} | " + " | ".join(f"{v['robust'][i]:.4f} / {v['nominal_at_worst_case'][i]:.4f}"
+                                                for v in ext.rates.values()) + " |")
+    return _section_md("Extension: robust design under location uncertainty", _EXTENSION_INTRO, ext.checks, table,
+                       ext.figures, esc_md)
+
+
+_ENERGY_INTRO = (
+    "Beyond the paper: the propulsion energy of the rotary-wing UAV (Zeng, Xu & Zhang, IEEE TWC 2019, "
+    "eq. (12), plus the climbing power, default parameters) within a budget, from the least energy that flies the "
+    "mission in T to above the unconstrained plan's energy. Preset, proposed scheme, both modes, T = 50 s and 80 s.")
+
+
+def _energy_md(ext: EnergySection | None, esc_md) -> list[str]:
+    if ext is None:
+        return []
+    table = ["| T (s), mode | least energy (J) | unconstrained energy (J) | rate at the least energy / unconstrained "
+             "(bps/Hz) |", "|---|---|---|---|"]
+    table += [f"| {k} | {v['least_energy_j']:.1f} | {v['unconstrained_energy_j']:.1f} | "
+              f"{v['rates_bps_hz'][0]:.4f} / {v['rates_bps_hz'][-1]:.4f} |" for k, v in ext.curves.items()]
+    return _section_md("Extension: propulsion-energy budget", _ENERGY_INTRO, ext.checks, table, ext.figures, esc_md)
+
+
+def _section_html(title: str, intro: str, checks: list[Check], figures: list[Figure]) -> str:
+    """An extension section of report.html: its checks and its figures."""
     esc = html.escape
     rows = "".join(f"<tr class='{_CLASS[c.verdict]}'><td>{esc(c.id)}</td><td>{esc(c.claim)}</td>"
                    f"<td>{esc(c.reading)}</td><td>{esc(c.measured)}</td><td class='r'>{c.verdict}"
-                   "</td></tr>" for c in ext.checks)
+                   "</td></tr>" for c in checks)
     figs = "".join(f"<figure><h3>{esc(f.title)}</h3><img src='{esc(f.name)}.png' alt='{esc(f.title)}'>"
-                   f"<figcaption>{esc(f.caption)}</figcaption></figure>" for f in ext.figures)
-    return (f"<h2>Extension: robust design under location uncertainty</h2><p>{esc(_EXTENSION_INTRO)}</p>"
+                   f"<figcaption>{esc(f.caption)}</figcaption></figure>" for f in figures)
+    return (f"<h2>{esc(title)}</h2><p>{esc(intro)}</p>"
             f"<table><tr><th>id</th><th>claim</th><th>measured quantity and threshold</th><th>measured</th>"
             f"<th>result</th></tr>{rows}</table>{figs}")
 
@@ -598,40 +625,33 @@ _CHANNELS_INTRO = (
 def _channels_md(sec: ChannelsSection | None, esc_md) -> list[str]:
     if sec is None:
         return []
-    lines = ["## Extension: probabilistic line of sight", "", _CHANNELS_INTRO, "", f"Checks: {_tally(sec.checks)}", "",
-             "| id | the extension claims | measured quantity and threshold | measured | result |",
-             "|---|---|---|---|---|"]
-    lines += [f"| {c.id} | {esc_md(c.claim)} | {esc_md(c.reading)} | {esc_md(c.measured)} | **{c.verdict}** |"
-              for c in sec.checks]
     envs = list(sec.rates)
-    lines += ["", "| mode | T (s) | " + " | ".join(f"{e}: proposed / 2d / fhf-adaptive / fhf-constant" for e in envs)
-              + " |", "|---|---|" + "---|" * len(envs)]
+    table = ["| mode | T (s) | " + " | ".join(f"{e}: proposed / 2d / fhf-adaptive / fhf-constant" for e in envs)
+             + " |", "|---|---|" + "---|" * len(envs)]
     for mode in MODES:
         for T in sec.durations_s:
-            lines.append(f"| {mode} | {T:g} | " + " | ".join(
+            table.append(f"| {mode} | {T:g} | " + " | ".join(
                 " / ".join(f"{sec.rates[e][mode][s][T]:.4f}" for s in SCHEMES) for e in envs) + " |")
-    lines += ["", "| environment | mode | placement (x, y, z) m | secrecy rate (bps/Hz) |", "|---|---|---|---|"]
-    lines += [f"| {e} | {m} | ({', '.join(f'{v:.1f}' for v in pos)}) | {rate:.4f} |"
+    table += ["", "| environment | mode | placement (x, y, z) m | secrecy rate (bps/Hz) |", "|---|---|---|---|"]
+    table += [f"| {e} | {m} | ({', '.join(f'{v:.1f}' for v in pos)}) | {rate:.4f} |"
               for e, per in sec.placements.items() for m, (pos, rate) in per.items()]
-    lines.append("")
-    for fig in sec.figures:
-        lines += [f"### {fig.title} (`{fig.name}`)", "", fig.caption, "", f"![{fig.title}]({fig.name}.png)", "",
-                  "Files: " + ", ".join(f"[{f}]({f})" for f in fig.files), ""]
-    return lines
+    return _section_md("Extension: probabilistic line of sight", _CHANNELS_INTRO, sec.checks, table, sec.figures,
+                       esc_md)
+
+
+def _extension_html(ext: RobustnessSection | None) -> str:
+    return "" if ext is None else _section_html("Extension: robust design under location uncertainty", _EXTENSION_INTRO,
+                                               ext.checks, ext.figures)
 
 
 def _channels_html(sec: ChannelsSection | None) -> str:
-    if sec is None:
-        return ""
-    esc = html.escape
-    rows = "".join(f"<tr class='{_CLASS[c.verdict]}'><td>{esc(c.id)}</td><td>{esc(c.claim)}</td>"
-                   f"<td>{esc(c.reading)}</td><td>{esc(c.measured)}</td><td class='r'>{c.verdict}"
-                   "</td></tr>" for c in sec.checks)
-    figs = "".join(f"<figure><h3>{esc(f.title)}</h3><img src='{esc(f.name)}.png' alt='{esc(f.title)}'>"
-                   f"<figcaption>{esc(f.caption)}</figcaption></figure>" for f in sec.figures)
-    return (f"<h2>Extension: probabilistic line of sight</h2><p>{esc(_CHANNELS_INTRO)}</p>"
-            f"<table><tr><th>id</th><th>claim</th><th>measured quantity and threshold</th><th>measured</th>"
-            f"<th>result</th></tr>{rows}</table>{figs}")
+    return "" if sec is None else _section_html("Extension: probabilistic line of sight", _CHANNELS_INTRO,
+                                               sec.checks, sec.figures)
+
+
+def _energy_html(ext: EnergySection | None) -> str:
+    return "" if ext is None else _section_html("Extension: propulsion-energy budget", _ENERGY_INTRO, ext.checks,
+                                               ext.figures)
 
 
 _CLASS = {"PASS": "pass", "FAIL": "fail", "N/A": "na"}

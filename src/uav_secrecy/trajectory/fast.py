@@ -90,10 +90,11 @@ _THETAS = (0.1, 0.03, 0.01, 3e-3, 1e-3, 1e-4, 1e-5, 1e-6, 0.3, 1.0)
 _MAXIT = 200
 _TRACE = np.zeros((4, 0))  # debugging hook: (step, gap, sigma, tries) per IPM iteration
 _NO_LAM = np.zeros(0)
+_NO_EG = np.zeros((0, 3))
 _WSCALE = 0.1
 _THETA_WARM = 0.03
-_THETA_ENERGY = (0.3, 0.1)
-_THETAS_KEEP_OUT = (1e-7, 1e-8, 1e-9, 1e-10, 1e-11, 1e-12)   # first blend toward the interior with an energy budget: cold, warm
+_THETA_ENERGY = (0.3, 0.1)   # first blend toward the interior with an energy budget: cold, warm
+_THETAS_KEEP_OUT = (1e-7, 1e-8, 1e-9, 1e-10, 1e-11, 1e-12)
 
 
 @dataclass(frozen=True, eq=False)
@@ -259,22 +260,24 @@ def _interior(problem: TrajectoryProblem):
     return Xi, opt_xy, opt_z
 
 
-def _energy_data(problem: TrajectoryProblem, lay: np.ndarray, cf: np.ndarray, path: np.ndarray) -> np.ndarray:
-    """The energy block's expansion point at the current ``path`` (start, free slots, end): per move the horizontal
-    move (m) and the induced ratio y_c; sets the block's constant (the climbing energy when there are no climb
-    slacks). ``(moves, 3)``, empty without an energy row."""
+def _energy_data(problem: TrajectoryProblem, lay: np.ndarray, cf: np.ndarray, free: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """The coefficients and the energy block's expansion point at the current free slots ``free``: per
+    move the horizontal move (m) and the induced ratio y_c ``(moves, 3)``, with the block's constant (the climbing
+    energy when there are no climb slacks) set in a copy of ``cf``; ``cf`` and an empty array without an energy row."""
     energy = problem.table.energy
     if energy is None:
-        return np.zeros((0, 3))
-    moves = np.diff(path, axis=0) * energy.unit_m
+        return cf, _NO_EG
+    moves = np.diff(problem.table.path(free), axis=0) * energy.unit_m
     t, v0 = energy.slot_s, energy.model.mean_induced_velocity_mps
     eg = np.empty((moves.shape[0], 3))
     eg[:, :2] = moves[:, :2]
     eg[:, 2] = induced_ratio(np.sum(moves[:, :2] ** 2, axis=1) / (t * v0) ** 2)
     b = int(np.nonzero(lay[:, 0] == F_ENERGY)[0][0])
+    cf = cf.copy()
     if lay[b, 2] == 1:
         cf[lay[b, 3] + 9] = energy.model.weight_n * float(np.sum(np.maximum(moves[:, 2], 0.0)))
-    return eg
+    return cf, eg
 
 
 def _climb_slacks(lay, cf, X0, Xc, d, start, end, eg, on, fbuf, ddbuf, etbuf, extra) -> np.ndarray:
@@ -389,8 +392,14 @@ def _solve(problem: TrajectoryProblem, Xc: np.ndarray, d: _Data, warm: FastWarmS
     frozen[:, 2] = not opt_z
     frozen[:, 3] = ~act if epigraph else True
     frozen = frozen.reshape(-1)
-    lay, cf = layout(problem, J, opt_z, Xf)
-    eg = _energy_data(problem, lay, cf, table.path(Xf))
+    if problem.keep_out is None:   # one layout per problem, J and opt_z: built once
+        layouts = problem.__dict__.setdefault("_fast_layouts", {})
+        if (J, opt_z) not in layouts:
+            layouts[(J, opt_z)] = layout(problem, J, opt_z)
+        lay, cf = layouts[(J, opt_z)]
+    else:   # the keep-out half-spaces are taken at the current point
+        lay, cf = layout(problem, J, opt_z, Xf)
+    cf, eg = _energy_data(problem, lay, cf, Xf)
     on = _k.row_mask(lay, cf, nf, J, act, d.emode, opt_xy, opt_z)
     fbuf = np.full(on.shape[0], -1.0)
     ddbuf = np.zeros((nf + 1, 3))
@@ -415,7 +424,8 @@ def _solve(problem: TrajectoryProblem, Xc: np.ndarray, d: _Data, warm: FastWarmS
             _k.init_epigraph(X0, Xf, act, Ec, G)
         elif d.emode >= 4:
             _k.init_node_epigraph(X0, act, extra[0], extra[1], d.Wr, d.law)
-        U0 = _climb_slacks(lay, cf, X0, Xf, d, start, end, eg, on, fbuf, ddbuf, etbuf, extra)
+        if table.energy is not None:
+            U0 = _climb_slacks(lay, cf, X0, Xf, d, start, end, eg, on, fbuf, ddbuf, etbuf, extra)
         if _k.constraints(X0, U0, Xf, act, d.emode, Ec, G, start, end, lay, cf, eg, on, fbuf, ddbuf, etbuf, *extra):
             found = True
             break
