@@ -1,8 +1,9 @@
 """Regenerate ``docs/performance.md``: run every benchmark and write their outputs, dated once at the top.
 
-    .venv/bin/python benchmarks/performance.py [--quick] [--out docs/performance.md]
+    .venv/bin/python benchmarks/performance.py [--quick] [--out docs/performance.md] [--only TITLE ...]
 
-Each section is one command (a benchmark script of this folder, or a CLI command timed as a whole process)
+``--only`` re-measures the sections of those titles and keeps the others as the page has them (each section
+then states its own date). Each section is one command (a benchmark script of this folder, or a CLI command timed as a whole process)
 with its output as printed. ``--quick`` runs the short versions (fewer repeats and sizes, no full
 reproduction); the page says which. Nothing else writes measurements: the README and the code quote none.
 """
@@ -44,6 +45,12 @@ def _sections(quick: bool, tmp: Path) -> list[tuple[str, str, list[str]]]:
          bench("bench_channels.py", "--repeats", "3" if quick else "7", "--bound-time", "10")),
         ("Robust design", "Robust against nominal solve time (paired medians).",
          bench("bench_robust.py", *(["--repeats", "3"] if quick else []))),
+        ("Energy budget", "The fast back end with a binding propulsion-energy budget against the solve without it, "
+         "the preset (N = 100) and N = 2000, both modes (medians of warm in-process solves).",
+         bench("bench_energy.py", "--repeats", "3" if quick else "9")),
+        ("Cooperative jamming", "The joint design with the jammer of `paper-jammer` (N = 100, both modes, c = 0 and "
+         "1) against the single-UAV solve and, when installed, CasADi + IPOPT from the same start (medians).",
+         bench("bench_jamming.py", "--repeats", "3" if quick else "7")),
         ("Certificate, default budget", "`uav-secrecy bound paper --duration T` at every duration of Figs. 9-10 "
          "(30 s limit, 1 % tolerance); also written to `docs/bound_table.md`.",
          bench("bench_bound.py", "--out", "docs/bound_table.md")),
@@ -94,23 +101,56 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
     ap.add_argument("--quick", action="store_true", help="the short version of every benchmark")
     ap.add_argument("--out", type=Path, default=ROOT / "docs" / "performance.md")
+    ap.add_argument("--only", nargs="+", metavar="TITLE", help="re-measure these sections, keep the others")
     args = ap.parse_args()
     env = dict(os.environ, MPLBACKEND="Agg")
     with tempfile.TemporaryDirectory() as tmp:
         sections = _sections(args.quick, Path(tmp))
+        if args.only:
+            return _update(args, sections, tmp, env)
         page = ["# Performance", "",
                 f"Measured on {datetime.date.today().isoformat()} by `.venv/bin/python benchmarks/performance.py"
                 f"{' --quick' if args.quick else ''}` (rerun it to regenerate this page) on {_machine()}. The machine "
                 "is shared, so its speed drifts from run to run: compare medians and ratios, not single times.", ""]
         for title, what, argv in sections:
-            print(f"== {title}", file=sys.stderr, flush=True)
-            t0 = time.perf_counter()
-            res = subprocess.run(argv, cwd=ROOT, env=env, capture_output=True, text=True)
-            output = (res.stdout.rstrip() or "(no output)") + ("" if res.returncode == 0 else
-                                                               f"\nexit status {res.returncode}: {res.stderr[-500:]}")
-            page += [f"## {title}", "", what, "", f"`{_shown(' '.join(argv), tmp)}` ({time.perf_counter() - t0:.0f} s):",
-                     "", "```", _shown(output, tmp), "```", ""]
+            page += _run(title, what, argv, tmp, env)
     page.append(f"Load average at the end: {os.getloadavg()[0]:.1f}.\n")
+    args.out.write_text("\n".join(page))
+    print(f"wrote {args.out}", file=sys.stderr)
+    return 0
+
+
+def _run(title: str, what: str, argv: list[str], tmp: str, env: dict) -> list[str]:
+    print(f"== {title}", file=sys.stderr, flush=True)
+    t0 = time.perf_counter()
+    res = subprocess.run(argv, cwd=ROOT, env=env, capture_output=True, text=True)
+    output = (res.stdout.rstrip() or "(no output)") + ("" if res.returncode == 0 else
+                                                       f"\nexit status {res.returncode}: {res.stderr[-500:]}")
+    return [f"## {title}", "", what, "", f"`{_shown(' '.join(argv), tmp)}` ({time.perf_counter() - t0:.0f} s):",
+            "", "```", _shown(output, tmp), "```", ""]
+
+
+def _update(args, sections, tmp: str, env: dict) -> int:
+    """``--only``: the page with the named sections re-measured (dated, with the machine's load) in page order."""
+    titles = [t for t, _, _ in sections]
+    unknown = [t for t in args.only if t not in titles]
+    if unknown:
+        print(f"error: --only: unknown section {unknown[0]!r}; sections: {', '.join(titles)}", file=sys.stderr)
+        return 2
+    text = args.out.read_text() if args.out.exists() else "# Performance\n"
+    head, *parts = text.split("\n## ")
+    old = {part.split("\n", 1)[0]: "## " + part.rstrip("\n").split("\nLoad average at the end")[0].rstrip("\n")
+           for part in parts}
+    tail = next((line for line in text.splitlines() if line.startswith("Load average at the end")), "")
+    page = [head.rstrip("\n"), ""]
+    for title, what, argv in sections:
+        if title in args.only:
+            block = _run(title, what + f" Re-measured on {datetime.date.today().isoformat()} alone "
+                                       f"(`--only`), on {_machine()}.", argv, tmp, env)
+            page += block
+        elif title in old:
+            page += [old[title], ""]
+    page.append(tail + "\n" if tail else "")
     args.out.write_text("\n".join(page))
     print(f"wrote {args.out}", file=sys.stderr)
     return 0

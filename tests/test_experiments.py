@@ -82,6 +82,48 @@ def test_energy_budget_extension(quick_run):
     assert "extension beyond the paper" not in res.stderr
 
 
+def test_cooperative_jamming_extension(quick_run):
+    """The jammer section on both readings: its figures and CSVs, 8 checks each whose verdicts follow from the CSV
+    (the proposed design at least each benchmark; each benchmark at least the design without the jammer, which
+    fails for the hovering jammer when the receivers do not cancel the jamming), the proposed design never below
+    the design without the jammer, and its rate equal to a solve of the same case."""
+    from uav_secrecy import load_scenario
+    from uav_secrecy.mobile import solve_mobile
+
+    out, res = quick_run
+    readings = json.loads(res.stdout)["readings"]
+    for reading in READINGS:
+        folder = out / reading
+        md = (folder / "report.md").read_text()
+        assert "## Extension: cooperative jamming" in md
+        for name in ("ext_jam_rate_vs_duration", "ext_jam_trajectories"):
+            for ext in ("png", "pdf", "csv"):
+                assert (folder / f"{name}.{ext}").stat().st_size > 0
+            assert f"{name}.png" in md
+        with (folder / "ext_jam_rate_vs_duration.csv").open() as fh:
+            rows = list(csv.DictReader(fh))
+        assert {(r["receivers_cancel"], r["mode"]) for r in rows} == {(c, m) for c in ("c=0", "c=1") for m in MODES}
+        checks = {c["id"]: c for c in readings[reading]["jamming_checks"]}
+        assert len(checks) == 8
+        for c in ("c=0", "c=1"):
+            for mode in MODES:
+                mine = [r for r in rows if r["receivers_cancel"] == c and r["mode"] == mode]
+                rate = {k: np.array([float(r[k]) for r in mine]) for k in mine[0] if k.startswith(("proposed", "jammer",
+                                                                                                     "no_jammer"))}
+                assert np.all(rate["proposed"] >= rate["no_jammer"] * (1 - 1e-5))   # the CSV has 6 digits
+                best = all(np.all(rate["proposed"] >= rate[b] * (1 - 1e-6)) for b in ("jammer_hover", "jammer_straight"))
+                above = all(np.all(rate[b] >= rate["no_jammer"] * (1 - 1e-6)) for b in ("jammer_hover", "jammer_straight"))
+                assert checks[f"ext-jam-proposed-best-{c}-{mode}"]["passed"] == best
+                assert checks[f"ext-jam-benchmarks-above-no-jammer-{c}-{mode}"]["passed"] == above
+    # the hovering jammer at constant power also jams receivers that cannot cancel it: reported as FAIL, not hidden
+    assert not readings["paper"]["jamming_checks"][1]["passed"]
+    row = next(r for r in csv.DictReader((out / "paper" / "ext_jam_rate_vs_duration.csv").open())
+               if r["receivers_cancel"] == "c=0" and r["mode"] == "non-colluding" and float(r["duration_s"]) == 50.0)
+    again = solve_mobile(load_scenario("paper-jammer"), mode="non-colluding", duration_s=50.0, init="fhf")
+    assert float(row["proposed"]) == pytest.approx(again.average_secrecy_rate_bps_hz, rel=1e-5)
+    assert float(row["no_jammer"]) == pytest.approx(again.no_jammer_average_secrecy_rate_bps_hz, rel=1e-5)
+
+
 def test_interior_altitude_region_only_under_the_50db_reading(quick_run):
     """The paper's Fig. 2 interior-altitude region appears under the 50 dB reading only."""
     _, res = quick_run

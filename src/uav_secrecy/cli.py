@@ -498,7 +498,8 @@ def reproduce(preset: str | None, scenario: str | None, out: Path, quick: bool, 
         for name, rep in readings.items():
             target = figures_dir if (sc is not None or name == "paper") else figures_dir / name
             target.mkdir(parents=True, exist_ok=True)
-            for fig in rep.figures + [f for sec in (rep.extension, rep.channels, rep.energy) if sec is not None
+            for fig in rep.figures + [f for sec in (rep.extension, rep.channels, rep.energy, rep.jamming)
+                                      if sec is not None
                                       for f in sec.figures]:
                 shutil.copyfile(rep.out_dir / f"{fig.name}.png", target / f"{fig.name}.png")
     first = next(iter(readings.values()))
@@ -530,7 +531,7 @@ def reproduce(preset: str | None, scenario: str | None, out: Path, quick: bool, 
         click.echo("  " + comparison.conclusion.split("Conclusion: ", 1)[-1])
     for name, rep in readings.items():
         for label, section in (("robust design", rep.extension), ("probabilistic LoS", rep.channels),
-                               ("energy budget", rep.energy)):
+                               ("energy budget", rep.energy), ("cooperative jamming", rep.jamming)):
             if section is not None:
                 ext = section.checks
                 click.echo(f"  extension beyond the paper ({label}, {name}): {sum(c.passed for c in ext)}/{len(ext)} "

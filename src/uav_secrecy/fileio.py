@@ -2,8 +2,9 @@
 
 Every writer of result files (``mobile --out``, ``export --out``, the reproduction cache) goes through
 :func:`atomic_write`: the data is written to a temporary file in the target directory and renamed over
-the target, so an interrupted run never leaves a half-written file. ``tempfile.mkstemp`` creates files
-``0600``; :func:`atomic_write` sets the mode ``0666 & ~umask`` before the rename, like every other tool.
+the target, so an interrupted run never leaves a half-written file. The temporary file is created ``0600``
+under a name chosen before it exists (so that a Ctrl-C at any point can remove it); :func:`atomic_write` sets the
+mode ``0666 & ~umask`` before the rename, like every other tool.
 
 Example
 -------
@@ -17,7 +18,7 @@ Example
 from __future__ import annotations
 
 import os
-import tempfile
+import secrets
 from pathlib import Path
 from typing import Callable
 
@@ -46,15 +47,17 @@ def atomic_write(path: str | Path, write: Callable[[Path], None]) -> Path:
     """
     path = Path(path)
     directory = path.parent if str(path.parent) else Path(".")
-    fd, tmp = tempfile.mkstemp(dir=directory, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
+    tmp = directory / f".{path.name}.{secrets.token_hex(6)}.tmp"
     try:
-        write(Path(tmp))
+        os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600))
+        write(tmp)
         os.chmod(tmp, 0o666 & ~current_umask())
         os.replace(tmp, path)
     except BaseException:
-        if os.path.exists(tmp):
+        try:
             os.unlink(tmp)
+        except FileNotFoundError:
+            pass
         raise
     return path
 

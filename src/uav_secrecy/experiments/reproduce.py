@@ -40,6 +40,8 @@ from .checks import THRESHOLDS, Check, all_checks
 from .channels_section import ChannelsSection, channel_cases, channels_section
 from .channels_section import flat_cases as _channel_flat
 from .energy import EnergySection, energy_section, energy_steps
+from .jamming_section import (JammingSection, has_jamming_section, jamming_cases, jamming_flat_cases,
+                              jamming_section)
 from .robustness import RobustnessSection, robustness_section, section_steps
 from .figures import (Figure, fig2_region_map, fig3_locations, fig4_rate_vs_power, fig56_trajectories,
                       fig78_altitude_power, fig910_rate_vs_duration)
@@ -144,6 +146,8 @@ class ReproductionReport:
     channels: ChannelsSection | None = None
     #: the energy-budget extension, on the preset reading only
     energy: EnergySection | None = None
+    #: the cooperative-jamming extension, on both readings of the preset (and a scenario with a jammer)
+    jamming: JammingSection | None = None
 
     @property
     def all_passed(self) -> bool:
@@ -156,7 +160,8 @@ class ReproductionReport:
                 "passed": sum(c.passed for c in self.checks), "gaps": self.gaps, "files": self.files,
                 "extension_checks": [] if self.extension is None else [c.to_dict() for c in self.extension.checks],
                 "channel_checks": [] if self.channels is None else [c.to_dict() for c in self.channels.checks],
-                "energy_checks": [] if self.energy is None else [c.to_dict() for c in self.energy.checks]}
+                "energy_checks": [] if self.energy is None else [c.to_dict() for c in self.energy.checks],
+                "jamming_checks": [] if self.jamming is None else [c.to_dict() for c in self.jamming.checks]}
 
 
 @dataclass
@@ -189,12 +194,15 @@ def _cases(scenario: Scenario, plan: ReproductionPlan) -> dict[str, dict]:
     if _has_extension(scenario):   # the probabilistic-LoS section's cases run with the others
         out["channels"] = channel_cases(scenario, plan.rate_durations_s, plan.method, scenario.uav.max_power_dbm,
                                         plan.quick)
+    if has_jamming_section(scenario):   # the jammer section's cases too
+        out["jamming"] = jamming_cases(scenario, plan.rate_durations_s, plan.quick)
     return out
 
 
 def _flat(cases: dict[str, dict]) -> list[Case]:
     return ([c for cs in cases["static"].values() for c in cs] + list(cases["region"].values())
-            + list(cases["mobile"].values()) + (_channel_flat(cases["channels"]) if "channels" in cases else []))
+            + list(cases["mobile"].values()) + (_channel_flat(cases["channels"]) if "channels" in cases else [])
+            + (jamming_flat_cases(cases["jamming"]) if "jamming" in cases else []))
 
 
 def _checks(scenario: Scenario, plan: ReproductionPlan, static: dict, region: dict, rates: dict,
@@ -231,7 +239,8 @@ def _has_extension(scenario: Scenario) -> bool:
 
 def _reading_steps(scenario: Scenario, plan: ReproductionPlan) -> int:
     """Steps of one reading after its cases: 10 figures, the extension sections' steps, the report."""
-    return 11 + (section_steps(plan.quick) + 1 + energy_steps(plan.quick) if _has_extension(scenario) else 0)
+    return 11 + (section_steps(plan.quick) + 1 + energy_steps(plan.quick) if _has_extension(scenario) else 0) + \
+        has_jamming_section(scenario)
 
 
 def _reading(name: str, scenario: Scenario, plan: ReproductionPlan, cases: dict, results: dict, out: Path,
@@ -278,10 +287,15 @@ def _reading(name: str, scenario: Scenario, plan: ReproductionPlan, cases: dict,
         step(f"{name} probabilistic-LoS section")
         channels = channels_section(out, scenario, cases["channels"], results)
         energy = energy_section(scenario, out, quick=plan.quick, step=lambda label: step(f"{name} {label}"))
+    jamming = None
+    if "jamming" in cases:
+        step(f"{name} cooperative-jamming section")
+        jamming = jamming_section(out, scenario, cases["jamming"], results, name=name)
     return ReproductionReport(out, plan, figures, checks, headline, 0.0, len(flat),
                               sum(c in stats.hits for c in flat), gaps=gaps, name=name,
                               compute_time_s=float(sum(stats.times.get(c, 0.0) for c in flat)),
-                              fhf_power_difference=fhf_diff, extension=extension, channels=channels, energy=energy)
+                              fhf_power_difference=fhf_diff, extension=extension, channels=channels, energy=energy,
+                              jamming=jamming)
 
 
 def _run(items: list[tuple[str, Scenario, ReproductionPlan]], out: Path, jobs: int, use_cache: bool,
@@ -519,6 +533,7 @@ def _write_reports(report: ReproductionReport, scenario: Scenario) -> list[str]:
     lines += _extension_md(report.extension, esc_md)
     lines += _channels_md(report.channels, esc_md)
     lines += _energy_md(report.energy, esc_md)
+    lines += _jamming_md(report.jamming, esc_md)
     atomic_write_text(report.out_dir / "report.md", "\n".join(lines) + "\n")
 
     esc = html.escape
@@ -547,10 +562,11 @@ method <code>{esc(plan.method)}</code>; {esc(timing)}.</p>
 <h2>Optimality gap of the proposed design</h2><p>Gap range {esc(_gap_range(report))}.</p>
 <table><tr><th>mode</th><th>T (s)</th><th>proposed</th><th>upper bound</th><th>gap</th></tr>{gap_rows}</table>
 <h2>Figures</h2>{figs}{_extension_html(report.extension)}{_channels_html(report.channels)}{_energy_html(report.energy)}
-</body></html>
+{_jamming_html(report.jamming)}</body></html>
 """
     atomic_write_text(report.out_dir / "report.html", page)
-    return ["report.md", "report.html"] + [f for sec in (report.extension, report.channels, report.energy)
+    return ["report.md", "report.html"] + [f for sec in (report.extension, report.channels, report.energy,
+                                                                     report.jamming)
                                            if sec is not None for fig in sec.figures for f in fig.files]
 
 
@@ -652,6 +668,29 @@ def _channels_html(sec: ChannelsSection | None) -> str:
 def _energy_html(ext: EnergySection | None) -> str:
     return "" if ext is None else _section_html("Extension: propulsion-energy budget", _ENERGY_INTRO, ext.checks,
                                                ext.figures)
+
+
+_JAMMING_INTRO = (
+    "Beyond the paper: a cooperative jammer UAV that radiates Gaussian noise (Zhong, Yao & Xu, IEEE Commun. Lett. "
+    "2019), start (-305, 780, 200) m, end (-60, -200, 200) m, the transmitter's limits and powers, 10 m separation; "
+    "both trajectories and both powers optimised by alternating optimisation (docs/model.md, \"Cooperative "
+    "jamming\"), from the paper's fly-hover-fly start, with receivers that do not (c = 0) and do (c = 1) cancel "
+    "the jamming signal.")
+
+
+def _jamming_md(sec: JammingSection | None, esc_md) -> list[str]:
+    if sec is None:
+        return []
+    curves = list(next(iter(next(iter(sec.rates.values())).values())))
+    table = ["| c | mode | T (s) | " + " / ".join(curves) + " (bps/Hz) |", "|---|---|---|---|"]
+    table += [f"| {c} | {mode} | {T:g} | " + " / ".join(f"{per[k][T]:.4f}" for k in curves) + " |"
+              for c, modes in sec.rates.items() for mode, per in modes.items() for T in sec.durations_s]
+    return _section_md("Extension: cooperative jamming", _JAMMING_INTRO, sec.checks, table, sec.figures, esc_md)
+
+
+def _jamming_html(sec: JammingSection | None) -> str:
+    return "" if sec is None else _section_html("Extension: cooperative jamming", _JAMMING_INTRO, sec.checks,
+                                               sec.figures)
 
 
 _CLASS = {"PASS": "pass", "FAIL": "fail", "N/A": "na"}
