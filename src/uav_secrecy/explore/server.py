@@ -6,10 +6,12 @@ download takes the same body as a ``state`` query parameter):
 =========================  ==================================================================
 ``GET /``                  the page (``static/index.html``; ``/static/*`` its script and style)
 ``GET /api/initial``       the starting scenario, controls and view
-``POST /api/solve``        plan of the chosen scheme + the four schemes' rates (or infeasibility)
+``POST /api/solve``        plan of the chosen scheme + the rates of the schemes offered (or infeasibility);
+                           with a ``[jammer]`` also its path, its power and the rate without it
 ``POST /api/heatmap``      secrecy rate at the optimal altitude on the view
 ``POST /api/static``       the quasi-stationary optimum (``solve_static``)
-``POST /api/bound``        the certificate (background process, newest request wins)
+``POST /api/bound``        the certificate (background process, newest request wins; with a jammer
+                           ``status: "unavailable"``)
 ``GET|POST /api/scenario.toml``, ``/api/plan.json``, ``/api/figure.png``   downloads
 =========================  ==================================================================
 
@@ -196,6 +198,8 @@ class _Explorer:
         req = await self._parse(request)
         if not self.edits.see(req.client, req.edit):
             return JSONResponse({"edit": req.edit, "status": "stale"})
+        if req.scenario.jammer is not None:  # nothing to compute: the bound covers one UAV
+            return JSONResponse({"edit": req.edit, "status": "unavailable", "message": service.NO_JAMMING_CERTIFICATE})
         job = {"scenario_dict": req.scenario.to_dict(), "name": req.scenario.name, "scheme": req.scheme,
                "edit": req.edit, "seconds": self.bound_seconds}
         if self.runner is None:
@@ -235,11 +239,15 @@ class _Explorer:
 
     # -- life cycle --------------------------------------------------------- #
     def _warm_up(self) -> None:
-        """Load the compiled kernels (nominal and robust) before the first edit needs them."""
-        for overrides in ({}, {"nodes.eavesdropper_uncertainty_m": 1.0}):
+        """Load the compiled kernels (nominal, robust, with and without a jammer) before the first edit needs them."""
+        scenario = self.initial["scenario"]
+        other = {k: v for k, v in scenario.items() if k != "jammer"}
+        if "jammer" not in scenario:
+            other["jammer"] = service.default_jammer(Scenario.from_dict(scenario))
+        for data, overrides in ((scenario, {}), (scenario, {"nodes.eavesdropper_uncertainty_m": 1.0}), (other, {})):
             try:
                 service.solve_payload(service.parse_request(
-                    {"scenario": self.initial["scenario"], "name": self.initial["name"], "overrides": overrides}))
+                    {"scenario": data, "name": self.initial["name"], "overrides": overrides}))
             except ScenarioError:
                 pass
 

@@ -16,12 +16,13 @@ import numpy as np
 from ..channels import MODELS
 from ..results import to_jsonable
 from ..scenario import Scenario, ScenarioError
-from ..vocabulary import DEFAULT_2D_ALTITUDE_M, SCHEMES
+from ..vocabulary import DEFAULT_2D_ALTITUDE_M, JAMMER_SCHEMES, SCHEMES
 
 __all__ = [
-    "BOUND_SECONDS", "FIXED_ALTITUDE_M", "HEATMAP_CELLS", "LIVE_INIT", "MAX_NODES", "MAX_SLOTS", "SCHEMES", "Request",
-    "bound_payload", "figure_png", "heatmap_payload", "initial_state", "parse_request", "plan_json",
-    "solve_payload", "static_payload", "view_extent",
+    "BOUND_SECONDS", "FIXED_ALTITUDE_M", "HEATMAP_CELLS", "JAMMER_END_OFFSET_M", "JAMMER_SCHEMES",
+    "JAMMER_START_OFFSET_M", "LIVE_INIT", "MAX_NODES", "MAX_SLOTS", "NO_JAMMING_CERTIFICATE", "SCHEMES", "Request",
+    "bound_payload", "default_jammer", "figure_png", "heatmap_payload", "initial_state", "parse_request", "plan_json",
+    "schemes_for", "solve_payload", "static_payload", "view_extent",
 ]
 
 FIXED_ALTITUDE_M = DEFAULT_2D_ALTITUDE_M     # altitude of the 2d scheme (the CLI's default --altitude-m)
@@ -36,6 +37,10 @@ HEATMAP_CELLS_RANGE = (10, 200)
 BOUND_SECONDS = 2.5          # deterministic budget of the live certificate, in bounds.WORK_PER_SECOND units
 _OVERRIDE_KEYS = ("nodes.eavesdropper_mode", "nodes.eavesdropper_uncertainty_m", "mission.duration_s",
                   "mission.average_power_dbm", "mission.slot_s")
+#: where "add jammer" puts the jammer: these offsets from the transmitter's start and end (the preset paper-jammer's)
+JAMMER_START_OFFSET_M = (0.0, -20.0, 0.0)
+JAMMER_END_OFFSET_M = (20.0, 0.0, 0.0)
+NO_JAMMING_CERTIFICATE = "no certificate for the jamming problem (the bound covers the transmitter alone)"
 _REQUEST_KEYS = {"client", "edit", "scenario", "overrides", "scheme", "extent", "cells", "name", "which"}
 _MAX_EXTENT_M = 1e6
 
@@ -103,8 +108,15 @@ def parse_request(body: Any) -> Request:
         if count > MAX_NODES:
             raise ScenarioError(key, f"{count} nodes is too many for the live explorer (max {MAX_NODES}); remove some")
     scheme = body.get("scheme", "proposed")
-    if scheme not in SCHEMES:
-        raise ScenarioError("scheme", f"unknown value {_short(scheme)}; choose one of {', '.join(repr(s) for s in SCHEMES)}")
+    offered = schemes_for(sc)
+    if scheme not in offered:
+        if sc.jammer is not None and scheme in SCHEMES:
+            raise ScenarioError("scheme", f"{_short(scheme)} is a single-UAV scheme; with the jammer choose one of "
+                                          f"{', '.join(repr(s) for s in offered)}, or remove the jammer")
+        if sc.jammer is None and scheme in JAMMER_SCHEMES:
+            raise ScenarioError("scheme", f"{_short(scheme)} needs a jammer; add one or choose one of "
+                                          f"{', '.join(repr(s) for s in offered)}")
+        raise ScenarioError("scheme", f"unknown value {_short(scheme)}; choose one of {', '.join(repr(s) for s in offered)}")
     client = body.get("client", "")
     if not isinstance(client, str) or len(client) > 64:
         raise ScenarioError("client", f"expected a short string id, got {_short(client)}")
@@ -131,11 +143,34 @@ def parse_request(body: Any) -> Request:
 
 
 # --------------------------------------------------------------------------- #
+def schemes_for(scenario: Scenario) -> tuple[str, ...]:
+    """The schemes the explorer offers: the jammer's with a ``[jammer]``, the single-UAV ones without."""
+    return JAMMER_SCHEMES if scenario.jammer is not None else SCHEMES
+
+
+def _jammer_points(scenario: Scenario) -> list[tuple[float, ...]]:
+    jc = scenario.jammer
+    if jc is None:
+        return []
+    return [jc.fixed_m] if jc.is_static else [jc.start_m, jc.end_m]
+
+
+def default_jammer(scenario: Scenario) -> dict[str, Any]:
+    """The ``[jammer]`` table "add jammer" puts in: a flying jammer that starts and ends near the transmitter's
+    start and end (:data:`JAMMER_START_OFFSET_M`, :data:`JAMMER_END_OFFSET_M`), the other limits the transmitter's."""
+    m = scenario.mission
+    return {"start_m": [float(a + b) for a, b in zip(m.start_m, JAMMER_START_OFFSET_M)],
+            "end_m": [float(a + b) for a, b in zip(m.end_m, JAMMER_END_OFFSET_M)]}
+
+
 def view_extent(scenario: Scenario, margin: float = 0.12) -> list[float]:
-    """A square view (x_min, x_max, y_min, y_max) in m holding every node, the start and the end."""
+    """A square view (x_min, x_max, y_min, y_max) in m holding every node, the start and the end (the
+    transmitter's and the jammer's)."""
     pts = [scenario.nodes.receivers, scenario.nodes.eavesdroppers.reshape(-1, 2)]
     if scenario.mission is not None:
         pts.append(np.array([scenario.mission.start_m[:2], scenario.mission.end_m[:2]]))
+    if scenario.jammer is not None:
+        pts.append(np.array([p[:2] for p in _jammer_points(scenario)]))
     p = np.concatenate(pts, axis=0)
     lo, hi = p.min(axis=0), p.max(axis=0)
     centre = (lo + hi) / 2
@@ -152,7 +187,12 @@ def initial_state(scenario: Scenario) -> dict[str, Any]:
         "name": scenario.name if scenario.name.replace("-", "").replace("_", "").isalnum() else "explorer",
         "scenario": data,
         "scheme": "proposed",
-        "schemes": list(SCHEMES),
+        "schemes": list(schemes_for(scenario)),
+        "single_schemes": list(SCHEMES),
+        "jammer_schemes": list(JAMMER_SCHEMES),
+        # "add jammer": the table's start and end are these offsets from the transmitter's current start and end
+        "jammer_offsets_m": {"start_m": list(JAMMER_START_OFFSET_M), "end_m": list(JAMMER_END_OFFSET_M)},
+        "no_jamming_certificate": NO_JAMMING_CERTIFICATE,
         "extent": view_extent(scenario),
         "cells": HEATMAP_CELLS,
         "fixed_altitude_m": FIXED_ALTITUDE_M,
@@ -176,19 +216,29 @@ def _mobile(scenario: Scenario, scheme: str):
     return solve_mobile(scenario, scheme=scheme, fixed_altitude_m=FIXED_ALTITUDE_M, init=LIVE_INIT)
 
 
+def _jammer_part(res) -> dict[str, Any]:
+    """The jammer of a plan for the page: its flown path (start, slots, end; a static jammer's point in every
+    slot) and its power per slot."""
+    static = res.jammer_start_m is None
+    return {"static": static, "path_m": res.full_jammer_trajectory_m(), "power_w": res.jammer_power_w,
+            "start_m": None if static else res.jammer_start_m, "end_m": None if static else res.jammer_end_m}
+
+
 def solve_payload(req: Request) -> dict[str, Any]:
-    """The plan of ``req.scheme`` (``mobile --json`` format) and the average secrecy rate of all four
-    schemes; for a duration too short for the mission, the one-line message and the shortest feasible
-    duration instead of a plan."""
+    """The plan of ``req.scheme`` (``mobile --json`` format) and the average secrecy rate of every scheme
+    offered (``schemes``); with a jammer also its path and power (``jammer``) and the proposed design's rate
+    without it (``no_jammer_rate_bps_hz``). For a duration too short for the mission, the one-line message and
+    the shortest feasible duration instead of a plan."""
     from ..initial import MissionInfeasibleError, shortest_feasible_duration
 
     t0 = time.perf_counter()
     sc = req.scenario
-    out: dict[str, Any] = {"edit": req.edit, "scheme": req.scheme}
+    offered = schemes_for(sc)
+    out: dict[str, Any] = {"edit": req.edit, "scheme": req.scheme, "schemes": list(offered)}
     rates: dict[str, Any] = {}
     notes: dict[str, str] = {}
     plan = None
-    for scheme in (req.scheme,) + tuple(s for s in SCHEMES if s != req.scheme):
+    for scheme in (req.scheme,) + tuple(s for s in offered if s != req.scheme):
         try:
             res = _mobile(sc, scheme)
         except MissionInfeasibleError as exc:
@@ -210,6 +260,9 @@ def solve_payload(req: Request) -> dict[str, Any]:
             plan = res
     if plan is not None:
         out.update(status="ok", plan=plan.to_dict())
+        if plan.jammer_trajectory_m is not None:
+            out["jammer"] = _jammer_part(plan)
+            out["no_jammer_rate_bps_hz"] = plan.no_jammer_average_secrecy_rate_bps_hz
     out["rates"] = rates
     out["notes"] = notes
     out["solve_ms"] = 1000 * (time.perf_counter() - t0)
@@ -218,11 +271,12 @@ def solve_payload(req: Request) -> dict[str, Any]:
 
 def heatmap_payload(req: Request) -> dict[str, Any]:
     """Secrecy rate at the optimal altitude on a ``cells`` x ``cells`` grid over the view (P1-I.2 /
-    P1-II.2 at ``uav.max_power_dbm``; the worst case over the uncertainty disks when there are any)."""
+    P1-II.2 at ``uav.max_power_dbm``; the worst case over the uncertainty disks when there are any). The
+    transmitter alone: a jammer is not part of the quasi-stationary problem."""
     from ..static import altitude_region_map
 
     t0 = time.perf_counter()
-    sc = req.scenario
+    sc = req.scenario.without_jammer()
     extent = req.extent or tuple(view_extent(sc))
     span = max(extent[1] - extent[0], extent[3] - extent[2])
     amap = altitude_region_map(sc, extent_m=extent, spacing_m=span / req.cells)
@@ -240,11 +294,12 @@ def heatmap_payload(req: Request) -> dict[str, Any]:
 
 
 def static_payload(req: Request) -> dict[str, Any]:
-    """The optimal quasi-stationary placement (P1-I / P1-II, :func:`solve_static`, certified)."""
+    """The optimal quasi-stationary placement (P1-I / P1-II, :func:`solve_static`, certified) of the transmitter
+    alone (a jammer is not part of this problem)."""
     from ..static import solve_static
 
     t0 = time.perf_counter()
-    st = solve_static(req.scenario)
+    st = solve_static(req.scenario.without_jammer())
     return to_jsonable({
         "edit": req.edit, "mode": st.eavesdropper_mode, "power_dbm": req.scenario.uav.max_power_dbm,
         "static": {"position_m": st.position_m, "secrecy_rate_bps_hz": st.secrecy_rate_bps_hz,
@@ -256,12 +311,15 @@ def static_payload(req: Request) -> dict[str, Any]:
 def bound_payload(scenario_dict: Mapping[str, Any], name: str, scheme: str, edit: int,
                   seconds: float = BOUND_SECONDS) -> dict[str, Any]:
     """The certified upper bound for the scheme's problem, with a deterministic budget of ``seconds``
-    (``bounds.WORK_PER_SECOND`` units), and its gap to the plan of ``scheme``. Runs in the worker process."""
+    (``bounds.WORK_PER_SECOND`` units), and its gap to the plan of ``scheme``. Runs in the worker process.
+    With a jammer: ``status: "unavailable"`` (the bound covers one UAV)."""
     from .. import bounds
     from ..initial import MissionInfeasibleError
 
     t0 = time.perf_counter()
     sc = Scenario.from_dict(scenario_dict, name=name)
+    if sc.jammer is not None:
+        return {"edit": edit, "status": "unavailable", "message": NO_JAMMING_CERTIFICATE}
     try:
         plan = _mobile(sc, scheme)
     except MissionInfeasibleError as exc:
@@ -316,15 +374,16 @@ def _top_view_figure(req: Request, res):
     import matplotlib.pyplot as plt
     from matplotlib.collections import LineCollection
 
-    from ..plotting import draw_nodes
+    from ..plotting import JAMMER_COLOUR, draw_nodes
     from ..static import altitude_region_map, solve_static
 
     sc = req.scenario
     extent = req.extent or tuple(view_extent(sc))
     span = max(extent[1] - extent[0], extent[3] - extent[2])
-    amap = altitude_region_map(sc, extent_m=extent, spacing_m=span / req.cells)
-    st = solve_static(sc)
-    fig, ax = plt.subplots(figsize=(7.5, 6.4), constrained_layout=True)
+    alone = sc.without_jammer()  # the heat map and the quasi-stationary optimum: the transmitter alone
+    amap = altitude_region_map(alone, extent_m=extent, spacing_m=span / req.cells)
+    st = solve_static(alone)
+    fig, ax = plt.subplots(figsize=(7.5, 6.4 if sc.jammer is None else 7.4), constrained_layout=True)
     mesh = ax.pcolormesh(amap.x_m, amap.y_m, amap.secrecy_rate_bps_hz, shading="nearest", cmap="viridis", vmin=0.0)
     fig.colorbar(mesh, ax=ax, label=f"secrecy rate at optimal altitude, P = {sc.uav.max_power_dbm:g} dBm (bps/Hz)")
     full = res.full_trajectory_m()
@@ -342,14 +401,42 @@ def _top_view_figure(req: Request, res):
             if r > 0:  # the robust design's uncertainty disk
                 ax.add_patch(plt.Circle((x, y), r, facecolor=colour, alpha=0.2, edgecolor=colour, ls="--"))
     draw_nodes(ax, sc, start_end=True, scale=1.6)
+    if res.jammer_trajectory_m is not None:
+        _draw_jammer(ax, res, JAMMER_COLOUR)
+    alone_note = ", transmitter alone" if sc.jammer is not None else ""
     ax.scatter([st.position_m[0]], [st.position_m[1]], marker="*", s=220, color="white", edgecolor="k", zorder=7,
-               label=f"quasi-stationary optimum ({st.secrecy_rate_bps_hz:.3f} bps/Hz)")
+               label=f"quasi-stationary optimum ({st.secrecy_rate_bps_hz:.3f} bps/Hz{alone_note})")
     ax.set_xlim(extent[0], extent[1])
     ax.set_ylim(extent[2], extent[3])
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    ax.set_title(f"{res.scheme} ({res.eavesdropper_mode}), T = {res.duration_s:g} s: "
-                 f"{res.average_secrecy_rate_bps_hz:.4f} bps/Hz")
-    ax.legend(loc="upper right", fontsize=8)
+    title = (f"{res.scheme} ({res.eavesdropper_mode}), T = {res.duration_s:g} s: "
+             f"{res.average_secrecy_rate_bps_hz:.4f} bps/Hz")
+    if res.no_jammer_average_secrecy_rate_bps_hz is not None:
+        title += f"\nwithout the jammer: {res.no_jammer_average_secrecy_rate_bps_hz:.4f} bps/Hz"
+    ax.set_title(title)
+    if res.jammer_trajectory_m is None:
+        ax.legend(loc="upper right", fontsize=8)
+    else:  # nine entries: below the map, clear of both flights
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=2, fontsize=8)
     return fig
+
+
+def _draw_jammer(ax, res, colour: str) -> None:
+    """The jammer on the top view: its path (or its point, static) and its start and end, its mean power in the
+    legend."""
+    power = f"power mean {float(np.mean(res.jammer_power_w)):.3g} W, peak {float(np.max(res.jammer_power_w)):.3g} W"
+    if res.jammer_start_m is None:
+        q = res.jammer_trajectory_m[0]
+        ax.scatter([q[0]], [q[1]], marker="D", s=90, color=colour, edgecolor="k", zorder=7,
+                   label=f"static jammer ({power})")
+        return
+    path = res.full_jammer_trajectory_m()
+    ax.plot(path[:, 0], path[:, 1], "-", color="k", lw=4.0, zorder=3, solid_capstyle="round")
+    ax.plot(path[:, 0], path[:, 1], "-", color=colour, lw=2.5, zorder=3, solid_capstyle="round",
+            label=f"jammer ({power})")
+    ax.scatter([res.jammer_start_m[0]], [res.jammer_start_m[1]], marker="o", s=75, facecolor="white",
+               edgecolor=colour, linewidths=2.0, zorder=6, label="jammer start")
+    ax.scatter([res.jammer_end_m[0]], [res.jammer_end_m[1]], marker="s", s=75, facecolor=colour, edgecolor="k",
+               zorder=6, label="jammer end")
