@@ -5,6 +5,7 @@
 const SVGNS = "http://www.w3.org/2000/svg";
 const MAP_W = 640, MAP_H = 640;
 const BOUND_DEBOUNCE_MS = 400;
+const JAMMER_COLOUR = "#e377c2";   // plotting.JAMMER_COLOUR: the jammer's path, markers and power
 const FIELDS = [["duration", "mission.duration_s"], ["power", "mission.average_power_dbm"], ["slot", "mission.slot_s"],
                 ["radius", "nodes.eavesdropper_uncertainty_m"]];
 
@@ -30,6 +31,7 @@ const E = {
   stat: null, statKey: null,    // quasi-stationary optimum (/api/static) and the inputs it belongs to
   bound: null, boundEdit: -1, boundState: "none",
   error: null,           // {edit, message} of a refused edit
+  removedJammer: null,   // the [jammer] table "remove jammer" took out; "add jammer" puts it back
 };
 window.explorer = E;
 
@@ -166,6 +168,11 @@ const kickStatic = channel("/api/static", () => staticKeyNow() !== E.statKey, (e
 let boundTimer = null;
 function scheduleBound() {
   clearTimeout(boundTimer);
+  if (E.solve && E.solve.jammer) {   // the bound covers one UAV: nothing to wait for
+    E.bound = null; E.boundEdit = E.solveEdit; E.boundState = "unavailable";
+    renderBound();
+    return;
+  }
   E.boundState = "waiting";
   renderBound();
   boundTimer = setTimeout(() => {
@@ -174,7 +181,8 @@ function scheduleBound() {
     E.boundState = "running"; renderBound();
     post("/api/bound", body()).then(res => {
       if (edit !== E.edit || res.j.status === "stale") return;
-      if (res.ok && res.j.status === "ok") {
+      if (res.ok && res.j.status === "unavailable") { E.bound = null; E.boundEdit = edit; E.boundState = "unavailable"; }
+      else if (res.ok && res.j.status === "ok") {
         E.bound = res.j; E.boundEdit = edit; E.boundState = "ok";
         if (E.editTime[edit] !== undefined) E.boundLatency.push({edit, ms: performance.now() - E.editTime[edit]});
       }
@@ -203,7 +211,7 @@ function showNetError(err) {
 // ------------------------------------------------------------------ rendering
 function markStale() {
   const planCurrent = E.solveEdit === E.edit;
-  for (const id of ["traj-layer", "chart-z", "chart-p", "chart-r", "numbers"]) {
+  for (const id of ["traj-layer", "jammer-layer", "chart-z", "chart-p", "chart-r", "numbers"]) {
     const n = document.getElementById(id);
     if (n) n.classList.toggle("stale", !planCurrent);
   }
@@ -236,6 +244,7 @@ function render() {
   renderMessage();
   renderNodes();
   renderPlan();
+  renderJammer();
   renderNumbers();
   renderCharts();
   renderBound();
@@ -280,7 +289,7 @@ function initMap() {
   const svg = document.getElementById("map");
   clear(svg);
   // drawing order = layer order
-  for (const id of ["heat-layer", "grid-layer", "disk-layer", "traj-layer", "static-layer", "node-layer"]) mapLayer(id);
+  for (const id of ["heat-layer", "grid-layer", "disk-layer", "jammer-layer", "traj-layer", "static-layer", "node-layer"]) mapLayer(id);
 }
 
 function niceStep(span, n) {
@@ -401,6 +410,13 @@ function nodeShape(kind, x, y, g) {
                 stroke: "#d62728", "stroke-width": 4, "stroke-linecap": "round"}, g);
   } else if (kind === "start") {
     el("circle", {cx: x, cy: y, r: 7, fill: "#fff", stroke: "#000", "stroke-width": 2}, g);
+  } else if (kind === "jammer-start") {
+    el("circle", {cx: x, cy: y, r: 6.5, fill: "#fff", stroke: JAMMER_COLOUR, "stroke-width": 3.5}, g);
+  } else if (kind === "jammer-end") {
+    el("rect", {x: x - 6, y: y - 6, width: 12, height: 12, fill: JAMMER_COLOUR, stroke: "#000", "stroke-width": 1.2}, g);
+  } else if (kind === "jammer-fixed") {
+    el("polygon", {points: `${x},${y - 9} ${x + 9},${y} ${x},${y + 9} ${x - 9},${y}`, fill: JAMMER_COLOUR, stroke: "#000",
+                   "stroke-width": 1.2}, g);
   } else {
     el("rect", {x: x - 6.5, y: y - 6.5, width: 13, height: 13, fill: "#000"}, g);
   }
@@ -413,7 +429,19 @@ function nodeList() {
   s.nodes.eavesdroppers.forEach((p, i) => out.push({kind: "eavesdroppers", index: i, x: p[0], y: p[1]}));
   out.push({kind: "start", index: 0, x: s.mission.start_m[0], y: s.mission.start_m[1]});
   out.push({kind: "end", index: 0, x: s.mission.end_m[0], y: s.mission.end_m[1]});
+  const j = s.jammer;
+  if (j && j.fixed_m) out.push({kind: "jammer-fixed", index: 0, x: j.fixed_m[0], y: j.fixed_m[1]});
+  else if (j) {
+    out.push({kind: "jammer-start", index: 0, x: j.start_m[0], y: j.start_m[1]});
+    out.push({kind: "jammer-end", index: 0, x: j.end_m[0], y: j.end_m[1]});
+  }
   return out;
+}
+
+function nodeName(n) {
+  if (n.kind === "start" || n.kind === "end") return n.kind;
+  if (n.kind.startsWith("jammer-")) return n.kind === "jammer-fixed" ? "static jammer" : `jammer ${n.kind.slice(7)}`;
+  return `${n.kind.slice(0, -1)} ${n.index + 1}`;
 }
 
 function renderNodes() {
@@ -425,9 +453,9 @@ function renderNodes() {
   for (const n of nodeList()) {
     const ng = el("g", {class: `node ${n.kind}`, "data-kind": n.kind, "data-index": n.index}, g);
     nodeShape(n.kind, px(n.x), py(n.y), ng);
-    el("title", {}, ng).textContent = `${n.kind === "start" || n.kind === "end" ? n.kind : n.kind.slice(0, -1) + " " + (n.index + 1)}` +
-      ` (${n.x.toFixed(1)}, ${n.y.toFixed(1)}) m`;
+    el("title", {}, ng).textContent = `${nodeName(n)} (${n.x.toFixed(1)}, ${n.y.toFixed(1)}) m`;
   }
+  renderJammerControls();
 }
 
 // the flown path: start, the slots and the end (in the endpoint form the last slot is the end itself)
@@ -464,6 +492,69 @@ function renderPlan() {
   renderLegend();
 }
 
+// The jammer's flown path (start, slots, end), thicker where it jams harder, with a dot every 10 s (the
+// transmitter's time marks): both UAVs at the same time. A static jammer is its marker alone.
+function renderJammer() {
+  const g = mapLayer("jammer-layer");
+  clear(g);
+  const s = E.solve;
+  if (!s || s.status !== "ok" || !s.jammer) return;
+  const jam = s.jammer;
+  if (!jam.static) {
+    const path = jam.path_m, pw = jam.power_w, pmax = Math.max(...pw, 1e-12);
+    const width = (k) => {
+      const p = k === 0 ? pw[0] : (k >= pw.length ? pw[pw.length - 1] : 0.5 * (pw[k - 1] + pw[k]));
+      return 3 + 4 * p / pmax;
+    };
+    for (const [colour, extra] of [["#333", 1.6], [JAMMER_COLOUR, 0]]) {
+      for (let k = 0; k + 1 < path.length; k++) {
+        el("line", {x1: px(path[k][0]), y1: py(path[k][1]), x2: px(path[k + 1][0]), y2: py(path[k + 1][1]),
+                    stroke: colour, "stroke-width": width(k) + extra, "stroke-linecap": "round",
+                    class: extra ? "jammer-outline" : "jammer-path"}, g);
+      }
+    }
+    const plan = s.plan, every = plan.duration_s > 30 ? 10 : 5;
+    for (let n = 1; n <= plan.slots; n++) {
+      const t = n * plan.slot_s;
+      if (Math.abs(t / every - Math.round(t / every)) > 1e-9) continue;
+      const q = path[n];
+      el("circle", {cx: px(q[0]), cy: py(q[1]), r: 2.6, fill: "#fff", stroke: JAMMER_COLOUR, "stroke-width": 1.5}, g);
+    }
+  }
+  g.dataset.edit = String(E.solveEdit);
+}
+
+function hasJammer() { return !!(E.scenario && E.scenario.jammer); }
+function schemesNow() { return hasJammer() ? E.initial.jammer_schemes : E.initial.single_schemes; }
+
+// "add jammer" puts a flying jammer near the transmitter's start and end (service.default_jammer), or back
+// the one "remove jammer" took out; the scheme menu follows (the jammer's schemes, or the single-UAV ones).
+function defaultJammer() {
+  const m = E.scenario.mission, off = E.initial.jammer_offsets_m;
+  const at = (p, d) => p.map((v, i) => Math.round((v + d[i]) * 10) / 10);
+  return {start_m: at(m.start_m, off.start_m), end_m: at(m.end_m, off.end_m)};
+}
+function toggleJammer() {
+  const s = E.scenario;
+  if (s.jammer) { E.removedJammer = s.jammer; delete s.jammer; }
+  else { s.jammer = E.removedJammer || defaultJammer(); E.removedJammer = null; }
+  renderSchemeOptions();
+  edited();
+}
+function renderSchemeOptions() {
+  const sel = document.getElementById("scheme"), list = schemesNow();
+  if (!list.includes(E.scheme)) E.scheme = "proposed";
+  clear(sel);
+  for (const s of list) { const o = document.createElement("option"); o.value = s; o.textContent = s; sel.appendChild(o); }
+  sel.value = E.scheme;
+}
+function renderJammerControls() {
+  const b = document.getElementById("jammer-toggle");
+  b.textContent = hasJammer() ? "remove jammer" : "add jammer";
+  b.dataset.jammer = hasJammer() ? "on" : "off";
+  document.getElementById("static-note").hidden = !hasJammer();
+}
+
 function renderLegend() {
   const lg = document.getElementById("legend");
   clear(lg);
@@ -472,14 +563,26 @@ function renderLegend() {
   add('<span class="sw" style="background:#d62728"></span>eavesdropper');
   add('<span class="sw" style="background:#fff;border:1px solid #000;border-radius:50%"></span>start ' +
       '<span class="sw" style="background:#000"></span>end');
-  add('☆ quasi-stationary optimum');
+  const j = hasJammer() ? E.scenario.jammer : null;
+  if (j && j.fixed_m) {
+    add(`<span class="sw" style="background:${JAMMER_COLOUR};border:1px solid #000;transform:rotate(45deg) scale(0.8)"></span>static jammer`);
+  } else if (j) {
+    add(`<span class="sw" style="background:#fff;border:2.5px solid ${JAMMER_COLOUR};border-radius:50%;box-sizing:border-box"></span>jammer start ` +
+        `<span class="sw" style="background:${JAMMER_COLOUR};border:1px solid #000;box-sizing:border-box"></span>jammer end`);
+  }
+  add('☆ quasi-stationary optimum' + (j ? ' (transmitter alone)' : ''));
   if (uncertaintyDisks().length) add('<span class="sw" style="border:1.5px dashed #d62728;border-radius:50%"></span>location uncertainty (worst case)');
   const grad = (stops) => `linear-gradient(to right, ${stops.map(rgb).join(",")})`;
   if (E.heat) add(`heat map: secrecy rate at optimal altitude, 0 <span class="sw" style="width:5em;background:${grad(VIRIDIS)}"></span> ` +
-                  `${fmt(E.heat.rate_max_bps_hz, 2)} bps/Hz (P = ${E.heat.power_dbm} dBm)`);
+                  `${fmt(E.heat.rate_max_bps_hz, 2)} bps/Hz (P = ${E.heat.power_dbm} dBm${j ? ", transmitter alone" : ""})`);
   if (E.solve && E.solve.status === "ok") {
     const pmax = Math.max(...E.solve.plan.power_w);
     add(`trajectory by power, 0 <span class="sw" style="width:5em;background:${grad(PLASMA)}"></span> ${fmt(pmax, 2)} W; dots every 10 s`);
+    const jam = E.solve.jammer;
+    if (jam && !jam.static) {
+      add(`<span class="sw" style="background:${JAMMER_COLOUR};height:0.35em;vertical-align:0.15em;border:1px solid #000"></span>` +
+          `jammer path, thicker where it jams harder (peak ${fmt(Math.max(...jam.power_w), 3)} W); dots every 10 s`);
+    }
   }
 }
 
@@ -491,6 +594,11 @@ function renderNumbers() {
   const infeasible = !!s && s.status === "infeasible";
   avg.classList.toggle("message", infeasible);          // the reason in place of the number
   document.getElementById("avg-unit").hidden = infeasible;
+  const noJam = document.getElementById("no-jammer-rate");
+  const withJammer = !!s && s.status === "ok" && s.no_jammer_rate_bps_hz !== undefined;
+  noJam.hidden = !withJammer;
+  noJam.textContent = withJammer ? `without jammer: ${fmt(s.no_jammer_rate_bps_hz, 4)} bps/Hz` : "";
+  noJam.dataset.value = withJammer ? String(s.no_jammer_rate_bps_hz) : "";
   if (!s || s.status !== "ok") {
     document.getElementById("nominal-rate").textContent = "";
     avg.textContent = infeasible ? s.message : "–";
@@ -503,7 +611,7 @@ function renderNumbers() {
   avg.textContent = fmt(s.plan.average_secrecy_rate_bps_hz, 4);
   avg.dataset.value = String(s.plan.average_secrecy_rate_bps_hz);
   avg.dataset.edit = String(E.solveEdit);
-  for (const name of E.initial.schemes) {
+  for (const name of s.schemes || E.initial.schemes) {
     const tr = document.createElement("tr");
     if (name === E.scheme) tr.className = "chosen";
     const v = s.rates[name];
@@ -525,6 +633,8 @@ function renderBound() {
     b.dataset.edit = String(E.boundEdit);
   } else if (E.boundState === "running" || E.boundState === "waiting") {
     t.textContent = "certifying…"; b.dataset.edit = "-1";
+  } else if (E.boundState === "unavailable") {
+    t.textContent = E.initial.no_jamming_certificate; b.dataset.edit = String(E.boundEdit);
   } else if (E.boundState === "infeasible") {
     t.textContent = "not computed: there is no feasible plan to certify"; b.dataset.edit = "-1";
   } else if (E.boundState === "failed") {
@@ -532,13 +642,25 @@ function renderBound() {
   } else { t.textContent = "–"; b.dataset.edit = "-1"; }
 }
 
+// A time chart: the series ys (colour opts.color), opts.extra series on the same axis, opts.right one series on
+// its own axis at the right (its ticks in its colour), grey dashed opts.hlines and coloured dotted opts.marks
+// ([{y, color}]), and opts.labels ([{text, color}]) right-aligned on the title line.
 function chart(id, xs, ys, opts) {
   const svg = document.getElementById(id);
   clear(svg);
-  const W = 460, H = 150, L = 52, R = 10, T = 18, B = 28;
+  const right = opts.right;
+  const W = 460, H = 150, L = 52, R = right ? 46 : 10, T = 18, B = 28;
   el("text", {x: L, y: 12}, svg).textContent = opts.title;
+  let lx = W - 4;
+  for (const lab of (opts.labels || []).slice().reverse()) {
+    const t = el("text", {x: lx, y: 12, "text-anchor": "end", style: `fill:${lab.color}`, class: "series-label"}, svg);
+    t.textContent = lab.text;
+    lx -= 6 * lab.text.length + 10;
+  }
   if (!xs.length) return;
-  let lo = Math.min(...ys, ...(opts.hlines || [])), hi = Math.max(...ys, ...(opts.hlines || []));
+  const marks = (opts.marks || []).map(m => m.y), extra = opts.extra || [];
+  const all = ys.concat(...extra.map(e => e.ys), opts.hlines || [], marks);
+  let lo = Math.min(...all), hi = Math.max(...all);
   if (opts.zero) lo = Math.min(lo, 0);
   if (hi - lo < 1e-9) { hi += 1; lo -= opts.zero ? 0 : 1; }
   const pad = 0.05 * (hi - lo); hi += pad; if (!opts.zero) lo -= pad;
@@ -558,12 +680,34 @@ function chart(id, xs, ys, opts) {
   }
   el("text", {x: (W + L) / 2 - 20, y: H - 1}, ax).textContent = "time (s)";
   for (const h of opts.hlines || []) el("line", {x1: L, x2: W - R, y1: Y(h), y2: Y(h), stroke: "#999", "stroke-dasharray": "3 3"}, svg);
-  let d = "";
-  if (opts.step) {
-    const dt = xs.length > 1 ? xs[1] - xs[0] : 1;
-    xs.forEach((x, i) => { d += `${i ? "L" : "M"}${X(Math.max(x - dt / 2, 0))},${Y(ys[i])} L${X(Math.min(x + dt / 2, xmax))},${Y(ys[i])} `; });
-  } else xs.forEach((x, i) => { d += `${i ? "L" : "M"}${X(x)},${Y(ys[i])} `; });
-  el("path", {d, fill: "none", stroke: opts.color, "stroke-width": 1.8}, svg);
+  for (const m of opts.marks || []) {
+    el("line", {x1: L, x2: W - R, y1: Y(m.y), y2: Y(m.y), stroke: m.color, "stroke-width": 1.5, "stroke-dasharray": "2 3",
+                class: "mark"}, svg);
+  }
+  const line = (xv, yv, Yf, step) => {
+    let d = "";
+    if (step) {
+      const dt = xv.length > 1 ? xv[1] - xv[0] : 1;
+      xv.forEach((x, i) => { d += `${i ? "L" : "M"}${X(Math.max(x - dt / 2, 0))},${Yf(yv[i])} L${X(Math.min(x + dt / 2, xmax))},${Yf(yv[i])} `; });
+    } else xv.forEach((x, i) => { d += `${i ? "L" : "M"}${X(x)},${Yf(yv[i])} `; });
+    return d;
+  };
+  for (const e of extra) el("path", {d: line(e.xs, e.ys, Y, e.step), fill: "none", stroke: e.color, "stroke-width": 1.8,
+                                     class: e.name || ""}, svg);
+  if (right) {
+    const rhi = Math.max(...right.ys, 0) > 1e-12 ? Math.max(...right.ys) * 1.05 : 1;
+    const Yr = (v) => T + (rhi - v) / rhi * (H - T - B);
+    const rax = el("g", {class: "axis right-axis"}, svg);
+    el("line", {x1: W - R, x2: W - R, y1: T, y2: H - B, style: `stroke:${right.color}`}, rax);
+    const step = niceStep(rhi, 4);
+    for (let v = 0; v <= rhi + 1e-12; v += step) {
+      el("line", {x1: W - R, x2: W - R + 4, y1: Yr(v), y2: Yr(v), style: `stroke:${right.color}`}, rax);
+      el("text", {x: W - R + 6, y: Yr(v) + 4, style: `fill:${right.color}`}, rax).textContent = `${+v.toPrecision(3)}`;
+    }
+    el("path", {d: line(right.xs, right.ys, Yr, right.step), fill: "none", stroke: right.color, "stroke-width": 1.8,
+                class: right.name || ""}, svg);
+  }
+  el("path", {d: line(xs, ys, Y, opts.step), fill: "none", stroke: opts.color, "stroke-width": 1.8}, svg);
 }
 
 function renderCharts() {
@@ -579,13 +723,24 @@ function renderCharts() {
   const full = flown(plan);
   full.forEach((q, i) => { tf.push(i * dt); zf.push(q[2]); });
   for (let k = 1; k <= n; k++) ts.push(k * dt);
-  const u = E.scenario.uav;
-  chart("chart-z", tf, zf, {title: "altitude z (m)", color: "#ff7f0e", hlines: [u.altitude_min_m, u.altitude_max_m]});
-  chart("chart-p", ts, plan.power_w, {title: `transmit power (W); average ${fmt(plan.average_power_w, 3)} W`,
-                                      color: "#9467bd", step: true, zero: true});
-  chart("chart-r", ts, plan.secrecy_rate_bps_hz, {title: `per-slot secrecy rate (bps/Hz); average ${fmt(plan.average_secrecy_rate_bps_hz, 4)}`,
-                                                  color: "#8c564b", step: true, zero: true,
-                                                  hlines: [plan.average_secrecy_rate_bps_hz]});
+  const u = E.scenario.uav, jam = s.jammer;
+  const z = {title: "altitude z (m)", color: "#ff7f0e", hlines: [u.altitude_min_m, u.altitude_max_m]};
+  const p = {title: `transmit power (W); average ${fmt(plan.average_power_w, 3)} W`, color: "#9467bd", step: true, zero: true};
+  const r = {title: `per-slot secrecy rate (bps/Hz); average ${fmt(plan.average_secrecy_rate_bps_hz, 4)}`,
+             color: "#8c564b", step: true, zero: true, hlines: [plan.average_secrecy_rate_bps_hz]};
+  if (jam) {   // the jammer: its altitude, its power on its own axis, the average rate without it
+    const tj = jam.static ? ts : jam.path_m.map((q, i) => i * dt);
+    z.extra = [{xs: tj, ys: jam.path_m.map(q => q[2]), color: JAMMER_COLOUR, name: "jammer-altitude"}];
+    z.labels = [{text: "— transmitter", color: "#ff7f0e"}, {text: "— jammer", color: JAMMER_COLOUR}];
+    const pj = jam.power_w, mean = pj.reduce((a, b) => a + b, 0) / pj.length;
+    p.right = {xs: ts, ys: pj, color: JAMMER_COLOUR, step: true, name: "jammer-power"};
+    p.labels = [{text: `jamming (W, right): avg ${fmt(mean, 3)}`, color: JAMMER_COLOUR}];
+    r.marks = [{y: s.no_jammer_rate_bps_hz, color: JAMMER_COLOUR}];
+    r.labels = [{text: `··· without jammer ${fmt(s.no_jammer_rate_bps_hz, 4)}`, color: JAMMER_COLOUR}];
+  }
+  chart("chart-z", tf, zf, z);
+  chart("chart-p", ts, plan.power_w, p);
+  chart("chart-r", ts, plan.secrecy_rate_bps_hz, r);
 }
 
 function enableDownloads() {
@@ -631,6 +786,11 @@ function onMapPointerDown(evt) {
 }
 function removeNode(kind, index) {
   const s = E.scenario;
+  if (kind.startsWith("jammer-")) {
+    E.notice = {edit: E.edit, message: `jammer.${kind.slice(7)}_m: the jammer's ${kind === "jammer-fixed" ? "point" : kind.slice(7) + " point"} ` +
+                                       `cannot be removed alone; drag it, or use "remove jammer"`};
+    renderMessage(); return;
+  }
   if (kind !== "receivers" && kind !== "eavesdroppers") {
     E.notice = {edit: E.edit, message: `mission.${kind}_m: the ${kind} point cannot be removed; drag it instead`};
     renderMessage(); return;
@@ -651,6 +811,10 @@ function onPointerMove(evt) {
     const key = drag.kind === "start" ? "start_m" : "end_m";
     if (s.mission[key][0] === x && s.mission[key][1] === y) return;
     s.mission[key] = [x, y, s.mission[key][2]];
+  } else if (drag.kind.startsWith("jammer-")) {
+    const key = drag.kind.slice(7) + "_m", p = s.jammer[key];
+    if (p[0] === x && p[1] === y) return;
+    s.jammer[key] = [x, y, p[2]];
   } else {
     const p = s.nodes[drag.kind][drag.index];
     if (p[0] === x && p[1] === y) return;
@@ -696,7 +860,7 @@ function syncControls() {
   document.getElementById("channel").value = channelModel();
   renderChannelOptions();
   document.getElementById("mode").value = E.controls["nodes.eavesdropper_mode"];
-  document.getElementById("scheme").value = E.scheme;
+  renderSchemeOptions();
   document.getElementById("duration").value = E.controls["mission.duration_s"];
   document.getElementById("power").value = E.controls["mission.average_power_dbm"];
   document.getElementById("slot").value = E.controls["mission.slot_s"];
@@ -705,8 +869,6 @@ function syncControls() {
 
 function bindControls() {
   const sel = document.getElementById("scheme");
-  clear(sel);
-  for (const s of E.initial.schemes) { const o = document.createElement("option"); o.value = s; o.textContent = s; sel.appendChild(o); }
   document.getElementById("mode").onchange = (e) => { E.controls["nodes.eavesdropper_mode"] = e.target.value; edited(); };
   sel.onchange = (e) => { E.scheme = e.target.value; edited(); };
   const chan = document.getElementById("channel");
@@ -729,6 +891,7 @@ function bindControls() {
   }));
   document.getElementById("fit").onclick = () => { E.extent = fitExtent(); renderAll(); edited(); };
   document.getElementById("reset").onclick = () => { start(E.initial); edited(); };
+  document.getElementById("jammer-toggle").onclick = toggleJammer;
   const svg = document.getElementById("map");
   svg.addEventListener("pointerdown", onMapPointerDown);
   svg.addEventListener("pointermove", onPointerMove);
@@ -754,6 +917,7 @@ function start(init) {
   E.extent = init.extent.slice();
   E.cells = init.cells;
   E.heat = null; E.heatKey = null; E.stat = null; E.statKey = null; E.solve = null; E.error = null;
+  E.removedJammer = null;
   document.getElementById("scenario-name").textContent = `scenario '${init.name}'`;
   syncControls();
   initMap();
