@@ -20,7 +20,7 @@ from ..vocabulary import DEFAULT_2D_ALTITUDE_M, JAMMER_SCHEMES, SCHEMES
 
 __all__ = [
     "BOUND_SECONDS", "FIXED_ALTITUDE_M", "HEATMAP_CELLS", "JAMMER_END_OFFSET_M", "JAMMER_SCHEMES",
-    "JAMMER_START_OFFSET_M", "LIVE_INIT", "MAX_NODES", "MAX_SLOTS", "NO_JAMMING_CERTIFICATE", "SCHEMES", "Request",
+    "JAMMER_START_OFFSET_M", "LIVE_INIT", "MAX_NODES", "MAX_SLOTS", "NO_JAMMING_CERTIFICATE", "SCHEMES", "STATIC_JAMMER_SCHEMES", "Request",
     "bound_payload", "default_jammer", "figure_png", "heatmap_payload", "initial_state", "parse_request", "plan_json",
     "schemes_for", "solve_payload", "static_payload", "view_extent",
 ]
@@ -113,6 +113,9 @@ def parse_request(body: Any) -> Request:
         if sc.jammer is not None and scheme in SCHEMES:
             raise ScenarioError("scheme", f"{_short(scheme)} is a single-UAV scheme; with the jammer choose one of "
                                           f"{', '.join(repr(s) for s in offered)}, or remove the jammer")
+        if sc.jammer is not None and scheme in JAMMER_SCHEMES:
+            raise ScenarioError("scheme", f"{_short(scheme)} moves the jammer; a static jammer (jammer.fixed_m) takes "
+                                          "scheme 'proposed'")
         if sc.jammer is None and scheme in JAMMER_SCHEMES:
             raise ScenarioError("scheme", f"{_short(scheme)} needs a jammer; add one or choose one of "
                                           f"{', '.join(repr(s) for s in offered)}")
@@ -143,9 +146,16 @@ def parse_request(body: Any) -> Request:
 
 
 # --------------------------------------------------------------------------- #
+#: a static jammer (``jammer.fixed_m``) does not fly: only the joint design applies
+STATIC_JAMMER_SCHEMES = ("proposed",)
+
+
 def schemes_for(scenario: Scenario) -> tuple[str, ...]:
-    """The schemes the explorer offers: the jammer's with a ``[jammer]``, the single-UAV ones without."""
-    return JAMMER_SCHEMES if scenario.jammer is not None else SCHEMES
+    """The schemes the explorer offers: the jammer's with a ``[jammer]`` (``proposed`` alone for a static one),
+    the single-UAV ones without."""
+    if scenario.jammer is None:
+        return SCHEMES
+    return STATIC_JAMMER_SCHEMES if scenario.jammer.is_static else JAMMER_SCHEMES
 
 
 def _jammer_points(scenario: Scenario) -> list[tuple[float, ...]]:
@@ -190,6 +200,7 @@ def initial_state(scenario: Scenario) -> dict[str, Any]:
         "schemes": list(schemes_for(scenario)),
         "single_schemes": list(SCHEMES),
         "jammer_schemes": list(JAMMER_SCHEMES),
+        "static_jammer_schemes": list(STATIC_JAMMER_SCHEMES),
         # "add jammer": the table's start and end are these offsets from the transmitter's current start and end
         "jammer_offsets_m": {"start_m": list(JAMMER_START_OFFSET_M), "end_m": list(JAMMER_END_OFFSET_M)},
         "no_jamming_certificate": NO_JAMMING_CERTIFICATE,

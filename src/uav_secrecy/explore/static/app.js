@@ -525,7 +525,10 @@ function renderJammer() {
 }
 
 function hasJammer() { return !!(E.scenario && E.scenario.jammer); }
-function schemesNow() { return hasJammer() ? E.initial.jammer_schemes : E.initial.single_schemes; }
+function schemesNow() {
+  if (!hasJammer()) return E.initial.single_schemes;
+  return E.scenario.jammer.fixed_m ? E.initial.static_jammer_schemes : E.initial.jammer_schemes;
+}
 
 // "add jammer" puts a flying jammer near the transmitter's start and end (service.default_jammer), or back
 // the one "remove jammer" took out; the scheme menu follows (the jammer's schemes, or the single-UAV ones).
