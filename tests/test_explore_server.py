@@ -197,6 +197,158 @@ def test_channel_model_travels_in_the_scenario(paper):
         service.parse_request(base_body(paper, scenario=bad))
 
 
+# --------------------------------------------------------------------------- #
+# The cooperative jammer
+# --------------------------------------------------------------------------- #
+@pytest.fixture(scope="module")
+def paper_jammer():
+    return load_scenario("paper-jammer")
+
+
+def jammer_body(paper, jammer: dict | None, **extra):
+    """A request for the paper's scenario with the ``[jammer]`` table ``jammer`` (None: without a jammer)."""
+    data = paper.to_dict()
+    if jammer is not None:
+        data["jammer"] = jammer
+    return base_body(paper, scenario=data, **extra)
+
+
+def test_solve_payload_with_the_jammer(paper_jammer):
+    sc = paper_jammer
+    out = service.solve_payload(service.parse_request(base_body(sc, name="paper-jammer")))
+    assert out["status"] == "ok" and out["schemes"] == list(service.JAMMER_SCHEMES)
+    assert set(out["rates"]) == set(service.JAMMER_SCHEMES)
+    for scheme in service.JAMMER_SCHEMES:
+        assert out["rates"][scheme] == solve_mobile(sc, scheme=scheme).average_secrecy_rate_bps_hz
+    ref = solve_mobile(sc)
+    n = ref.slots
+    assert out["plan"]["average_secrecy_rate_bps_hz"] == ref.average_secrecy_rate_bps_hz >= 0
+    jam = out["jammer"]
+    path, power = np.array(jam["path_m"]), np.array(jam["power_w"])
+    assert path.shape == (n + 2, 3) and power.shape == (n,) and not jam["static"]
+    assert path[0].tolist() == list(sc.jammer.start_m) == jam["start_m"]
+    assert path[-1].tolist() == list(sc.jammer.end_m) == jam["end_m"]
+    assert np.array_equal(path[1:-1], ref.jammer_trajectory_m) and np.array_equal(power, ref.jammer_power_w)
+    assert np.all(power >= 0) and np.all(np.array(out["plan"]["secrecy_rate_bps_hz"]) >= 0)
+    alone = solve_mobile(sc.without_jammer())  # the rate without the jammer: the proposed design alone
+    assert out["no_jammer_rate_bps_hz"] == alone.average_secrecy_rate_bps_hz
+    assert out["plan"]["no_jammer_average_secrecy_rate_bps_hz"] == alone.average_secrecy_rate_bps_hz
+    assert np.array_equal(out["plan"]["jammer_trajectory_m"], ref.jammer_trajectory_m)
+    init = service.initial_state(sc)
+    assert init["schemes"] == list(service.JAMMER_SCHEMES) and init["scenario"]["jammer"] == sc.to_dict()["jammer"]
+    assert init["single_schemes"] == list(service.SCHEMES) and init["jammer_schemes"] == list(service.JAMMER_SCHEMES)
+    x0, x1, y0, y1 = service.view_extent(sc)
+    assert all(x0 < p[0] < x1 and y0 < p[1] < y1 for p in (sc.jammer.start_m, sc.jammer.end_m))
+
+
+def test_add_move_and_remove_the_jammer(paper, paper_jammer):
+    """The page adds the default jammer, drags its end, removes it: each request is the scenario the page holds."""
+    init = service.initial_state(paper)
+    assert init["schemes"] == list(service.SCHEMES)
+    added = service.default_jammer(paper)  # the preset's jammer: 20 m from the transmitter's start and end
+    assert added == {"start_m": list(paper_jammer.jammer.start_m), "end_m": list(paper_jammer.jammer.end_m)}
+    offsets = init["jammer_offsets_m"]
+    assert [a + b for a, b in zip(paper.mission.start_m, offsets["start_m"])] == added["start_m"]
+    assert [a + b for a, b in zip(paper.mission.end_m, offsets["end_m"])] == added["end_m"]
+    req = service.parse_request(jammer_body(paper, added))
+    assert req.scenario.jammer.start_m == paper_jammer.jammer.start_m
+    out = service.solve_payload(req)
+    assert out["plan"]["average_secrecy_rate_bps_hz"] == solve_mobile(paper_jammer).average_secrecy_rate_bps_hz
+    moved = {**added, "end_m": [60.0, -150.0, 200.0]}  # a drag keeps the jammer's altitude
+    out_moved = service.solve_payload(service.parse_request(jammer_body(paper, moved)))
+    sc_moved = Scenario.from_dict({**paper.to_dict(), "jammer": moved}, name="paper")
+    assert out_moved["jammer"]["path_m"][-1] == [60.0, -150.0, 200.0] != out["jammer"]["path_m"][-1]
+    assert out_moved["plan"]["average_secrecy_rate_bps_hz"] == solve_mobile(sc_moved).average_secrecy_rate_bps_hz
+    assert out_moved["jammer"]["path_m"][1:-1] != out["jammer"]["path_m"][1:-1]  # the plan re-optimised
+    removed = service.solve_payload(service.parse_request(jammer_body(paper, None)))
+    assert removed["schemes"] == list(service.SCHEMES) and "jammer" not in removed
+    assert "no_jammer_rate_bps_hz" not in removed and "jammer_trajectory_m" not in removed["plan"]
+    assert removed["plan"]["average_secrecy_rate_bps_hz"] == solve_mobile(paper).average_secrecy_rate_bps_hz
+    static = service.solve_payload(service.parse_request(jammer_body(paper, {"fixed_m": [0.0, 150.0, 0.0]})))
+    path = np.array(static["jammer"]["path_m"])
+    assert static["jammer"]["static"] and static["jammer"]["start_m"] is None
+    assert static["schemes"] == ["proposed"] == list(service.STATIC_JAMMER_SCHEMES)
+    assert path.shape == (paper.mission.num_slots, 3) and np.all(path == [0.0, 150.0, 0.0])
+
+
+@pytest.mark.parametrize("jammer, scheme, key, start", [
+    ({"start_m": [-305.0, 795.0, 200.0], "end_m": [-60.0, -200.0, 200.0]}, "proposed", "jammer.start_m",
+     "is 5 m from the transmitter's start"),
+    ({"start_m": [-305.0, 780.0, 200.0], "end_m": [-60.0, -200.0, 20.0]}, "proposed", "jammer.end_m",
+     "altitude 20 m is outside the jammer's altitude window"),
+    ({"start_m": [-305.0, 780.0, 200.0], "end_m": "here"}, "proposed", "jammer.end_m", "expected [x, y, z]"),
+    ({"start_m": [-305.0, 780.0, 200.0]}, "proposed", "jammer.end_m", "missing"),
+    ({"start_m": [-305.0, 780.0, 200.0], "end_m": [-60.0, -200.0, 200.0], "fixed_m": [0, 0, 0]}, "proposed",
+     "jammer.start_m", "a static jammer"),
+    ({"start_m": [-305.0, 780.0, 200.0], "end_m": [-60.0, -200.0, 200.0], "loud": True}, "proposed", "jammer.loud",
+     ""),
+    ({"start_m": [-305.0, 780.0, 200.0], "end_m": [-60.0, -200.0, 200.0]}, "2d", "scheme",
+     "'2d' is a single-UAV scheme; with the jammer choose one of 'proposed', 'jammer-hover', 'jammer-straight'"),
+    (None, "jammer-hover", "scheme", "'jammer-hover' needs a jammer"),
+    ({"fixed_m": [0.0, 150.0, 0.0]}, "jammer-straight", "scheme", "'jammer-straight' moves the jammer; a static jammer"),
+])
+def test_bad_jammer_input_is_one_line(paper, jammer, scheme, key, start):
+    with pytest.raises(ScenarioError) as err:
+        service.parse_request(jammer_body(paper, jammer, scheme=scheme))
+    message = str(err.value)
+    assert "\n" not in message and message.startswith(f"{key}: {start}"), message
+
+
+def test_a_jammer_too_far_away_is_one_line(paper):
+    far = {"start_m": [-305.0, 780.0, 200.0], "end_m": [900.0, -900.0, 200.0]}
+    with pytest.raises(ScenarioError) as err:
+        service.solve_payload(service.parse_request(jammer_body(paper, far)))
+    assert "\n" not in str(err.value) and str(err.value).startswith("jammer.start_m: the jammer cannot fly from")
+
+
+def test_jammer_endpoints(live, paper, paper_jammer):
+    body = base_body(paper_jammer, name="paper-jammer")
+    status, out = live.post("/api/solve", fresh(body))
+    assert status == 200 and out["status"] == "ok" and out["schemes"] == list(service.JAMMER_SCHEMES)
+    status, out = live.post("/api/bound", fresh(body))  # the certificate refuses, as `uav-secrecy bound` does
+    assert status == 200 and out["status"] == "unavailable" and out["message"] == service.NO_JAMMING_CERTIFICATE
+    assert service.bound_payload(paper_jammer.to_dict(), "paper-jammer", "proposed", 7)["status"] == "unavailable"
+    status, out = live.post("/api/static", fresh(body))  # the quasi-stationary view: the transmitter alone
+    assert status == 200 and out["static"]["secrecy_rate_bps_hz"] == solve_static(paper).secrecy_rate_bps_hz
+    status, heat = live.post("/api/heatmap", fresh({**body, "cells": 20}))
+    _, heat_alone = live.post("/api/heatmap", fresh(base_body(paper, cells=20)))
+    assert status == 200 and heat["rate_bps_hz"] == heat_alone["rate_bps_hz"]
+    bad = fresh(jammer_body(paper, {"start_m": [-305.0, 795.0, 200.0], "end_m": [-60.0, -200.0, 200.0]}))
+    status, out = live.post("/api/solve", bad)
+    assert status == 400 and out["error"].startswith("jammer.start_m: is 5 m from the transmitter's start")
+    state = urllib.parse.quote(json.dumps(body))
+    status, headers, data = live.request("GET", f"/api/plan.json?state={state}")
+    plan = json.loads(data)
+    ref = solve_mobile(paper_jammer)
+    assert status == 200 and 'filename="paper-jammer-proposed-plan.json"' in headers["content-disposition"]
+    assert np.array_equal(plan["jammer_trajectory_m"], ref.jammer_trajectory_m)
+    assert plan["no_jammer_average_secrecy_rate_bps_hz"] == ref.no_jammer_average_secrecy_rate_bps_hz
+    status, _, data = live.request("GET", f"/api/scenario.toml?state={state}")
+    assert status == 200 and "[jammer]" in data.decode()
+    for which in ("plan", "map"):
+        status, headers, png = live.request("POST", "/api/figure.png", json.dumps({**body, "which": which}))
+        assert status == 200 and headers["content-type"] == "image/png" and png[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_top_view_figure_draws_the_jammer(paper_jammer):
+    import matplotlib.pyplot as plt
+
+    from uav_secrecy.plotting import JAMMER_COLOUR
+
+    req = service.parse_request(base_body(paper_jammer, which="map"))
+    res = solve_mobile(paper_jammer)
+    fig = service._top_view_figure(req, res)
+    try:
+        ax = fig.axes[0]
+        jammer = [ln for ln in ax.get_lines() if ln.get_color() == JAMMER_COLOUR]
+        assert jammer and np.array_equal(jammer[0].get_xydata(), res.full_jammer_trajectory_m()[:, :2])
+        labels = ax.get_legend_handles_labels()[1]
+        assert any(label.startswith("jammer (power mean") for label in labels) and "jammer end" in labels
+        assert "without the jammer" in ax.get_title()
+    finally:
+        plt.close(fig)
+
+
 def test_request_limits(paper):
     with pytest.raises(ScenarioError, match="mission.slot_s: 4000 slots is too many"):
         service.parse_request(base_body(paper, overrides={"mission.slot_s": 0.0125}))
@@ -214,13 +366,15 @@ def test_request_limits(paper):
 @given(data=st.data())
 def test_parse_request_raises_only_scenario_errors(paper, data):
     """Property: any JSON value or mutated request either validates or raises ScenarioError (one line)."""
-    body = data.draw(st.one_of(json_values, mutated_bodies(base_body(paper, extent=[0.0, 1.0, 0.0, 1.0]))))
+    jammer = load_scenario("paper-jammer")
+    body = data.draw(st.one_of(json_values, mutated_bodies(base_body(paper, extent=[0.0, 1.0, 0.0, 1.0])),
+                               mutated_bodies(base_body(jammer, extent=[0.0, 1.0, 0.0, 1.0]))))
     try:
         req = service.parse_request(body)
     except ScenarioError as exc:
         assert "\n" not in str(exc) and str(exc)
         return
-    assert req.scheme in service.SCHEMES and req.scenario.mission.num_slots <= service.MAX_SLOTS
+    assert req.scheme in service.schemes_for(req.scenario) and req.scenario.mission.num_slots <= service.MAX_SLOTS
     assert Scenario.from_dict(req.scenario.to_dict(), name=req.scenario.name) == req.scenario
 
 
