@@ -4,7 +4,8 @@
 Checks the displayed average secrecy rate against ``solve_mobile``, drags an eavesdropper and checks the
 new optimum, adds and removes nodes, switches the mode, refuses an infeasible and an invalid duration
 with the CLI's messages, downloads the scenario TOML and reloads it with ``load_scenario``, waits for the
-certificate, and measures edit-to-screen latency. Artifacts (screenshot, latency JSON) go to
+certificate, and measures edit-to-screen latency; adds the cooperative jammer with its button, drags its end
+and removes it again. Artifacts (screenshot, latency JSON) go to
 ``$UAV_SECRECY_TEST_ARTIFACTS`` or to ``explorer-artifacts/`` in pytest's temporary directory.
 
 Needs Chromium at /usr/bin/chromium (``apt-get update && apt-get install -y chromium``) and the
@@ -30,7 +31,7 @@ from conftest import console_script, run_cli
 
 from uav_secrecy import load_scenario
 from uav_secrecy.mobile import solve_mobile as _solve_mobile
-from uav_secrecy.explore.service import LIVE_INIT
+from uav_secrecy.explore.service import LIVE_INIT, SCHEMES
 from uav_secrecy.scenario import Scenario
 from uav_secrecy.static import solve_static
 
@@ -140,6 +141,12 @@ def set_field(pg, selector: str, value: str) -> None:
                        " document.getElementById('traj-layer').classList.contains('stale'); }")
 
 
+def cli_error(proc) -> str:
+    """The command's ``error: ...`` line (without the kernel-compile notice a slow cache load prints first)."""
+    lines = [line for line in proc.stderr.splitlines() if not line.startswith("uav-secrecy: compiling kernels")]
+    return "\n".join(lines).strip()
+
+
 def drag_node(pg, selector: str, dx: float, dy: float, steps: int = 12) -> None:
     box = pg.locator(selector).bounding_box()
     x, y = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
@@ -224,16 +231,16 @@ def test_explorer_in_the_browser(page, artifacts, tmp_path):
     cli = run_cli("mobile", "paper", "--no-bound", "--duration", "41.3")
     set_field(pg, "#duration", "41.3")
     pg.wait_for_selector("#message[data-kind=error]", timeout=WAIT_MS)
-    assert pg.inner_text("#message") == cli.stderr.strip()
+    assert pg.inner_text("#message") == cli_error(cli)
     assert pg.locator("#traj-layer line").count() == 0  # the old plan is not shown as current
     cli = run_cli("mobile", "paper", "--no-bound", "--duration", "20")
     set_field(pg, "#duration", "20")
     pg.wait_for_selector("#message[data-kind=infeasible]", timeout=WAIT_MS)
-    assert pg.inner_text("#message").startswith(cli.stderr.strip())
+    assert pg.inner_text("#message").startswith(cli_error(cli))
     assert "40.5 s" in pg.inner_text("#message")
     # issue #29 item 9: the reason in place of the number (not "infeasible bps/Hz"), a status that says so (not
     # "up to date"), and no certificate pending for a plan that does not exist
-    assert pg.inner_text("#avg-rate") == cli.stderr.strip().removeprefix("error: ") and \
+    assert pg.inner_text("#avg-rate") == cli_error(cli).removeprefix("error: ") and \
         pg.locator("#avg-unit").is_hidden()
     assert pg.inner_text("#status") == "no feasible plan: T is too short"
     assert pg.get_attribute("#bound", "data-state") == "infeasible", pg.inner_text("#bound-text")
@@ -304,3 +311,91 @@ def test_explorer_in_the_browser(page, artifacts, tmp_path):
     (artifacts / "latency.json").write_text(json.dumps(report, indent=2) + "\n")
     print(f"certificate after the last edit: {bound_ms[0]:.0f} ms")
     pg.screenshot(path=str(artifacts / "explorer-after-edits.png"), full_page=True)
+
+
+def jammer_path_end(pg) -> list[float]:
+    """The rendered jammer path's last point, in map pixels."""
+    last = pg.locator("#jammer-layer line.jammer-path").last
+    return [float(last.get_attribute("x2")), float(last.get_attribute("y2"))]
+
+
+def test_jammer_in_the_browser(page, artifacts, tmp_path):
+    """Add the jammer with the button, drag its end, switch its scheme, remove it: the single-UAV view returns."""
+    pg = page
+    paper, preset = load_scenario("paper"), load_scenario("paper-jammer")
+    pg.click("#reset")
+    settle(pg)
+    assert pg.inner_text("#jammer-toggle") == "add jammer" and pg.locator("#jammer-layer *").count() == 0
+
+    # 1. "add jammer": the preset's jammer, 20 m from the transmitter's start and end; its schemes, its path
+    pg.click("#jammer-toggle")
+    settle(pg)
+    sc = page_scenario(pg)
+    assert sc.jammer.start_m == preset.jammer.start_m and sc.jammer.end_m == preset.jammer.end_m
+    assert pg.inner_text("#jammer-toggle") == "remove jammer"
+    assert pg.eval_on_selector_all("#scheme option", "os => os.map(o => o.value)") == ["proposed", "jammer-hover",
+                                                                                      "jammer-straight"]
+    ref = solve_mobile(sc)
+    assert ref.average_secrecy_rate_bps_hz == solve_mobile(preset).average_secrecy_rate_bps_hz
+    assert shown_rate(pg) == ref.average_secrecy_rate_bps_hz
+    for scheme in ("jammer-hover", "jammer-straight"):
+        want = solve_mobile(sc, scheme=scheme).average_secrecy_rate_bps_hz
+        assert pg.inner_text(f'#rates td[data-scheme="{scheme}"]') == f"{want:.4f}"
+    assert pg.locator('#rates td[data-scheme="2d"]').count() == 0
+    alone = ref.no_jammer_average_secrecy_rate_bps_hz
+    assert alone == solve_mobile(paper).average_secrecy_rate_bps_hz
+    assert pg.inner_text("#no-jammer-rate") == f"without jammer: {alone:.4f} bps/Hz"
+    assert pg.locator("#jammer-layer line.jammer-path").count() == ref.slots + 1
+    assert pg.locator(".node.jammer-start").count() == 1 and pg.locator(".node.jammer-end").count() == 1
+    assert pg.locator("#chart-p path.jammer-power").count() == 1 and pg.locator("#chart-z path.jammer-altitude").count() == 1
+    assert pg.locator("#chart-r line.mark").count() == 1
+    assert pg.get_attribute("#bound", "data-state") == "unavailable"
+    assert pg.inner_text("#bound-text").startswith("no certificate for the jamming problem")
+    assert pg.locator("#static-note").is_visible() and "transmitter alone" in pg.inner_text("#legend")
+    pg.screenshot(path=str(artifacts / "explorer-jammer.png"), full_page=True)
+
+    # 2. drag the jammer's end: the plan re-optimises, the path drawn ends at the new end
+    before_path = pg.evaluate("window.explorer.solve.jammer.path_m")
+    before_end = jammer_path_end(pg)
+    drag_node(pg, ".node.jammer-end", 60, -25)
+    settle(pg)
+    sc = page_scenario(pg)
+    assert sc.jammer.end_m[0] > preset.jammer.end_m[0] + 40 and sc.jammer.end_m[2] == preset.jammer.end_m[2]
+    moved = solve_mobile(sc)
+    assert shown_rate(pg) == moved.average_secrecy_rate_bps_hz
+    path = pg.evaluate("window.explorer.solve.jammer.path_m")
+    assert path[-1] == list(sc.jammer.end_m) and path != before_path
+    assert path[1:-1] == moved.jammer_trajectory_m.tolist()
+    assert jammer_path_end(pg) != before_end
+    pg.select_option("#scheme", "jammer-straight")
+    settle(pg)
+    assert shown_rate(pg) == solve_mobile(sc, scheme="jammer-straight").average_secrecy_rate_bps_hz
+    with pg.expect_download() as dl:  # the plan JSON carries the jammer
+        pg.click("#dl-plan")
+    plan = json.loads(Path(dl.value.path()).read_text())
+    assert plan["scheme"] == "jammer-straight" and len(plan["jammer_trajectory_m"]) == moved.slots
+    pg.check('input[name="tool"][value="remove"]')
+    pg.click(".node.jammer-start")  # refused: the jammer goes with its button, not point by point
+    assert pg.inner_text("#message").startswith("error: jammer.start_m: the jammer's start point cannot be removed alone")
+    pg.check('input[name="tool"][value="move"]')
+    pg.screenshot(path=str(artifacts / "explorer-jammer-dragged.png"), full_page=True)
+
+    # 3. "remove jammer": the single-UAV view returns (its schemes, no jammer drawn, the certificate)
+    pg.click("#jammer-toggle")
+    settle(pg)
+    assert page_scenario(pg).jammer is None and pg.inner_text("#jammer-toggle") == "add jammer"
+    assert pg.evaluate("window.explorer.scheme") == "proposed"
+    assert pg.eval_on_selector_all("#scheme option", "os => os.map(o => o.value)") == list(SCHEMES)
+    assert shown_rate(pg) == solve_mobile(paper).average_secrecy_rate_bps_hz
+    assert pg.locator("#jammer-layer *").count() == 0 and pg.locator(".node.jammer-end").count() == 0
+    assert pg.locator("#no-jammer-rate").is_hidden() and pg.locator("#static-note").is_hidden()
+    assert pg.locator("#chart-p path.jammer-power").count() == 0
+    assert pg.locator('#rates td[data-scheme="2d"]').count() == 1
+    assert pg.locator("#traj-layer line").count() == paper.mission.num_slots + 1
+    wait_for_certificate(pg)
+    pg.screenshot(path=str(artifacts / "explorer-jammer-removed.png"), full_page=True)
+
+    # 4. "add jammer" again brings back the jammer as it was
+    pg.click("#jammer-toggle")
+    settle(pg)
+    assert page_scenario(pg).jammer.end_m == sc.jammer.end_m
