@@ -572,6 +572,8 @@ def test_ctrl_c_stops_the_explorer_cleanly(paper, when):
             proc.communicate()
     assert proc.returncode == 130, (proc.returncode, err)
     assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
+    # the kernel-compile notice is not an error: a loaded machine takes over its 1 s threshold to load the cache
+    err = "\n".join(line for line in err.splitlines() if not line.startswith("uav-secrecy: compiling kernels"))
     assert out.strip().endswith("explorer stopped") and err.strip() == "", (out, err)
     assert took < 30, took  # about 0.3 s here
     deadline = time.monotonic() + 30
