@@ -18,6 +18,7 @@ from uav_secrecy.jamming import JammingProblem
 from uav_secrecy.power import optimal_jamming_power
 from uav_secrecy.power_kernels import _branch_root
 from uav_secrecy.scenario import Scenario, ScenarioError
+from conftest import run_cli
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 import peers_jamming  # noqa: E402  (the independent NumPy transcription of the rate; CasADi is imported lazily)
@@ -385,3 +386,18 @@ def test_random_scenarios_keep_every_constraint(seed, colluding, cancel):
     hist = [h["objective"] for h in r.history]
     assert all(b >= a - 1e-12 for a, b in zip(hist, hist[1:]))
     assert r.average_secrecy_rate_bps_hz >= r.no_jammer_average_secrecy_rate_bps_hz - 1e-12
+
+
+def test_the_certificate_refuses_the_jamming_problem(tmp_path):
+    """The single-UAV bound does not cover a jammer: the library and the CLI say so in one line (exit 2), and
+    --no-jammer certifies the problem without it."""
+    from uav_secrecy.bounds import upper_bound
+
+    with pytest.raises(ScenarioError, match="jammer: the jamming problem has no certificate yet"):
+        upper_bound(load_scenario("paper-jammer"), work_limit=1e6)
+    res = run_cli("bound", "paper-jammer", "--work-limit", "1e6")
+    assert res.returncode == 2 and res.stderr.strip().splitlines()[-1].startswith(
+        "error: jammer: the jamming problem has no certificate yet"), res.stderr
+    assert "Traceback" not in res.stderr
+    res = run_cli("bound", "paper-jammer", "--no-jammer", "--work-limit", "1e6", "--json")
+    assert res.returncode == 0, res.stderr

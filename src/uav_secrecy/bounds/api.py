@@ -147,6 +147,9 @@ def _problem_for(scenario: Scenario, mode, duration_s, scheme, fixed_altitude_m)
         sc = sc.with_overrides({"mission.duration_s": float(duration_s)})
     if sc.mission is None:
         raise ScenarioError("mission", "the scenario has no [mission] table; add one to bound a mobile flight")
+    if sc.jammer is not None:
+        raise ScenarioError("jammer", "the jamming problem has no certificate yet (the bound covers one UAV); bound "
+                                      "scenario.without_jammer() for the problem without the jammer")
     check_choice("scheme", scheme, SCHEMES)
     if mode is not None:
         check_choice("mode", mode, EAVESDROPPER_MODES)
