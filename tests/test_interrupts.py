@@ -183,3 +183,21 @@ def test_ctrl_c_inside_a_destructor_is_not_lost():
     assert res.returncode == 130, (res.returncode, res.stdout, res.stderr)
     assert "ran on" not in res.stdout and "Exception ignored" not in res.stderr, res.stderr
     assert res.stderr.strip() == "error: interrupted" and took < 25, (took, res.stderr)
+
+
+STUCK_THREAD = """
+import threading, time
+from uav_secrecy import cli
+# a worker pool's thread that never ends (its killed workers left its queue's feeder blocked)
+threading.Thread(target=threading.Event().wait, name="stuck-pool-thread").start()
+cli._exit(130, None)
+"""
+
+
+def test_ctrl_c_exit_does_not_wait_for_a_stuck_pool_thread():
+    """After "error: interrupted" the interpreter's exit joins every non-daemon thread without a time limit; a pool
+    thread that never ends kept the process alive (seen once in CI: killed 120 s after Ctrl-C)."""
+    t0 = time.monotonic()
+    res = subprocess.run([sys.executable, "-c", STUCK_THREAD], capture_output=True, text=True, env=_env(), timeout=60)
+    assert res.returncode == 130, (res.returncode, res.stderr)
+    assert time.monotonic() - t0 < 20

@@ -11,6 +11,7 @@ import math
 import os
 import pkgutil
 import sys
+import time
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -647,8 +648,26 @@ def main(argv: list[str] | None = None) -> int:
 
 def _exit(code: int, argv: list[str] | None) -> int:
     if argv is None:
+        if code == 130:
+            _leave_after_interrupt()
         sys.exit(code)
     return code
+
+
+def _leave_after_interrupt(wait_s: float = 3.0) -> None:
+    """After a Ctrl-C: give the worker pools' threads ``wait_s`` to end, then leave at once if one is still alive
+    (the interpreter's exit would join it without a time limit: a pool whose killed workers left its queue's feeder
+    blocked never ends)."""
+    import threading
+
+    deadline = time.monotonic() + wait_s
+    for thread in threading.enumerate():
+        if thread is not threading.current_thread() and not thread.daemon:
+            thread.join(max(0.0, deadline - time.monotonic()))
+    if any(t.is_alive() and not t.daemon for t in threading.enumerate() if t is not threading.current_thread()):
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(130)
 
 
 if __name__ == "__main__":  # pragma: no cover
