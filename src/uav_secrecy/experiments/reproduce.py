@@ -565,9 +565,9 @@ method <code>{esc(plan.method)}</code>; {esc(timing)}.</p>
 {_jamming_html(report.jamming)}</body></html>
 """
     atomic_write_text(report.out_dir / "report.html", page)
-    return ["report.md", "report.html"] + [f for sec in (report.extension, report.channels, report.energy,
-                                                                     report.jamming)
-                                           if sec is not None for fig in sec.figures for f in fig.files]
+    sections = (report.extension, report.channels, report.energy, report.jamming)
+    return ["report.md", "report.html"] + [f for sec in sections if sec is not None for fig in sec.figures
+                                           for f in fig.files]
 
 
 _EXTENSION_INTRO = (
