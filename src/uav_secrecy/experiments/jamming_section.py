@@ -27,13 +27,13 @@ from ..plotting import JAMMER_COLOUR, SCHEME_STYLE, draw_nodes
 from ..scenario import Scenario, load_scenario
 from ..vocabulary import EAVESDROPPER_MODES, JAMMER_SCHEMES, SCHEME_LABELS
 from .cases import Case
+from .channels_section import TRAJECTORY_T_S, durations   # the same T grid as the PLoS section
 from .checks import Check
 from .figures import COLUMN_WIDTH_IN, Figure, _plt, _save, _write_csv
 
 __all__ = ["JammingSection", "has_jamming_section", "jamming_cases", "jamming_flat_cases", "jamming_scenario",
            "jamming_section"]
 
-TRAJECTORY_T_S = 50.0
 #: receivers that do not (False, c = 0) and that do (True, c = 1) cancel the jamming signal
 CANCELS = (False, True)
 #: the curves of the rate figure: the three jammer schemes and the design without the jammer
@@ -75,15 +75,6 @@ def jamming_scenario(scenario: Scenario, cancel: bool) -> Scenario:
 
 def _key(cancel: bool) -> str:
     return "c=1" if cancel else "c=0"
-
-
-def durations(rate_durations_s: tuple[float, ...], quick: bool) -> tuple[float, ...]:
-    """The section's T grid: the reproduction's with T = 50 s (quick: as is; full: at most 7 of them)."""
-    ts = sorted(set(rate_durations_s) | {TRAJECTORY_T_S})
-    if quick or len(ts) <= 7:
-        return tuple(ts)
-    keep = {ts[0], ts[-1], TRAJECTORY_T_S} | {ts[i] for i in np.linspace(0, len(ts) - 1, 7).round().astype(int)}
-    return tuple(sorted(keep))
 
 
 def jamming_cases(scenario: Scenario, rate_durations_s: tuple[float, ...], quick: bool) -> dict[str, Any]:

@@ -527,9 +527,7 @@ def _write_reports(report: ReproductionReport, scenario: Scenario) -> list[str]:
               + (f"{g['upper_bound']:.4f} | {100 * g['gap']:.2f} % |" if g["gap"] is not None else "- | - |")
               for g in report.gaps]
     lines += ["", "## Figures", ""]
-    for fig in report.figures:
-        lines += [f"### {fig.title} (`{fig.name}`)", "", fig.caption, "", f"![{fig.title}]({fig.name}.png)", "",
-                  "Files: " + ", ".join(f"[{f}]({f})" for f in fig.files), ""]
+    lines += _figures_md(report.figures)
     lines += _extension_md(report.extension, esc_md)
     lines += _channels_md(report.channels, esc_md)
     lines += _energy_md(report.energy, esc_md)
@@ -584,7 +582,12 @@ def _section_md(title: str, intro: str, checks: list[Check], table: list[str], f
              "| id | the extension claims | measured quantity and threshold | measured | result |", "|---|---|---|---|---|"]
     lines += [f"| {c.id} | {esc_md(c.claim)} | {esc_md(c.reading)} | {esc_md(c.measured)} | "
               f"**{c.verdict}** |" for c in checks]
-    lines += [""] + table + [""]
+    return lines + [""] + table + [""] + _figures_md(figures)
+
+
+def _figures_md(figures: list[Figure]) -> list[str]:
+    """Each figure of report.md: its title, caption, image and files."""
+    lines = []
     for fig in figures:
         lines += [f"### {fig.title} (`{fig.name}`)", "", fig.caption, "", f"![{fig.title}]({fig.name}.png)", "",
                   "Files: " + ", ".join(f"[{f}]({f})" for f in fig.files), ""]
