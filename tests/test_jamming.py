@@ -214,6 +214,43 @@ def test_power_step_edge_cases():
     assert np.all(none.power_w == 0)
 
 
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2 ** 31 - 1), cancel=st.booleans(), colluding=st.booleans(),
+       share=st.floats(0.05, 0.95))
+def test_multiplier_search_brackets_the_same_root_as_bisection(seed, cancel, colluding, share):
+    """The multiplier search (regula falsi, Illinois) ends with the total within the budget at ``log_hi`` and above
+    it ``1e-10`` below; the total is non-increasing in ``nu``, so that is plain bisection's root to ``2e-10``."""
+    from uav_secrecy.power import JAMMING_GRID
+    from uav_secrecy.power_kernels import jamming_bisect, jamming_grid_values, jamming_powers
+
+    rng = np.random.default_rng(seed)
+    gr, hr, ge, he, _, peak = _instance(rng, positive_at_zero=bool(seed % 2))
+    n, leak = gr.shape[0], 0.0 if cancel else 1.0
+    fgrid = np.zeros((n, JAMMING_GRID.shape[0]))
+    data = (gr, hr, ge, he, leak, colluding)
+    if leak > 0:
+        jamming_grid_values(peak, *data, JAMMING_GRID, fgrid)
+    out, out_lo = np.zeros(n), np.zeros(n)
+
+    def total(t):
+        return jamming_powers(math.exp(t), peak, *data, JAMMING_GRID, fgrid, np.zeros(n))
+
+    top = total(-60.0)
+    if top <= 0:
+        return
+    budget = share * top
+    lo, hi = -60.0, math.log(max(float(np.max(np.sum(ge * he, axis=1))), 1e-300)) + 0.01
+    assert total(hi) <= budget < total(lo)
+    log_hi = jamming_bisect(lo, hi, budget, peak, *data, JAMMING_GRID, fgrid, out, out_lo)
+    assert out.sum() == pytest.approx(total(log_hi), rel=1e-14, abs=1e-300)
+    assert out.sum() <= budget and total(log_hi - 1e-10) > budget
+    a, b = lo, hi
+    while b - a > 1e-10:
+        m = 0.5 * (a + b)
+        a, b = (m, b) if total(m) > budget else (a, m)
+    assert abs(log_hi - b) <= 2e-10
+
+
 # --------------------------------------------------------------------------- #
 # The jammer trajectory step's surrogate
 # --------------------------------------------------------------------------- #
@@ -295,6 +332,29 @@ def test_fast_steps_agree_with_cvxpy(mode, cancel, alone):
     assert fast.surrogate_value(tprob, q, p, ft.trajectory) == pytest.approx(
         reference.surrogate_value(tprob, q, p, rt.trajectory), abs=1e-5 * before)
     assert jp.is_feasible(ft.trajectory, p, qj, pj) and jp.objective(ft.trajectory, p, qj, pj) >= before
+
+
+def test_separation_reuses_its_qp_and_moves_the_least(alone):
+    """The separation QP of a motion table is compiled once: a second call (parameters re-set) gives the first call's
+    jammer start, which keeps the separation and every motion row and lies no farther from the jammer's path than
+    a feasible alternative (the path shifted by the separation's shortfall)."""
+    from uav_secrecy import jamming_design
+
+    sc, jp = _case("colluding", False)
+    q = alone["colluding"].trajectory_m / L
+    qj = fly_hover_fly(jp.jammer, hover=jp.transmitter.eavesdroppers[-1])
+    assert np.min(jp.separations(q, qj)) < jp.min_separation    # the case needs a repair
+    jamming_design._SEPARATION_QPS.clear()
+    first = _separate(_jammer_problem(jp, q), qj)
+    assert len(jamming_design._SEPARATION_QPS) == 1
+    (qp,) = [entry[0] for entry in jamming_design._SEPARATION_QPS.values()]
+    again = _separate(_jammer_problem(jp, q), qj)
+    assert [entry[0] for entry in jamming_design._SEPARATION_QPS.values()] == [qp]
+    np.testing.assert_allclose(again, first, atol=1e-5)    # 1 mm: the QP solver's accuracy
+    assert np.min(jp.separations(q, first)) >= jp.min_separation * (1 - 1e-9)
+    assert jp.jammer.is_feasible(first)
+    moved = np.linalg.norm(first - qj)
+    assert 0 < moved < jp.min_separation * np.sqrt(np.count_nonzero(jp.separations(q, qj) < jp.min_separation))
 
 
 def _check_plan(res, sc):

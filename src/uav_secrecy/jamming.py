@@ -40,6 +40,7 @@ from .scenario import JammerConfig, Scenario, ScenarioError
 __all__ = ["JammerSurrogate", "JammingProblem", "check_jamming_scenario"]
 
 _LN2 = float(np.log(2.0))
+_GAIN_CACHE_SIZE = 8
 
 
 def check_jamming_scenario(scenario: Scenario) -> JammerConfig:
@@ -77,6 +78,7 @@ class JammingProblem:
     min_separation: float
     jammer_average_power_w: float
     jammer_peak_power_w: float
+    _gain_cache: dict = dataclasses.field(default_factory=dict, init=False, repr=False, compare=False)
 
     @classmethod
     def from_scenario(cls, scenario: Scenario, mode: str | None = None,
@@ -122,9 +124,20 @@ class JammingProblem:
         return np.asarray(jammer_trajectory, dtype=float)
 
     def node_gains(self, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Per-watt gains ``(N, K)`` to the receivers and ``(N, J)`` to the eavesdroppers from ``positions (N, 3)``."""
-        tx = self.transmitter
-        return tx.channel.gain(positions, tx.receivers), tx.channel.gain(positions, tx.eavesdroppers)
+        """Per-watt gains ``(N, K)`` to the receivers and ``(N, J)`` to the eavesdroppers from ``positions (N, 3)``
+        (copies of the gains of the last few position sets, kept as the alternating optimisation asks for the same
+        flights' gains in every step)."""
+        positions = np.ascontiguousarray(positions, dtype=float)
+        key = (positions.shape, positions.tobytes())
+        cache = self._gain_cache
+        hit = cache.get(key)
+        if hit is None:
+            tx = self.transmitter
+            hit = (tx.channel.gain(positions, tx.receivers), tx.channel.gain(positions, tx.eavesdroppers))
+            if len(cache) >= _GAIN_CACHE_SIZE:
+                del cache[next(iter(cache))]
+            cache[key] = hit
+        return hit[0].copy(), hit[1].copy()
 
     def interference_factors(self, jammer_trajectory: np.ndarray | None, jammer_power_w: np.ndarray
                              ) -> tuple[np.ndarray, np.ndarray]:
@@ -181,6 +194,15 @@ class JammingProblem:
             out["separation_m"] = float(np.max(self.min_separation - self.separations(trajectory, jammer_trajectory))
                                         * LENGTH_UNIT_M)
         return out
+
+    def powers_feasible(self, power_w: np.ndarray, jammer_power_w: np.ndarray, tol_w: float = 1e-9) -> bool:
+        """The power constraints of both UAVs hold to ``tol_w`` watts (the ``_w`` keys of :meth:`violations`)."""
+        for p, peak, average in ((power_w, self.transmitter.peak_power_w, self.transmitter.average_power_w),
+                                 (jammer_power_w, self.jammer_peak_power_w, self.jammer_average_power_w)):
+            p = np.asarray(p, dtype=float)
+            if not (np.max(-p) <= tol_w and np.max(p - peak) <= tol_w and np.mean(p) - average <= tol_w):
+                return False
+        return True
 
     def is_feasible(self, trajectory: np.ndarray, power_w: np.ndarray, jammer_trajectory: np.ndarray | None,
                     jammer_power_w: np.ndarray, tol_m: float = 1e-6, tol_w: float = 1e-9) -> bool:

@@ -23,6 +23,7 @@ average power; ``proposed`` is never below the plan without the jammer.
 from __future__ import annotations
 
 import dataclasses
+import threading
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -94,6 +95,46 @@ def _jamming_power_step(problem: JammingProblem, trajectory, power_w, jammer_tra
                                  peak_power_w=problem.jammer_peak_power_w).power_w
 
 
+def _value_key(value: Any) -> Any:
+    """A hashable key of a motion table's field (arrays by dtype, shape and bytes)."""
+    if isinstance(value, np.ndarray):
+        return value.dtype.str, value.shape, value.tobytes()
+    if dataclasses.is_dataclass(value):
+        return type(value).__name__, tuple(_value_key(getattr(value, f.name)) for f in dataclasses.fields(value))
+    if isinstance(value, (tuple, list)):
+        return tuple(_value_key(v) for v in value)
+    return value
+
+
+#: the separation QPs (CVXPY problems with parameters) of the last few motion tables, by :func:`_value_key`; a
+#: cached problem is set and solved under the lock (its parameters are shared state)
+_SEPARATION_QPS: dict = {}
+_SEPARATION_LOCK = threading.RLock()
+
+
+def _separation_qp(motion: TrajectoryProblem, nf: int):
+    """``(problem, X, slack, x0, A, b)``: min ``||X - x0||^2 + 1e3 sum(slack)`` over the rows of a motion table without
+    an energy row, with the half-spaces ``A_n . X_n <= b_n + slack_n``; ``x0``, ``A`` and ``b`` are parameters, so a
+    table seen before re-solves without compiling again."""
+    import cvxpy as cp
+
+    from .trajectory.reference import motion_constraints
+
+    key = _value_key(motion.table)
+    if key in _SEPARATION_QPS:
+        return _SEPARATION_QPS[key]
+    X = cp.Variable((nf, 3))
+    slack = cp.Variable(nf, nonneg=True)
+    x0, A, b = cp.Parameter((nf, 3)), cp.Parameter((nf, 3)), cp.Parameter(nf)
+    qp = cp.Problem(cp.Minimize(cp.sum_squares(X - x0) + 1e3 * cp.sum(slack)),
+                    motion_constraints(motion, X, np.zeros((nf, 3))) + [cp.sum(cp.multiply(A, X), axis=1)
+                                                                          <= b + slack])
+    if len(_SEPARATION_QPS) >= 4:
+        del _SEPARATION_QPS[next(iter(_SEPARATION_QPS))]
+    _SEPARATION_QPS[key] = out = (qp, X, slack, x0, A, b)
+    return out
+
+
 def _separate(problem: TrajectoryProblem, trajectory: np.ndarray, rounds: int = 20) -> np.ndarray | None:
     """``trajectory`` moved (nearly) the least distance so that it keeps the problem's keep-out row: sequential QPs over
     the motion table with the keep-out's inner half-spaces at the current iterate, each violation paid for by a
@@ -102,7 +143,6 @@ def _separate(problem: TrajectoryProblem, trajectory: np.ndarray, rounds: int = 
     import cvxpy as cp
 
     from .motion import SlotKeepOut
-    from .trajectory.feasibility import restore_feasibility
     from .trajectory.reference import motion_constraints
 
     table = problem.table
@@ -110,14 +150,29 @@ def _separate(problem: TrajectoryProblem, trajectory: np.ndarray, rounds: int = 
     motion = dataclasses.replace(problem, keep_out=None)
     nf = table.free_slots
     x0 = np.asarray(trajectory, dtype=float)
-    x = x0.copy()
-    X = cp.Variable((nf, 3))
-    slack = cp.Variable(nf, nonneg=True)
-    base = motion_constraints(motion, X, x0)
+    if motion.table.energy is None:
+        with _SEPARATION_LOCK:
+            qp, X, slack, x0_param, A_param, b_param = _separation_qp(motion, nf)
+            x0_param.value = np.ascontiguousarray(x0[:nf])
+            return _separation_rounds(problem, motion, keep, qp, X, slack, A_param, b_param, x0, rounds)
+    # the energy row's bound is expanded at the start: one problem, its half-spaces re-set each round
+    X, slack = cp.Variable((nf, 3)), cp.Variable(nf, nonneg=True)
+    A_param, b_param = cp.Parameter((nf, 3)), cp.Parameter(nf)
+    qp = cp.Problem(cp.Minimize(cp.sum_squares(X - x0[:nf]) + 1e3 * cp.sum(slack)),
+                    motion_constraints(motion, X, x0) + [cp.sum(cp.multiply(A_param, X), axis=1) <= b_param + slack])
+    return _separation_rounds(problem, motion, keep, qp, X, slack, A_param, b_param, x0, rounds)
+
+
+def _separation_rounds(problem, motion, keep, qp, X, slack, A_param, b_param, x, rounds):
+    """:func:`_separate`'s sequential QPs from ``x`` (the keep-out's half-spaces re-set at each iterate)."""
+    import cvxpy as cp
+
+    from .trajectory.feasibility import restore_feasibility
+
+    table = problem.table
+    nf = table.free_slots
     for _ in range(rounds):
-        A, b = keep.halfspaces(x[:nf])
-        qp = cp.Problem(cp.Minimize(cp.sum_squares(X - x0[:nf]) + 1e3 * cp.sum(slack)),
-                        base + [cp.sum(cp.multiply(A, X), axis=1) <= b + slack])
+        A_param.value, b_param.value = keep.halfspaces(x[:nf])
         try:
             qp.solve(solver="CLARABEL")
         except cp.error.SolverError:
@@ -148,8 +203,11 @@ class _AO:
         self.warm_jammer = None
         self.warm = None
 
-    def feasible(self, plan) -> bool:
-        return self.problem.is_feasible(*plan, tol_m=_FEAS_TOL_M)
+    def feasible(self, cand, plan) -> bool:
+        """``cand`` keeps every constraint; a power step's (both flights those of ``plan``, feasible) only its powers'."""
+        if cand[0] is plan[0] and cand[2] is plan[2]:
+            return self.problem.powers_feasible(cand[1], cand[3])
+        return self.problem.is_feasible(*cand, tol_m=_FEAS_TOL_M)
 
     def run(self, q, p, qj, pj) -> JammingPlan:
         jp = self.problem
@@ -165,7 +223,7 @@ class _AO:
                 if cand is None:
                     continue
                 v = jp.objective(*cand)
-                if v >= value and self.feasible(cand):
+                if v >= value and self.feasible(cand, plan):
                     plan, value = cand, v
                 self.history.append({"iteration": it, "step": step, "objective": value})
             if value - before < self.tol:
@@ -182,7 +240,7 @@ class _AO:
                 if cand is None:
                     continue
                 v = jp.objective(*cand)
-                if v > value and self.feasible(cand):
+                if v > value and self.feasible(cand, plan):
                     plan, value = cand, v
                     self.history.append({"iteration": it, "step": step, "objective": value})
             if value - before <= 1e-12:

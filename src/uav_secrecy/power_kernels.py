@@ -291,17 +291,41 @@ def jamming_slope_bound(gr, ge, he):
 
 @njit(cache=True, error_model="numpy")
 def jamming_bisect(log_lo, log_hi, budget, peak, gr, hr, ge, he, leak, colluding, grid, fgrid, out, out_lo):
-    """Bisection in ``log nu`` of ``sum_n x_n(nu) = budget`` (:func:`jamming_powers`) from a bracket with the
-    total above the budget at ``log_lo`` and within it at ``log_hi``. Leaves the powers at the final ``log_hi``
+    """The root in ``log nu`` of ``sum_n x_n(nu) = budget`` (:func:`jamming_powers`) from a bracket with the total
+    above the budget at ``log_lo`` and within it at ``log_hi``, narrowed to a width of ``1e-10``: the Illinois
+    variant of regula falsi, with a bisection whenever two steps have not halved the bracket (the total is
+    non-increasing in ``nu`` but may jump where a slot's maximiser does). Leaves the powers at the final ``log_hi``
     (within the budget) in ``out`` and at ``log_lo`` in ``out_lo``; returns ``log_hi``."""
-    for _ in range(200):
-        mid = 0.5 * (log_lo + log_hi)
-        if log_hi - log_lo <= 1e-10:
+    f_lo = jamming_powers(math.exp(log_lo), peak, gr, hr, ge, he, leak, colluding, grid, fgrid, out_lo) - budget
+    f_hi = jamming_powers(math.exp(log_hi), peak, gr, hr, ge, he, leak, colluding, grid, fgrid, out) - budget
+    side = 0           # which end the last two steps kept: +1 the upper, -1 the lower
+    width0 = log_hi - log_lo
+    for it in range(400):
+        width = log_hi - log_lo
+        if width <= 1e-10:
             break
-        if jamming_powers(math.exp(mid), peak, gr, hr, ge, he, leak, colluding, grid, fgrid, out) > budget:
-            log_lo = mid
+        if it % 2 == 0:
+            if it > 0 and width > 0.5 * width0:
+                side = 2   # too slow: bisect this step
+            width0 = width
+        if side == 2 or not (f_lo > f_hi):
+            t = 0.5 * (log_lo + log_hi)
+            side = 0
         else:
-            log_hi = mid
+            t = log_hi - f_hi * (log_hi - log_lo) / (f_hi - f_lo)
+            # strictly inside the bracket (a tenth of the final width from each end)
+            t = min(max(t, log_lo + 1e-11), log_hi - 1e-11)
+        f = jamming_powers(math.exp(t), peak, gr, hr, ge, he, leak, colluding, grid, fgrid, out) - budget
+        if f > 0.0:
+            log_lo, f_lo = t, f
+            if side == -1:
+                f_hi *= 0.5
+            side = -1
+        else:
+            log_hi, f_hi = t, f
+            if side == 1:
+                f_lo *= 0.5
+            side = 1
     jamming_powers(math.exp(log_lo), peak, gr, hr, ge, he, leak, colluding, grid, fgrid, out_lo)
     jamming_powers(math.exp(log_hi), peak, gr, hr, ge, he, leak, colluding, grid, fgrid, out)
     return log_hi

@@ -454,7 +454,6 @@ def _direction(Ld, Lo, g0, Dd, G, lay, cf, et, on, frozen, f, lam, tau, rhs, rhs
             dlam[k] = 0.0
     if abl.shape[1] > 0:
         # residual of the dual equations, solved for once more (the complementarity equations hold by construction)
-        band_matvec(abl, rhs, tmpw[:0] if False else rhs.copy())
         res = np.empty(4 * N)
         band_matvec(abl, rhs, res)
         resu = np.zeros(nu)
