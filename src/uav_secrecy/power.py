@@ -201,7 +201,8 @@ def optimal_jamming_power(signal_receivers: np.ndarray, jamming_receivers: np.nd
         ``(1/N) sum_n [f_n(p_J[n])]^+`` with ``f_n = ln(1 + sum_k g_k / (1 + (1 - c) h_k p_J)) - ln(1 + agg_j g_j
         / (1 + h_j p_J))`` through the multiplier of the average-power constraint: per slot the maximiser of
         ``[f_n]^+ - nu p_J`` (closed form per eavesdropper when ``c = 1`` and the rate is a minimum of concave
-        branches, else the best of a grid refined by golden-section search), with ``nu`` found by bisection.
+        branches, else the best of a grid refined by golden-section search), with ``nu`` found by a bracketing root
+        search (:func:`uav_secrecy.power_kernels.jamming_bisect`).
         With ``c = 1`` every slot's problem is concave and the step is exact; otherwise each slot's maximiser
         is found to the grid's resolution (the alternating optimisation keeps a step only if it improves).
     """
@@ -256,8 +257,8 @@ def _jamming_total(p: np.ndarray, data: tuple) -> float:
 
 
 def _dual_powers(budget: float, peak: float, data: tuple, fgrid: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-    """Powers within ``budget`` from the multiplier of the average-power constraint (bisection in ``log nu``),
-    the powers at the bracket's smaller multiplier (above the budget) and the multiplier."""
+    """Powers within ``budget`` from the multiplier of the average-power constraint (a bracketing search in
+    ``log nu``), the powers at the bracket's smaller multiplier (above the budget) and the multiplier."""
     n = data[0].shape[0]
     out, out_lo = np.zeros(n), np.zeros(n)
     args = (peak, *data, JAMMING_GRID, fgrid)
@@ -280,7 +281,7 @@ def _dual_powers(budget: float, peak: float, data: tuple, fgrid: np.ndarray) -> 
 def _fill_budget(p: np.ndarray, p_more: np.ndarray, budget: float, *rate_args) -> np.ndarray:
     """The powers ``p`` (within the budget) with slots switched to their value ``p_more`` at the bracket's other
     multiplier, best rate gain per watt first, while the budget allows: where a slot's maximiser jumps with the
-    multiplier (a rate not concave in the power), bisection alone would leave part of the budget unused."""
+    multiplier (a rate not concave in the power), the multiplier alone would leave part of the budget unused."""
     more = p_more > p
     if np.any(more):
         r, r_more = np.zeros(p.shape[0]), np.zeros(p.shape[0])
