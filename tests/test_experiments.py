@@ -147,7 +147,8 @@ def test_fig9_csv_matches_solver(quick_run):
 def test_second_run_is_cached_and_keeps_compute_time(quick_run, tmp_path):
     out, first = quick_run
     first = json.loads(first.stdout)
-    res = run_cli("reproduce", "--quick", "--out", str(out), "--jobs", "2", "--json")
+    figs = tmp_path / "figs"
+    res = run_cli("reproduce", "--quick", "--out", str(out), "--jobs", "2", "--json", "--figures-dir", str(figs))
     assert res.returncode == 0, res.stderr
     summary = json.loads(res.stdout)
     assert summary["cases_cached"] == summary["cases"] == first["cases"]
@@ -158,13 +159,16 @@ def test_second_run_is_cached_and_keeps_compute_time(quick_run, tmp_path):
         assert summary["readings"][reading]["compute_time_s"] == pytest.approx(
             first["readings"][reading]["compute_time_s"], rel=1e-9)
     assert "compute time of the cases" in (out / "report.md").read_text()
-    # text output: no leading blank line on stdout or stderr, and the figures copied for the README
-    figs = tmp_path / "figs"
-    res = run_cli("reproduce", "--quick", "--out", str(out), "--jobs", "2", "--figures-dir", str(figs))
-    assert res.returncode == 0, res.stderr
-    assert res.stdout.startswith("Reproduced 2 reading(s)"), res.stdout[:200]
-    assert not res.stderr.startswith("\n"), res.stderr[:200]
+    # the figures copied for the README
     assert (figs / "fig2a.png").exists() and (figs / "paper-50db" / "fig2a.png").exists()
+    # text output (one reading, from a copy of the cache): no leading blank line on stdout or stderr
+    shutil.copytree(out / "cache", tmp_path / "one" / "cache")
+    res = run_cli("reproduce", "--quick", "--preset", "paper-50db", "--out", str(tmp_path / "one"), "--jobs", "2")
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.startswith("Reproduced 1 reading(s) (paper-50db)"), res.stdout[:200]
+    counts = re.search(r"(\d+) cases, (\d+) from cache", res.stdout)
+    assert counts and counts.group(1) == counts.group(2), res.stdout[:400]
+    assert not res.stderr.startswith("\n"), res.stderr[:200]
 
 
 def test_preset_and_scenario_are_exclusive(tmp_path):
@@ -228,28 +232,41 @@ def test_report_says_why_each_claim_fails_and_renders_the_conclusion(quick_run):
                 assert c["na"] and c["na"] in md, c
 
 
-def test_every_figure_title_names_its_reading(quick_run, monkeypatch):
+def test_every_figure_title_names_its_reading(quick_run, monkeypatch, tmp_path):
     """Issue #29 item 7: the figures of the two readings looked alike (no reading in their titles; Fig. 4 had no
-    title at all)."""
-    from uav_secrecy.experiments import figures, reproduce_readings, robustness
+    title at all). Every figure of a cached re-run (on a copy of the run's folder) is drawn, its title read and a
+    stub written in place of its files (rendering PNG and PDF is what a cached run spends its time on)."""
+    import matplotlib.pyplot as plt
+
+    from uav_secrecy.experiments import channels_section, energy, figures, jamming_section, reproduce_readings, \
+        robustness
 
     titles = []
-    save = figures._save
 
     def spy(fig, out, name):
         titles.append((out.name, name, fig._suptitle.get_text() if fig._suptitle else fig.axes[0].get_title()))
-        return save(fig, out, name)
+        plt.close(fig)
+        for ext in ("png", "pdf"):
+            (out / f"{name}.{ext}").write_bytes(b"stub")
+        return [f"{name}.png", f"{name}.pdf"]
 
-    monkeypatch.setattr(figures, "_save", spy)
-    monkeypatch.setattr(robustness, "_save", spy)
+    for module in (figures, robustness, channels_section, energy, jamming_section):
+        monkeypatch.setattr(module, "_save", spy)
     out, _ = quick_run
-    reproduce_readings(None, out, quick=True, jobs=1)  # every case is cached: figures and reports only
-    assert len(titles) == 2 * len(FIGURES) + 3, titles
-    for reading, name, title in titles:
+    copy = tmp_path / "run"
+    shutil.copytree(out, copy)
+    reproduce_readings(None, copy, quick=True, jobs=1)  # every case is cached: figures and reports only
+    paper = [t for t in titles if t[1].startswith(("fig", "ext_robust"))]
+    assert len(paper) == 2 * len(FIGURES) + 3, paper
+    for reading, name, title in paper:
         number = name[3:].rstrip("ab") if name.startswith("fig") else None
         expected = f"Fig. {number}{name[-1] if name.startswith('fig2') else ''} ({reading}): " if number else \
             f"Extension ({reading}): "
         assert title.startswith(expected) and len(title) > len(expected) + 5, (name, title)
+    extensions = [t for t in titles if t not in paper]
+    assert {name.split("_")[1] for _, name, _ in extensions} == {"plos", "energy", "jam"}, extensions
+    for reading, name, title in extensions:
+        assert reading in title, (name, title)
 
 
 def test_claims_that_cannot_be_measured_are_na_and_name_the_durations_measured(tmp_path):

@@ -60,9 +60,12 @@ def plos_scenario(scenario: Scenario, environment: str) -> Scenario:
 
 
 def durations(rate_durations_s: tuple[float, ...], quick: bool) -> tuple[float, ...]:
-    """The section's T grid: the reproduction's, thinned (every T of the quick plan; full: at most 7)."""
+    """The section's T grid: the reproduction's, thinned (the quick plan, a smoke run: its shortest T and the
+    trajectories' T; full: at most 7)."""
     ts = sorted(set(rate_durations_s) | {TRAJECTORY_T_S})
-    if quick or len(ts) <= 7:
+    if quick:
+        return tuple(sorted({ts[0], TRAJECTORY_T_S}))
+    if len(ts) <= 7:
         return tuple(ts)
     keep = {ts[0], ts[-1], TRAJECTORY_T_S}
     keep |= {ts[i] for i in np.linspace(0, len(ts) - 1, 7).round().astype(int)}

@@ -26,7 +26,7 @@ from ..mobile import MobileResult, solve_mobile
 from ..scenario import Scenario
 from ..vocabulary import EAVESDROPPER_MODES
 from .checks import Check
-from .figures import COLUMN_WIDTH_IN, Figure, _plt, _save, _write_csv
+from .figures import COLUMN_WIDTH_IN, Figure, _plt, _save, _titles, _write_csv
 
 __all__ = ["EnergySection", "energy_section", "energy_steps"]
 
@@ -67,7 +67,7 @@ def _speeds(plan: MobileResult) -> np.ndarray:
     return np.hypot(moves[:, 0], moves[:, 1]) / plan.slot_s
 
 
-def _rate_figure(out: Path, data: dict) -> Figure:
+def _rate_figure(out: Path, data: dict, reading: str) -> Figure:
     plt = _plt()
     fig, ax = plt.subplots(figsize=(COLUMN_WIDTH_IN, COLUMN_WIDTH_IN * 0.85))
     rows = []
@@ -82,6 +82,7 @@ def _rate_figure(out: Path, data: dict) -> Figure:
                  for b, r, p in zip(d["budgets"], rates, d["plans"])]
     ax.set_xlabel("propulsion-energy budget (kJ)")
     ax.set_ylabel("average secrecy rate (bps/Hz)")
+    ax.set_title(_titles("Extension", reading, "rate vs propulsion-energy budget")[0])
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2, frameon=False, fontsize=6)
     files = _save(fig, out, "ext_energy_rate")
     files.append(_write_csv(out, "ext_energy_rate", ["duration_s", "mode", "budget_j", "rate_bps_hz", "energy_j",
@@ -92,7 +93,7 @@ def _rate_figure(out: Path, data: dict) -> Figure:
                   "plan's energy.", files)
 
 
-def _speed_figure(out: Path, data: dict, shares: tuple[float, ...]) -> Figure:
+def _speed_figure(out: Path, data: dict, shares: tuple[float, ...], reading: str) -> Figure:
     plt = _plt()
     fig, axes = plt.subplots(len(DURATIONS_S), 2, figsize=(2 * COLUMN_WIDTH_IN, COLUMN_WIDTH_IN * 1.45),
                              sharey=True, squeeze=False, constrained_layout=True)
@@ -116,6 +117,7 @@ def _speed_figure(out: Path, data: dict, shares: tuple[float, ...]) -> Figure:
             if r == len(DURATIONS_S) - 1:
                 ax.set_xlabel("time (s)")
         axes[r, 0].set_ylabel("horizontal speed (m/s)")
+    fig.suptitle(_titles("Extension", reading, "speed profiles under three energy budgets")[0], fontsize=7.5)
     files = _save(fig, out, "ext_energy_speed")
     files.append(_write_csv(out, "ext_energy_speed", ["duration_s", "mode", "budget_j", "move", "speed_mps"], rows))
     return Figure("ext_energy_speed", "Extension: speed under a budget",
@@ -152,10 +154,11 @@ def energy_steps(quick: bool) -> int:
     return len(DURATIONS_S) * len(EAVESDROPPER_MODES)
 
 
-def energy_section(scenario: Scenario, out: Path | str, *, quick: bool = False,
+def energy_section(scenario: Scenario, out: Path | str, *, quick: bool = False, reading: str = "",
                    step: Callable[[str], None] = lambda label: None) -> EnergySection:
-    """Compute, draw and check the energy-budget extension into ``out`` (the preset's reading folder);
-    ``step(label)`` is called before each of its :func:`energy_steps` curves (progress, Ctrl-C checkpoints)."""
+    """Compute, draw and check the energy-budget extension into ``out`` (the preset's reading folder; ``reading``
+    names it in the figures' titles); ``step(label)`` is called before each of its :func:`energy_steps` curves
+    (progress, Ctrl-C checkpoints)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     shares = QUICK_SHARES if quick else SHARES
@@ -165,7 +168,7 @@ def energy_section(scenario: Scenario, out: Path | str, *, quick: bool = False,
         for mode in EAVESDROPPER_MODES:
             step(f"energy budget, T = {T:g} s, {mode}")
             data[(T, mode)] = _curve(base, mode, shares)
-    figures = [_rate_figure(out, data), _speed_figure(out, data, shares)]
+    figures = [_rate_figure(out, data, reading), _speed_figure(out, data, shares, reading)]
     curves = {f"{T:g} {mode}": {"budgets_j": list(map(float, d["budgets"])),
                                 "rates_bps_hz": [float(p.average_secrecy_rate_bps_hz) for p in d["plans"]],
                                 "energies_j": [float(p.propulsion_energy_j) for p in d["plans"]],

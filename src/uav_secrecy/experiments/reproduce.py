@@ -286,7 +286,8 @@ def _reading(name: str, scenario: Scenario, plan: ReproductionPlan, cases: dict,
                                        step=lambda label: step(f"{name} {label}"))
         step(f"{name} probabilistic-LoS section")
         channels = channels_section(out, scenario, cases["channels"], results)
-        energy = energy_section(scenario, out, quick=plan.quick, step=lambda label: step(f"{name} {label}"))
+        energy = energy_section(scenario, out, quick=plan.quick, reading=name,
+                                step=lambda label: step(f"{name} {label}"))
     jamming = None
     if "jamming" in cases:
         step(f"{name} cooperative-jamming section")
