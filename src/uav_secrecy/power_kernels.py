@@ -298,7 +298,7 @@ def jamming_bisect(log_lo, log_hi, budget, peak, gr, hr, ge, he, leak, colluding
     (within the budget) in ``out`` and at ``log_lo`` in ``out_lo``; returns ``log_hi``."""
     f_lo = jamming_powers(math.exp(log_lo), peak, gr, hr, ge, he, leak, colluding, grid, fgrid, out_lo) - budget
     f_hi = jamming_powers(math.exp(log_hi), peak, gr, hr, ge, he, leak, colluding, grid, fgrid, out) - budget
-    side = 0           # which end the last two steps kept: +1 the upper, -1 the lower
+    side = 0           # the end the last step moved: +1 the upper, -1 the lower (2: bisect this step)
     width0 = log_hi - log_lo
     for it in range(400):
         width = log_hi - log_lo
