@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import minimize
 
@@ -217,9 +217,12 @@ def test_power_step_edge_cases():
 @settings(max_examples=60, deadline=None)
 @given(seed=st.integers(0, 2 ** 31 - 1), cancel=st.booleans(), colluding=st.booleans(),
        share=st.floats(0.05, 0.95))
+@example(seed=611, cancel=True, colluding=True, share=0.8406098100031885)   # NumPy's sum 1 ulp above the kernel's
 def test_multiplier_search_brackets_the_same_root_as_bisection(seed, cancel, colluding, share):
     """The multiplier search (regula falsi, Illinois) ends with the total within the budget at ``log_hi`` and above
-    it ``1e-10`` below; the total is non-increasing in ``nu``, so that is plain bisection's root to ``2e-10``."""
+    it ``1e-10`` below; the total is non-increasing in ``nu``, so that is plain bisection's root to ``2e-10``. (The
+    totals are the kernel's own sums; the caller scales the powers by at most a few ulps so that NumPy's sum holds
+    too.)"""
     from uav_secrecy.power import JAMMING_GRID
     from uav_secrecy.power_kernels import jamming_bisect, jamming_grid_values, jamming_powers
 
@@ -243,7 +246,7 @@ def test_multiplier_search_brackets_the_same_root_as_bisection(seed, cancel, col
     assert total(hi) <= budget < total(lo)
     log_hi = jamming_bisect(lo, hi, budget, peak, *data, JAMMING_GRID, fgrid, out, out_lo)
     assert out.sum() == pytest.approx(total(log_hi), rel=1e-14, abs=1e-300)
-    assert out.sum() <= budget and total(log_hi - 1e-10) > budget
+    assert total(log_hi) <= budget and total(log_hi - 1e-10) > budget
     a, b = lo, hi
     while b - a > 1e-10:
         m = 0.5 * (a + b)
