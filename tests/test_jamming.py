@@ -339,8 +339,8 @@ def test_fast_steps_agree_with_cvxpy(mode, cancel, alone):
 
 def test_separation_reuses_its_qp_and_moves_the_least(alone):
     """The separation QP of a motion table is compiled once: a second call (parameters re-set) gives the first call's
-    jammer start, which keeps the separation and every motion row and lies no farther from the jammer's path than
-    a feasible alternative (the path shifted by the separation's shortfall)."""
+    jammer start, which keeps the separation and every motion row, and moves the path by less than ``d_min sqrt(k)``
+    in all (``k`` slots break the separation: as if each moved by at most ``d_min``)."""
     from uav_secrecy import jamming_design
 
     sc, jp = _case("colluding", False)
