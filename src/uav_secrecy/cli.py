@@ -661,10 +661,10 @@ def _leave_after_interrupt(wait_s: float = 3.0) -> None:
     import threading
 
     deadline = time.monotonic() + wait_s
-    for thread in threading.enumerate():
-        if thread is not threading.current_thread() and not thread.daemon:
-            thread.join(max(0.0, deadline - time.monotonic()))
-    if any(t.is_alive() and not t.daemon for t in threading.enumerate() if t is not threading.current_thread()):
+    others = [t for t in threading.enumerate() if t is not threading.current_thread() and not t.daemon]
+    for thread in others:
+        thread.join(max(0.0, deadline - time.monotonic()))
+    if any(t.is_alive() for t in others):
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(130)

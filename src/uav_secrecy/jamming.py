@@ -34,7 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .problem import LENGTH_UNIT_M, TrajectoryProblem
+from .problem import LENGTH_UNIT_M, TrajectoryProblem, power_violations
 from .scenario import JammerConfig, Scenario, ScenarioError
 
 __all__ = ["JammerSurrogate", "JammingProblem", "check_jamming_scenario"]
@@ -186,23 +186,21 @@ class JammingProblem:
         out = self.transmitter.violations(trajectory, power_w)
         if self.jammer is not None:
             out.update({f"jammer_{k}": v for k, v in self.jammer.violations(jammer_trajectory).items()})
-        pj = np.asarray(jammer_power_w, dtype=float)
-        out["jammer_power_negative_w"] = float(np.max(-pj))
-        out["jammer_power_peak_w"] = float(np.max(pj - self.jammer_peak_power_w))
-        out["jammer_power_average_w"] = float(np.mean(pj) - self.jammer_average_power_w)
+        out.update(self._jammer_power_violations(jammer_power_w))
         if self.min_separation > 0:
             out["separation_m"] = float(np.max(self.min_separation - self.separations(trajectory, jammer_trajectory))
                                         * LENGTH_UNIT_M)
         return out
 
+    def _jammer_power_violations(self, jammer_power_w: np.ndarray) -> dict[str, float]:
+        return power_violations(jammer_power_w, self.jammer_peak_power_w, self.jammer_average_power_w, "jammer_")
+
     def powers_feasible(self, power_w: np.ndarray, jammer_power_w: np.ndarray, tol_w: float = 1e-9) -> bool:
         """The power constraints of both UAVs hold to ``tol_w`` watts (the ``_w`` keys of :meth:`violations`)."""
-        for p, peak, average in ((power_w, self.transmitter.peak_power_w, self.transmitter.average_power_w),
-                                 (jammer_power_w, self.jammer_peak_power_w, self.jammer_average_power_w)):
-            p = np.asarray(p, dtype=float)
-            if not (np.max(-p) <= tol_w and np.max(p - peak) <= tol_w and np.mean(p) - average <= tol_w):
-                return False
-        return True
+        tx = self.transmitter
+        rows = power_violations(power_w, tx.peak_power_w, tx.average_power_w) | \
+            self._jammer_power_violations(jammer_power_w)
+        return all(v <= tol_w for v in rows.values())
 
     def is_feasible(self, trajectory: np.ndarray, power_w: np.ndarray, jammer_trajectory: np.ndarray | None,
                     jammer_power_w: np.ndarray, tol_m: float = 1e-6, tol_w: float = 1e-9) -> bool:

@@ -106,32 +106,33 @@ def _value_key(value: Any) -> Any:
     return value
 
 
-#: the separation QPs (CVXPY problems with parameters) of the last few motion tables, by :func:`_value_key`; a
-#: cached problem is set and solved under the lock (its parameters are shared state)
+#: the separation QPs (CVXPY problems with parameters) of the last few motion tables without an energy row, by
+#: :func:`_value_key`; a problem is set and solved under the lock (its parameters are shared state)
 _SEPARATION_QPS: dict = {}
 _SEPARATION_LOCK = threading.RLock()
 
 
-def _separation_qp(motion: TrajectoryProblem, nf: int):
-    """``(problem, X, slack, x0, A, b)``: min ``||X - x0||^2 + 1e3 sum(slack)`` over the rows of a motion table without
-    an energy row, with the half-spaces ``A_n . X_n <= b_n + slack_n``; ``x0``, ``A`` and ``b`` are parameters, so a
-    table seen before re-solves without compiling again."""
+def _separation_qp(motion: TrajectoryProblem, nf: int, point: np.ndarray):
+    """``(problem, X, slack, x0, A, b)``: min ``||X - x0||^2 + 1e3 sum(slack)`` over the rows of the motion table
+    (an energy row's bound expanded at ``point``) with the half-spaces ``A_n . X_n <= b_n + slack_n``; ``x0``, ``A``
+    and ``b`` are parameters, so a table without an energy row seen before re-solves without compiling again."""
     import cvxpy as cp
 
     from .trajectory.reference import motion_constraints
 
-    key = _value_key(motion.table)
+    key = None if motion.table.energy is not None else _value_key(motion.table)
     if key in _SEPARATION_QPS:
         return _SEPARATION_QPS[key]
     X = cp.Variable((nf, 3))
     slack = cp.Variable(nf, nonneg=True)
     x0, A, b = cp.Parameter((nf, 3)), cp.Parameter((nf, 3)), cp.Parameter(nf)
     qp = cp.Problem(cp.Minimize(cp.sum_squares(X - x0) + 1e3 * cp.sum(slack)),
-                    motion_constraints(motion, X, np.zeros((nf, 3))) + [cp.sum(cp.multiply(A, X), axis=1)
-                                                                          <= b + slack])
-    if len(_SEPARATION_QPS) >= 4:
-        del _SEPARATION_QPS[next(iter(_SEPARATION_QPS))]
-    _SEPARATION_QPS[key] = out = (qp, X, slack, x0, A, b)
+                    motion_constraints(motion, X, point) + [cp.sum(cp.multiply(A, X), axis=1) <= b + slack])
+    out = (qp, X, slack, x0, A, b)
+    if key is not None:
+        if len(_SEPARATION_QPS) >= 4:
+            del _SEPARATION_QPS[next(iter(_SEPARATION_QPS))]
+        _SEPARATION_QPS[key] = out
     return out
 
 
@@ -143,46 +144,28 @@ def _separate(problem: TrajectoryProblem, trajectory: np.ndarray, rounds: int = 
     import cvxpy as cp
 
     from .motion import SlotKeepOut
-    from .trajectory.reference import motion_constraints
+    from .trajectory.feasibility import restore_feasibility
 
     table = problem.table
     keep = next(row for row in table.rows if isinstance(row, SlotKeepOut))
     motion = dataclasses.replace(problem, keep_out=None)
     nf = table.free_slots
-    x0 = np.asarray(trajectory, dtype=float)
-    if motion.table.energy is None:
-        with _SEPARATION_LOCK:
-            qp, X, slack, x0_param, A_param, b_param = _separation_qp(motion, nf)
-            x0_param.value = np.ascontiguousarray(x0[:nf])
-            return _separation_rounds(problem, motion, keep, qp, X, slack, A_param, b_param, x0, rounds)
-    # the energy row's bound is expanded at the start: one problem, its half-spaces re-set each round
-    X, slack = cp.Variable((nf, 3)), cp.Variable(nf, nonneg=True)
-    A_param, b_param = cp.Parameter((nf, 3)), cp.Parameter(nf)
-    qp = cp.Problem(cp.Minimize(cp.sum_squares(X - x0[:nf]) + 1e3 * cp.sum(slack)),
-                    motion_constraints(motion, X, x0) + [cp.sum(cp.multiply(A_param, X), axis=1) <= b_param + slack])
-    return _separation_rounds(problem, motion, keep, qp, X, slack, A_param, b_param, x0, rounds)
-
-
-def _separation_rounds(problem, motion, keep, qp, X, slack, A_param, b_param, x, rounds):
-    """:func:`_separate`'s sequential QPs from ``x`` (the keep-out's half-spaces re-set at each iterate)."""
-    import cvxpy as cp
-
-    from .trajectory.feasibility import restore_feasibility
-
-    table = problem.table
-    nf = table.free_slots
-    for _ in range(rounds):
-        A_param.value, b_param.value = keep.halfspaces(x[:nf])
-        try:
-            qp.solve(solver="CLARABEL")
-        except cp.error.SolverError:
-            return None
-        if X.value is None:
-            return None
-        x = table.complete(X.value)
-        if np.max(slack.value) <= 1e-9:
-            out = restore_feasibility(motion, x)
-            return out if problem.is_feasible(out, tol_m=_FEAS_TOL_M) else None
+    x = np.asarray(trajectory, dtype=float)
+    with _SEPARATION_LOCK:
+        qp, X, slack, x0, A, b = _separation_qp(motion, nf, x)
+        x0.value = np.ascontiguousarray(x[:nf])
+        for _ in range(rounds):
+            A.value, b.value = keep.halfspaces(x[:nf])
+            try:
+                qp.solve(solver="CLARABEL")
+            except cp.error.SolverError:
+                return None
+            if X.value is None:
+                return None
+            x = table.complete(X.value)
+            if np.max(slack.value) <= 1e-9:
+                out = restore_feasibility(motion, x)
+                return out if problem.is_feasible(out, tol_m=_FEAS_TOL_M) else None
     return None
 
 

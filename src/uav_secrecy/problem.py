@@ -27,10 +27,19 @@ from .motion import (EnergyBudget, MotionTable, SlotKeepOut, altitude_rows, clim
 from .propulsion import PropulsionModel
 from .scenario import Scenario, ScenarioError
 
-__all__ = ["LENGTH_UNIT_M", "TrajectoryProblem"]
+__all__ = ["LENGTH_UNIT_M", "TrajectoryProblem", "power_violations"]
 
 #: Internal length unit (m). Distances are divided by it so solvers stay well conditioned.
 LENGTH_UNIT_M = 100.0
+
+
+def power_violations(power_w: np.ndarray, peak_power_w: float, average_power_w: float,
+                     prefix: str = "") -> dict[str, float]:
+    """Largest violation (W; <= 0: satisfied) of a power plan's rows, eq. (15): ``power_negative_w``,
+    ``power_peak_w`` and ``power_average_w``, each key after ``prefix``."""
+    p = np.asarray(power_w, dtype=float)
+    return {f"{prefix}power_negative_w": float(np.max(-p)), f"{prefix}power_peak_w": float(np.max(p - peak_power_w)),
+            f"{prefix}power_average_w": float(np.mean(p) - average_power_w)}
 
 
 @dataclass(frozen=True, eq=False)
@@ -219,10 +228,7 @@ class TrajectoryProblem:
         satisfied."""
         out = self.table.violations(np.asarray(trajectory, dtype=float))
         if power_w is not None:
-            p = np.asarray(power_w, dtype=float)
-            out["power_negative_w"] = float(np.max(-p))
-            out["power_peak_w"] = float(np.max(p - self.peak_power_w))
-            out["power_average_w"] = float(np.mean(p) - self.average_power_w)
+            out.update(power_violations(power_w, self.peak_power_w, self.average_power_w))
         return out
 
     def is_feasible(self, trajectory: np.ndarray, power_w: np.ndarray | None = None, tol_m: float = 1e-6,
